@@ -1,0 +1,55 @@
+"""boundtrack: bounded-input trajectory tracking for robot arms (Liu & Zhu 2009, Eq. (14))."""
+
+__version__ = "0.1.0"
+
+from .controllers import CONTROLLERS, Gains, TrackingController, make_controller  # noqa: E402
+from .errors import (  # noqa: E402
+    BoundtrackError,
+    CheckFailed,
+    ConfigError,
+    GainError,
+    InputError,
+    ModelError,
+    SimulationError,
+    TrajectoryError,
+    UnknownNameError,
+)
+from .filters import LinearFilter  # noqa: E402
+from .robot import Robot, load_robot, load_urdf, model_path  # noqa: E402
+from .run import Run, load_run  # noqa: E402
+from .saturation import SATURATIONS, Saturation, get_saturation, register_saturation  # noqa: E402
+from .simulate import Tolerances, simulate  # noqa: E402
+from .trajectories import RampedSinusoid, Trajectory, paper_trajectory  # noqa: E402
+
+__all__ = [
+    "CONTROLLERS",
+    "SATURATIONS",
+    "BoundtrackError",
+    "CheckFailed",
+    "ConfigError",
+    "GainError",
+    "Gains",
+    "InputError",
+    "LinearFilter",
+    "ModelError",
+    "RampedSinusoid",
+    "Robot",
+    "Run",
+    "Saturation",
+    "SimulationError",
+    "Tolerances",
+    "TrackingController",
+    "Trajectory",
+    "TrajectoryError",
+    "UnknownNameError",
+    "__version__",
+    "get_saturation",
+    "load_robot",
+    "load_run",
+    "load_urdf",
+    "make_controller",
+    "model_path",
+    "paper_trajectory",
+    "register_saturation",
+    "simulate",
+]

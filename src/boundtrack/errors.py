@@ -1,0 +1,90 @@
+"""One error hierarchy: every problem boundtrack reports is a :class:`BoundtrackError`.
+
+The CLI maps the two families to exit statuses: :class:`InputError` (bad input the user can fix)
+exits 2, :class:`CheckFailed` (a certificate or check that did not hold) exits 1, any other
+:class:`BoundtrackError` exits 3.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class BoundtrackError(Exception):
+    """Base class of all errors raised by boundtrack."""
+
+    exit_status = 3
+
+
+class InputError(BoundtrackError, ValueError):
+    """Input the user can fix: a file, a key, a gain, a name, a shape."""
+
+    exit_status = 2
+
+
+class UnknownNameError(InputError, KeyError):
+    """A name looked up in a registry does not exist; the message lists the known names."""
+
+    def __init__(self, kind: str, name: str, known: Iterable[str], hint: str = "") -> None:
+        self.kind = kind
+        self.name = name
+        self.known = sorted(known)
+        msg = f"unknown {kind} {name!r}; known: {', '.join(self.known) or '(none)'}"
+        if hint:
+            msg += f". {hint}"
+        super().__init__(msg)
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class ModelError(InputError):
+    """A robot description that cannot be loaded or is physically impossible."""
+
+
+class GainError(InputError):
+    """A controller gain that is out of range, non-finite or of the wrong length."""
+
+    def __init__(self, gain: str, message: str, joint: str | None = None) -> None:
+        self.gain = gain
+        self.joint = joint
+        where = f" (joint {joint!r})" if joint is not None else ""
+        super().__init__(f"gain {gain}{where}: {message}")
+
+
+class TrajectoryError(InputError):
+    """A trajectory that is malformed or leaves the robot's position or velocity limits."""
+
+
+class ConfigError(InputError):
+    """An experiment, sweep or CSV file with a bad key, value, unit or line."""
+
+
+class SimulationError(BoundtrackError):
+    """The closed loop could not be simulated (divergence, non-finite state, integrator failure).
+
+    ``run`` holds the :class:`~boundtrack.run.Run` up to the failure when one is available, and
+    ``time`` the simulated time [s] at which it happened.
+    """
+
+    def __init__(self, message: str, time: float | None = None, run: object = None) -> None:
+        self.time = time
+        self.run = run
+        super().__init__(message)
+
+
+class CheckFailed(BoundtrackError):
+    """A certificate or acceptance check that did not hold (exit status 1)."""
+
+    exit_status = 1
+
+
+class MissingDependencyError(BoundtrackError):
+    """An optional dependency is not installed; the message names the pip extra that adds it."""
+
+    def __init__(self, package: str, extra: str) -> None:
+        self.package = package
+        self.extra = extra
+        super().__init__(
+            f"{package} is not installed; install it with: pip install 'boundtrack[{extra}]'"
+        )

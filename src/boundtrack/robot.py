@@ -1,0 +1,346 @@
+"""Robots from URDF: a Pinocchio model plus the actuator limits and friction boundtrack uses.
+
+A :class:`Robot` holds Pinocchio's ``model``/``data`` and, per actuated joint (one per velocity
+coordinate), the torque limit tau_iM [N.m] (from ``<limit effort>``), the viscous friction f_vi
+[N.m.s/rad] (from ``<dynamics damping>``), position and velocity limits. Pinocchio parses damping but
+its algorithms ignore it; boundtrack applies F_v itself (see :mod:`boundtrack.dynamics`).
+
+Joint coordinates: boundtrack works with one angle (or displacement) per joint, ``theta`` in R^nv
+[rad or m]. Continuous joints are stored by Pinocchio as (cos, sin) pairs (nq = 2, nv = 1);
+:meth:`Robot.configuration` maps angles to Pinocchio's configuration and
+:meth:`Robot.difference` takes errors with Pinocchio's configuration-space difference (wrapped into
+(-pi, pi] for continuous joints), never plain subtraction.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import ModelError
+
+#: Shipped URDFs, by name (resolved in the installed package or the source tree).
+SHIPPED_MODELS = {"direct_drive_2dof": "direct_drive_2dof.urdf"}
+
+
+def models_dir() -> Path:
+    """The folder holding the URDFs boundtrack ships (package data, or the source tree's ``models/``)."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "models", here.parent.parent / "models"):
+        if (candidate / "direct_drive_2dof.urdf").is_file():
+            return candidate
+    raise ModelError(
+        f"boundtrack's models folder was not found next to {here}; reinstall boundtrack"
+    )
+
+
+def model_path(name: str) -> Path:
+    """Path of a shipped URDF by name, e.g. ``model_path("direct_drive_2dof")``."""
+    from .errors import UnknownNameError
+
+    if name not in SHIPPED_MODELS:
+        raise UnknownNameError("shipped model", name, SHIPPED_MODELS)
+    return models_dir() / SHIPPED_MODELS[name]
+
+
+def _as_joint_vector(
+    values: object, names: list[str], what: str, unit: str, positive: bool = True
+) -> np.ndarray:
+    """A per-joint vector from a scalar, a sequence or a {joint: value} mapping."""
+    n = len(names)
+    if isinstance(values, dict):
+        unknown = sorted(set(values) - set(names))
+        if unknown:
+            raise ModelError(
+                f"{what}: unknown joint(s) {', '.join(unknown)}; actuated joints: {', '.join(names)}"
+            )
+        missing = [j for j in names if j not in values]
+        if missing:
+            raise ModelError(f"{what}: no value for joint(s) {', '.join(missing)} [{unit}]")
+        arr = np.array([float(values[j]) for j in names])
+    else:
+        arr = np.array(values, dtype=float).reshape(-1)
+        if arr.size == 1:
+            arr = np.full(n, float(arr[0]))
+        if arr.size != n:
+            raise ModelError(
+                f"{what}: expected {n} values (joints {', '.join(names)}), got {arr.size}"
+            )
+    for j, x in zip(names, arr):
+        if not np.isfinite(x) or (x <= 0 if positive else x < 0):
+            need = "> 0" if positive else ">= 0"
+            raise ModelError(f"{what} of joint {j!r} is {x} {unit}; it must be finite and {need}")
+    return arr
+
+
+@dataclass
+class Robot:
+    """A fixed-base arm: Pinocchio model and data, limits and friction per actuated joint."""
+
+    model: pin.Model
+    name: str
+    source: str
+    effort_limit: np.ndarray
+    friction: np.ndarray
+    joint_names: list[str]
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity_limit: np.ndarray
+    continuous: np.ndarray
+    visual_model: pin.GeometryModel | None = None
+    package_dirs: list[str] = field(default_factory=list)
+    locked_joints: dict[str, float] = field(default_factory=dict)
+    data: pin.Data = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.data = self.model.createData()
+        self._idx_q = np.array([self.model.joints[j].idx_q for j in self._joint_ids()])
+        self._identity_chart = self.model.nq == self.model.nv and not self.continuous.any()
+
+    def _joint_ids(self) -> list[int]:
+        return [self.model.getJointId(n) for n in self.joint_names]
+
+    @property
+    def nv(self) -> int:
+        """Number of actuated joints (velocity coordinates)."""
+        return int(self.model.nv)
+
+    @property
+    def has_continuous(self) -> bool:
+        return bool(self.continuous.any())
+
+    def configuration(self, theta: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration q (nq) of the joint angles ``theta`` (nv) [rad or m]."""
+        if self._identity_chart:
+            return np.asarray(theta, dtype=float)
+        q = np.empty(self.model.nq)
+        for i, jid in enumerate(self._joint_ids()):
+            iq = self.model.joints[jid].idx_q
+            if self.continuous[i]:
+                q[iq], q[iq + 1] = np.cos(theta[i]), np.sin(theta[i])
+            else:
+                q[iq] = theta[i]
+        return q
+
+    def angles(self, q: np.ndarray) -> np.ndarray:
+        """Joint angles (nv) of a Pinocchio configuration ``q`` (nq); inverse of configuration()."""
+        if self._identity_chart:
+            return np.asarray(q, dtype=float)
+        theta = np.empty(self.nv)
+        for i, jid in enumerate(self._joint_ids()):
+            iq = self.model.joints[jid].idx_q
+            theta[i] = np.arctan2(q[iq + 1], q[iq]) if self.continuous[i] else q[iq]
+        return theta
+
+    def difference(self, theta: np.ndarray, theta_d: np.ndarray) -> np.ndarray:
+        """Error e = q_d (-) q (Eq. (8)) by Pinocchio's configuration-space difference [rad]."""
+        if self._identity_chart:
+            return theta_d - theta
+        return pin.difference(
+            self.model, self.configuration(theta), self.configuration(theta_d)
+        )
+
+    def describe(self) -> str:
+        """One line per joint: name, effort limit, friction, position and velocity limits."""
+        rows = []
+        for i, j in enumerate(self.joint_names):
+            kind = (
+                "continuous"
+                if self.continuous[i]
+                else f"[{self.lower[i]:.3f}, {self.upper[i]:.3f}] rad"
+            )
+            rows.append(
+                f"  {j}: tau_M = {self.effort_limit[i]:g} N.m, f_v = {self.friction[i]:g} N.m.s/rad, "
+                f"{kind}, |qdot| <= {self.velocity_limit[i]:g} rad/s"
+            )
+        return f"{self.name} ({self.nv} DOF, from {self.source})\n" + "\n".join(rows)
+
+
+def _joint_is_supported(jmodel: pin.JointModel) -> tuple[bool, bool]:
+    """(supported, continuous) for a Pinocchio joint model: one velocity coordinate only."""
+    if jmodel.nv != 1:
+        return False, False
+    return True, jmodel.nq == 2
+
+
+def load_urdf(
+    path: str | os.PathLike[str],
+    *,
+    effort_limit: object = None,
+    friction: object = None,
+    locked_joints: dict[str, float] | None = None,
+    package_dirs: list[str] | None = None,
+    load_visuals: bool = False,
+    name: str | None = None,
+) -> Robot:
+    """Load a fixed-base arm from a URDF file.
+
+    Parameters
+    ----------
+    effort_limit, friction:
+        Override tau_M [N.m] and F_v [N.m.s/rad]: a scalar, one value per actuated joint, or a
+        {joint: value} mapping. Defaults: the URDF's ``<limit effort>`` and ``<dynamics damping>``.
+    locked_joints:
+        {joint: value [rad or m]} fixed through Pinocchio's reduced model (e.g. gripper fingers).
+    package_dirs:
+        Folders searched for ``package://`` mesh paths (only used when ``load_visuals``).
+    """
+    from .validate import validate_model, validate_urdf_file
+
+    p = Path(path)
+    validate_urdf_file(p)
+    try:
+        model = pin.buildModelFromUrdf(str(p))
+    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its parser text
+        raise ModelError(f"{p}: Pinocchio could not build a model: {exc}") from exc
+    visual = None
+    dirs = [str(d) for d in (package_dirs or [])]
+    if load_visuals:
+        visual = _load_visuals(model, p, dirs)
+    locked = dict(locked_joints or {})
+    if locked:
+        model, visual = _lock(model, visual, locked, p)
+    return robot_from_model(
+        model,
+        name=name or model.name or p.stem,
+        source=str(p),
+        effort_limit=effort_limit,
+        friction=friction,
+        visual_model=visual,
+        package_dirs=dirs,
+        locked_joints=locked,
+        validate=validate_model,
+    )
+
+
+def _load_visuals(model: pin.Model, path: Path, dirs: list[str]) -> pin.GeometryModel:
+    search = list(dirs) + [str(path.parent), str(path.parent.parent)]
+    try:
+        return pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, package_dirs=search)
+    except Exception as exc:
+        raise ModelError(
+            f"{path}: visual meshes could not be loaded ({exc}); pass the folder that holds the "
+            "package:// paths with package_dirs=[...] (CLI: --package-dir)"
+        ) from exc
+
+
+def _lock(
+    model: pin.Model, visual: pin.GeometryModel | None, locked: dict[str, float], path: Path
+) -> tuple[pin.Model, pin.GeometryModel | None]:
+    q_ref = pin.neutral(model)
+    ids = []
+    for jname, value in locked.items():
+        if not model.existJointName(jname):
+            names = [n for n in model.names[1:]]
+            raise ModelError(
+                f"{path}: cannot lock joint {jname!r}: no such joint; joints: {', '.join(names)}"
+            )
+        jid = model.getJointId(jname)
+        jm = model.joints[jid]
+        if jm.nv != 1:
+            raise ModelError(f"{path}: cannot lock joint {jname!r}: only 1-DOF joints can be locked")
+        if jm.nq == 2:
+            q_ref[jm.idx_q], q_ref[jm.idx_q + 1] = np.cos(value), np.sin(value)
+        else:
+            q_ref[jm.idx_q] = float(value)
+        ids.append(jid)
+    if visual is None:
+        return pin.buildReducedModel(model, ids, q_ref), None
+    reduced, reduced_visual = pin.buildReducedModel(model, visual, ids, q_ref)
+    return reduced, reduced_visual
+
+
+def robot_from_model(
+    model: pin.Model,
+    *,
+    name: str,
+    source: str,
+    effort_limit: object = None,
+    friction: object = None,
+    visual_model: pin.GeometryModel | None = None,
+    package_dirs: list[str] | None = None,
+    locked_joints: dict[str, float] | None = None,
+    validate: object = None,
+) -> Robot:
+    """Wrap a Pinocchio model as a :class:`Robot`, reading limits and friction from it."""
+    if model.nv == 0:
+        raise ModelError(f"{source}: the model has no actuated joint")
+    names: list[str] = []
+    continuous: list[bool] = []
+    lower: list[float] = []
+    upper: list[float] = []
+    for jid in range(1, model.njoints):
+        jm = model.joints[jid]
+        jname = model.names[jid]
+        ok, cont = _joint_is_supported(jm)
+        if not ok:
+            kind = jm.shortname()
+            if "FreeFlyer" in kind:
+                raise ModelError(
+                    f"{source}: joint {jname!r} is a floating base ({kind}); boundtrack controls "
+                    "fixed-base arms only: load the URDF without a free-flyer root joint"
+                )
+            raise ModelError(
+                f"{source}: joint {jname!r} has {jm.nv} velocity coordinates ({kind}); boundtrack "
+                "supports 1-DOF joints (revolute, continuous, prismatic); lock it or change its type"
+            )
+        names.append(jname)
+        continuous.append(cont)
+        iq = jm.idx_q
+        lower.append(-np.inf if cont else float(model.lowerPositionLimit[iq]))
+        upper.append(np.inf if cont else float(model.upperPositionLimit[iq]))
+    limits = model.upperEffortLimit if hasattr(model, "upperEffortLimit") else model.effortLimit
+    effort_urdf = np.array(limits, dtype=float)
+    if effort_limit is None:
+        ok = np.isfinite(effort_urdf) & (effort_urdf > 0)
+        bad = [names[i] for i in range(model.nv) if not ok[i]]
+        if bad:
+            raise ModelError(
+                f"{source}: joint(s) {', '.join(bad)} have no positive <limit effort> [N.m]; add it "
+                "to the URDF or pass effort_limit=... (TOML: robot.effort_limit)"
+            )
+        effort = effort_urdf.copy()
+    else:
+        effort = _as_joint_vector(effort_limit, names, "effort limit tau_M", "N.m")
+    if friction is None:
+        fric = np.array(model.damping, dtype=float).copy()
+        _as_joint_vector(fric, names, "<dynamics damping>", "N.m.s/rad", positive=False)
+    else:
+        fric = _as_joint_vector(friction, names, "viscous friction F_v", "N.m.s/rad", positive=False)
+    vel = np.array(model.velocityLimit, dtype=float).copy()
+    vel[~(vel > 0)] = np.inf  # a zero velocity limit in URDF means "not given"
+    robot = Robot(
+        model=model,
+        name=name,
+        source=source,
+        effort_limit=effort,
+        friction=fric,
+        joint_names=names,
+        lower=np.array(lower),
+        upper=np.array(upper),
+        velocity_limit=vel,
+        continuous=np.array(continuous, dtype=bool),
+        visual_model=visual_model,
+        package_dirs=list(package_dirs or []),
+        locked_joints=dict(locked_joints or {}),
+    )
+    if callable(validate):
+        validate(robot)
+    return robot
+
+
+def load_robot(
+    name_or_path: str | os.PathLike[str],
+    **kwargs: object,
+) -> Robot:
+    """Load a robot from a URDF path or a known name (``direct_drive_2dof``, ...).
+
+    Keyword arguments are those of :func:`load_urdf`.
+    """
+    from .catalog import resolve
+
+    return resolve(name_or_path, **kwargs)
