@@ -34,7 +34,7 @@ def validate_urdf_file(path: Path) -> ET.Element:
         raise ModelError(f"{path}: broken XML at line {exc.position[0]}: {exc}") from exc
     if root.tag != "robot":
         raise ModelError(f"{path}: the root element is <{root.tag}>, a URDF needs <robot>")
-    for joint in root.iter("joint"):
+    for joint in root.findall("joint"):
         jname = joint.get("name", "?")
         jtype = joint.get("type")
         if jtype not in _SUPPORTED_TYPES:
@@ -73,7 +73,7 @@ def validate_urdf_file(path: Path) -> ET.Element:
                     f"{path}: joint {jname!r}: lower limit {vals['lower']} > upper limit "
                     f"{vals['upper']}; swap them"
                 )
-    for link in root.iter("link"):
+    for link in root.findall("link"):
         lname = link.get("name", "?")
         inertial = link.find("inertial")
         if inertial is None:
