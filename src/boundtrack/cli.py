@@ -34,11 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Bounded-input trajectory tracking for robot arms (Liu & Zhu 2009, Eq. (14)).",
     )
     parser.add_argument("--version", action="version", version=f"boundtrack {__version__}")
-    parser.add_argument(
-        "--debug", action="store_true", help="show full tracebacks on errors"
-    )
+    parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, module in COMMANDS.items():
+    for module in COMMANDS.values():
         try:
             mod = importlib.import_module(f".commands.{module}", __package__)
         except ModuleNotFoundError as exc:

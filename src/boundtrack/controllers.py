@@ -49,7 +49,9 @@ def _joint_vector(name: str, value: object, joints: list[str]) -> np.ndarray:
     if isinstance(value, dict):
         unknown = sorted(set(value) - set(joints))
         if unknown:
-            raise GainError(name, f"unknown joint(s) {', '.join(unknown)}; joints: {', '.join(joints)}")
+            raise GainError(
+                name, f"unknown joint(s) {', '.join(unknown)}; joints: {', '.join(joints)}"
+            )
         missing = [j for j in joints if j not in value]
         if missing:
             raise GainError(name, f"no value for joint(s) {', '.join(missing)}")
@@ -100,9 +102,15 @@ class Gains:
             lower, strict = (1.0, False) if key in ("ke", "kxi") else (0.0, True)
             for j, x in zip(joints, arr):
                 if not np.isfinite(x):
-                    raise GainError(key, f"{meaning} is {x}; it must be a finite number [{unit}]", j)
+                    raise GainError(
+                        key, f"{meaning} is {x}; it must be a finite number [{unit}]", j
+                    )
                 if (x <= lower) if strict else (x < lower):
-                    need = f"> {lower:g}" if strict else f">= {lower:g} (sigma >= 1, the paper's condition)"
+                    need = (
+                        f"> {lower:g}"
+                        if strict
+                        else f">= {lower:g} (sigma >= 1, the paper's condition)"
+                    )
                     raise GainError(key, f"{meaning} is {x:g} {unit}; it must be {need}", j)
         return cls(joint_names=list(joints), **vals)
 
@@ -132,7 +140,9 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         ControllerSpec("liu_zhu", "atan", False, "Eq. (38)", "arctan with error gains K_e, K_xi"),
         ControllerSpec("msc", "atan", True, "Eq. (40)", "arctan, K_e = K_xi = I (M-S-C's)"),
         ControllerSpec("loria_ortega", "linear", True, "Eq. (39)", "linear PD+, unbounded (L-O's)"),
-        ControllerSpec("loria_nijmeijer", "tanh", True, "Loria & Nijmeijer (1998)", "tanh, sigma = 1"),
+        ControllerSpec(
+            "loria_nijmeijer", "tanh", True, "Loria & Nijmeijer (1998)", "tanh, sigma = 1"
+        ),
         ControllerSpec(
             "moreno_valenzuela", "tanh", False, "Moreno-Valenzuela et al. (2008b)", "tanh(sigma x)"
         ),
@@ -151,7 +161,11 @@ class TrackingController:
     """Eq. (14) for one robot: feedforward by RNEA plus saturated feedback on e and xi."""
 
     def __init__(
-        self, robot: Robot, gains: Gains, saturation: str | Saturation = "atan", name: str = "custom"
+        self,
+        robot: Robot,
+        gains: Gains,
+        saturation: str | Saturation = "atan",
+        name: str = "custom",
     ) -> None:
         if gains.joint_names and gains.joint_names != robot.joint_names:
             raise GainError(

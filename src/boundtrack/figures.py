@@ -67,8 +67,9 @@ def _two_joint_plot(title: str, ylabel: str):  # type: ignore[no-untyped-def]
 
 def fig2(fig2_runs: dict[tuple[float, float], Run], path: Path) -> Path:
     """Fig. 2: liu_zhu's tracking errors for K_e = K_xi = diag{2,1}, diag{3,2}, diag{5,1.5}."""
-    fig, axes = _two_joint_plot("Fig. 2  Tracking errors for three error-gain matrices "
-                                "(K_e = K_xi)", "e [deg]")
+    fig, axes = _two_joint_plot(
+        "Fig. 2  Tracking errors for three error-gain matrices (K_e = K_xi)", "e [deg]"
+    )
     for eg in FIG2_ERROR_GAINS:
         run = fig2_runs[eg]
         for j, ax in enumerate(axes):
@@ -80,8 +81,9 @@ def fig2(fig2_runs: dict[tuple[float, float], Run], path: Path) -> Path:
 
 def fig3(run: Run, path: Path) -> Path:
     """Fig. 3: trajectory tracking of the proposed controller, q and q_d per joint."""
-    fig, axes = _two_joint_plot("Fig. 3  Trajectory tracking, proposed controller "
-                                "(K_e = K_xi = diag{3, 2})", "angle [deg]")
+    fig, axes = _two_joint_plot(
+        "Fig. 3  Trajectory tracking, proposed controller (K_e = K_xi = diag{3, 2})", "angle [deg]"
+    )
     for j, ax in enumerate(axes):
         ax.plot(run.t, np.rad2deg(run.q_des[:, j]), "k--", lw=1.2, label="desired q_d")
         ax.plot(run.t, np.rad2deg(run.q[:, j]), color=COLORS["liu_zhu"], lw=1.1, label="actual q")
@@ -94,8 +96,13 @@ def fig4(runs: dict[str, Run], path: Path) -> Path:
     fig, axes = _two_joint_plot("Fig. 4  Comparison of tracking errors", "e [deg]")
     for name, run in runs.items():
         for j, ax in enumerate(axes):
-            ax.plot(run.t, np.rad2deg(run.e[:, j]), color=COLORS.get(name), lw=1.0,
-                    label=LABELS.get(name, name))
+            ax.plot(
+                run.t,
+                np.rad2deg(run.e[:, j]),
+                color=COLORS.get(name),
+                lw=1.0,
+                label=LABELS.get(name, name),
+            )
     for ax in axes:
         ax.legend()
     return _save(fig, path)
@@ -107,16 +114,22 @@ def fig5(runs: dict[str, Run], path: Path, effort_limit: np.ndarray) -> Path:
     The right column zooms into the first 50 ms, where L-O's transient is.
     """
     plt = _plt()
-    fig, axes = plt.subplots(2, 2, figsize=(10.5, 6.4), sharex="col",
-                             gridspec_kw={"width_ratios": [2.2, 1]})
+    fig, axes = plt.subplots(
+        2, 2, figsize=(10.5, 6.4), sharex="col", gridspec_kw={"width_ratios": [2.2, 1]}
+    )
     fig.suptitle("Fig. 5  Comparison of torque inputs (right: the first 50 ms)")
     for j in range(2):
         lim = float(effort_limit[j])
         for k, ax in enumerate(axes[j]):
             for name, run in runs.items():
                 sel = slice(None) if k == 0 else run.t <= 0.05
-                ax.plot(run.t[sel], run.tau[sel, j], color=COLORS.get(name), lw=1.0,
-                        label=LABELS.get(name, name))
+                ax.plot(
+                    run.t[sel],
+                    run.tau[sel, j],
+                    color=COLORS.get(name),
+                    lw=1.0,
+                    label=LABELS.get(name, name),
+                )
             ax.axhline(lim, color="k", ls=":", lw=1.0, label=f"+-tau_{j + 1}M = {lim:g} N.m")
             ax.axhline(-lim, color="k", ls=":", lw=1.0)
             ax.grid(alpha=0.3)

@@ -37,7 +37,10 @@ class LinearFilter:
         return self.u * xi
 
     def initial_state(self, e0: np.ndarray, mode: str | np.ndarray = "zero") -> np.ndarray:
-        """r(0): ``"zero"`` (r = 0, xi(0) = U e(0), the paper's), ``"steady"`` (xi(0) = 0) or a vector."""
+        """r(0) [rad/s]: ``"zero"`` (xi(0) = U e(0), the paper's), ``"steady"`` (xi(0) = 0).
+
+        A vector gives r(0) directly.
+        """
         if isinstance(mode, str):
             if mode == "zero":
                 return np.zeros_like(e0, dtype=float)

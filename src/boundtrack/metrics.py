@@ -4,11 +4,12 @@ How each is read from the signals (the run's uniform output grid, 1 kHz by defau
 
 - ``rms(run)``: Eq. (41), sqrt((1/T) int_0^T e_i(t)^2 dt) per joint, and ``rms_norm(run)``:
   Eq. (42) with ||e||^2 summed over joints. The integral is the trapezoidal rule on the grid [rad].
-- ``adjusting_time(run, band)``: the paper's "period from the start to the moment the tracking error
-  e_i just falls into the area of +-0.02 deg". It is read as a settling time: the first grid time
-  after which |e_i| stays within the band until the end of the run [s]. (Reading "just falls into" as
-  the first entry instead gives times near the first zero crossing, under 2 s for every controller,
-  which does not match Table 2's 4.1-8.2 s.) ``nan`` when the error is outside the band at the end.
+- ``adjusting_time(run, band)``: the paper's "period from the start to the moment the tracking
+  error e_i just falls into the area of +-0.02 deg". It is read as a settling time: the first grid
+  time after which |e_i| stays within the band until the end of the run [s]. (Reading "just falls
+  into" as the first entry instead gives times near the first zero crossing, under 2 s for every
+  controller, which does not match Table 2's 4.1-8.2 s.) ``nan`` when the error is outside the
+  band at the end.
 - ``overshoot(run)``: the largest error of the opposite sign to e_i(0) after e_i first crosses zero
   [rad], i.e. how far the joint passes beyond the desired trajectory after the initial offset is
   taken up. 0 when e_i never changes sign.
@@ -57,7 +58,7 @@ def adjusting_time(run: Run, band: float = PAPER_BAND) -> np.ndarray:
 
 
 def overshoot(run: Run) -> np.ndarray:
-    """Per joint, the largest error of opposite sign to e_i(0) after the first zero crossing [rad]."""
+    """Per joint, the largest error of sign opposite to e_i(0) after it first crosses 0 [rad]."""
     out = np.zeros(run.dof)
     for i in range(run.dof):
         e = run.e[:, i]
@@ -89,8 +90,10 @@ class Metrics:
 
     def table(self, joint_names: list[str]) -> str:
         """Per-joint text table in the units users read (deg for angles)."""
-        head = f"{'joint':<16}{'adjust [s]':>11}{'overshoot [deg]':>17}{'RMS [deg]':>11}" \
-               f"{'peak |tau| [N.m]':>18}{'final e [deg]':>15}"
+        head = (
+            f"{'joint':<16}{'adjust [s]':>11}{'overshoot [deg]':>17}{'RMS [deg]':>11}"
+            f"{'peak |tau| [N.m]':>18}{'final e [deg]':>15}"
+        )
         rows = [head]
         for i, j in enumerate(joint_names):
             rows.append(

@@ -41,7 +41,7 @@ def table2_markdown(rows: dict[str, dict[str, float]], duration: float) -> str:
         "Liu & Zhu (2009). Units: adjusting time s, overshoot and RMS deg, peak torque N.m. "
         f"Rows differing by more than {FLAG_ABOVE:.0%} from the paper are flagged **differs**; "
         "the peak torques are compared with the text's approximate figures (\"about 80 and 5 "
-        "N.m\", \"about 45 N.m\").",
+        'N.m", "about 45 N.m").',
         "",
         "| controller | figure | boundtrack | paper | relative difference | |",
         "|---|---|---:|---:|---:|---|",

@@ -63,8 +63,7 @@ class Run:
         target = Path(path)
         if target.suffix != ".npz":
             raise InputError(f"{target}: a run is saved as .npz; use a name ending in .npz")
-        meta = dict(self.metadata, success=self.success, message=self.message,
-                    units=RUN_ARRAYS)
+        meta = dict(self.metadata, success=self.success, message=self.message, units=RUN_ARRAYS)
         arrays = {k: getattr(self, k) for k in RUN_ARRAYS}
         with atomic_path(target) as tmp:
             with open(tmp, "wb") as fh:
@@ -81,7 +80,9 @@ def load_run(path: str | os.PathLike[str]) -> Run:
         with np.load(p, allow_pickle=False) as z:
             missing = [k for k in ("t", "q", "q_des", "e", "xi", "tau", "metadata") if k not in z]
             if missing:
-                raise InputError(f"{p}: not a boundtrack run (missing arrays: {', '.join(missing)})")
+                raise InputError(
+                    f"{p}: not a boundtrack run (missing arrays: {', '.join(missing)})"
+                )
             arrays = {k: np.array(z[k]) for k in RUN_ARRAYS if k in z}
             meta = json.loads(str(z["metadata"]))
     except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:

@@ -48,7 +48,8 @@ def _tanh(x: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 
 def _tanh_d(x: np.ndarray, s: np.ndarray) -> np.ndarray:
-    return s / np.cosh(s * x) ** 2
+    w = np.exp(-2.0 * np.abs(s * x))  # sech^2 u = 4 w / (1 + w)^2, no overflow
+    return 4.0 * s * w / (1.0 + w) ** 2
 
 
 def _linear(x: np.ndarray, s: np.ndarray) -> np.ndarray:

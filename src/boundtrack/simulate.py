@@ -1,12 +1,13 @@
 """Closed-loop simulation of Eq. (1) under Eq. (14) and the filter of Eqs. (11)-(12).
 
 The state is y = [q, q̇, rho] in joint coordinates ([rad], [rad/s], [rad]) with rho = U^-1 r, the
-filter state of Eq. (11) scaled to radians: then xi = U (e - rho) and rho' = xi. The scaling matters:
-r ~ U e is 500x larger than the angles, and an absolute tolerance on r would demand e to 1e-3 of the
-tolerance on q. The filter pole at -mu_i (-500 1/s in the paper) makes the loop mildly stiff, so
-continuous time is integrated by LSODA (scipy; Adams/BDF with automatic stiffness switching, rtol
-1e-9, atol 1e-11 by default) stepped one step at a time: a diverging run stops at once with the data
-up to there. Outputs are read from the integrator's dense output on a uniform grid (1 kHz default).
+filter state of Eq. (11) scaled to radians: then xi = U (e - rho) and rho' = xi. The scaling
+matters: r ~ U e is 500x larger than the angles, and an absolute tolerance on r would demand e to
+1e-3 of the tolerance on q. The filter pole at -mu_i (-500 1/s in the paper) makes the loop mildly
+stiff, so continuous time is integrated by LSODA (scipy; Adams/BDF with automatic stiffness
+switching, rtol 1e-9, atol 1e-11 by default) stepped one step at a time: a diverging run stops at
+once with the data up to there. Outputs are read from the integrator's dense output on a uniform
+grid (1 kHz default).
 """
 
 from __future__ import annotations
@@ -90,8 +91,10 @@ class ClosedLoop:
             e = qd - theta
         xi = self.u * (e - rho)
         ff = np.array(
-            [feedforward(robot, robot.configuration(th), a, b)
-             for th, a, b in zip(theta, qd_dot, qd_ddot)]
+            [
+                feedforward(robot, robot.configuration(th), a, b)
+                for th, a, b in zip(theta, qd_dot, qd_ddot)
+            ]
         ).reshape(theta.shape)
         tau = ff + ctrl.feedback(e, xi)
         if self.clip:
@@ -180,8 +183,19 @@ def simulate(
             k = j
         if progress is not None:
             progress(solver.t)
-    run = _collect(loop, t_out[:k], y_out[:k], metadata, duration, clip, filter_init, tolerances,
-                   method, theta0, vel0)
+    run = _collect(
+        loop,
+        t_out[:k],
+        y_out[:k],
+        metadata,
+        duration,
+        clip,
+        filter_init,
+        tolerances,
+        method,
+        theta0,
+        vel0,
+    )
     if failure:
         run.success, run.message = False, failure
         raise SimulationError(failure, time=float(solver.t), run=run)
@@ -216,7 +230,9 @@ def _collect(
         "duration": duration,
         "q0": q0.tolist(),
         "v0": v0.tolist(),
-        "filter_init": filter_init if isinstance(filter_init, str) else np.asarray(filter_init).tolist(),
+        "filter_init": filter_init
+        if isinstance(filter_init, str)
+        else np.asarray(filter_init).tolist(),
         "clip": clip,
         "mode": "continuous",
         "integrator": {"method": method, "rtol": tol.rtol, "atol": tol.atol},
@@ -224,6 +240,13 @@ def _collect(
     }
     meta.update(metadata or {})
     return Run(
-        t=t, q=y[:, :n], v=y[:, n : 2 * n], q_des=cols[0], qd_des=cols[1], e=cols[2], xi=cols[3],
-        tau=cols[4], metadata=meta,
+        t=t,
+        q=y[:, :n],
+        v=y[:, n : 2 * n],
+        q_des=cols[0],
+        qd_des=cols[1],
+        e=cols[2],
+        xi=cols[3],
+        tau=cols[4],
+        metadata=meta,
     )

@@ -13,13 +13,24 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         description="Run the 2-DOF study of Liu & Zhu (2009) as printed and write table2.csv, "
         "table2.md, fig1.png ... fig5.png and runs/<controller>.npz.",
     )
-    p.add_argument("--out", type=Path, default=Path("results/paper_2dof"),
-                   help="output folder (default: results/paper_2dof)")
-    p.add_argument("--duration", type=float, default=None,
-                   help="simulated time T [s] (default: the paper's 10 s)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/paper_2dof"),
+        help="output folder (default: results/paper_2dof)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated time T [s] (default: the paper's 10 s)",
+    )
     p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
-    p.add_argument("--view", action="store_true",
-                   help="open the proposed controller's run in the browser viewer when done")
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="open the proposed controller's run in the browser viewer when done",
+    )
     p.set_defaults(func=run)
 
 
@@ -34,12 +45,14 @@ def run(args: argparse.Namespace) -> int:
     duration = paper.DURATION if args.duration is None else float(args.duration)
     if not (duration > 0):
         raise InputError(f"--duration must be a positive number of seconds, got {args.duration}")
-    n_runs = len(paper.CONTROLLERS) + sum(
-        eg != paper.ERROR_GAINS for eg in paper.FIG2_ERROR_GAINS
+    n_runs = len(paper.CONTROLLERS) + sum(eg != paper.ERROR_GAINS for eg in paper.FIG2_ERROR_GAINS)
+    bar = tqdm(
+        total=round(n_runs * duration, 3),
+        unit="sim s",
+        disable=args.no_progress,
+        mininterval=0.25,
+        bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} simulated s [{elapsed}<{remaining}]",
     )
-    bar = tqdm(total=round(n_runs * duration, 3), unit="sim s", disable=args.no_progress,
-               mininterval=0.25,
-               bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} simulated s [{elapsed}<{remaining}]")
     state: dict[str, object] = {"label": None, "done": 0.0, "t": 0.0}
 
     def progress(label: str, t: float) -> None:
@@ -60,8 +73,10 @@ def run(args: argparse.Namespace) -> int:
     for name, r in study.runs.items():
         written.append(r.save(out / "runs" / f"{name}.npz"))
     print(side_by_side(rows))
-    print(f"\nwrote {len(written)} files to {out}/: " + ", ".join(
-        str(p.relative_to(out)) for p in written))
+    print(
+        f"\nwrote {len(written)} files to {out}/: "
+        + ", ".join(str(p.relative_to(out)) for p in written)
+    )
     if args.view:
         from ..viewer import show_run
 

@@ -1,0 +1,55 @@
+"""The linear filter of Eqs. (11)-(13)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import boundtrack as bt
+
+
+def test_xi_tends_to_edot_for_smooth_e():
+    """xi' = U (e' - xi): after the transient xi follows e' with a lag of order e''/U."""
+    U = np.array([500.0, 200.0])
+    filt = bt.LinearFilter(U)
+    e = lambda t: np.array([np.sin(2 * t), 0.3 * np.cos(t)])  # noqa: E731
+    edot = lambda t: np.array([2 * np.cos(2 * t), -0.3 * np.sin(t)])  # noqa: E731
+    r0 = filt.initial_state(e(0.0), "zero")
+    sol = solve_ivp(
+        lambda t, r: filt.derivative(filt.output(e(t), r)),
+        (0, 2),
+        r0,
+        rtol=1e-10,
+        atol=1e-12,
+        dense_output=True,
+        method="Radau",
+    )
+    for t in np.linspace(0.2, 2, 10):
+        xi = filt.output(e(t), sol.sol(t))
+        # lag bound |e''| / mu: 4/500 and 0.3/200
+        assert np.all(np.abs(xi - edot(t)) <= np.array([4 / 500, 0.3 / 200]) * 1.01)
+
+
+def test_initial_states():
+    filt = bt.LinearFilter(np.array([500.0, 500.0]))
+    e0 = np.deg2rad([5.0, 10.0])
+    np.testing.assert_array_equal(filt.initial_state(e0, "zero"), [0, 0])
+    np.testing.assert_allclose(filt.output(e0, filt.initial_state(e0, "zero")), 500 * e0)
+    np.testing.assert_allclose(filt.output(e0, filt.initial_state(e0, "steady")), 0, atol=1e-15)
+    with pytest.raises(bt.InputError, match="zero, steady"):
+        filt.initial_state(e0, "warm")
+
+
+def test_discrete_step_is_exact_for_held_error():
+    filt = bt.LinearFilter(np.array([500.0, 30.0]))
+    r, e, h = np.array([1.0, -2.0]), np.array([0.01, 0.2]), 1e-3
+    sol = solve_ivp(
+        lambda t, rr: filt.derivative(filt.output(e, rr)),
+        (0, h),
+        r,
+        rtol=1e-12,
+        atol=1e-14,
+        method="Radau",
+    )
+    np.testing.assert_allclose(filt.discrete_step(r, e, h), sol.y[:, -1], rtol=1e-8)

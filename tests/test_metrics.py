@@ -1,0 +1,58 @@
+"""Each metric on signals with known answers."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from boundtrack import metrics
+from boundtrack.run import Run
+
+
+def _run(t, e, tau=None):
+    z = np.zeros_like(e)
+    return Run(
+        t=t,
+        q=z,
+        v=z,
+        q_des=e,
+        qd_des=z,
+        e=e,
+        xi=z,
+        tau=np.zeros_like(e) if tau is None else tau,
+        metadata={},
+    )
+
+
+def test_rms_of_a_sine_and_a_constant():
+    t = np.linspace(0, 10, 100001)
+    e = np.stack([np.sin(2 * np.pi * t), np.full_like(t, 0.5)], axis=1)
+    run = _run(t, e)
+    np.testing.assert_allclose(metrics.rms(run), [1 / np.sqrt(2), 0.5], rtol=1e-8)
+    np.testing.assert_allclose(metrics.rms_norm(run), np.sqrt(0.5 + 0.25), rtol=1e-8)
+
+
+def test_adjusting_time_is_the_last_exit_from_the_band():
+    t = np.linspace(0, 10, 10001)
+    e = np.stack([np.exp(-t), np.where(t < 3, 1.0, 0.0)], axis=1)
+    band = 0.01
+    at = metrics.adjusting_time(_run(t, e), band)
+    assert abs(at[0] - np.log(1 / band)) <= 1e-3
+    assert abs(at[1] - 3.0) <= 1e-3
+    # still outside at the end -> nan
+    assert np.isnan(metrics.adjusting_time(_run(t, np.ones((t.size, 1))), band)[0])
+
+
+def test_overshoot_is_the_opposite_sign_peak_after_crossing():
+    t = np.linspace(0, 10, 10001)
+    e1 = np.exp(-t) * np.cos(2 * t)  # starts at +1; most negative value after crossing
+    e2 = np.exp(-t)  # never crosses
+    run = _run(t, np.stack([e1, e2], axis=1))
+    ov = metrics.overshoot(run)
+    assert abs(ov[0] - np.max(-e1)) < 1e-12 and ov[0] > 0
+    assert ov[1] == 0.0
+
+
+def test_peak_torque():
+    t = np.linspace(0, 1, 11)
+    tau = np.stack([np.linspace(-5, 3, 11), np.linspace(1, 2, 11)], axis=1)
+    np.testing.assert_array_equal(metrics.peak_torque(_run(t, np.zeros((11, 2)), tau)), [5, 2])

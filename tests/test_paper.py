@@ -1,0 +1,85 @@
+"""The paper's study: Table 2 within tolerance, converged, and the CLI end to end."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import boundtrack as bt
+from boundtrack import cli, paper
+from boundtrack.paper import PAPER_TABLE2
+
+
+@pytest.fixture(scope="module")
+def rows():
+    return {c: paper.table2_row(paper.run_paper(c)) for c in paper.CONTROLLERS}
+
+
+@pytest.mark.parametrize(
+    "controller,cols",
+    [
+        ("liu_zhu", ("rms_1", "rms_2", "rms_norm")),
+        ("msc", ("rms_1", "rms_2", "rms_norm")),
+        ("loria_ortega", ("rms_1",)),
+    ],
+)
+def test_rms_within_3_percent_of_table2(rows, controller, cols):
+    for col in cols:
+        ref = PAPER_TABLE2[controller][col]
+        assert abs(rows[controller][col] - ref) / ref < 0.03, (
+            controller,
+            col,
+            rows[controller][col],
+        )
+
+
+def test_peak_torques(rows):
+    for c in ("liu_zhu", "msc"):
+        assert rows[c]["peak_tau_1"] < 120 and rows[c]["peak_tau_2"] < 20
+        assert abs(rows[c]["peak_tau_1"] - 80) < 5 and abs(rows[c]["peak_tau_2"] - 5) < 1
+    # L-O's unbounded transient on joint 2 breaks tau_2M, about 45 N.m
+    assert 40 < rows["loria_ortega"]["peak_tau_2"] < 50
+
+
+def test_converged_tighter_tolerance_changes_rms_by_less_than_0_1_percent(rows):
+    tight = bt.Tolerances(rtol=1e-10, atol=1e-12)
+    for c in paper.CONTROLLERS:
+        r2 = paper.table2_row(paper.run_paper(c, tolerances=tight))
+        for col in ("rms_1", "rms_2", "rms_norm"):
+            assert abs(r2[col] - rows[c][col]) / rows[c][col] < 1e-3
+
+
+def test_cli_end_to_end_short_horizon(tmp_path, capsys):
+    out = tmp_path / "paper"
+    assert cli.main(["reproduce", "--out", str(out), "--duration", "0.5", "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert "rms_norm" in printed and "boundtrack / paper" in printed
+    csv = (out / "table2.csv").read_text().splitlines()
+    assert csv[0] == (
+        "controller,adjust_1,adjust_2,overshoot_1,overshoot_2,rms_1,rms_2,"
+        "rms_norm,peak_tau_1,peak_tau_2"
+    )
+    assert [line.split(",")[0] for line in csv[1:]] == ["liu_zhu", "msc", "loria_ortega"]
+    md = (out / "table2.md").read_text()
+    assert "| liu_zhu | rms_1 [deg] |" in md
+    for k in range(1, 6):
+        png = out / f"fig{k}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for c in paper.CONTROLLERS:
+        run = bt.load_run(out / "runs" / f"{c}.npz")
+        assert run.t[-1] == pytest.approx(0.5)
+        assert run.metadata["controller"]["name"] == c
+        assert run.metadata["robot"] == "direct_drive_2dof"
+        assert run.metadata["boundtrack_version"] == bt.__version__
+        assert "trajectory" in run.metadata and "gains" in run.metadata["controller"]
+        json.dumps(run.metadata)
+        np.testing.assert_allclose(run.e, run.q_des - run.q, atol=1e-15)
+    assert not list(out.rglob(".*"))  # no temporary files left behind
+
+
+def test_cli_rejects_bad_duration(tmp_path, capsys):
+    assert cli.main(["reproduce", "--out", str(tmp_path), "--duration", "-1"]) == 2
+    err = capsys.readouterr().err
+    assert "--duration" in err and "Traceback" not in err
