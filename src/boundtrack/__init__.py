@@ -2,6 +2,7 @@
 
 __version__ = "0.1.0"
 
+from . import metrics  # noqa: E402
 from .controllers import CONTROLLERS, Gains, TrackingController, make_controller  # noqa: E402
 from .errors import (  # noqa: E402
     BoundtrackError,
@@ -48,6 +49,7 @@ __all__ = [
     "load_run",
     "load_urdf",
     "make_controller",
+    "metrics",
     "model_path",
     "paper_trajectory",
     "register_saturation",
