@@ -189,14 +189,11 @@ def load_urdf(
     package_dirs:
         Folders searched for ``package://`` mesh paths (only used when ``load_visuals``).
     """
-    from .validate import validate_model, validate_urdf_file
+    from .validate import build_model, validate_model, validate_urdf_file
 
     p = Path(path)
     validate_urdf_file(p)
-    try:
-        model = pin.buildModelFromUrdf(str(p))
-    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its parser text
-        raise ModelError(f"{p}: Pinocchio could not build a model: {exc}") from exc
+    model = build_model(p)  # Pinocchio's parser, its C++ messages turned into a ModelError
     visual = None
     dirs = [str(d) for d in (package_dirs or [])]
     if load_visuals:
