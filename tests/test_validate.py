@@ -1,0 +1,489 @@
+"""Model validation: every impossible or malformed robot description is rejected by name.
+
+Each case mutates the shipped 2-DOF URDF in one way and checks the message names the link or joint
+at fault and says what is wrong (docs/bad_inputs.md lists these cases with what the user sees).
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import boundtrack as bt
+from boundtrack.robot import robot_from_model
+from boundtrack.validate import build_model, validate_model, validate_urdf_file
+
+SHIPPED = bt.model_path("direct_drive_2dof")
+
+
+def _tree() -> ET.ElementTree:
+    return ET.parse(SHIPPED)
+
+
+def _joint(root: ET.Element, name: str) -> ET.Element:
+    return next(j for j in root.findall("joint") if j.get("name") == name)
+
+
+def _link(root: ET.Element, name: str) -> ET.Element:
+    return next(j for j in root.findall("link") if j.get("name") == name)
+
+
+def _set(path: str, **attrs: str) -> Callable[[ET.Element], None]:
+    """A mutation setting attributes of the element at ``path`` ("joint:joint2/limit")."""
+
+    def mutate(root: ET.Element) -> None:
+        kind, _, rest = path.partition(":")
+        name, _, sub = rest.partition("/")
+        elem = _joint(root, name) if kind == "joint" else _link(root, name)
+        for part in filter(None, sub.split("/")):
+            elem = elem.find(part)  # type: ignore[assignment]
+        for k, v in attrs.items():
+            if v is None:
+                elem.attrib.pop(k, None)
+            else:
+                elem.set(k, v)
+
+    return mutate
+
+
+def _remove(path: str) -> Callable[[ET.Element], None]:
+    """A mutation removing the child element at ``path`` ("joint:joint2/limit")."""
+
+    def mutate(root: ET.Element) -> None:
+        kind, _, rest = path.partition(":")
+        name, _, sub = rest.partition("/")
+        elem = _joint(root, name) if kind == "joint" else _link(root, name)
+        parts = sub.split("/")
+        for part in parts[:-1]:
+            elem = elem.find(part)  # type: ignore[assignment]
+        elem.remove(elem.find(parts[-1]))  # type: ignore[arg-type]
+
+    return mutate
+
+
+def _append(xml: str) -> Callable[[ET.Element], None]:
+    def mutate(root: ET.Element) -> None:
+        root.append(ET.fromstring(xml))
+
+    return mutate
+
+
+def _write(tmp_path: Path, mutate: Callable[[ET.Element], None], name: str = "arm.urdf") -> Path:
+    tree = _tree()
+    mutate(tree.getroot())
+    path = tmp_path / name
+    tree.write(path)
+    return path
+
+
+_ZERO_INERTIA = dict(ixx="0", iyy="0", izz="0")
+
+#: id -> (mutation, substrings the message must contain)
+BAD_URDFS: dict[str, tuple[Callable[[ET.Element], None], tuple[str, ...]]] = {
+    "negative_mass": (_set("link:link2/inertial/mass", value="-2"), ("link 'link2'", "negative")),
+    "nan_mass": (_set("link:link2/inertial/mass", value="nan"), ("link 'link2'", "not finite")),
+    "text_mass": (_set("link:link2/inertial/mass", value="two"), ("link 'link2'", "not a number")),
+    "no_mass": (_remove("link:link2/inertial/mass"), ("link 'link2'", "no <mass")),
+    "no_inertia": (_remove("link:link2/inertial/inertia"), ("link 'link2'", "no <inertia")),
+    "zero_mass_with_inertia": (
+        _set("link:link2/inertial/mass", value="0"),
+        ("link 'link2'", "mass 0 kg with a non-zero rotational inertia"),
+    ),
+    "inertia_not_positive": (
+        _set("link:link2/inertial/inertia", izz="-0.01"),
+        ("link 'link2'", "not positive semi-definite"),
+    ),
+    "inertia_off_diagonal_too_large": (
+        _set("link:link1/inertial/inertia", ixy="2.0"),
+        ("link 'link1'", "not positive semi-definite"),
+    ),
+    "inertia_triangle_inequality": (
+        _set("link:link2/inertial/inertia", ixx="0.01", iyy="0.01", izz="0.5"),
+        ("link 'link2'", "triangle inequality"),
+    ),
+    "inertia_infinite": (
+        _set("link:link2/inertial/inertia", izz="inf"),
+        ("link 'link2'", "<inertia izz>", "not finite"),
+    ),
+    "inertial_origin_nan": (
+        _set("link:link2/inertial/origin", xyz="0 0 nan"),
+        ("link 'link2'", "<inertial><origin xyz>", "not finite"),
+    ),
+    "zero_axis": (_set("joint:joint2/axis", xyz="0 0 0"), ("joint 'joint2'", "zero vector")),
+    "axis_two_numbers": (_set("joint:joint2/axis", xyz="0 1"), ("joint 'joint2'", "expected 3")),
+    "axis_nan": (_set("joint:joint1/axis", xyz="0 nan 0"), ("joint 'joint1'", "not finite")),
+    "lower_above_upper": (
+        _set("joint:joint2/limit", lower="1", upper="-1"),
+        ("joint 'joint2'", "lower limit 1 > upper limit -1", "swap"),
+    ),
+    "empty_range": (
+        _set("joint:joint2/limit", lower="0.5", upper="0.5"),
+        ("joint 'joint2'", "cannot move"),
+    ),
+    "no_lower_upper": (
+        _set("joint:joint2/limit", lower=None, upper=None),
+        ("joint 'joint2'", "[0, 0]", "cannot move"),
+    ),
+    "negative_effort": (_set("joint:joint2/limit", effort="-20"), ("joint 'joint2'", "negative")),
+    "effort_missing": (_set("joint:joint2/limit", effort=None), ("joint 'joint2'", "no effort=")),
+    "effort_nan": (_set("joint:joint2/limit", effort="nan"), ("joint 'joint2'", "not finite")),
+    "zero_effort": (
+        _set("joint:joint2/limit", effort="0"),
+        ("joint2", "no positive <limit effort>"),
+    ),
+    "velocity_missing": (_set("joint:joint1/limit", velocity=None), ("joint 'joint1'", "velocity")),
+    "negative_velocity": (
+        _set("joint:joint1/limit", velocity="-10"),
+        ("joint 'joint1'", "negative"),
+    ),
+    "no_limit_on_revolute": (
+        _remove("joint:joint2/limit"),
+        ("joint 'joint2'", "revolute joint needs <limit"),
+    ),
+    "negative_damping": (
+        _set("joint:joint2/dynamics", damping="-0.2"),
+        ("joint 'joint2'", "damping", ">= 0"),
+    ),
+    "text_damping": (_set("joint:joint2/dynamics", damping="abc"), ("joint 'joint2'", "damping")),
+    "joint_origin_nan": (
+        _set("joint:joint2/origin", xyz="0 0 nan"),
+        ("joint 'joint2'", "<origin xyz>", "not finite"),
+    ),
+    "unknown_joint_type": (_set("joint:joint1", type="hinge"), ("joint 'joint1'", "'hinge'")),
+    "missing_joint_type": (_set("joint:joint1", type=None), ("joint 'joint1'", "no type=")),
+    "undefined_child_link": (
+        _set("joint:tool_joint/child", link="nowhere"),
+        ("joint 'tool_joint'", "'nowhere' is not defined"),
+    ),
+    "no_parent": (_remove("joint:joint2/parent"), ("joint 'joint2'", "no <parent")),
+    "duplicate_link": (_append('<link name="tool"/>'), ("link 'tool'", "unique")),
+    "duplicate_joint": (
+        _append('<joint name="joint2" type="fixed"><parent link="tool"/><child link="x"/></joint>'),
+        ("joint 'joint2'", "unique"),
+    ),
+    "closed_chain": (
+        _append(
+            '<joint name="loop" type="fixed"><parent link="tool"/><child link="link1"/></joint>'
+        ),
+        ("joint 'loop'", "already the child of joint 'joint1'", "tree"),
+    ),
+    "two_roots": (_append('<link name="orphan"/>'), ("2 root links", "'orphan'")),
+    "mimic_unknown_joint": (
+        _append(
+            '<joint name="j3" type="revolute"><parent link="tool"/><child link="l3"/>'
+            '<limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="nope"/></joint>'
+        ),
+        ("joint 'j3'", "<mimic joint='nope'>"),
+    ),
+    # a leaf link with neither mass nor inertia: the mass matrix is singular
+    "massless_leaf": (
+        lambda root: [
+            _set("link:link2/inertial/mass", value="0")(root),
+            _set("link:link2/inertial/inertia", **_ZERO_INERTIA)(root),
+        ],
+        ("joint 'joint2' moves no mass or inertia", "singular"),
+    ),
+    "floating_joint": (_set("joint:joint1", type="floating"), ("joint1", "floating base")),
+    "planar_joint": (_set("joint:joint1", type="planar"), ("joint1", "1-DOF joints")),
+    "no_moving_joint": (
+        lambda root: [j.set("type", "fixed") for j in root.findall("joint")],
+        ("no actuated joint",),
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_URDFS))
+def test_bad_urdf_is_rejected(tmp_path, capfd, case):
+    mutate, expected = BAD_URDFS[case]
+    path = _write(tmp_path, mutate)
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(path)
+    msg = str(info.value)
+    for text in expected:
+        assert text in msg, f"{text!r} not in {msg!r}"
+    assert str(path) in msg or "joint" in msg  # names the file or the element
+    assert info.value.exit_status == 2
+    assert capfd.readouterr().err == ""  # nothing from the C++ parser reaches the terminal
+
+
+def test_each_problem_on_its_own_line(tmp_path):
+    def two_defects(root):
+        _set("link:link2/inertial/mass", value="-1")(root)
+        _set("joint:joint1/limit", lower="2", upper="1")(root)
+
+    with pytest.raises(bt.ModelError) as info:
+        validate_urdf_file(_write(tmp_path, two_defects))
+    lines = sorted(str(info.value).splitlines())
+    assert len(lines) == 2
+    assert "joint 'joint1'" in lines[0] and "swap" in lines[0]
+    assert "link 'link2'" in lines[1] and "negative" in lines[1]
+    # each line is self-contained: file and line number in the file
+    assert all(line.startswith(str(tmp_path / "arm.urdf")) and "(line " in line for line in lines)
+
+
+def test_the_line_number_points_at_the_element(tmp_path):
+    path = tmp_path / "arm.urdf"
+    path.write_text(SHIPPED.read_text().replace('<mass value="2.0"/>', '<mass value="-2"/>'))
+    with pytest.raises(bt.ModelError) as info:
+        validate_urdf_file(path)
+    line = int(str(info.value).split("(line ")[1].split(")")[0])
+    assert '<link name="link2">' in path.read_text().splitlines()[line - 1]
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("", "broken XML at line 1"),
+        ("<robot name='x'><link name='a'></robot>", "broken XML at line 1"),
+        ("\x00\x01 not xml", "broken XML"),
+        ("<sdf version='1.6'/>", "the root element is <sdf>, a URDF needs <robot>"),
+        ("<robot name='x'/>", "the <robot> has no <link>"),
+    ],
+    ids=["empty", "mismatched_tag", "binary", "not_urdf", "no_links"],
+)
+def test_broken_files(tmp_path, text, expected):
+    path = tmp_path / "bad.urdf"
+    path.write_text(text)
+    with pytest.raises(bt.ModelError, match="bad.urdf") as info:
+        bt.load_urdf(path)
+    assert expected in str(info.value)
+
+
+def test_truncated_file_names_the_line(tmp_path):
+    text = SHIPPED.read_text()
+    path = tmp_path / "cut.urdf"
+    path.write_text(text[: len(text) // 2])
+    with pytest.raises(bt.ModelError, match=r"broken XML at line \d+, column \d+"):
+        bt.load_urdf(path)
+
+
+def test_missing_file_and_folder(tmp_path):
+    with pytest.raises(bt.ModelError, match="no such file"):
+        bt.load_urdf(tmp_path / "nope.urdf")
+    with pytest.raises(bt.ModelError, match="is a folder"):
+        bt.load_urdf(tmp_path)
+
+
+def test_unreadable_file(tmp_path, monkeypatch):
+    path = tmp_path / "locked.urdf"
+    path.write_text(SHIPPED.read_text())
+
+    def refuse(self):
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "read_bytes", refuse)  # as for chmod 0 (root reads anyway)
+    with pytest.raises(bt.ModelError, match="locked.urdf: cannot be read .Permission denied"):
+        bt.load_urdf(path)
+
+
+def test_parser_notes_become_one_error(tmp_path, capfd):
+    """urdfdom drops a malformed <material> with notes on stderr and returns a model anyway."""
+    path = _write(tmp_path, lambda root: root.find("material/color").set("rgba", "red"))
+    with pytest.raises(bt.ModelError, match="malformed color") as info:
+        bt.load_urdf(path)
+    assert "skip over" in str(info.value)
+    assert capfd.readouterr().err == ""
+
+
+def test_build_model_reports_the_parser_reason(tmp_path, capfd):
+    """Pinocchio's own rejection keeps urdfdom's reason (it names the joint)."""
+    path = _write(tmp_path, _remove("joint:joint2/limit"))
+    with pytest.raises(bt.ModelError, match=r"joint2.*does not specify limits"):
+        build_model(path)
+    assert capfd.readouterr().err == ""
+
+
+# ----------------------------------------------------------------------------------------------
+# What must still load
+
+
+def test_massless_frames_and_root_inertia_are_accepted(tmp_path):
+    """A massless frame (mass 0, inertia 0) on a fixed joint is fine, and so is any inertia of the
+    root link: it never moves, so it never enters M(q)."""
+
+    def mutate(root):
+        _link(root, "tool").append(
+            ET.fromstring(
+                '<inertial><mass value="0"/>'
+                '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>'
+            )
+        )
+        _link(root, "base_link").append(
+            ET.fromstring(
+                '<inertial><mass value="1e-6"/>'
+                '<inertia ixx="1e-6" ixy="1e-6" ixz="1e-6" iyy="1e-6" iyz="1e-6" izz="1e-6"/>'
+                "</inertial>"
+            )
+        )
+
+    robot = bt.load_urdf(_write(tmp_path, mutate))
+    assert robot.nv == 2
+
+
+@pytest.mark.parametrize(
+    "inertia",
+    [
+        dict(ixx="0.09", iyy="0.09", izz="0"),  # slender rod: on the triangle boundary
+        dict(ixx="0.0033333", iyy="0.0033333", izz="0.0066667"),  # thin disc, printed rounded
+    ],
+    ids=["rod", "rounded_disc"],
+)
+def test_inertias_on_the_triangle_boundary_are_accepted(tmp_path, inertia):
+    robot = bt.load_urdf(_write(tmp_path, _set("link:link2/inertial/inertia", **inertia)))
+    assert robot.nv == 2
+
+
+def test_effort_override_rescues_a_zero_effort(tmp_path):
+    path = _write(tmp_path, _set("joint:joint2/limit", effort="0"))
+    robot = bt.load_urdf(path, effort_limit=[120.0, 20.0])
+    np.testing.assert_array_equal(robot.effort_limit, [120.0, 20.0])
+
+
+def _erd(subpath: str) -> Path:
+    example_robot_data = pytest.importorskip("example_robot_data")
+    root = Path(example_robot_data.getModelPath(subpath))
+    return root / subpath.lstrip("/")
+
+
+KNOWN_ARMS = {
+    "ur3": ("ur_description/urdf/ur3_robot.urdf", {}),
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", {}),
+    "ur10": ("ur_description/urdf/ur10_robot.urdf", {}),
+    "panda": (
+        "panda_description/urdf/panda.urdf",
+        {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0},
+    ),
+    "kinova": ("kinova_description/robots/kinova.urdf", {}),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", {}),
+    "z1": ("z1_description/urdf/z1.urdf", {}),
+    "so100": ("so_arm_description/urdf/so100.urdf", {}),
+}
+
+
+@pytest.mark.parametrize("arm", sorted(KNOWN_ARMS))
+def test_real_arms_pass_validation(arm, capfd):
+    """No false alarm on the fixed-base arms of example-robot-data."""
+    sub, locked = KNOWN_ARMS[arm]
+    robot = bt.load_urdf(_erd(sub), locked_joints=locked)
+    assert robot.nv >= 5
+    assert capfd.readouterr().err == ""
+
+
+def test_panda_fingers_unlocked_also_load():
+    """Prismatic finger joints have a unit (linear) axis: no false zero-axis alarm."""
+    robot = bt.load_urdf(_erd("panda_description/urdf/panda.urdf"))
+    assert robot.nv == 9
+
+
+# ----------------------------------------------------------------------------------------------
+# Models built in Python (robot_from_model), checked by validate_model
+
+
+def _two_link(
+    axis2=(0.0, 1.0, 0.0), m2=2.0, inertia2=None, com2=(0.0, 0.0, -0.1), axis1_joint=None
+) -> pin.Model:
+    model = pin.Model()
+    j1 = model.addJoint(0, axis1_joint or pin.JointModelRY(), pin.SE3.Identity(), "joint1")
+    model.appendBodyToJoint(
+        j1,
+        pin.Inertia(10.0, np.array([0, 0, -0.37]), np.diag([1.1, 1.1, 0.01])),
+        pin.SE3.Identity(),
+    )
+    j2 = model.addJoint(
+        j1,
+        pin.JointModelRevoluteUnaligned(np.array(axis2, dtype=float)),
+        pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.6])),
+        "joint2",
+    )
+    body = pin.Inertia(m2, np.array(com2), np.diag([0.09, 0.09, 0.01]))
+    if inertia2 is not None:
+        body.inertia = inertia2  # the constructor itself refuses some impossible ones
+    model.appendBodyToJoint(j2, body, pin.SE3.Identity())
+    model.upperEffortLimit[:] = [120.0, 20.0]
+    model.lowerEffortLimit[:] = [-120.0, -20.0]
+    model.lowerPositionLimit[:] = -3.0
+    model.upperPositionLimit[:] = 3.0
+    model.velocityLimit[:] = 10.0
+    return model
+
+
+def _wrap(model: pin.Model, **kwargs) -> bt.Robot:
+    return robot_from_model(
+        model, name="hand_built", source="hand_built", validate=validate_model, **kwargs
+    )
+
+
+def test_hand_built_model_passes():
+    robot = _wrap(_two_link())
+    assert robot.joint_names == ["joint1", "joint2"]
+
+
+@pytest.mark.parametrize(
+    "kwargs, expected",
+    [
+        (dict(axis2=(0.0, 0.0, 0.0)), "joint 'joint2': its axis has norm 0"),
+        (dict(axis2=(0.0, 2.0, 0.0)), "joint 'joint2': its axis has norm 2"),
+        (dict(m2=-1.0), "joint 'joint2': mass -1 kg is negative"),
+        (dict(inertia2=np.diag([0.01, 0.01, 0.5])), "joint 'joint2': the principal moments"),
+        (dict(inertia2=np.diag([-0.01, 0.09, 0.09])), "not positive semi-definite"),
+        (dict(m2=0.0, inertia2=np.zeros((3, 3))), "joint 'joint2' moves no mass or inertia"),
+        # a point mass on the joint axis: mass, but no inertia about the axis
+        (dict(m2=1.0, inertia2=np.zeros((3, 3)), com2=(0, 0, 0)), "joint 'joint2' moves no mass"),
+        (dict(m2=1e308), "not finite"),
+    ],
+    ids=[
+        "zero_axis",
+        "non_unit_axis",
+        "negative_mass",
+        "triangle",
+        "not_psd",
+        "massless_leaf",
+        "point_mass_on_axis",
+        "overflowing_mass",
+    ],
+)
+def test_hand_built_impossible_models(kwargs, expected):
+    with pytest.raises(bt.ModelError, match="hand_built") as info:
+        _wrap(_two_link(**kwargs))
+    assert expected in str(info.value)
+
+
+def test_two_joints_moving_the_same_inertia():
+    """joint2 turns about the same axis as joint1, through the same point, with no mass between:
+    M is singular though each diagonal entry is positive; both joints are named."""
+    model = pin.Model()
+    j1 = model.addJoint(0, pin.JointModelRY(), pin.SE3.Identity(), "joint1")
+    j2 = model.addJoint(j1, pin.JointModelRY(), pin.SE3.Identity(), "joint2")
+    model.appendBodyToJoint(
+        j2, pin.Inertia(1.0, np.array([0, 0, -0.3]), np.diag([0.1, 0.1, 0.01])), pin.SE3.Identity()
+    )
+    model.upperEffortLimit[:] = 10.0
+    model.lowerPositionLimit[:] = -3.0
+    model.upperPositionLimit[:] = 3.0
+    model.velocityLimit[:] = 10.0
+    with pytest.raises(bt.ModelError, match="joints 'joint1', 'joint2' move the same inertia"):
+        _wrap(model)
+
+
+def test_built_model_limits_are_checked():
+    model = _two_link()
+    model.lowerPositionLimit[1], model.upperPositionLimit[1] = 1.0, -1.0
+    with pytest.raises(bt.ModelError, match="joint 'joint2': lower limit 1 > upper limit -1"):
+        _wrap(model)
+
+
+def test_robot_edited_after_loading_is_rechecked(arm2):
+    """validate_model on a Robot whose limits were changed by hand names the joint."""
+    robot = bt.load_robot("direct_drive_2dof")
+    robot.effort_limit = np.array([120.0, np.nan])
+    robot.friction = np.array([-1.0, 0.2])
+    with pytest.raises(bt.ModelError) as info:
+        validate_model(robot)
+    lines = str(info.value).splitlines()
+    assert any("joint 'joint2'" in x and "effort limit nan" in x for x in lines)
+    assert any("joint 'joint1'" in x and "viscous friction -1" in x for x in lines)
