@@ -2,8 +2,8 @@
 
 A :class:`Robot` holds Pinocchio's ``model``/``data`` and, per actuated joint (one per velocity
 coordinate), the torque limit tau_iM [N.m] (from ``<limit effort>``), the viscous friction f_vi
-[N.m.s/rad] (from ``<dynamics damping>``), position and velocity limits. Pinocchio parses damping but
-its algorithms ignore it; boundtrack applies F_v itself (see :mod:`boundtrack.dynamics`).
+[N.m.s/rad] (from ``<dynamics damping>``), position and velocity limits. Pinocchio parses damping
+but its algorithms ignore it; boundtrack applies F_v itself (see :mod:`boundtrack.dynamics`).
 
 Joint coordinates: boundtrack works with one angle (or displacement) per joint, ``theta`` in R^nv
 [rad or m]. Continuous joints are stored by Pinocchio as (cos, sin) pairs (nq = 2, nv = 1);
@@ -28,7 +28,7 @@ SHIPPED_MODELS = {"direct_drive_2dof": "direct_drive_2dof.urdf"}
 
 
 def models_dir() -> Path:
-    """The folder holding the URDFs boundtrack ships (package data, or the source tree's ``models/``)."""
+    """The folder of the URDFs boundtrack ships (package data, or the source tree's ``models/``)."""
     here = Path(__file__).resolve().parent
     for candidate in (here / "models", here.parent.parent / "models"):
         if (candidate / "direct_drive_2dof.urdf").is_file():
@@ -56,7 +56,8 @@ def _as_joint_vector(
         unknown = sorted(set(values) - set(names))
         if unknown:
             raise ModelError(
-                f"{what}: unknown joint(s) {', '.join(unknown)}; actuated joints: {', '.join(names)}"
+                f"{what}: unknown joint(s) {', '.join(unknown)}; "
+                f"actuated joints: {', '.join(names)}"
             )
         missing = [j for j in names if j not in values]
         if missing:
@@ -94,6 +95,8 @@ class Robot:
     visual_model: pin.GeometryModel | None = None
     package_dirs: list[str] = field(default_factory=list)
     locked_joints: dict[str, float] = field(default_factory=dict)
+    #: A reference posture (joint angles [rad or m]), e.g. from the arm's SRDF; None if unknown.
+    home: np.ndarray | None = None
     data: pin.Data = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -144,6 +147,33 @@ class Robot:
             self.model, self.configuration(theta), self.configuration(theta_d)
         )
 
+    @property
+    def full_circle(self) -> np.ndarray:
+        """Per joint: True when its range covers a whole turn (continuous, or revolute with
+        upper - lower >= 2 pi), so every orientation of the joint is reachable."""
+        out = np.array(self.continuous, dtype=bool).copy()
+        for i, jid in enumerate(self._joint_ids()):
+            if not out[i] and _is_revolute(self.model.joints[jid]):
+                out[i] = self.upper[i] - self.lower[i] >= 2.0 * np.pi - 1e-9
+        return out
+
+    @property
+    def revolute(self) -> np.ndarray:
+        """Per joint: True for revolute and continuous joints, False for prismatic ones."""
+        return np.array([_is_revolute(self.model.joints[j]) for j in self._joint_ids()], dtype=bool)
+
+    def default_posture(self) -> np.ndarray:
+        """A posture inside the joint limits [rad or m]: :attr:`home` when it is inside them,
+        else the middle of each limited joint's range and 0 for full-circle joints."""
+        finite = np.isfinite(self.lower) & np.isfinite(self.upper) & ~self.full_circle
+        mid = np.zeros(self.nv)
+        mid[finite] = 0.5 * (self.lower[finite] + self.upper[finite])
+        if self.home is not None:
+            home = np.asarray(self.home, dtype=float)
+            if home.shape == mid.shape and np.all((home >= self.lower) & (home <= self.upper)):
+                return home.copy()
+        return mid
+
     def describe(self) -> str:
         """One line per joint: name, effort limit, friction, position and velocity limits."""
         rows = []
@@ -154,10 +184,17 @@ class Robot:
                 else f"[{self.lower[i]:.3f}, {self.upper[i]:.3f}] rad"
             )
             rows.append(
-                f"  {j}: tau_M = {self.effort_limit[i]:g} N.m, f_v = {self.friction[i]:g} N.m.s/rad, "
+                f"  {j}: tau_M = {self.effort_limit[i]:g} N.m, "
+                f"f_v = {self.friction[i]:g} N.m.s/rad, "
                 f"{kind}, |qdot| <= {self.velocity_limit[i]:g} rad/s"
             )
         return f"{self.name} ({self.nv} DOF, from {self.source})\n" + "\n".join(rows)
+
+
+def _is_revolute(jmodel: pin.JointModel) -> bool:
+    """True for revolute / continuous joints (Pinocchio short names JointModelR*), not prismatic."""
+    kind = jmodel.shortname()
+    return kind.startswith("JointModelR") and not kind.startswith("JointModelP")
 
 
 def _joint_is_supported(jmodel: pin.JointModel) -> tuple[bool, bool]:
@@ -239,7 +276,9 @@ def _lock(
         jid = model.getJointId(jname)
         jm = model.joints[jid]
         if jm.nv != 1:
-            raise ModelError(f"{path}: cannot lock joint {jname!r}: only 1-DOF joints can be locked")
+            raise ModelError(
+                f"{path}: cannot lock joint {jname!r}: only 1-DOF joints can be locked"
+            )
         if jm.nq == 2:
             q_ref[jm.idx_q], q_ref[jm.idx_q + 1] = np.cos(value), np.sin(value)
         else:
@@ -282,8 +321,9 @@ def robot_from_model(
                     "fixed-base arms only: load the URDF without a free-flyer root joint"
                 )
             raise ModelError(
-                f"{source}: joint {jname!r} has {jm.nv} velocity coordinates ({kind}); boundtrack "
-                "supports 1-DOF joints (revolute, continuous, prismatic); lock it or change its type"
+                f"{source}: joint {jname!r} has {jm.nv} velocity coordinates ({kind}); "
+                "boundtrack supports 1-DOF joints (revolute, continuous, prismatic); lock it or "
+                "change its type"
             )
         names.append(jname)
         continuous.append(cont)
@@ -297,8 +337,8 @@ def robot_from_model(
         bad = [names[i] for i in range(model.nv) if not ok[i]]
         if bad:
             raise ModelError(
-                f"{source}: joint(s) {', '.join(bad)} have no positive <limit effort> [N.m]; add it "
-                "to the URDF or pass effort_limit=... (TOML: robot.effort_limit)"
+                f"{source}: joint(s) {', '.join(bad)} have no positive <limit effort> [N.m]; "
+                "add it to the URDF or pass effort_limit=... (TOML: robot.effort_limit)"
             )
         effort = effort_urdf.copy()
     else:
@@ -307,7 +347,9 @@ def robot_from_model(
         fric = np.array(model.damping, dtype=float).copy()
         _as_joint_vector(fric, names, "<dynamics damping>", "N.m.s/rad", positive=False)
     else:
-        fric = _as_joint_vector(friction, names, "viscous friction F_v", "N.m.s/rad", positive=False)
+        fric = _as_joint_vector(
+            friction, names, "viscous friction F_v", "N.m.s/rad", positive=False
+        )
     vel = np.array(model.velocityLimit, dtype=float).copy()
     vel[~(vel > 0)] = np.inf  # a zero velocity limit in URDF means "not given"
     robot = Robot(
