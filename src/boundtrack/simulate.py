@@ -16,11 +16,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 
 from . import __version__
 from .controllers import TrackingController
-from .dynamics import feedforward, forward_dynamics
 from .errors import InputError, SimulationError
 from .run import Run
 from .trajectories import Trajectory
@@ -64,6 +64,11 @@ class ClosedLoop:
         self.clip = clip
         self.n = robot.nv
         self.u = controller.filter.u
+        # bound once: the right-hand side runs thousands of times per run
+        self._model, self._data, self._friction = robot.model, robot.data, robot.friction
+        self._lim = robot.effort_limit
+        self._neg_lim = -robot.effort_limit
+        self._identity_chart = not robot.has_continuous and robot.model.nq == robot.nv
 
     def signals(self, t: float, y: np.ndarray) -> tuple[np.ndarray, ...]:
         """(q_d, q̇d, e, xi, tau) at state ``y``."""
@@ -76,8 +81,7 @@ class ClosedLoop:
         q = robot.configuration(theta)
         tau = self.controller.torque(q, e, xi, qd_dot, qd_ddot)
         if self.clip:
-            lim = robot.effort_limit
-            tau = np.minimum(np.maximum(tau, -lim), lim)
+            tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
         return qd, qd_dot, e, xi, tau
 
     def signals_many(self, t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -90,23 +94,33 @@ class ClosedLoop:
         else:
             e = qd - theta
         xi = self.u * (e - rho)
-        ff = np.array(
-            [
-                feedforward(robot, robot.configuration(th), a, b)
-                for th, a, b in zip(theta, qd_dot, qd_ddot)
-            ]
-        ).reshape(theta.shape)
+        if self._identity_chart:
+            q = theta
+        else:
+            q = np.array([robot.configuration(th) for th in theta]).reshape(len(t), -1)
+        # every sample's feedforward (Eq. (14)) in one batched RNEA call
+        pool = pin.ModelPool(self._model, 1)
+        rnea = pin.rneaInParallel(1, pool, q.T, qd_dot.T, qd_ddot.T).T
+        ff = rnea + self._friction * qd_dot
         tau = ff + ctrl.feedback(e, xi)
         if self.clip:
-            lim = robot.effort_limit
-            tau = np.minimum(np.maximum(tau, -lim), lim)
+            tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
         return qd, qd_dot, e, xi, tau
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
+        """dy/dt = [q̇, q̈ (Eq. (1) by ABA), rho' = xi]: the signals of :meth:`signals`, inlined."""
         n = self.n
-        _, _, _, xi, tau = self.signals(t, y)
-        v = y[n : 2 * n]
-        a = forward_dynamics(self.robot, self.robot.configuration(y[:n]), v, tau)
+        theta, v = y[:n], y[n : 2 * n]
+        qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
+        if self._identity_chart:
+            e, q = qd - theta, theta
+        else:
+            e, q = self.robot.difference(theta, qd), self.robot.configuration(theta)
+        xi = self.u * (e - y[2 * n :])
+        tau = self.controller.torque(q, e, xi, qd_dot, qd_ddot)
+        if self.clip:
+            tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
+        a = pin.aba(self._model, self._data, q, v, tau - self._friction * v)
         return np.concatenate((v, a, xi))
 
 
@@ -163,10 +177,10 @@ def simulate(
         if solver.status == "failed":
             failure = f"the integrator failed at t = {solver.t:.6g} s: {msg}"
             break
-        if not np.all(np.isfinite(y)):
+        if not np.isfinite(y).all():
             failure = f"the state became non-finite at t = {solver.t:.6g} s"
             break
-        vmax = float(np.max(np.abs(y[n : 2 * n])))
+        vmax = float(np.abs(y[n : 2 * n]).max())
         if vmax > max_velocity:
             failure = (
                 f"the run diverged at t = {solver.t:.6g} s: a joint speed reached {vmax:.3g} rad/s "
