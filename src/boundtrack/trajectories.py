@@ -182,6 +182,9 @@ def _ramp_constants() -> tuple[float, float, float]:
 
 _PHI1, _PHI2, _PHI3 = _ramp_constants()
 
+#: Up to this many joints RampedSinusoid.evaluate works on Python floats (faster than numpy).
+_SCALAR_PATH_MAX_DOF = 12
+
 
 @dataclass(frozen=True)
 class RampedSinusoid(Trajectory):
@@ -209,9 +212,31 @@ class RampedSinusoid(Trajectory):
         if np.any(self.rate <= 0):
             raise TrajectoryError("ramped sinusoid: rate a [1/s^3] must be > 0")
         object.__setattr__(self, "dof", self.offset.size)
+        # per-joint constants as floats, for the scalar path of evaluate()
+        object.__setattr__(self, "_joints", tuple(zip(*(getattr(self, k).tolist() for k in keys))))
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self._at(t)
+        if self.dof > _SCALAR_PATH_MAX_DOF:
+            return self._at(t)
+        # The formulas of _at, joint by joint on Python floats: for a few joints this costs a
+        # fraction of ~25 numpy calls on tiny arrays (it runs in every right-hand side and tick).
+        t = float(t)
+        t2 = t * t
+        q, qd, qdd = [], [], []
+        for c, b, amp, w, a in self._joints:
+            ex = math.exp(-a * (t2 * t))
+            s = 1.0 - ex
+            s1 = 3.0 * a * t2 * ex
+            s2 = (6.0 * a * t - 9.0 * a**2 * (t2 * t2)) * ex
+            sn = math.sin(w * t)
+            cs = math.cos(w * t)
+            g = b + amp * sn
+            g1 = amp * w * cs
+            g2 = -amp * w**2 * sn
+            q.append(g * s + c)
+            qd.append(g1 * s + g * s1)
+            qdd.append(g2 * s + 2.0 * g1 * s1 + g * s2)
+        return np.array(q), np.array(qd), np.array(qdd)
 
     def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self._at(np.asarray(t, dtype=float)[:, None])
