@@ -1,0 +1,83 @@
+"""Bare reference loops: the same closed loop written with plain Pinocchio calls and numpy.
+
+These are the yardsticks of the benchmark: what a hand-written script costs for the same
+arithmetic and the same integrator, with no boundtrack object in the loop. Each takes the
+paper-family trajectory (:class:`boundtrack.RampedSinusoid`) as its constants and the controller
+as plain gain vectors, and returns the state history so the benchmark can check that it computed
+the same run as boundtrack.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import LSODA
+
+
+def ramped_sinusoid_reference(traj):
+    """q_d(t), q̇d(t), q̈d(t) of a RampedSinusoid written out joint by joint on floats."""
+    joints = list(
+        zip(
+            traj.offset.tolist(),
+            traj.ramp.tolist(),
+            traj.amplitude.tolist(),
+            traj.omega.tolist(),
+            traj.rate.tolist(),
+        )
+    )
+
+    def reference(t):
+        t2 = t * t
+        q, qd, qdd = [], [], []
+        for c, b, amp, w, a in joints:
+            ex = math.exp(-a * (t2 * t))
+            s = 1.0 - ex
+            s1 = 3.0 * a * t2 * ex
+            s2 = (6.0 * a * t - 9.0 * a**2 * (t2 * t2)) * ex
+            sn = math.sin(w * t)
+            cs = math.cos(w * t)
+            g = b + amp * sn
+            g1 = amp * w * cs
+            g2 = -amp * w**2 * sn
+            q.append(g * s + c)
+            qd.append(g1 * s + g * s1)
+            qdd.append(g2 * s + 2.0 * g1 * s1 + g * s2)
+        return np.array(q), np.array(qd), np.array(qdd)
+
+    return reference
+
+
+def continuous_reference(robot, gains, traj, duration, *, rtol=1e-9, atol=1e-11, rate=1000.0):
+    """LSODA on [q, q̇, rho] with an arctan Eq. (14) written inline; returns (t, y, steps)."""
+    model, data = robot.model, robot.data
+    fv = robot.friction
+    kp, kd, ke, kxi, u = gains.kp, gains.kd, gains.ke, gains.kxi, gains.u
+    reference = ramped_sinusoid_reference(traj)
+    n = robot.nv
+
+    def rhs(t, y):
+        th, v = y[:n], y[n : 2 * n]
+        qd, qd_dot, qd_ddot = reference(t)
+        e = qd - th
+        xi = u * (e - y[2 * n :])
+        ff = pin.rnea(model, data, th, qd_dot, qd_ddot) + fv * qd_dot
+        tau = ff + (kp * np.arctan(ke * e) + kd * np.arctan(kxi * xi))
+        a = pin.aba(model, data, th, v, tau - fv * v)
+        return np.concatenate((v, a, xi))
+
+    n_out = int(np.floor(duration * rate + 1e-9)) + 1
+    t_out = np.arange(n_out) / rate
+    y_out = np.empty((n_out, 3 * n))
+    y_out[0] = 0.0
+    solver = LSODA(rhs, 0.0, y_out[0].copy(), duration, rtol=rtol, atol=atol)
+    k, steps = 1, 0
+    while solver.status == "running":
+        solver.step()
+        steps += 1
+        j = int(np.searchsorted(t_out, solver.t, side="right"))
+        if j > k:
+            y_out[k:j] = solver.dense_output()(t_out[k:j]).T
+            k = j
+    return t_out, y_out, steps

@@ -1,0 +1,306 @@
+"""boundtrack's benchmark suite: measures, prints a table, writes benchmarks/results.json.
+
+    python benchmarks/run.py                 # everything (a few minutes on 2 cores)
+    python benchmarks/run.py --quick         # fewer repeats and smaller batches (a smoke run)
+    python benchmarks/run.py --only tick,batch --out /tmp/results.json
+
+Sections (issue 5): ``tick`` (a), ``throughput`` (b), ``reproduce`` (c), ``chains`` (d),
+``batch`` (e), ``certify`` (f). Every speed figure that has a target is a ratio of two workloads
+timed in alternation in this process (median of repeats), because the machine is shared and
+absolute times drift; absolute times are recorded beside them. Nothing here is a test: the
+targets are reported as met or missed, never asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import chains  # noqa: E402
+import reference  # noqa: E402
+from timing import side_by_side, wall  # noqa: E402
+
+import boundtrack as bt  # noqa: E402
+
+SECTIONS = ("tick", "throughput", "reproduce", "chains", "batch", "certify")
+
+
+# ---------------------------------------------------------------------------------------------
+# machine
+
+
+def machine() -> dict[str, object]:
+    """What the figures were measured on."""
+    import pinocchio as pin
+    import scipy
+
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem = None
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal"):
+                mem = round(int(line.split()[1]) / 2**20, 1)
+    except OSError:
+        pass
+    try:
+        import numba
+
+        numba_version: str | None = numba.__version__
+    except ImportError:
+        numba_version = None
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=HERE, capture_output=True, text=True, check=True
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        commit = None
+    return {
+        "cpu": cpu,
+        "logical_cpus": os.cpu_count(),
+        "memory_gib": mem,
+        "os": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "pinocchio": pin.__version__,
+        "numba": numba_version,
+        "boundtrack": bt.__version__,
+        "git_commit": commit,
+        "load_average_at_start": list(os.getloadavg()),
+        "shared": "2 cores shared with other users; figures with targets are side-by-side ratios",
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# (c) the three 10 s simulations of `boundtrack reproduce`
+
+
+def bench_reproduce(cfg: dict[str, object]) -> dict[str, object]:
+    from boundtrack import paper
+
+    robot = bt.load_robot("direct_drive_2dof")
+
+    def three(tol: bt.Tolerances | None = None) -> dict[str, bt.Run]:
+        tol = tol or bt.Tolerances()
+        return {c: paper.run_paper(c, robot=robot, tolerances=tol) for c in paper.CONTROLLERS}
+
+    seconds, runs = wall(three, repeats=int(cfg["wall_repeats"]))
+    tight = three(bt.Tolerances(rtol=1e-10, atol=1e-12))
+    per_run, rms, rel = {}, {}, {}
+    for c, run in runs.items():
+        per_run[c] = wall(lambda c=c: paper.run_paper(c, robot=robot), repeats=1)[0]
+        row, row_t = paper.table2_row(run), paper.table2_row(tight[c])
+        rms[c] = {k: row[k] for k in ("rms_1", "rms_2", "rms_norm")}
+        rel[c] = {k: abs(row[k] - row_t[k]) / row_t[k] for k in rms[c]}
+    worst = max(v for r in rel.values() for v in r.values())
+    return {
+        "wall_seconds_three_runs": seconds,
+        "wall_seconds_each": per_run,
+        "integrator_steps": {c: r.metadata["integrator_steps"] for c, r in runs.items()},
+        "rms_deg": rms,
+        "rms_relative_change_10x_tighter": rel,
+        "worst_rms_relative_change": worst,
+        "targets": [
+            _target("reproduce: three 10 s simulations [s]", seconds, "<=", 1.0),
+            _target("reproduce: worst RMS change, 10x tighter tolerance", worst, "<=", 1e-3),
+        ],
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# (b) throughput against bare reference loops
+
+
+def bench_throughput(cfg: dict[str, object]) -> dict[str, object]:
+    from boundtrack import paper
+
+    robot = bt.load_robot("direct_drive_2dof")
+    gains = paper.paper_gains(robot, "liu_zhu")
+    traj = bt.paper_trajectory()
+    T = float(cfg["throughput_duration"])
+    ctrl = bt.make_controller("liu_zhu", robot, gains)
+    runs: dict[str, object] = {}
+
+    def ours() -> None:
+        runs["ours"] = bt.simulate(ctrl, traj, T)
+
+    def bare() -> None:
+        runs["bare"] = reference.continuous_reference(robot, gains, traj, T)
+
+    cmp = side_by_side({"boundtrack": ours, "bare": bare}, baseline="bare",
+                       repeats=int(cfg["wall_repeats"]), number=1)
+    same = float(np.max(np.abs(runs["ours"].q - runs["bare"][1][:, : robot.nv])))
+    out: dict[str, object] = {
+        "continuous": {
+            "robot": robot.name,
+            "simulated_seconds": T,
+            "throughput_sim_s_per_wall_s": {k: T / v for k, v in cmp.times.items()},
+            "cost_ratio_vs_bare": cmp.ratios["boundtrack"],
+            "integrator_steps": {"boundtrack": runs["ours"].metadata["integrator_steps"],
+                                 "bare": runs["bare"][2]},
+            "max_abs_q_difference_rad": same,
+            **cmp.to_dict(),
+        }
+    }
+    out["targets"] = []
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# (d) per-step cost against the number of joints
+
+
+def _fit_exponent(n: list[int], cost: list[float]) -> float:
+    """Slope of log(cost) against log(n) by least squares."""
+    return float(np.polyfit(np.log(n), np.log(cost), 1)[0])
+
+
+def bench_chains(cfg: dict[str, object]) -> dict[str, object]:
+    import pinocchio as pin
+
+    from boundtrack.simulate import ClosedLoop
+
+    sizes = list(cfg["chain_sizes"])  # type: ignore[arg-type]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            robot = bt.load_urdf(chains.write_chain(Path(tmp), n))
+            gains = bt.Gains.for_robot(robot, kp=0.2 * robot.effort_limit,
+                                       kd=0.05 * robot.effort_limit)
+            ctrl = bt.make_controller("msc", robot, gains)
+            traj = chain_trajectory(n)
+            loop = ClosedLoop(ctrl, traj)
+            y = np.concatenate((traj.evaluate(0.3)[0] - 0.05, np.full(n, 0.1), np.zeros(n)))
+            q, v = y[:n].copy(), y[n : 2 * n].copy()
+            a = np.zeros(n)
+            model, data = robot.model, robot.data
+            cases: dict[str, Callable[[], object]] = {
+                "rhs": lambda loop=loop, y=y: loop(0.3, y),
+                "aba": lambda m=model, d=data, q=q, v=v, a=a: pin.aba(m, d, q, v, a),
+            }
+            cmp = side_by_side(cases, baseline="aba", repeats=int(cfg["repeats"]))
+            rows.append({"joints": n, **{f"{k}_seconds": t for k, t in cmp.times.items()}})
+    exps = {
+        k: _fit_exponent(sizes, [r[f"{k}_seconds"] for r in rows]) for k in ("rhs", "aba")
+    }
+    return {
+        "rows": rows,
+        "fitted_exponent": exps,
+        "targets": [_target("chains: per-step cost exponent (continuous rhs), 2-30 joints",
+                            exps["rhs"], "<=", 1.3)],
+    }
+
+
+def chain_trajectory(n: int) -> bt.RampedSinusoid:
+    """A paper-family trajectory for an ``n``-joint chain, inside its +-pi range [rad]."""
+    k = np.arange(n)
+    return bt.RampedSinusoid(offset=0.1, ramp=0.3, amplitude=0.4,
+                             omega=1.0 + 0.5 * (k % 3), rate=2.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# table, targets, main
+
+
+def _target(name: str, measured: float, op: str, limit: float) -> dict[str, object]:
+    met = measured <= limit if op == "<=" else measured >= limit
+    return {"name": name, "measured": measured, "op": op, "target": limit, "met": bool(met)}
+
+
+BENCHES: dict[str, Callable[[dict[str, object]], dict[str, object]]] = {
+    "throughput": bench_throughput,
+    "reproduce": bench_reproduce,
+    "chains": bench_chains,
+}
+
+CONFIGS = {
+    "full": dict(repeats=7, wall_repeats=3, throughput_duration=10.0,
+                 chain_sizes=[2, 3, 4, 6, 8, 12, 16, 20, 25, 30], batch_size=1000),
+    "quick": dict(repeats=3, wall_repeats=1, throughput_duration=2.0,
+                  chain_sizes=[2, 6, 12, 30], batch_size=200),
+}
+
+
+def _fmt(x: float) -> str:
+    if x == 0 or 1e-3 <= abs(x) < 1e5:
+        return f"{x:.4g}"
+    return f"{x:.3e}"
+
+
+def print_table(results: dict[str, object]) -> None:
+    rows = [t for sec in results["sections"].values() for t in sec.get("targets", [])]
+    width = max([len(r["name"]) for r in rows] + [10])
+    print()
+    print(f"{'figure':<{width}}  {'measured':>12}  {'target':>12}  met")
+    print("-" * (width + 34))
+    for r in rows:
+        print(f"{r['name']:<{width}}  {_fmt(r['measured']):>12}  "
+              f"{r['op'] + ' ' + _fmt(r['target']):>12}  {'yes' if r['met'] else 'NO'}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, smaller batches")
+    ap.add_argument("--only", default=",".join(SECTIONS),
+                    help=f"comma-separated sections (default all: {','.join(SECTIONS)})")
+    ap.add_argument("--out", type=Path, default=HERE / "results.json",
+                    help="JSON file to write (default benchmarks/results.json)")
+    args = ap.parse_args(argv)
+    wanted = [s.strip() for s in args.only.split(",") if s.strip()]
+    unknown = [s for s in wanted if s not in SECTIONS]
+    if unknown:
+        ap.error(f"unknown section(s) {', '.join(unknown)}; known: {', '.join(SECTIONS)}")
+    cfg = CONFIGS["quick" if args.quick else "full"]
+    results: dict[str, object] = {
+        "date_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "config": "quick" if args.quick else "full",
+        "machine": machine(),
+        "sections": {},
+    }
+    for name in wanted:
+        if name not in BENCHES:
+            continue
+        t0 = time.perf_counter()
+        print(f"[{name}] ...", flush=True)
+        results["sections"][name] = BENCHES[name](cfg)
+        print(f"[{name}] done in {time.perf_counter() - t0:.1f} s", flush=True)
+    results["machine"]["load_average_at_end"] = list(os.getloadavg())
+    print_table(results)
+    from boundtrack._io import write_text_atomic
+
+    write_text_atomic(args.out, json.dumps(results, indent=2, default=_json_default) + "\n")
+    print(f"\nwrote {args.out}")
+    return 0
+
+
+def _json_default(x: object) -> object:
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"not JSON-serializable: {type(x).__name__}")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
