@@ -49,6 +49,11 @@ _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 #: Relative slack on the inertia checks: URDF files print inertias rounded to a few digits, and a
 #: thin disc (izz = ixx + iyy) or rod (izz = 0) sits exactly on the triangle-inequality boundary.
 INERTIA_RTOL = 1e-4
+#: Largest radius of gyration sqrt(I/m) [m] a link may have (a tiny mass with a normal inertia
+#: is a unit or typing error).
+MAX_GYRATION = 1e3
+#: A joint whose diagonal entry of M is at most this [kg.m^2 or kg] moves no inertia.
+MIN_JOINT_INERTIA = 1e-12
 #: Problems listed at most in one error (the rest are counted).
 MAX_PROBLEMS = 20
 
@@ -148,6 +153,12 @@ def validate_urdf_file(path: str | os.PathLike[str]) -> ET.Element:
     if not p.is_file():
         raise ModelError(f"{p}: is a folder, not a URDF file")
     doc = _parse(p)
+    with np.errstate(all="ignore"):  # huge numbers overflow; the checks below say so in words
+        return _validate_document(doc)
+
+
+def _validate_document(doc: _Document) -> ET.Element:
+    p = doc.path
     if doc.root.tag != "robot":
         raise ModelError(f"{p}: the root element is <{doc.root.tag}>, a URDF needs <robot>")
     problems: list[str] = []
@@ -264,10 +275,19 @@ def _inertia_problem(m: float, I: np.ndarray) -> str | None:
                 "its mass (> 0 kg), or zero the inertia of a massless frame"
             )
         return None
-    eig = np.linalg.eigvalsh(0.5 * (I + I.T))
+    eig = _eigvalsh_scaled(0.5 * I + 0.5 * I.T)
+    if eig is None:
+        return "the rotational inertia is too large to compute with"
     scale = float(np.max(np.abs(eig)))
     if scale == 0.0:
         return None  # a point mass
+    gyration = float(np.sqrt(scale / m))
+    if not gyration <= MAX_GYRATION:
+        return (
+            f"rotational inertia {scale:.4g} kg.m^2 with mass {m:.4g} kg: its radius of gyration "
+            f"sqrt(I/m) = {gyration:.3g} m is beyond {MAX_GYRATION:g} m; check the mass and the "
+            "inertia units [kg, kg.m^2]"
+        )
     # rounding of the printed digits, and 1 um of radius of gyration
     slack = INERTIA_RTOL * scale + 1e-12 * m
     if eig[0] < -slack:
@@ -283,6 +303,22 @@ def _inertia_problem(m: float, I: np.ndarray) -> str | None:
             "the sum of the other two"
         )
     return None
+
+
+def _eigvalsh_scaled(A: np.ndarray) -> np.ndarray | None:
+    """Eigenvalues of the symmetric ``A``, computed on A / max|A| so huge entries do not overflow;
+    None when they cannot be computed (entries overflowing to inf)."""
+    top = float(np.max(np.abs(A)))
+    if top == 0.0:
+        return np.zeros(A.shape[0])
+    if not np.isfinite(top):
+        return None
+    try:
+        with np.errstate(all="ignore"):
+            eig = np.linalg.eigvalsh(A / top) * top
+    except np.linalg.LinAlgError:
+        return None
+    return eig if np.all(np.isfinite(eig)) else None
 
 
 def _fmt(x: np.ndarray) -> str:
@@ -555,6 +591,11 @@ def validate_model(robot: Robot) -> None:
 
     Raises :class:`ModelError` listing every problem found, one per line.
     """
+    with np.errstate(all="ignore"):  # huge numbers overflow; the checks say so in words
+        _validate_model(robot)
+
+
+def _validate_model(robot: Robot) -> None:
     problems: list[str] = []
     model = robot.model
     src = robot.source
@@ -579,17 +620,13 @@ def validate_model(robot: Robot) -> None:
 
 
 def _check_axes(robot: Robot, problems: list[str]) -> None:
-    """Each joint's motion subspace is a finite unit twist (unit axis) at the neutral pose."""
+    """Each joint's motion subspace, in the joint's own frame, is a finite unit axis."""
     model = robot.model
     data = model.createData()
-    q0 = pin.neutral(model)
-    if not np.all(np.isfinite(q0)):
-        return
-    J = pin.computeJointJacobians(model, data, q0)
+    pin.forwardKinematics(model, data, pin.neutral(model))
     for jid in range(1, model.njoints):
-        jm = model.joints[jid]
-        for k in range(jm.idx_v, jm.idx_v + jm.nv):
-            col = J[:, k]
+        S = np.asarray(data.joints[jid].S).reshape(6, -1)  # [linear; angular] per coordinate
+        for col in S.T:
             ang, lin = float(np.linalg.norm(col[3:])), float(np.linalg.norm(col[:3]))
             size = ang if ang > 1e-12 else lin  # a revolute axis, else a prismatic one
             if not (np.isfinite(ang) and np.isfinite(lin)) or abs(size - 1.0) > 1e-6:
@@ -639,43 +676,60 @@ def _check_joint_vectors(robot: Robot, problems: list[str]) -> None:
 
 
 def _check_mass_matrix(robot: Robot, problems: list[str]) -> None:
-    """M(q) symmetric positive definite and ABA finite at q = 0 and two random configurations."""
+    """At q = 0 and two random configurations: M(q) symmetric positive definite, and ABA and RNEA
+    finite at the velocity and effort limits (huge masses or lengths overflow there)."""
     model = robot.model
     data = model.createData()
+    n = robot.nv
     lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
     hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    speed = np.where(np.isfinite(robot.velocity_limit), robot.velocity_limit, 10.0)
+    effort = np.where(np.isfinite(robot.effort_limit), robot.effort_limit, 1.0)
     rng = np.random.default_rng(0)
     for k in range(3):
-        theta = np.clip(np.zeros(robot.nv), lo, hi) if k == 0 else rng.uniform(lo, hi)
+        theta = np.clip(np.zeros(n), lo, hi) if k == 0 else rng.uniform(lo, hi)
         q = robot.configuration(theta)
-        with np.errstate(all="ignore"):
-            M = np.array(pin.crba(model, data, q))
-            M = np.triu(M) + np.triu(M, 1).T
-            finite = bool(np.all(np.isfinite(M)))
-            eig, vec = np.linalg.eigh(M) if finite else (np.array([np.nan]), None)
-            acc = pin.aba(model, data, q, np.zeros(robot.nv), np.zeros(robot.nv))
         at = f"at theta = {_fmt(theta)} rad"
-        if not finite or not np.all(np.isfinite(eig)):
+        with np.errstate(all="ignore"):
+            M = np.array(pin.crba(model, data, q)).reshape(n, n)
+            M = np.triu(M) + np.triu(M, 1).T
+            eig = _eigvalsh_scaled(M)
+            if eig is None:
+                problems.append(
+                    f"{robot.source}: the mass matrix {at} is not finite (a mass, inertia or "
+                    "length too large)"
+                )
+                return
+            if eig[0] <= 1e-10 * max(float(eig[-1]), 0.0) or eig[0] <= 0.0:
+                null = np.linalg.eigh(M / (float(np.max(np.abs(M))) or 1.0))[1][:, 0]
+                problems.append(
+                    f"{robot.source}: the mass matrix {at} is singular: "
+                    + _singular_culprit(robot, M, null)
+                )
+                return
+            acc = [
+                pin.aba(model, data, q, sign * speed, sign * effort) for sign in (0.0, 1.0, -1.0)
+            ]
+            torque = pin.rnea(model, data, q, speed, np.ones(n))
+        if not (np.all(np.isfinite(acc)) and np.all(np.isfinite(torque))):
             problems.append(
-                f"{robot.source}: the mass matrix {at} is not finite (a mass or inertia too large)"
+                f"{robot.source}: the dynamics {at} are not finite at the velocity and effort "
+                "limits (a mass, inertia or length too large)"
             )
-            return
-        if eig[0] <= 1e-10 * max(float(eig[-1]), 0.0) or eig[0] <= 0.0:
-            problems.append(
-                f"{robot.source}: the mass matrix {at} is singular: "
-                + _singular_culprit(robot, M, vec[:, 0])
-            )
-            return
-        if not np.all(np.isfinite(acc)):
-            problems.append(f"{robot.source}: forward dynamics (ABA) {at} is not finite")
             return
 
 
 def _singular_culprit(robot: Robot, M: np.ndarray, null: np.ndarray) -> str:
     """Name the joint(s) along the null direction of a singular M."""
     diag = np.diag(M)
-    scale = max(float(np.max(np.abs(diag))), 1e-300)
-    empty = [robot.joint_names[i] for i in range(robot.nv) if diag[i] <= 1e-10 * scale]
+    empty = [robot.joint_names[i] for i in range(robot.nv) if diag[i] <= MIN_JOINT_INERTIA]
+    if not empty and float(np.min(diag)) <= 1e-10 * float(np.max(diag)):
+        lo, hi = int(np.argmin(diag)), int(np.argmax(diag))
+        return (
+            f"it is too ill-conditioned to invert: joint {robot.joint_names[lo]!r} sees "
+            f"{diag[lo]:.3g} kg.m^2 but joint {robot.joint_names[hi]!r} {diag[hi]:.3g} kg.m^2; "
+            "check the masses, inertias and lengths (and their units)"
+        )
     if empty:
         j = empty[-1]
         return (
