@@ -47,30 +47,10 @@ SLOW_STATES, FAST_STATES = 100_000, 4 * BATCH
 #: Energy drift allowed for the passive arm, relative to the run's largest kinetic energy.
 ENERGY_RTOL = 1e-6
 
-_ERD_URDFS = {
-    "ur5": ("ur_description/urdf/ur5_robot.urdf", {}),
-    "panda": (
-        "panda_description/urdf/panda.urdf",
-        {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0},
-    ),
-}
-
-
-def _load(name: str, **kwargs) -> bt.Robot:
-    if name not in _ERD_URDFS:
-        return bt.load_robot(name, **kwargs)
-    from pathlib import Path
-
-    import example_robot_data
-
-    sub, locked = _ERD_URDFS[name]
-    path = Path(example_robot_data.getModelPath(sub)) / sub
-    return bt.load_urdf(path, locked_joints=locked, name=name, **kwargs)
-
-
 @pytest.fixture(scope="module")
 def robots() -> dict[str, bt.Robot]:
-    return {name: _load(name) for name in ROBOTS}
+    """The arms by catalog name (the Panda's catalog entry locks its fingers)."""
+    return {name: bt.load_robot(name) for name in ROBOTS}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -328,20 +308,26 @@ def _passive_check(robot: bt.Robot, examples: int, duration: float) -> None:
 
 
 def test_passive_2dof_conserves_energy():
-    robot = _load("direct_drive_2dof", friction=0.0)
+    robot = bt.load_robot("direct_drive_2dof", friction=0.0)
     _passive_check(robot, examples=4, duration=3.0)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("robot_name", ROBOTS)
 def test_passive_arm_conserves_energy_slow(robot_name):
-    robot = _load(robot_name, friction=0.0)
+    robot = bt.load_robot(robot_name, friction=0.0)
     _passive_check(robot, examples=8, duration=5.0)
 
 
 def test_energy_check_sees_friction():
     """With the URDF's friction F_v = diag{2.5, 0.2} N.m.s/rad the same check fails: energy is
     lost far beyond the tolerance, so the test above can tell."""
-    robot = _load("direct_drive_2dof")
+    robot = bt.load_robot("direct_drive_2dof")
     drift, kmax = _energy_drift(robot, np.array([1.0, 0.5]), np.array([1.0, -1.0]), 3.0)
     assert drift > 1e3 * ENERGY_RTOL * kmax
+
+
+def test_the_arms_under_test(robots):
+    """The Panda is tested as a 7-DOF arm, its two finger joints locked."""
+    assert robots["panda"].nv == 7 and len(robots["panda"].locked_joints) == 2
+    assert robots["ur5"].nv == 6 and robots["direct_drive_2dof"].nv == 2
