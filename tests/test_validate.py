@@ -136,6 +136,15 @@ BAD_URDFS: dict[str, tuple[Callable[[ET.Element], None], tuple[str, ...]]] = {
         _set("joint:joint2/limit", effort="0"),
         ("joint2", "no positive <limit effort>"),
     ),
+    "huge_damping": (
+        _set("joint:joint2/dynamics", damping="1e308"),
+        ("not finite at the velocity and effort limits", "friction"),
+    ),
+    "huge_mass": (_set("link:link2/inertial/mass", value="1e308"), ("not finite",)),
+    "tiny_mass_with_inertia": (
+        _set("link:link2/inertial/mass", value="1e-300"),
+        ("link 'link2'", "radius of gyration"),
+    ),
     "velocity_missing": (_set("joint:joint1/limit", velocity=None), ("joint 'joint1'", "velocity")),
     "negative_velocity": (
         _set("joint:joint1/limit", velocity="-10"),

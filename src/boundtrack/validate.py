@@ -707,14 +707,17 @@ def _check_mass_matrix(robot: Robot, problems: list[str]) -> None:
                     + _singular_culprit(robot, M, null)
                 )
                 return
+            # the plant of Eq. (1), friction included (as dynamics.forward_dynamics applies it)
+            fric = robot.friction
             acc = [
-                pin.aba(model, data, q, sign * speed, sign * effort) for sign in (0.0, 1.0, -1.0)
+                pin.aba(model, data, q, s * speed, s * effort - fric * s * speed)
+                for s in (0.0, 1.0, -1.0)
             ]
-            torque = pin.rnea(model, data, q, speed, np.ones(n))
+            torque = pin.rnea(model, data, q, speed, np.ones(n)) + fric * speed
         if not (np.all(np.isfinite(acc)) and np.all(np.isfinite(torque))):
             problems.append(
                 f"{robot.source}: the dynamics {at} are not finite at the velocity and effort "
-                "limits (a mass, inertia or length too large)"
+                "limits (a mass, inertia, length or friction too large)"
             )
             return
 
