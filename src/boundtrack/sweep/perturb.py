@@ -1,0 +1,135 @@
+"""Model perturbations and sensor effects of a sweep member.
+
+- :func:`perturbed_robot`: a copy of the nominal arm whose link masses and rotational inertias
+  (about each link's centre of mass) are scaled by ``1 + error``, whose viscous friction F_v is
+  scaled the same way per joint, and which may carry a payload at the tool: a point mass (or a
+  solid sphere of ``payload_radius``) added to the inertia of the tool frame's parent joint at the
+  frame's placement. Effort limits stay the nominal ones.
+- :func:`member_models`: the (plant, believed) pair of a member: by default the plant carries the
+  errors and the payload and the controller believes the nominal model; with
+  ``[setup] model_error = "controller"`` the controller believes the perturbed masses, inertias and
+  friction while the plant is nominal (the payload is always the plant's, unknown to the
+  controller).
+- :class:`Encoder`: what the controller reads instead of q: quantized to ``2 pi / counts``
+  [rad] and with Gaussian noise of standard deviation ``noise`` [rad], seeded per member.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ConfigError
+from ..robot import Robot, robot_from_model
+
+#: Frames tried, in order, as the tool when [setup] payload_frame is not given.
+TOOL_FRAMES = ("tool0", "tool", "ee_link")
+
+
+def moving_links(robot: Robot) -> list[str]:
+    """One name per joint's body (the first BODY frame on each joint), in joint order."""
+    model = robot.model
+    names = []
+    for jid in range(1, model.njoints):
+        body = next(
+            (f.name for f in model.frames if f.parentJoint == jid and f.type == pin.FrameType.BODY),
+            model.names[jid],
+        )
+        names.append(body)
+    return names
+
+
+def tool_frame(robot: Robot, name: str | None = None) -> int:
+    """Id of the payload frame: ``name``, else the first of :data:`TOOL_FRAMES`, else the last
+    body."""
+    model = robot.model
+    if name is not None:
+        if not model.existFrame(name):
+            bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+            raise ConfigError(
+                f"[setup] payload_frame: robot {robot.name} has no frame {name!r}; bodies: "
+                f"{', '.join(bodies)}"
+            )
+        return int(model.getFrameId(name))
+    for cand in TOOL_FRAMES:
+        if model.existFrame(cand):
+            return int(model.getFrameId(cand))
+    bodies = [i for i, f in enumerate(model.frames) if f.type == pin.FrameType.BODY]
+    return int(max(bodies, key=lambda i: (model.frames[i].parentJoint, i)))
+
+
+def perturbed_robot(
+    nominal: Robot,
+    mass_error: np.ndarray | float = 0.0,
+    inertia_error: np.ndarray | float = 0.0,
+    friction_error: np.ndarray | float = 0.0,
+    payload: float = 0.0,
+    payload_frame: str | None = None,
+    payload_radius: float = 0.0,
+    name: str | None = None,
+) -> Robot:
+    """A copy of ``nominal`` with scaled link inertias and friction and an optional payload.
+
+    ``mass_error``, ``inertia_error`` are relative (0.2 = +20 %), per moving link or one for all;
+    ``friction_error`` per joint; ``payload`` [kg] at the tool frame, ``payload_radius`` [m].
+    """
+    n_links = nominal.model.njoints - 1
+    fm = 1.0 + np.broadcast_to(np.asarray(mass_error, dtype=float), (n_links,))
+    fi = 1.0 + np.broadcast_to(np.asarray(inertia_error, dtype=float), (n_links,))
+    ff = 1.0 + np.broadcast_to(np.asarray(friction_error, dtype=float), (nominal.nv,))
+    if np.any(fm <= 0) or np.any(fi <= 0) or np.any(ff <= 0):
+        raise ConfigError("a relative mass, inertia or friction error must be > -1 (-100 %)")
+    model = pin.Model(nominal.model)
+    for jid in range(1, model.njoints):
+        inertia = model.inertias[jid]
+        model.inertias[jid] = pin.Inertia(
+            inertia.mass * fm[jid - 1], inertia.lever.copy(), inertia.inertia * fi[jid - 1]
+        )
+    if payload > 0:
+        fid = tool_frame(nominal, payload_frame)
+        frame = model.frames[fid]
+        if payload_radius > 0:
+            body = pin.Inertia.FromSphere(payload, payload_radius)
+        else:
+            body = pin.Inertia(payload, np.zeros(3), np.zeros((3, 3)))
+        model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + frame.placement.act(
+            body
+        )
+    return robot_from_model(
+        model,
+        name=name or nominal.name,
+        source=nominal.source,
+        effort_limit=nominal.effort_limit.copy(),
+        friction=nominal.friction * ff,
+        package_dirs=nominal.package_dirs,
+        locked_joints=nominal.locked_joints,
+    )
+
+
+class Encoder:
+    """The controller's reading of q: Gaussian noise, then quantized to 2 pi / counts [rad]."""
+
+    def __init__(self, counts: int = 0, noise: float = 0.0, seed: tuple[int, ...] = (0,)) -> None:
+        self.step = 2.0 * math.pi / counts if counts > 0 else 0.0
+        self.noise = float(noise)
+        self.seed = tuple(seed)
+        self.rng = np.random.default_rng(list(self.seed))
+
+    @property
+    def exact(self) -> bool:
+        return self.step == 0.0 and self.noise == 0.0
+
+    def reset(self) -> None:
+        """Restart the noise sequence (the same member reads the same noise every run)."""
+        self.rng = np.random.default_rng(list(self.seed))
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        """Measured joint angles [rad] for the true ones ``q`` [rad]."""
+        y = q
+        if self.noise > 0.0:
+            y = y + self.rng.normal(0.0, self.noise, np.shape(q))
+        if self.step > 0.0:
+            y = np.round(y / self.step) * self.step
+        return y

@@ -1,0 +1,816 @@
+"""Sweep files (TOML) and the members they stand for.
+
+A sweep file fixes a setting and names the parameters that vary. Its tables (every key is
+checked; an unknown one is rejected with the valid ones listed):
+
+``[sweep]``
+    ``name``, ``samples`` (random draws per grid point, default 1), ``seed``, ``batch_size``
+    (members per task, default 8).
+``[setup]``
+    ``robot`` (a name from ``boundtrack robots`` or a URDF path, relative to the sweep file),
+    ``locked_joints``, ``effort_limit`` [N.m], ``friction`` [N.m.s/rad] (the nominal F_v),
+    ``trajectory`` (a table: ``type`` from :data:`boundtrack.trajectories.TRAJECTORIES`, default
+    ``"paper"``, and that family's parameters in SI units), ``duration`` [s],
+    ``simulation`` (``"sampled"``, the default: the controller runs at ``rate`` with zero-order
+    hold; or ``"continuous"``), ``filter_init`` (``"zero"`` or ``"steady"``), ``clip`` (clip the
+    applied torque at tau_M, default false), ``model_error`` (``"plant"``, the default: the plant is
+    perturbed and the controller believes the nominal model; ``"controller"``: the reverse),
+    ``payload_frame`` (default ``tool0``, ``tool``, else the last body), ``payload_radius`` [m]
+    (0: a point mass), ``band`` [rad] (the adjusting-time band, default the paper's 0.02 deg).
+``[base]``
+    The value of every member parameter when it is not varied (see :data:`PARAMETERS`); a sub-table
+    named after a controller (``[base.liu_zhu]``) overrides values for that controller only. A gain
+    may name another gain to follow it: ``kxi = "ke"`` (the paper's K_xi = K_e).
+``[grid]``
+    ``parameter = [values]``: the members are the Cartesian product of these lists, in the file's
+    order (the first list varies slowest). Per joint or per link: ``[grid.ke] joint1 = [1, 2, 3]``.
+``[random]``
+    ``parameter = {uniform = [lo, hi]}``, ``{loguniform = [lo, hi]}``, ``{normal = [mean, sd]}`` or
+    ``{choice = [...]}``: ``samples`` draws at every grid point. A distribution on a per-joint or
+    per-link parameter draws each joint (link) independently. Draw ``s`` is the same at every grid
+    point (common random numbers), so controllers and gains are compared on the same plants.
+``[report]``
+    ``heatmap = [x, y]`` (two axes for the RMS heatmap; default: the first two numeric grid axes),
+    ``best`` (how many settings the summary lists, default 5).
+
+Units are SI and radians throughout, as everywhere in boundtrack.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+import zlib
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from itertools import product
+from pathlib import Path
+
+import numpy as np
+
+from ..controllers import CONTROLLERS, GAIN_UNITS, Gains, get_controller_spec
+from ..errors import ConfigError, GainError, InputError, UnknownNameError
+from ..filters import INITIAL_STATES
+from ..metrics import PAPER_BAND
+from ..trajectories import TRAJECTORIES, make_trajectory
+
+GAINS = tuple(GAIN_UNITS)  # kp, kd, ke, kxi, u
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A member parameter: its kind, unit, default and the values it admits."""
+
+    name: str
+    #: "controller", "joint" (one value per joint), "link" (per moving body), "scalar", "count"
+    kind: str
+    unit: str
+    meaning: str
+    default: object
+    lower: float | None = None
+    strict: bool = False
+
+    def check(self, value: float, where: str) -> None:
+        """Raise :class:`ConfigError` when ``value`` is outside what the parameter admits."""
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: {self.name} is {value}; it must be a finite number")
+        if self.lower is not None:
+            bad = value <= self.lower if self.strict else value < self.lower
+            if bad:
+                rel = ">" if self.strict else ">="
+                raise ConfigError(
+                    f"{where}: {self.name} = {value:g} {self.unit}; {self.meaning} must be "
+                    f"{rel} {self.lower:g}"
+                )
+
+
+def _params() -> dict[str, Parameter]:
+    p = [Parameter("controller", "controller", "", "controller name", "liu_zhu")]
+    p += [
+        Parameter("kp", "joint", "N.m", "the proportional gain K_p", None, 0.0, True),
+        Parameter("kd", "joint", "N.m", "the derivative gain K_d", None, 0.0, True),
+        Parameter("ke", "joint", "1/rad", "the error gain K_e", 1.0, 1.0),
+        Parameter("kxi", "joint", "s/rad", "the error gain K_xi", 1.0, 1.0),
+        Parameter("u", "joint", "1/s", "the filter gain U", 500.0, 0.0, True),
+    ]
+    p += [
+        Parameter(f"{g}_scale", "scalar", "", f"the factor on {g}", 1.0, 0.0, True) for g in GAINS
+    ]
+    p += [
+        Parameter("q0", "joint", "rad", "the initial configuration q(0)", 0.0),
+        Parameter("e0", "joint", "rad", "the initial error e(0) = q_d(0) - q(0)", None),
+        Parameter("e0_scale", "scalar", "", "the factor on e(0)", 1.0),
+        Parameter("mass_error", "link", "", "the relative error of a link's mass", 0.0, -1.0, True),
+        Parameter(
+            "inertia_error", "link", "", "the relative error of a link's inertia", 0.0, -1.0, True
+        ),
+        Parameter(
+            "friction_error", "joint", "", "the relative error of a joint's F_v", 0.0, -1.0, True
+        ),
+        Parameter("payload", "scalar", "kg", "the payload mass at the tool", 0.0, 0.0),
+        Parameter(
+            "encoder_counts", "count", "counts/rev", "the encoder resolution (0: exact)", 0, 0.0
+        ),
+        Parameter("noise", "scalar", "rad", "the std. dev. of the noise on measured q", 0.0, 0.0),
+        Parameter("rate", "scalar", "Hz", "the control rate", 1000.0, 0.0, True),
+    ]
+    return {x.name: x for x in p}
+
+
+#: Every member parameter, by name.
+PARAMETERS: dict[str, Parameter] = _params()
+#: Parameters that only the sampled-data simulation honours (continuous time has one model and
+#: reads q exactly): name -> the value that means "none".
+SAMPLED_ONLY = {
+    "encoder_counts": 0,
+    "noise": 0.0,
+    "rate": None,
+    "mass_error": 0.0,
+    "inertia_error": 0.0,
+    "friction_error": 0.0,
+    "payload": 0.0,
+}
+
+SECTIONS = ("sweep", "setup", "base", "grid", "random", "report")
+SWEEP_KEYS = ("name", "samples", "seed", "batch_size")
+SETUP_KEYS = (
+    "robot",
+    "locked_joints",
+    "effort_limit",
+    "friction",
+    "trajectory",
+    "duration",
+    "simulation",
+    "filter_init",
+    "clip",
+    "model_error",
+    "payload_frame",
+    "payload_radius",
+    "band",
+)
+REPORT_KEYS = ("heatmap", "best")
+DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice")
+SIMULATIONS = ("sampled", "continuous")
+MODEL_ERROR_SIDES = ("plant", "controller")
+
+
+def _unknown(where: str, keys: Mapping[str, object], valid: tuple[str, ...] | list[str]) -> None:
+    bad = [k for k in keys if k not in valid]
+    if bad:
+        raise ConfigError(
+            f"{where}: unknown key(s) {', '.join(repr(k) for k in bad)}; valid keys: "
+            f"{', '.join(valid)}"
+        )
+
+
+def _number(where: str, value: object, integer: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        kind = "an integer" if integer else "a number"
+        raise ConfigError(f"{where}: expected {kind}, got {value!r}")
+    if integer and not float(value).is_integer():
+        raise ConfigError(f"{where}: expected an integer, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One varied parameter (or one joint's / link's component of it): its values or law."""
+
+    name: str  # "ke", "ke.joint1", "mass_error.link2", "controller", ...
+    param: str
+    component: str | None  # joint or link name, or None for the whole parameter
+    values: tuple[object, ...] = ()  # grid values
+    law: str | None = None  # random: one of DISTRIBUTIONS
+    args: tuple[object, ...] = ()
+
+    @property
+    def is_random(self) -> bool:
+        return self.law is not None
+
+    def draw(self, rng: np.random.Generator, size: int | None) -> object:
+        """One draw (``size`` None) or ``size`` independent draws."""
+        a = self.args
+        if self.law == "uniform":
+            return rng.uniform(float(a[0]), float(a[1]), size)  # type: ignore[arg-type]
+        if self.law == "loguniform":
+            lo, hi = math.log(float(a[0])), math.log(float(a[1]))  # type: ignore[arg-type]
+            return np.exp(rng.uniform(lo, hi, size))
+        if self.law == "normal":
+            return rng.normal(float(a[0]), float(a[1]), size)  # type: ignore[arg-type]
+        idx = rng.integers(0, len(a), size)
+        if size is None:
+            return a[int(idx)]
+        return np.array([a[int(i)] for i in idx], dtype=float)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """The fixed setting of a sweep (the ``[setup]`` table, resolved)."""
+
+    robot: str
+    locked_joints: dict[str, float]
+    effort_limit: object
+    friction: object
+    trajectory: dict[str, object]
+    duration: float
+    simulation: str
+    filter_init: str
+    clip: bool
+    model_error: str
+    payload_frame: str | None
+    payload_radius: float
+    band: float
+
+
+@dataclass(frozen=True)
+class Member:
+    """One simulation of a sweep: every input resolved to concrete values (SI, radians).
+
+    ``index`` is the member's place in the sweep (stable: the same file gives the same members);
+    ``grid_index`` and ``sample`` locate it in the grid and among the random draws. Gains are per
+    joint; ``mass_error`` and ``inertia_error`` per moving link (relative, 0.2 = +20 %),
+    ``friction_error`` per joint. ``axes`` holds the varied values as the file gave them.
+    """
+
+    index: int
+    grid_index: int
+    sample: int
+    controller: str
+    gains: dict[str, np.ndarray]
+    q0: np.ndarray
+    e0: np.ndarray
+    mass_error: np.ndarray
+    inertia_error: np.ndarray
+    friction_error: np.ndarray
+    payload: float
+    encoder_counts: int
+    noise: float
+    rate: float
+    noise_seed: tuple[int, ...]
+    axes: dict[str, object] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A parsed sweep file: the setting, the base values, the axes, and where it came from."""
+
+    name: str
+    samples: int
+    seed: int
+    batch_size: int
+    setup: Setup
+    base: dict[str, object]
+    per_controller: dict[str, dict[str, object]]
+    grid: tuple[Axis, ...]
+    random: tuple[Axis, ...]
+    heatmap: tuple[str, str] | None
+    best: int
+    raw: dict[str, object]
+    path: str
+
+    @property
+    def axes(self) -> tuple[Axis, ...]:
+        return self.grid + self.random
+
+    @property
+    def grid_size(self) -> int:
+        return int(np.prod([len(a.values) for a in self.grid])) if self.grid else 1
+
+    @property
+    def size(self) -> int:
+        """Number of members: grid points times samples."""
+        return self.grid_size * self.samples
+
+    def fingerprint(self) -> str:
+        """A hash of everything that decides the members and their results."""
+        from .. import __version__
+
+        text = json.dumps(
+            {"spec": self.raw, "robot": self.setup.robot, "v": __version__},
+            sort_keys=True,
+            default=str,
+        )
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# ---------------------------------------------------------------------------------------------
+# parsing
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read and check a sweep file (see the module docstring); errors name the key and the fix."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{p}: no such sweep file")
+    try:
+        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not a UTF-8 text file ({exc})") from exc
+    return parse_sweep(raw, base_dir=p.parent, path=str(p))
+
+
+def parse_sweep(
+    raw: dict[str, object], base_dir: str | Path = ".", path: str = "<sweep>"
+) -> SweepSpec:
+    """A :class:`SweepSpec` from a parsed TOML document; relative paths start at ``base_dir``."""
+    where = path
+    _unknown(where, raw, SECTIONS)
+    tables = {}
+    for sec in SECTIONS:
+        t = raw.get(sec, {})
+        if not isinstance(t, dict):
+            raise ConfigError(f"{where}: [{sec}] must be a table, got {t!r}")
+        tables[sec] = t
+    sw = tables["sweep"]
+    _unknown(f"{where} [sweep]", sw, SWEEP_KEYS)
+    name = str(sw.get("name", Path(path).stem))
+    samples = int(_number(f"{where} [sweep] samples", sw.get("samples", 1), integer=True))
+    seed = int(_number(f"{where} [sweep] seed", sw.get("seed", 0), integer=True))
+    batch = int(_number(f"{where} [sweep] batch_size", sw.get("batch_size", 8), integer=True))
+    if samples < 1:
+        raise ConfigError(f"{where} [sweep] samples = {samples}; it must be >= 1")
+    if seed < 0:
+        raise ConfigError(f"{where} [sweep] seed = {seed}; it must be >= 0")
+    if batch < 1:
+        raise ConfigError(f"{where} [sweep] batch_size = {batch}; it must be >= 1")
+    setup = _parse_setup(tables["setup"], Path(base_dir), where)
+    base, per_controller = _parse_base(tables["base"], where)
+    grid = tuple(_parse_axes(tables["grid"], where, random=False))
+    rand = tuple(_parse_axes(tables["random"], where, random=True))
+    names = [a.name for a in grid + rand]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ConfigError(f"{where}: {', '.join(dup)} varied in both [grid] and [random]; keep one")
+    for a in grid + rand:
+        _check_axis_against(a, grid + rand, base, per_controller, where)
+    if setup.simulation == "continuous":
+        for a in grid + rand:
+            if a.param in SAMPLED_ONLY:
+                raise ConfigError(
+                    f'{where}: {a.name} needs [setup] simulation = "sampled" (continuous time '
+                    "simulates one model and reads q exactly); set it or stop varying it"
+                )
+        for tab, label in [(base, "[base]")] + [
+            (t, f"[base.{c}]") for c, t in per_controller.items()
+        ]:
+            for key, none in SAMPLED_ONLY.items():
+                if none is not None and key in tab and tab[key] != none:
+                    raise ConfigError(
+                        f'{where} {label} {key}: needs [setup] simulation = "sampled"'
+                    )
+    if samples > 1 and not rand and not _noisy(base, per_controller, grid):
+        raise ConfigError(
+            f"{where} [sweep] samples = {samples}, but nothing is random: every sample would be "
+            "the same; add a [random] table or measurement noise, or set samples = 1"
+        )
+    rep = tables["report"]
+    _unknown(f"{where} [report]", rep, REPORT_KEYS)
+    heat = rep.get("heatmap")
+    heatmap = None
+    if heat is not None:
+        if not (
+            isinstance(heat, list) and len(heat) == 2 and all(isinstance(h, str) for h in heat)
+        ):
+            raise ConfigError(f"{where} [report] heatmap must be two axis names, got {heat!r}")
+        gnames = [a.name for a in grid]
+        for h in heat:
+            if h not in gnames:
+                raise ConfigError(
+                    f"{where} [report] heatmap: {h!r} is not a [grid] axis; grid axes: "
+                    f"{', '.join(gnames) or '(none)'}"
+                )
+        heatmap = (heat[0], heat[1])
+    best = int(_number(f"{where} [report] best", rep.get("best", 5), integer=True))
+    if best < 1:
+        raise ConfigError(f"{where} [report] best = {best}; it must be >= 1")
+    return SweepSpec(
+        name=name,
+        samples=samples,
+        seed=seed,
+        batch_size=batch,
+        setup=setup,
+        base=base,
+        per_controller=per_controller,
+        grid=grid,
+        random=rand,
+        heatmap=heatmap,
+        best=best,
+        raw=raw,
+        path=path,
+    )
+
+
+def _noisy(
+    base: dict[str, object], per: dict[str, dict[str, object]], grid: tuple[Axis, ...]
+) -> bool:
+    if float(base.get("noise", 0) or 0) > 0 or any(
+        float(t.get("noise", 0) or 0) > 0 for t in per.values()
+    ):
+        return True
+    return any(a.param == "noise" and any(float(v) > 0 for v in a.values) for a in grid)  # type: ignore[arg-type]
+
+
+def _parse_setup(t: dict[str, object], base_dir: Path, where: str) -> Setup:
+    w = f"{where} [setup]"
+    _unknown(w, t, SETUP_KEYS)
+    robot = t.get("robot")
+    if not isinstance(robot, str) or not robot:
+        raise ConfigError(f"{w}: robot is required: a name from `boundtrack robots` or a URDF path")
+    rp = Path(robot)
+    if rp.suffix.lower() == ".urdf" or "/" in robot or (base_dir / rp).exists():
+        robot = str((base_dir / rp).resolve()) if not rp.is_absolute() else robot
+    locked = t.get("locked_joints", {})
+    if not isinstance(locked, dict):
+        raise ConfigError(f"{w}: locked_joints must be a table {{joint = value [rad]}}")
+    locked = {str(k): _number(f"{w} locked_joints.{k}", v) for k, v in locked.items()}
+    traj = t.get("trajectory", {"type": "paper"})
+    if not isinstance(traj, dict):
+        raise ConfigError(f'{w}: trajectory must be a table, e.g. {{type = "paper"}}')
+    traj = dict(traj)
+    ttype = str(traj.pop("type", "paper"))
+    if ttype not in TRAJECTORIES:
+        raise UnknownNameError("trajectory type", ttype, TRAJECTORIES, hint=f"in {w} trajectory")
+    try:
+        make_trajectory(ttype, **traj)
+    except InputError as exc:
+        raise ConfigError(f"{w} trajectory: {exc}") from None
+    traj["type"] = ttype
+    duration = _number(f"{w} duration", t.get("duration", 10.0))
+    if not duration > 0:
+        raise ConfigError(f"{w} duration = {duration:g} s; it must be > 0")
+    sim = t.get("simulation", "sampled")
+    if sim not in SIMULATIONS:
+        raise UnknownNameError("simulation", str(sim), SIMULATIONS, hint=f"in {w} simulation")
+    finit = t.get("filter_init", "zero")
+    if finit not in INITIAL_STATES:
+        raise UnknownNameError(
+            "filter initial state", str(finit), INITIAL_STATES, hint=f"in {w} filter_init"
+        )
+    clip = t.get("clip", False)
+    if not isinstance(clip, bool):
+        raise ConfigError(f"{w}: clip must be true or false, got {clip!r}")
+    side = t.get("model_error", "plant")
+    if side not in MODEL_ERROR_SIDES:
+        raise UnknownNameError(
+            "model_error side", str(side), MODEL_ERROR_SIDES, hint=f"in {w} model_error"
+        )
+    frame = t.get("payload_frame")
+    if frame is not None and not isinstance(frame, str):
+        raise ConfigError(f"{w}: payload_frame must be a frame name, got {frame!r}")
+    radius = _number(f"{w} payload_radius", t.get("payload_radius", 0.0))
+    if radius < 0:
+        raise ConfigError(f"{w} payload_radius = {radius:g} m; it must be >= 0")
+    band = _number(f"{w} band", t.get("band", PAPER_BAND))
+    if not band > 0:
+        raise ConfigError(f"{w} band = {band:g} rad; it must be > 0")
+    return Setup(
+        robot=robot,
+        locked_joints=locked,
+        effort_limit=t.get("effort_limit"),
+        friction=t.get("friction"),
+        trajectory=dict(traj),
+        duration=duration,
+        simulation=str(sim),
+        filter_init=str(finit),
+        clip=clip,
+        model_error=str(side),
+        payload_frame=frame,
+        payload_radius=radius,
+        band=band,
+    )
+
+
+def _parse_value(param: Parameter, value: object, where: str, allow_tie: bool = True) -> object:
+    """A base or grid value: checked for type (lengths are checked against the robot later)."""
+    if param.kind == "controller":
+        if value not in CONTROLLERS:
+            raise UnknownNameError("controller", str(value), CONTROLLERS, hint=f"in {where}")
+        return value
+    if isinstance(value, str):
+        if allow_tie and param.name in GAINS and value in GAINS and value != param.name:
+            return value
+        hint = f"; or the name of another gain ({', '.join(GAINS)})" if param.name in GAINS else ""
+        raise ConfigError(f"{where}: expected a number [{param.unit}]{hint}, got {value!r}")
+    if param.kind in ("joint", "link"):
+        if isinstance(value, dict):
+            return {str(k): _number(f"{where}.{k}", v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [_number(f"{where}[{i}]", v) for i, v in enumerate(value)]
+        return _number(where, value)
+    x = _number(where, value, integer=param.kind == "count")
+    param.check(x, where)
+    return int(x) if param.kind == "count" else x
+
+
+def _parse_base(
+    t: dict[str, object], where: str
+) -> tuple[dict[str, object], dict[str, dict[str, object]]]:
+    valid = list(PARAMETERS) + list(CONTROLLERS)
+    _unknown(f"{where} [base]", t, valid)
+    base: dict[str, object] = {}
+    per: dict[str, dict[str, object]] = {}
+    for key, value in t.items():
+        if key in CONTROLLERS:
+            if not isinstance(value, dict):
+                raise ConfigError(f"{where} [base.{key}] must be a table of parameters")
+            sub_valid = [k for k in PARAMETERS if k != "controller"]
+            _unknown(f"{where} [base.{key}]", value, sub_valid)
+            per[key] = {
+                k: _parse_value(PARAMETERS[k], v, f"{where} [base.{key}] {k}")
+                for k, v in value.items()
+            }
+        else:
+            base[key] = _parse_value(PARAMETERS[key], value, f"{where} [base] {key}")
+    for tab in [base] + list(per.values()):
+        if "e0" in tab and "q0" in tab:
+            raise ConfigError(f"{where} [base]: give q0 or e0, not both (e0 = q_d(0) - q0)")
+    return base, per
+
+
+def _parse_law(param: Parameter, value: object, where: str) -> tuple[str, tuple[object, ...]]:
+    if not (isinstance(value, dict) and len(value) == 1):
+        raise ConfigError(
+            f"{where}: expected one distribution, e.g. {{uniform = [lo, hi]}}; known: "
+            f"{', '.join(DISTRIBUTIONS)}"
+        )
+    ((law, args),) = value.items()
+    if law not in DISTRIBUTIONS:
+        raise UnknownNameError("distribution", law, DISTRIBUTIONS, hint=f"in {where}")
+    if not isinstance(args, list) or not args:
+        raise ConfigError(f"{where}: {law} needs a list, e.g. {law} = [a, b]")
+    if param.kind == "controller" and law != "choice":
+        raise ConfigError(f"{where}: a controller can only be drawn by choice = [names]")
+    if param.kind == "count" and law != "choice":
+        raise ConfigError(f"{where}: {param.name} is an integer; draw it by choice = [values]")
+    if law == "choice":
+        return law, tuple(
+            _parse_value(param, v, f"{where} choice[{i}]", allow_tie=False)
+            for i, v in enumerate(args)
+        )
+    if len(args) != 2:
+        raise ConfigError(f"{where}: {law} needs exactly two numbers, got {args!r}")
+    a, b = (_number(f"{where} {law}[{i}]", v) for i, v in enumerate(args))
+    if law in ("uniform", "loguniform") and not a < b:
+        raise ConfigError(f"{where}: {law} = [{a:g}, {b:g}] needs lo < hi")
+    if law == "loguniform" and a <= 0:
+        raise ConfigError(f"{where}: loguniform needs lo > 0, got {a:g}")
+    if law == "normal" and b < 0:
+        raise ConfigError(f"{where}: normal = [mean, sd] needs sd >= 0, got {b:g}")
+    if law in ("uniform", "loguniform") and param.kind != "controller":
+        param.check(a, f"{where} (lower end)")
+        param.check(b, f"{where} (upper end)")
+    return law, (a, b)
+
+
+def _parse_axes(t: dict[str, object], where: str, random: bool) -> Iterator[Axis]:
+    sec = "random" if random else "grid"
+    _unknown(f"{where} [{sec}]", t, list(PARAMETERS))
+    for key, value in t.items():
+        param = PARAMETERS[key]
+        w = f"{where} [{sec}] {key}"
+        is_component_table = (
+            isinstance(value, dict)
+            and param.kind in ("joint", "link")
+            and (not random or not (len(value) == 1 and next(iter(value)) in DISTRIBUTIONS))
+        )
+        items = list(value.items()) if is_component_table else [(None, value)]  # type: ignore[union-attr]
+        for comp, v in items:
+            name = key if comp is None else f"{key}.{comp}"
+            wc = w if comp is None else f"{w}.{comp}"
+            if random:
+                law, args = _parse_law(param, v, wc)
+                yield Axis(name, key, comp, law=law, args=args)
+            else:
+                if not isinstance(v, list) or not v:
+                    raise ConfigError(f"{wc}: a grid axis is a non-empty list of values")
+                vals = tuple(
+                    _parse_value(param, x, f"{wc}[{i}]", allow_tie=False) for i, x in enumerate(v)
+                )
+                if comp is not None and any(not isinstance(x, float) for x in vals):
+                    raise ConfigError(f"{wc}: one joint's (link's) axis takes numbers")
+                yield Axis(name, key, comp, values=vals)
+
+
+def _check_axis_against(
+    a: Axis,
+    axes: tuple[Axis, ...],
+    base: dict[str, object],
+    per: dict[str, dict[str, object]],
+    where: str,
+) -> None:
+    for tab, label in [(base, "[base]")] + [(t, f"[base.{c}]") for c, t in per.items()]:
+        if isinstance(tab.get(a.param), str) and a.param in GAINS:
+            raise ConfigError(
+                f"{where}: {a.name} is varied but {label} ties {a.param} = {tab[a.param]!r}; "
+                "vary the gain it follows instead"
+            )
+    if a.component is None and any(b.param == a.param and b.component for b in axes):
+        raise ConfigError(f"{where}: {a.param} is varied as a whole and per joint; vary it one way")
+    if a.param == "q0":
+        raise ConfigError(f"{where}: vary the initial error e0 (or e0_scale), not q0")
+
+
+# ---------------------------------------------------------------------------------------------
+# members
+
+
+def _stream(seed: int, sample: int, name: str) -> np.random.Generator:
+    """The random stream of one axis at one sample: independent of every other axis."""
+    return np.random.default_rng([seed, sample, zlib.crc32(name.encode())])
+
+
+def _vector(value: object, names: list[str], what: str, where: str) -> np.ndarray:
+    n = len(names)
+    if isinstance(value, dict):
+        unknown = sorted(set(value) - set(names))
+        if unknown:
+            raise ConfigError(
+                f"{where}: {what}: unknown name(s) {', '.join(unknown)}; known: {', '.join(names)}"
+            )
+        missing = [j for j in names if j not in value]
+        if missing:
+            raise ConfigError(f"{where}: {what}: no value for {', '.join(missing)}")
+        return np.array([float(value[j]) for j in names])  # type: ignore[index]
+    arr = np.array(value, dtype=float).reshape(-1)
+    if arr.size == 1:
+        return np.full(n, float(arr[0]))
+    if arr.size != n:
+        raise ConfigError(
+            f"{where}: {what} has {arr.size} values; expected {n} ({', '.join(names)})"
+        )
+    return arr
+
+
+def iter_grid(spec: SweepSpec) -> Iterator[tuple[int, dict[str, object]]]:
+    """(grid_index, {axis: value}) over the grid, the first axis varying slowest."""
+    if not spec.grid:
+        yield 0, {}
+        return
+    for gi, combo in enumerate(product(*(a.values for a in spec.grid))):
+        yield gi, {a.name: v for a, v in zip(spec.grid, combo)}
+
+
+class MemberFactory:
+    """Builds the members of a sweep for one robot (joint and link names, q_d(0))."""
+
+    def __init__(self, spec: SweepSpec, joints: list[str], links: list[str], qd0: np.ndarray):
+        self.spec = spec
+        self.joints = joints
+        self.links = links
+        self.qd0 = np.asarray(qd0, dtype=float)
+        self._checked_gains: set[tuple[object, ...]] = set()
+        for a in spec.axes:
+            if a.component is None:
+                continue
+            names = joints if PARAMETERS[a.param].kind == "joint" else links
+            if a.component not in names:
+                kind = "joint" if PARAMETERS[a.param].kind == "joint" else "link"
+                raise ConfigError(
+                    f"{spec.path}: axis {a.name}: the robot has no {kind} {a.component!r}; "
+                    f"{kind}s: {', '.join(names)}"
+                )
+
+    def names_for(self, param: str) -> list[str]:
+        return self.joints if PARAMETERS[param].kind == "joint" else self.links
+
+    def __len__(self) -> int:
+        return self.spec.size
+
+    def all(self) -> list[Member]:
+        """Every member, in index order."""
+        out = []
+        s = self.spec.samples
+        for gi, point in iter_grid(self.spec):
+            for k in range(s):
+                out.append(self.member(gi * s + k, gi, k, point))
+        return out
+
+    def member(self, index: int, grid_index: int, sample: int, point: dict[str, object]) -> Member:
+        spec = self.spec
+        where = f"{spec.path}: member {index}"
+        axes_vals: dict[str, object] = dict(point)
+        for a in spec.random:
+            kind = PARAMETERS[a.param].kind
+            size = (
+                len(self.names_for(a.param))
+                if a.component is None and kind in ("joint", "link")
+                else None
+            )
+            axes_vals[a.name] = a.draw(_stream(spec.seed, sample, a.name), size)
+        controller = str(axes_vals.get("controller", spec.base.get("controller", "liu_zhu")))
+        layered = dict(spec.base)
+        layered.update(spec.per_controller.get(controller, {}))
+        whole = {a.param: axes_vals[a.name] for a in spec.axes if a.component is None}
+        parts = [(a.param, a.component, axes_vals[a.name]) for a in spec.axes if a.component]
+
+        def resolve(param: str) -> np.ndarray | float | None:
+            p = PARAMETERS[param]
+            value = whole.get(param, layered.get(param, p.default))
+            if value is None or isinstance(value, str):
+                return value  # type: ignore[return-value]
+            if p.kind in ("joint", "link"):
+                names = self.names_for(param)
+                vec = _vector(value, names, param, where).copy()
+                for prm, comp, v in parts:
+                    if prm == param:
+                        vec[names.index(comp)] = float(v)  # type: ignore[arg-type]
+                for n, x in zip(names, vec):
+                    p.check(float(x), f"{where} {param}.{n}")
+                return vec
+            x = float(value)  # type: ignore[arg-type]
+            p.check(x, f"{where} {param}")
+            return x
+
+        gains: dict[str, object] = {g: resolve(g) for g in GAINS}
+        for g in GAINS:
+            seen = [g]
+            while isinstance(gains[g], str):
+                target = str(gains[g])
+                if target in seen:
+                    raise ConfigError(
+                        f"{where}: the gains {' -> '.join(seen + [target])} form a loop"
+                    )
+                seen.append(target)
+                gains[g] = gains[target]
+            if gains[g] is None:
+                raise ConfigError(
+                    f"{spec.path} [base]: {g} is required ({PARAMETERS[g].meaning} "
+                    f"[{PARAMETERS[g].unit}], one value or one per joint)"
+                )
+        for g in GAINS:
+            scale = resolve(f"{g}_scale")
+            gains[g] = np.asarray(gains[g], dtype=float) * float(scale)  # type: ignore[arg-type]
+        gains_arr = {g: np.asarray(v, dtype=float) for g, v in gains.items()}
+        self._check_gains(controller, gains_arr, where, axes_vals)
+        e0 = resolve("e0")
+        if e0 is None:
+            q0_base = resolve("q0")
+            e0 = self.qd0 - np.asarray(q0_base, dtype=float)
+        e0 = np.asarray(e0, dtype=float) * float(resolve("e0_scale"))  # type: ignore[arg-type]
+        q0 = self.qd0 - e0
+        counts = int(resolve("encoder_counts"))  # type: ignore[arg-type]
+        return Member(
+            index=index,
+            grid_index=grid_index,
+            sample=sample,
+            controller=controller,
+            gains=gains_arr,
+            q0=q0,
+            e0=e0,
+            mass_error=np.asarray(resolve("mass_error"), dtype=float),
+            inertia_error=np.asarray(resolve("inertia_error"), dtype=float),
+            friction_error=np.asarray(resolve("friction_error"), dtype=float),
+            payload=float(resolve("payload")),  # type: ignore[arg-type]
+            encoder_counts=counts,
+            noise=float(resolve("noise")),  # type: ignore[arg-type]
+            rate=float(resolve("rate")),  # type: ignore[arg-type]
+            noise_seed=(spec.seed, sample, zlib.crc32(b"noise")),
+            axes=axes_vals,
+        )
+
+    def _check_gains(
+        self, controller: str, gains: dict[str, np.ndarray], where: str, axes: dict[str, object]
+    ) -> None:
+        key = (controller,) + tuple(tuple(v.tolist()) for v in gains.values())
+        if key in self._checked_gains:
+            return
+        try:
+            g = Gains.for_robot(self.joints, **{k: v for k, v in gains.items()})
+            spec = get_controller_spec(controller)
+            if spec.fixed_error_gain:
+                for k in ("ke", "kxi"):
+                    if not np.all(g.__dict__[k] == 1.0):
+                        raise GainError(
+                            k,
+                            f"{controller} fixes {GAIN_UNITS[k][0]} = 1; set it only for the "
+                            f"controllers that take it ([base.liu_zhu] {k} = ...)",
+                        )
+        except (GainError, InputError) as exc:
+            varied = ", ".join(f"{k} = {_fmt(v)}" for k, v in axes.items())
+            raise ConfigError(f"{where} ({varied or 'base values'}): {exc}") from None
+        self._checked_gains.add(key)
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, np.ndarray):
+        return "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+__all__ = [
+    "PARAMETERS",
+    "Axis",
+    "Member",
+    "MemberFactory",
+    "Parameter",
+    "Setup",
+    "SweepSpec",
+    "load_sweep",
+    "parse_sweep",
+]
