@@ -1,0 +1,181 @@
+"""The CLI under bad input: one line per problem on stderr, no traceback, documented exit statuses.
+
+Exit statuses (boundtrack.cli): 0 success, 1 a certificate or check did not hold, 2 bad input,
+3 a simulation or other run-time failure, 130 interrupted. ``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import boundtrack as bt
+from boundtrack import cli
+
+EXE = shutil.which("boundtrack") or str(Path(sys.executable).with_name("boundtrack"))
+
+
+def _boundtrack(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    """Run the installed console script, as a user would."""
+    return subprocess.run(
+        [EXE, *args], capture_output=True, text=True, timeout=120, cwd=cwd, check=False
+    )
+
+
+@pytest.fixture
+def boom(monkeypatch):
+    """A throw-away subcommand ``boom`` whose action the test sets: the CLI's error mapping is
+    checked for every error class without depending on any real command."""
+    action: dict[str, object] = {}
+    module = types.ModuleType("boundtrack.commands.boom")
+
+    def register(sub):
+        p = sub.add_parser("boom")
+        p.set_defaults(func=lambda args: action["do"]())  # type: ignore[operator]
+
+    module.register = register  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "boundtrack.commands.boom", module)
+    monkeypatch.setitem(cli.COMMANDS, "boom", "boom")
+    return action
+
+
+def _raise(exc: BaseException):
+    def do():
+        raise exc
+
+    return do
+
+
+ERRORS = {
+    "input": (bt.InputError("q0 must be 2 finite numbers [rad]"), 2),
+    "model": (bt.ModelError("arm.urdf: link 'link2' (line 85): mass -2 kg is negative"), 2),
+    "gain": (bt.GainError("kp", "proportional gain K_p is -1 N.m; it must be > 0", "joint1"), 2),
+    "config": (bt.ConfigError("exp.toml: unknown key 'durration'; valid keys: duration"), 2),
+    "trajectory": (bt.TrajectoryError("joint 'joint2' leaves its range at t = 1.2 s"), 2),
+    "unknown_name": (bt.UnknownNameError("controller", "pid", ["liu_zhu", "msc"]), 2),
+    "check_failed": (bt.CheckFailed("joint 'joint2': bound 25.1 N.m > tau_M = 20 N.m"), 1),
+    "simulation": (bt.SimulationError("the run diverged at t = 0.31 s", time=0.31), 3),
+    "missing_dependency": (bt.errors.MissingDependencyError("dask", "sweep"), 3),
+    "other": (bt.BoundtrackError("something failed"), 3),
+}
+
+
+@pytest.mark.parametrize("case", sorted(ERRORS))
+def test_each_error_class_has_its_exit_status(boom, capsys, case):
+    exc, status = ERRORS[case]
+    boom["do"] = _raise(exc)
+    assert cli.main(["boom"]) == status
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert err.splitlines() == [f"boundtrack boom: error: {exc}"]
+    assert "Traceback" not in err
+
+
+def test_one_line_per_problem(boom, capsys):
+    boom["do"] = _raise(bt.ModelError("arm.urdf: problem one\narm.urdf: problem two"))
+    assert cli.main(["boom"]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "boundtrack boom: error: arm.urdf: problem one",
+        "boundtrack boom: error: arm.urdf: problem two",
+    ]
+
+
+def test_interrupt_exits_130(boom, capsys):
+    boom["do"] = _raise(KeyboardInterrupt())
+    assert cli.main(["boom"]) == 130
+    assert capsys.readouterr().err.strip() == "boundtrack boom: interrupted"
+
+
+def test_debug_shows_the_traceback(boom):
+    boom["do"] = _raise(bt.ModelError("bad"))
+    with pytest.raises(bt.ModelError, match="bad"):
+        cli.main(["--debug", "boom"])
+
+
+def test_a_command_returning_a_status(boom):
+    boom["do"] = lambda: 1
+    assert cli.main(["boom"]) == 1
+
+
+def test_no_command_prints_help_and_exits_2(capsys):
+    assert cli.main([]) == 2
+    assert "usage: boundtrack" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------------------------
+# Through the installed console script
+
+
+def test_unknown_subcommand_exit_2():
+    proc = _boundtrack("frobnicate")
+    assert proc.returncode == 2
+    assert "invalid choice: 'frobnicate'" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_unknown_arm_one_line_exit_2():
+    proc = _boundtrack("robots", "nope")
+    assert proc.returncode == 2
+    lines = proc.stderr.splitlines()
+    assert lines == [lines[0]] and lines[0].startswith("boundtrack robots: error: unknown arm")
+    assert "known: " in lines[0] and "ur5" in lines[0]
+
+
+def test_debug_flag_shows_traceback():
+    proc = _boundtrack("--debug", "robots", "nope")
+    assert proc.returncode != 0
+    assert "Traceback" in proc.stderr and "UnknownNameError" in proc.stderr
+
+
+@pytest.fixture(scope="module")
+def saved_run(tmp_path_factory) -> Path:
+    robot = bt.load_robot("direct_drive_2dof")
+    gains = bt.Gains.for_robot(robot, kp=[4.5, 4.0], kd=[1.5, 0.5], ke=[3, 2], kxi=[3, 2])
+    run = bt.simulate(bt.make_controller("liu_zhu", robot, gains), bt.paper_trajectory(), 0.05)
+    return run.save(tmp_path_factory.mktemp("runs") / "run.npz")
+
+
+def test_missing_and_truncated_run_files(tmp_path, saved_run):
+    proc = _boundtrack("view", str(tmp_path / "missing.npz"), "--html", str(tmp_path / "o.html"))
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [
+        f"boundtrack view: error: {tmp_path / 'missing.npz'}: no such run file"
+    ]
+    cut = tmp_path / "cut.npz"
+    data = saved_run.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    proc = _boundtrack("view", str(cut), "--html", str(tmp_path / "o.html"))
+    assert proc.returncode == 2
+    assert len(proc.stderr.splitlines()) == 1 and "not a readable .npz run file" in proc.stderr
+    assert not (tmp_path / "o.html").exists()
+
+
+def test_bad_urdf_one_line_per_problem(tmp_path, saved_run):
+    """A URDF with two defects, given to a command: two lines, each naming its element."""
+    text = bt.model_path("direct_drive_2dof").read_text()
+    text = text.replace('<mass value="2.0"/>', '<mass value="-2"/>').replace(
+        'effort="20"', 'effort="-20"'
+    )
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(text)
+    proc = _boundtrack("view", str(saved_run), "--robot", str(bad), "--html", str(tmp_path / "o"))
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 2, lines
+    assert any("joint 'joint2'" in x and "effort=-20" in x for x in lines)
+    assert any("link 'link2'" in x and "negative" in x for x in lines)
+    assert all(x.startswith("boundtrack view: error: ") for x in lines)
+    assert "Traceback" not in proc.stderr
+
+
+def test_load_run_rejects_a_file_that_is_not_a_run(tmp_path):
+    path = tmp_path / "other.npz"
+    np.savez(path, x=np.zeros(3))
+    with pytest.raises(bt.InputError, match="not a boundtrack run .missing arrays"):
+        bt.load_run(path)
