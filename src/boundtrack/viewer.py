@@ -42,12 +42,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-import meshcat
-import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 import umsgpack
-from meshcat.animation import Animation
+
+with warnings.catch_warnings():  # meshcat 0.3.2 imports pyzmq's deprecated zmq.eventloop.ioloop
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import meshcat
+    import meshcat.geometry as mg
+    from meshcat.animation import Animation
 
 from ._io import atomic_path, write_text_atomic
 from .errors import BoundtrackError, InputError, MissingDependencyError, ModelError
@@ -299,8 +302,16 @@ def _materials(obj: pin.GeometryObject) -> tuple[mg.Material, mg.Material]:
     no_material = not obj.overrideMaterial and np.allclose(color, _NO_MATERIAL_GREY)
     rgb = _ARM_GREY if no_material else _rgb(color)
     arm = mg.MeshPhongMaterial(color=rgb, opacity=color[3] if not no_material else 1.0)
+    # The ghost is drawn a little behind in depth, so where it coincides with the arm (good
+    # tracking) the arm's own surface shows, and the ghost only where the two differ.
     ghost = mg.MeshPhongMaterial(
-        color=GHOST_COLOR, opacity=GHOST_OPACITY, transparent=True, depthWrite=False
+        color=GHOST_COLOR,
+        opacity=GHOST_OPACITY,
+        transparent=True,
+        depthWrite=False,
+        polygonOffset=True,
+        polygonOffsetFactor=2.0,
+        polygonOffsetUnits=4.0,
     )
     return arm, ghost
 

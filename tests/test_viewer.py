@@ -1,0 +1,574 @@
+"""The meshcat replay: scene contents (known answers from the planar arm's closed form), the HTML
+export, robot lookup, and the live server's safety (127.0.0.1 only, clean shutdown)."""
+
+from __future__ import annotations
+
+import asyncio
+import fcntl
+import json
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+import umsgpack
+
+import boundtrack as bt
+from boundtrack import viewer
+
+meshcat, mg = viewer.meshcat, viewer.mg  # imported by boundtrack.viewer, quietly
+L1, L2 = 0.6006122448979592, 0.4  # [m] link lengths of models/direct_drive_2dof.urdf
+
+
+# ------------------------------------------------------------------------------------------
+# fixtures and helpers
+
+
+@pytest.fixture(scope="module")
+def run2(arm2: bt.Robot, paper_gains: bt.Gains) -> bt.Run:
+    """3 s of the paper's liu_zhu run on the 2-DOF arm, sampled at 200 Hz."""
+    ctrl = bt.make_controller("liu_zhu", arm2, paper_gains)
+    return bt.simulate(ctrl, bt.paper_trajectory(), 3.0, rate=200)
+
+
+@pytest.fixture(scope="module")
+def scene2(run2: bt.Run) -> viewer.Scene:
+    return viewer.build_scene(run2)
+
+
+@pytest.fixture(scope="module")
+def run_file(run2: bt.Run, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return run2.save(tmp_path_factory.mktemp("runs") / "arm2.npz")
+
+
+def _planar(q: np.ndarray, along: float) -> np.ndarray:
+    """World point at ``along`` [m] down link 2 (closed form: joints about +y, q = 0 hangs down)."""
+    q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
+    x = -L1 * np.sin(q1) - along * np.sin(q12)
+    z = -L1 * np.cos(q1) - along * np.cos(q12)
+    return np.stack([x, np.zeros_like(x), z], axis=-1)
+
+
+def _decoded(scene: viewer.Scene) -> list[dict]:
+    return [umsgpack.unpackb(m) for m in scene.messages()]
+
+
+def _clips(scene: viewer.Scene) -> dict[str, dict]:
+    anim = _decoded(scene)[-1]
+    assert anim["type"] == "set_animation"
+    return {a["path"]: a["clip"] for a in anim["animations"]}
+
+
+def _track(clip: dict, name: str) -> tuple[np.ndarray, np.ndarray]:
+    (track,) = [t for t in clip["tracks"] if t["name"] == "." + name]
+    keys = track["keys"]
+    return np.array([k["time"] for k in keys], float), np.array([k["value"] for k in keys], float)
+
+
+def _listening(port: int) -> list[str]:
+    """Local addresses of LISTEN sockets on ``port`` (from /proc/net/tcp and tcp6)."""
+    out = []
+    for table, v6 in (("/proc/net/tcp", False), ("/proc/net/tcp6", True)):
+        if not os.path.exists(table):
+            continue
+        for line in Path(table).read_text().splitlines()[1:]:
+            local, _, state = line.split()[1:4]
+            addr, p = local.split(":")
+            if state != "0A" or int(p, 16) != port:
+                continue
+            raw = bytes.fromhex(addr)
+            if v6:
+                raw = b"".join(raw[i : i + 4][::-1] for i in range(0, 16, 4))
+                out.append(socket.inet_ntop(socket.AF_INET6, raw))
+            else:
+                out.append(socket.inet_ntop(socket.AF_INET, raw[::-1]))
+    return out
+
+
+def _host_addresses() -> list[tuple[int, tuple]]:
+    """(family, sockaddr) of every non-loopback address of this machine's interfaces."""
+    found: list[tuple[int, tuple]] = []
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        for _, name in socket.if_nameindex():
+            try:
+                req = struct.pack("256s", name.encode()[:15])
+                addr = socket.inet_ntoa(fcntl.ioctl(probe.fileno(), 0x8915, req)[20:24])
+            except OSError:  # SIOCGIFADDR: no IPv4 address on this interface
+                continue
+            if not addr.startswith("127."):
+                found.append((socket.AF_INET, (addr,)))
+    finally:
+        probe.close()
+    if os.path.exists("/proc/net/if_inet6"):
+        for line in Path("/proc/net/if_inet6").read_text().splitlines():
+            hexaddr, index, _, scope = line.split()[:4]
+            addr = socket.inet_ntop(socket.AF_INET6, bytes.fromhex(hexaddr))
+            if addr == "::1":
+                continue
+            scope_id = int(index, 16) if int(scope, 16) == 0x20 else 0  # link-local needs it
+            found.append((socket.AF_INET6, (addr, 0, scope_id)))
+    return found
+
+
+def _refused(family: int, sockaddr: tuple, port: int) -> bool:
+    s = socket.socket(family, socket.SOCK_STREAM)
+    s.settimeout(3.0)
+    try:
+        s.connect((sockaddr[0], port, *sockaddr[1:]))
+    except ConnectionRefusedError:
+        return True
+    except OSError as exc:  # unreachable counts as not served, but say so
+        print(f"connecting to {sockaddr[0]}:{port}: {exc}")
+        return True
+    else:
+        return False
+    finally:
+        s.close()
+
+
+def _assert_loopback_only(port: int) -> None:
+    listening = _listening(port)
+    assert listening == ["127.0.0.1"], f"port {port} listens on {listening}"
+    addresses = _host_addresses()
+    if not addresses:
+        pytest.skip("this machine has no non-loopback address to try connections on")
+    for family, sockaddr in addresses:
+        assert _refused(family, sockaddr, port), f"{sockaddr[0]}:{port} accepted a connection"
+    with socket.create_connection((viewer.HOST, port), timeout=3.0):
+        pass  # and the loopback address does serve
+
+
+def _get(url: str, **headers: str) -> tuple[int, bytes]:
+    req = urllib.request.Request(url, headers=headers)
+    try:
+        with urllib.request.urlopen(req, timeout=5) as resp:
+            return resp.status, resp.read()
+    except urllib.error.HTTPError as exc:
+        return exc.code, exc.read()
+
+
+# ------------------------------------------------------------------------------------------
+# the scene
+
+
+def test_recorder_keeps_latest_state_parents_first_animation_last() -> None:
+    rec = viewer.SceneRecorder()
+    vis = meshcat.Visualizer(window=rec)
+    anim = meshcat.animation.Animation()
+    with anim.at_frame(vis, 0) as f:
+        f["a/b"].set_transform(np.eye(4))
+    vis.set_animation(anim)  # sent first, must still come last
+    vis["a/b"].set_object(mg.Sphere(0.1))
+    vis["a"].set_object(mg.Box([1, 1, 1]))
+    vis["a/b"].set_object(mg.Sphere(0.2))  # replaces the first sphere
+    vis["a/b"].set_transform(np.diag([1.0, 1, 1, 1]))
+    vis["gone/x"].set_object(mg.Sphere(0.3))
+    vis["gone"].delete()
+    msgs = [umsgpack.unpackb(m) for m in rec.messages()]
+    kinds = [(m["type"], m["path"]) for m in msgs]
+    assert kinds == [
+        ("set_object", "/meshcat/a"),
+        ("set_object", "/meshcat/a/b"),
+        ("set_transform", "/meshcat/a/b"),
+        ("set_animation", ""),
+    ]
+    assert msgs[1]["object"]["geometries"][0]["radius"] == 0.2
+    assert rec.wait() == "ok"  # never blocks for a browser
+
+
+def test_animation_is_real_time_and_follows_the_closed_form(
+    scene2: viewer.Scene, run2: bt.Run
+) -> None:
+    clips = _clips(scene2)
+    clip = clips[f"/meshcat/{viewer.ROOT}/actual/link2_0"]
+    assert clip["fps"] == viewer.DEFAULT_FPS
+    frames, pos = _track(clip, "position")
+    tau = frames / clip["fps"]  # playback time [s]
+    assert tau[-1] == pytest.approx(run2.duration, abs=1e-12)  # speed 1: real time
+    assert np.all(np.diff(tau) > 0) and scene2.duration == pytest.approx(run2.duration)
+    q = np.column_stack([np.interp(run2.t[0] + tau, run2.t, run2.q[:, j]) for j in range(2)])
+    # the animated node is placed where Pinocchio puts link 2's box: 0.2 m down the link
+    np.testing.assert_allclose(pos, _planar(q, 0.2), atol=1e-9)
+    _, quat = _track(clip, "quaternion")  # three.js order (x, y, z, w): a turn about +y
+    half = 0.5 * (q[:, 0] + q[:, 1])
+    np.testing.assert_allclose(np.abs(quat), np.abs(np.column_stack(
+        [0 * half, np.sin(half), 0 * half, np.cos(half)])), atol=1e-9)
+
+
+def test_ghost_is_translucent_and_at_the_desired_motion(
+    scene2: viewer.Scene, run2: bt.Run
+) -> None:
+    frames, pos = _track(_clips(scene2)[f"/meshcat/{viewer.ROOT}/desired/link2_0"], "position")
+    tau = frames / viewer.DEFAULT_FPS
+    qd = np.column_stack([np.interp(tau, run2.t, run2.q_des[:, j]) for j in range(2)])
+    np.testing.assert_allclose(pos, _planar(qd, 0.2), atol=1e-9)
+    ghost = [
+        m for m in _decoded(scene2)
+        if m["type"] == "set_object" and "/desired/" in m["path"]
+    ]
+    assert len(ghost) == 5  # every visual of the arm
+    for m in ghost:
+        (mat,) = m["object"]["materials"]
+        assert mat["transparent"] and mat["opacity"] == viewer.GHOST_OPACITY
+        assert mat["color"] == viewer.GHOST_COLOR and mat["depthWrite"] is False
+
+
+def test_paths_are_the_tool_paths(scene2: viewer.Scene, run2: bt.Run) -> None:
+    assert scene2.ee_frame == "tool"  # the last body on joint 2
+    lines = {
+        m["path"].rsplit("/", 1)[1]: m["object"]
+        for m in _decoded(scene2)
+        if m["type"] == "set_object" and "/ee_paths/" in m["path"]
+    }
+    assert set(lines) == {"actual", "desired"}
+    for key, q in (("actual", run2.q), ("desired", run2.q_des)):
+        attr = lines[key]["geometries"][0]["data"]["attributes"]["position"]
+        pts = np.frombuffer(attr["array"].data, dtype=np.float32).reshape(-1, 3)
+        assert lines[key]["object"]["type"] == "Line"
+        np.testing.assert_allclose(pts[[0, -1]], _planar(q[[0, -1]], L2), atol=1e-6)
+        assert len(pts) == len(run2.t)  # 601 samples < MAX_PATH_POINTS: all drawn
+
+
+def test_primitives_have_the_urdf_sizes(scene2: viewer.Scene) -> None:
+    objs = {
+        m["path"].split("/")[-2]: m for m in _decoded(scene2)
+        if m["type"] == "set_object" and "/actual/" in m["path"]
+    }
+    geo = {name: m["object"]["geometries"][0] for name, m in objs.items()}
+    assert (geo["link1_0"]["width"], geo["link1_0"]["height"], geo["link1_0"]["depth"]) == (
+        pytest.approx(0.05), pytest.approx(0.05), pytest.approx(L1))
+    assert geo["base_link_0"]["type"] == "BoxGeometry"
+    assert geo["link2_1"]["type"] == "CylinderGeometry"
+    assert geo["link2_1"]["radiusTop"] == pytest.approx(0.035)
+    assert geo["link2_1"]["height"] == pytest.approx(0.07)
+    # URDF colours (urdfdom keeps them in single precision: +-1 level per channel)
+    for name, rgba in (("link1_0", (0.20, 0.45, 0.80)), ("link2_0", (0.90, 0.55, 0.15))):
+        color = objs[name]["object"]["materials"][0]["color"]
+        got = [(color >> 16) & 255, (color >> 8) & 255, color & 255]
+        np.testing.assert_allclose(got, 255 * np.array(rgba), atol=1.0)
+    # three.js cylinders run along y: their shape node turns y onto z
+    (shape_tf,) = [
+        m for m in _decoded(scene2)
+        if m["type"] == "set_transform" and m["path"].endswith("actual/link2_1/shape")
+    ]
+    R = np.array(shape_tf["matrix"]).reshape(4, 4).T
+    np.testing.assert_allclose(R[:3, :3] @ [0, 1, 0], [0, 0, 1], atol=1e-12)
+
+
+def test_camera_sees_the_planar_arm_from_the_side(scene2: viewer.Scene) -> None:
+    cam = scene2.camera
+    assert cam[1] < 0 and abs(cam[0]) < 1e-9  # along -y, the normal of the arm's x-z plane
+    assert 0 < cam[2] < 0.5 * abs(cam[1])  # a little above
+    (prop,) = [m for m in _decoded(scene2) if m["type"] == "set_property"]
+    assert prop["property"] == "position"
+    np.testing.assert_allclose(prop["value"], [cam[0], cam[2], -cam[1]])
+    np.testing.assert_allclose(scene2.center[1], 0.0, atol=1e-12)
+
+
+def test_speed_scales_the_playback(run2: bt.Run) -> None:
+    fast = viewer.build_scene(run2, speed=2.0, fps=20.0, ghost=False, paths=False)
+    clips = _clips(fast)
+    assert not any("/desired/" in p for p in clips)
+    frames, _ = _track(clips[f"/meshcat/{viewer.ROOT}/actual/link1_0"], "position")
+    assert frames[-1] / 20.0 == pytest.approx(run2.duration / 2.0, abs=1e-12)
+    assert fast.duration == pytest.approx(run2.duration / 2.0)
+    assert fast.frames == frames.size == 31
+
+
+@pytest.mark.parametrize(
+    ("options", "needle"),
+    [
+        ({"speed": 0.0}, "speed"),
+        ({"fps": -5}, "fps"),
+        ({"fps": 1e4}, "lower fps"),
+        ({"ee_frame": "nowhere"}, "frames: universe"),
+        ({"camera": [0, 0, 0]}, "camera"),
+    ],
+)
+def test_bad_options_are_named(run2: bt.Run, options: dict, needle: str) -> None:
+    with pytest.raises(bt.InputError, match=needle):
+        viewer.build_scene(run2, **options)
+
+
+def test_a_run_with_non_finite_angles_is_refused(run2: bt.Run) -> None:
+    bad = bt.Run(**{k: getattr(run2, k).copy() for k in bt.run.RUN_ARRAYS},
+                 metadata=dict(run2.metadata))
+    bad.q[100:, 1] = np.nan
+    with pytest.raises(bt.InputError, match=r"not finite from t = 0.5 s"):
+        viewer.build_scene(bad)
+
+
+# ------------------------------------------------------------------------------------------
+# the run's robot
+
+
+def _synthetic(robot: str, dof: int, **meta: object) -> bt.Run:
+    t = np.linspace(0.0, 1.0, 11)
+    q = np.outer(t, np.linspace(0.1, 0.3, dof))
+    z = np.zeros_like(q)
+    return bt.Run(t=t, q=q, v=z, q_des=q, qd_des=z, e=z, xi=z, tau=z,
+                  metadata={"robot": robot, **meta})
+
+
+def test_robot_is_found_without_locked_joints_or_package_dirs(run2: bt.Run) -> None:
+    assert "locked_joints" not in run2.metadata and "package_dirs" not in run2.metadata
+    robot = viewer.robot_for_run(run2)
+    assert robot.visual_model is not None and robot.visual_model.ngeoms == 5
+
+
+def test_robot_without_visuals_is_reloaded_with_them(run2: bt.Run, arm2: bt.Robot) -> None:
+    assert arm2.visual_model is None
+    assert viewer.robot_for_run(run2, arm2).visual_model is not None
+
+
+def test_missing_robot_names_the_fix(run2: bt.Run) -> None:
+    lost = _synthetic("no_such_arm", 2, robot_source="/nowhere/arm.urdf")
+    with pytest.raises(bt.ModelError, match=r"/nowhere/arm.urdf does not exist.*--robot"):
+        viewer.robot_for_run(lost)
+    assert viewer.robot_for_run(lost, "direct_drive_2dof").nv == 2
+    with pytest.raises(bt.ModelError, match="no 'robot'"):
+        viewer.robot_for_run(bt.Run(**{k: getattr(lost, k) for k in bt.run.RUN_ARRAYS}))
+
+
+def test_joint_mismatch_is_reported() -> None:
+    with pytest.raises(bt.ModelError, match=r"3 joints but robot 'direct_drive_2dof' has 2"):
+        viewer.robot_for_run(_synthetic("direct_drive_2dof", 3))
+    wrong = _synthetic("direct_drive_2dof", 2, joint_names=["shoulder", "elbow"])
+    with pytest.raises(bt.ModelError, match="shoulder, elbow are not"):
+        viewer.robot_for_run(wrong)
+
+
+def test_locked_joints_of_the_run_are_used() -> None:
+    run = _synthetic("panda", 7, locked_joints={"panda_finger_joint1": 0.01,
+                                                "panda_finger_joint2": 0.01})
+    robot = viewer.robot_for_run(run)
+    assert robot.nv == 7 and robot.locked_joints["panda_finger_joint1"] == 0.01
+    # the fingers stay drawn, at the locked opening
+    assert any("finger" in g.name for g in robot.visual_model.geometryObjects)
+
+
+def test_ur5_meshes_come_from_package_paths(tmp_path: Path) -> None:
+    robot = bt.load_robot("ur5", load_visuals=True)
+    for obj in robot.visual_model.geometryObjects:
+        assert obj.meshPath.endswith(".dae")
+        shape, placement = viewer.geometry_to_meshcat(obj)
+        assert isinstance(shape, mg.TriangularMeshGeometry)
+        assert shape.vertices.shape == (obj.geometry.num_vertices, 3)
+        assert shape.faces.shape == (obj.geometry.num_tris, 3)
+        np.testing.assert_array_equal(placement, np.eye(4))
+    (upper,) = [o for o in robot.visual_model.geometryObjects if o.name.startswith("upper_arm")]
+    shape, _ = viewer.geometry_to_meshcat(upper)
+    assert shape.vertices[:, 2].max() == pytest.approx(0.4845, abs=5e-4)  # the DAE's top [m]
+    # a <mesh scale> reaches the drawn vertices (Pinocchio applies it when loading)
+    urdf = tmp_path / "scaled.urdf"
+    inertial = ('<inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" '
+                'iyz="0"/></inertial>')
+    urdf.write_text(
+        f'<robot name="scaled"><link name="base"/><joint name="j" type="revolute">'
+        f'<parent link="base"/><child link="l"/><axis xyz="0 0 1"/>'
+        f'<limit effort="1" lower="-1" upper="1" velocity="1"/></joint><link name="l">{inertial}'
+        f'<visual><geometry><mesh filename="{upper.meshPath}" scale="2 2 2"/></geometry></visual>'
+        f"</link></robot>"
+    )
+    scaled = bt.load_urdf(urdf, load_visuals=True)
+    big, placement = viewer.geometry_to_meshcat(scaled.visual_model.geometryObjects[0])
+    np.testing.assert_allclose(np.ptp(big.vertices, axis=0), 2 * np.ptp(shape.vertices, axis=0),
+                               rtol=1e-6)
+    np.testing.assert_array_equal(placement, np.eye(4))
+
+
+def test_capsule_mesh_has_the_capsule_extent() -> None:
+    cap = viewer._capsule(0.1, 0.5)
+    np.testing.assert_allclose(cap.vertices.min(axis=0), [-0.1, -0.1, -0.35], atol=1e-6)
+    np.testing.assert_allclose(cap.vertices.max(axis=0), [0.1, 0.1, 0.35], atol=1e-6)
+    assert cap.faces.max() < len(cap.vertices)
+
+
+# ------------------------------------------------------------------------------------------
+# HTML export
+
+
+def test_export_is_one_self_contained_page(scene2: viewer.Scene, tmp_path: Path) -> None:
+    path = viewer.export_html(scene2, tmp_path / "replay.html")
+    text = path.read_text(encoding="utf-8")
+    tags: list[tuple[str, dict]] = []
+
+    class Tags(HTMLParser):
+        def handle_starttag(self, tag: str, attrs: list) -> None:
+            tags.append((tag, dict(attrs)))
+
+    Tags().feed(text)
+    scripts = [a for t, a in tags if t == "script"]
+    assert len(scripts) == 4  # info, viewer, scene, start-up: all inline
+    assert not [a for _, a in tags if "src" in a or "href" in a]  # nothing fetched
+    assert "viewer.connect(" not in text.rsplit("<script>", 1)[1]  # no server needed
+    assert "package://" not in text  # meshes inline
+    assert len([line for line in text.split('id="boundtrack-scene">')[1].split("</script>")[0]
+                .split() if line]) == len(scene2.messages())
+    info = json.loads(text.split('id="boundtrack-info">')[1].split("</script>")[0])
+    assert info["duration"] == pytest.approx(scene2.duration)
+    assert info["robot"] == "direct_drive_2dof"
+    assert not list(tmp_path.glob(".replay.html.*"))  # no temporary file left
+
+
+def test_export_writes_atomically(run2: bt.Run, tmp_path: Path) -> None:
+    target = tmp_path / "replay.html"
+    target.write_text("previous page")
+    with pytest.raises(bt.InputError):
+        viewer.export_html(run2, target, fps=0)
+    assert target.read_text() == "previous page"
+    with pytest.raises(bt.InputError, match="ending in .html"):
+        viewer.export_html(run2, tmp_path / "replay.png")
+    with pytest.raises(bt.InputError, match="scene options"):
+        viewer.export_html(viewer.build_scene(run2, paths=False), target, fps=10)
+
+
+def test_show_run_writes_html(run2: bt.Run, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    path = viewer.show_run(run2, html=tmp_path / "done.html", port=1, ghost=False)
+    assert path == tmp_path / "done.html" and path.stat().st_size > 500_000
+    assert "wrote" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------------------------------
+# live server
+
+
+def test_server_listens_on_loopback_only(scene2: viewer.Scene) -> None:
+    with viewer.ReplayServer(scene2, port=0) as server:
+        assert server.url == f"http://127.0.0.1:{server.port}/"
+        _assert_loopback_only(server.port)
+        status, body = _get(server.url)
+        assert status == 200 and b"MeshCat.Viewer" in body and b'src="main.min.js"' in body
+        status, js = _get(server.url + "main.min.js")
+        assert status == 200 and js == viewer._VIEWER_JS.read_bytes()
+    assert _listening(server.port) == [] and not server.running
+
+
+def test_foreign_hosts_and_origins_are_refused(scene2: viewer.Scene) -> None:
+    import tornado.httpclient
+    import tornado.websocket
+
+    with viewer.ReplayServer(scene2, port=0) as server:
+        assert _get(server.url, Host="attacker.example")[0] == 403  # DNS rebinding
+        assert _get(server.url, Host=f"localhost:{server.port}")[0] == 200
+        ws_url = f"ws://127.0.0.1:{server.port}/ws"
+
+        expected = scene2.messages()
+
+        async def connect(origin: str) -> tuple[list[bytes], bytes]:
+            req = tornado.httpclient.HTTPRequest(ws_url, headers={"Origin": origin})
+            conn = await tornado.websocket.websocket_connect(req)
+            got = [await asyncio.wait_for(conn.read_message(), 5.0) for _ in expected]
+            scene2.vis["probe"].set_object(mg.Sphere(0.01))  # live updates reach the page
+            update = await asyncio.wait_for(conn.read_message(), 5.0)
+            conn.close()
+            scene2.vis["probe"].delete()
+            return got, update
+
+        with pytest.raises(tornado.httpclient.HTTPClientError, match="403"):
+            asyncio.run(connect("http://attacker.example"))
+        got, update = asyncio.run(connect(f"http://127.0.0.1:{server.port}"))
+        assert got == expected  # the whole scene on connecting, animation last
+        assert umsgpack.unpackb(update)["path"] == "/meshcat/probe"
+
+
+def test_busy_port_is_reported() -> None:
+    with socket.socket() as taken:
+        taken.bind((viewer.HOST, 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(bt.InputError, match=rf"cannot listen on 127.0.0.1:{port}.*--port"):
+            viewer._bind(port)
+    with pytest.raises(bt.InputError, match="0..65535"):
+        viewer._bind(70000)
+
+
+def test_replay_never_waits_for_a_browser(scene2: viewer.Scene) -> None:
+    start = time.monotonic()
+    server = viewer.replay(scene2, port=0, serve_for=0.3)  # nobody ever connects
+    assert time.monotonic() - start < 5.0
+    assert not server.running and _listening(server.port) == []
+
+
+def _session_members(sid: int) -> list[int]:
+    members = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == sid:  # fields after the name: state, ppid, pgrp, session
+            members.append(int(stat.parent.name))
+    return members
+
+
+@pytest.mark.parametrize("ending", ["serve-for", "SIGINT", "SIGTERM"])
+def test_view_command_serves_loopback_then_leaves_nothing(run_file: Path, ending: str) -> None:
+    cmd = [sys.executable, "-m", "boundtrack.cli", "view", str(run_file), "--port", "0"]
+    if ending == "serve-for":
+        cmd += ["--serve-for", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        line = proc.stdout.readline()
+        assert "http://127.0.0.1:" in line, (line, proc.stderr.read() if proc.poll() else "")
+        port = int(line.split("http://127.0.0.1:")[1].split("/")[0])
+        _assert_loopback_only(port)
+        assert _get(f"http://127.0.0.1:{port}/")[0] == 200
+        if ending != "serve-for":
+            proc.send_signal(getattr(signal, ending))
+        assert proc.wait(timeout=15) == 0, proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert "stopped" in proc.stdout.read() or ending == "serve-for"
+    assert _listening(port) == []
+    with pytest.raises(ConnectionRefusedError):
+        socket.create_connection((viewer.HOST, port), timeout=3.0)
+    assert _session_members(proc.pid) == []  # no server process left behind
+
+
+# ------------------------------------------------------------------------------------------
+# command line
+
+
+def test_view_html_command(run_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from boundtrack.cli import main
+
+    out = tmp_path / "share" / "replay.html"
+    assert main(["view", str(run_file), "--html", str(out), "--speed", "0.5", "--no-paths"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    info = json.loads(out.read_text().split('id="boundtrack-info">')[1].split("</script>")[0])
+    assert info["speed"] == 0.5 and info["paths"] is False
+    assert info["duration"] == pytest.approx(6.0)
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["view", "missing.npz"], "no such run file"),
+        (["view", "{run}", "--html", "out.txt"], "ending in .html"),
+        (["view", "{run}", "--robot", "no_such_arm", "--html", "x.html"], "no_such_arm"),
+    ],
+)
+def test_view_command_errors(
+    run_file: Path, args: list[str], needle: str, capsys: pytest.CaptureFixture,
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from boundtrack.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main([a.format(run=run_file) for a in args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("boundtrack view: error:") and needle in err
