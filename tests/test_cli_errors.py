@@ -179,3 +179,155 @@ def test_load_run_rejects_a_file_that_is_not_a_run(tmp_path):
     np.savez(path, x=np.zeros(3))
     with pytest.raises(bt.InputError, match="not a boundtrack run .missing arrays"):
         bt.load_run(path)
+
+
+# ----------------------------------------------------------------------------------------------
+# Divergence: a clear error with the time, and the data up to there
+
+
+def _paper_controller(robot: bt.Robot) -> bt.TrackingController:
+    gains = bt.Gains.for_robot(robot, kp=[4.5, 4.0], kd=[1.5, 0.5], ke=[3, 2], kxi=[3, 2])
+    return bt.make_controller("liu_zhu", robot, gains)
+
+
+def test_impossible_plant_diverges_with_time_and_partial_run(tmp_path):
+    """Negative friction (energy pumped in, set by hand past the loader's checks) blows up."""
+    robot = bt.load_robot("direct_drive_2dof")
+    robot.friction = np.array([-50.0, -5.0])  # [N.m.s/rad]
+    with pytest.raises(bt.SimulationError) as info:
+        bt.simulate(_paper_controller(robot), bt.paper_trajectory(), 5.0)
+    exc = info.value
+    assert exc.exit_status == 3
+    assert f"t = {exc.time:.6g} s" in str(exc) and "joint speed reached" in str(exc)
+    assert 0.0 < exc.time < 5.0
+    run = exc.run
+    assert run.success is False and run.message == str(exc)
+    assert 0 < len(run.t) and run.t[-1] <= exc.time
+    assert all(np.isfinite(getattr(run, k)).all() for k in ("q", "v", "e", "xi", "tau"))
+    np.testing.assert_allclose(np.diff(run.t), 1e-3)  # the uniform grid, cut at the failure
+    # the partial run saves and loads, marked as failed
+    back = bt.load_run(run.save(tmp_path / "diverged.npz"))
+    assert back.success is False and "diverged" in back.message
+    np.testing.assert_array_equal(back.q, run.q)
+
+
+def test_speed_limit_is_the_divergence_threshold():
+    robot = bt.load_robot("direct_drive_2dof")
+    with pytest.raises(
+        bt.SimulationError, match=r"joint speed reached [\d.]+ rad/s \(> 0.5 rad/s\)"
+    ):
+        bt.simulate(_paper_controller(robot), bt.paper_trajectory(), 1.0, max_velocity=0.5)
+
+
+class _BrokenTrajectory(bt.Trajectory):
+    """The paper's trajectory, NaN from ``t_bad`` [s] on (a user's own Trajectory gone wrong)."""
+
+    dof = 2
+
+    def __init__(self, t_bad: float) -> None:
+        self.t_bad = t_bad
+        self.base = bt.paper_trajectory()
+
+    def evaluate(self, t):
+        q, qd, qdd = self.base.evaluate(t)
+        return (q * np.nan if t >= self.t_bad else q), qd, qdd
+
+    def describe(self):
+        return {"type": "broken", "t_bad": self.t_bad}
+
+
+def test_non_finite_trajectory_mid_run():
+    robot = bt.load_robot("direct_drive_2dof")
+    with pytest.raises(bt.SimulationError, match="desired trajectory is not finite there") as info:
+        bt.simulate(_paper_controller(robot), _BrokenTrajectory(0.1), 1.0)
+    assert 0.1 <= info.value.time < 0.2
+    assert info.value.run.t[-1] < 0.1 + 1e-9
+
+
+def test_non_finite_trajectory_at_start_is_bad_input():
+    robot = bt.load_robot("direct_drive_2dof")
+    with pytest.raises(bt.TrajectoryError, match="not finite at t = 0 s") as info:
+        bt.simulate(_paper_controller(robot), _BrokenTrajectory(0.0), 1.0)
+    assert info.value.exit_status == 2
+
+
+def test_step_budget_exhausted():
+    robot = bt.load_robot("direct_drive_2dof")
+    with pytest.raises(bt.SimulationError, match="more than 50 integrator steps before t = "):
+        bt.simulate(_paper_controller(robot), bt.paper_trajectory(), 1.0, max_steps=50)
+
+
+# ----------------------------------------------------------------------------------------------
+# Nothing half-written
+
+
+def test_interrupted_write_leaves_nothing(tmp_path):
+    from boundtrack._io import atomic_path
+
+    target = tmp_path / "out" / "table.csv"
+    with pytest.raises(RuntimeError, match="disk full"):
+        with atomic_path(target) as tmp:
+            tmp.write_text("half a ta")
+            raise RuntimeError("disk full")
+    assert not target.exists()
+    assert list(target.parent.iterdir()) == []  # no temporary file behind
+
+
+def test_interrupted_overwrite_keeps_the_old_file(tmp_path):
+    from boundtrack._io import atomic_path, write_text_atomic
+
+    target = write_text_atomic(tmp_path / "summary.md", "the complete old file\n")
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_path(target) as tmp:
+            tmp.write_text("the new fi")
+            raise KeyboardInterrupt
+    assert target.read_text() == "the complete old file\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["summary.md"]
+
+
+def test_interrupted_run_save(tmp_path, monkeypatch, saved_run):
+    """Run.save failing inside numpy (half the archive written) leaves the old run intact."""
+    run = bt.load_run(saved_run)
+    target = tmp_path / "run.npz"
+    run.save(target)
+    before = target.read_bytes()
+
+    def half_then_fail(fh, **arrays):
+        fh.write(before[: len(before) // 2])
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(np, "savez_compressed", half_then_fail)
+    with pytest.raises(OSError, match="No space left"):
+        run.save(target)
+    assert target.read_bytes() == before
+    with pytest.raises(OSError, match="No space left"):
+        run.save(tmp_path / "fresh.npz")  # a first save, interrupted: no file at all
+    assert [p.name for p in tmp_path.iterdir()] == ["run.npz"]
+    np.testing.assert_array_equal(bt.load_run(target).tau, run.tau)
+
+
+def test_killed_writer_leaves_no_file_under_the_final_name(tmp_path):
+    """SIGKILL in the middle of a write (no clean-up can run): the target name never appears."""
+    target = tmp_path / "big.npz"
+    code = (
+        "import sys, time\n"
+        "from boundtrack._io import atomic_path\n"
+        f"with atomic_path({str(target)!r}) as tmp:\n"
+        "    with open(tmp, 'wb') as fh:\n"
+        "        fh.write(b'x' * 1_000_000); fh.flush()\n"
+        "        print('writing', flush=True); time.sleep(60)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "writing"  # type: ignore[union-attr]
+        proc.kill()
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert not target.exists()
+    with pytest.raises(bt.InputError, match="no such run file"):
+        bt.load_run(target)
+    # what is left is a hidden temporary file, never something that loads as the target
+    leftovers = list(tmp_path.iterdir())
+    assert all(p.name.startswith(".big.npz.") for p in leftovers)

@@ -21,7 +21,7 @@ from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 
 from . import __version__
 from .controllers import TrackingController
-from .errors import InputError, SimulationError
+from .errors import InputError, SimulationError, TrajectoryError
 from .run import Run
 from .trajectories import Trajectory
 
@@ -158,7 +158,12 @@ def simulate(
     robot, n = loop.robot, loop.n
     theta0 = _initial(q0, n, "q0", "rad")
     vel0 = _initial(v0, n, "v0", "rad/s")
-    qd0 = trajectory.evaluate(0.0)[0]
+    start = trajectory.evaluate(0.0)
+    qd0 = start[0]
+    if not all(np.isfinite(x).all() for x in start):
+        raise TrajectoryError(
+            "the desired trajectory q_d, its velocity or acceleration is not finite at t = 0 s"
+        )
     r0 = controller.filter.initial_state(robot.difference(theta0, qd0), filter_init)
     y0 = np.concatenate((theta0, vel0, r0 / controller.filter.u))
 
@@ -179,11 +184,13 @@ def simulate(
             break
         if not np.isfinite(y).all():
             failure = f"the state became non-finite at t = {solver.t:.6g} s"
+            if not all(np.isfinite(x).all() for x in trajectory.evaluate(solver.t)):
+                failure += " (the desired trajectory is not finite there)"
             break
         vmax = float(np.abs(y[n : 2 * n]).max())
         if vmax > max_velocity:
             failure = (
-                f"the run diverged at t = {solver.t:.6g} s: a joint speed reached {vmax:.3g} rad/s "
+                f"the run diverged at t = {solver.t:.6g} s: a joint speed reached {vmax:.6g} rad/s "
                 f"(> {max_velocity:g} rad/s)"
             )
             break
