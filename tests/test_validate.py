@@ -6,6 +6,7 @@ at fault and says what is wrong (docs/bad_inputs.md lists these cases with what 
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from pathlib import Path
@@ -496,3 +497,148 @@ def test_robot_edited_after_loading_is_rechecked(arm2):
     lines = str(info.value).splitlines()
     assert any("joint 'joint2'" in x and "effort limit nan" in x for x in lines)
     assert any("joint 'joint1'" in x and "viscous friction -1" in x for x in lines)
+
+
+# ----------------------------------------------------------------------------------------------
+# CSV trajectories (boundtrack.trajectories.spline_from_csv)
+
+_CSV_OK = "t,joint1,joint2\n0,0,0\n1,0.5,0.2\n2,0,0\n"
+
+#: id -> (file content, substrings the ConfigError must contain)
+BAD_CSVS: dict[str, tuple[str | bytes, tuple[str, ...]]] = {
+    "empty": ("", ("no header and data rows",)),
+    "no_time_column": ("joint1,joint2\n0,0\n1,1\n", ("line 1", "first column must be the time")),
+    "time_in_ms": ("t [ms],joint1,joint2\n0,0,0\n1000,1,1\n", ("line 1", "'t [ms]'", "[s]")),
+    "semicolons": ("t;joint1;joint2\n0;0;0\n1;1;1\n", ("line 1", "first column")),
+    "ragged_row": ("t,joint1,joint2\n0,0,0\n1,0.5\n", ("line 3", "2 values", "3 columns")),
+    "text_value": ("t,joint1,joint2\n0,0,0\n1,abc,0\n", ("line 3", "'joint1'", "not a number")),
+    "decimal_comma": ('t,joint1,joint2\n0,"0,5",0\n1,1,1\n', ("line 2", "'0,5' is not a number")),
+    "nan_value": ("t,joint1,joint2\n0,0,0\n1,nan,0\n", ("line 3", "'joint1'", "not finite")),
+    "inf_time": ("t,joint1,joint2\n0,0,0\ninf,1,0\n", ("line 3", "'t'", "not finite")),
+    "time_not_increasing": (
+        "t,joint1,joint2\n0,0,0\n1,1,1\n1,2,2\n",
+        ("line 4", "does not come after", "increase"),
+    ),
+    "one_waypoint": ("t,joint1,joint2\n0,0,0\n", ("at least two waypoints", "got 1")),
+    "unknown_column": ("t,joint1,elbow\n0,0,0\n1,1,1\n", ("elbow", "not joints of the robot")),
+    "missing_joint": ("t,joint1\n0,0\n1,1\n", ("no column for joint(s) joint2",)),
+    "duplicate_column": ("t,joint1,joint1\n0,0,0\n1,1,1\n", ("joint1 appear in more than one",)),
+    "no_joint_columns": ("t\n0\n1\n", ("no joint columns",)),
+    "unknown_unit": (
+        "t,joint1 [degrees],joint2\n0,0,0\n1,1,1\n",
+        ("'joint1 [degrees]'", "unit [degrees] is unknown", "[rad] or [deg]"),
+    ),
+    "not_text": (b"\xff\xfe\x00\x81\x00binary", ("not UTF-8 text", "byte 0")),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CSVS))
+def test_bad_csv_trajectory(tmp_path, case):
+    from boundtrack.trajectories import spline_from_csv
+
+    text, expected = BAD_CSVS[case]
+    path = tmp_path / "waypoints.csv"
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    with pytest.raises(bt.ConfigError) as info:
+        spline_from_csv(path, ["joint1", "joint2"])
+    msg = str(info.value)
+    assert msg.startswith(str(path))
+    for part in expected:
+        assert part in msg, f"{part!r} not in {msg!r}"
+
+
+def test_csv_units_and_missing_file(tmp_path):
+    from boundtrack.trajectories import spline_from_csv
+
+    path = tmp_path / "deg.csv"
+    path.write_text("# comment line\nt,joint2 [deg],joint1\n0,0,0\n1,90,0.5\n2,0,0\n")
+    traj = spline_from_csv(path, ["joint1", "joint2"])
+    np.testing.assert_allclose(traj.evaluate(1.0)[0], [0.5, np.pi / 2])
+    with pytest.raises(bt.ConfigError, match="no such CSV file"):
+        spline_from_csv(tmp_path / "nope.csv")
+    with pytest.raises(bt.ConfigError, match="unit 'grad' is unknown; use 'rad' or 'deg'"):
+        spline_from_csv(path, unit="grad")
+
+
+def test_trajectory_outside_the_limits_names_joint_and_time(arm2):
+    from boundtrack.trajectories import check_limits
+
+    far = bt.RampedSinusoid(offset=[0.0, 7.0], ramp=0.0, amplitude=0.0, omega=1.0, rate=1.0)
+    with pytest.raises(
+        bt.TrajectoryError, match=r"joint 'joint2' leaves its position limits .* t = 0 s"
+    ):
+        check_limits(arm2, far, 1.0)
+    fast = bt.RampedSinusoid(offset=0.0, ramp=0.0, amplitude=[0.0, 1.0], omega=20.0, rate=100.0)
+    with pytest.raises(bt.TrajectoryError, match=r"joint 'joint2' exceeds its velocity limit 10"):
+        check_limits(arm2, fast, 1.0)
+
+
+@pytest.mark.parametrize(
+    "params, expected",
+    [
+        (dict(offset=[0.0, np.nan], ramp=0.0, amplitude=0.1, omega=1.0, rate=1.0), "non-finite"),
+        (
+            dict(offset=[0.0, 0.0, 0.0], ramp=[0.0, 0.0], amplitude=0.1, omega=1.0, rate=1.0),
+            "values",
+        ),
+        (dict(offset=0.0, ramp=0.0, amplitude=0.1, omega=1.0, rate=-1.0), "rate a [1/s^3] must"),
+        (dict(offset="abc", ramp=0.0, amplitude=0.1, omega=1.0, rate=1.0), "not a number"),
+    ],
+    ids=["nan", "wrong_length", "negative_rate", "text"],
+)
+def test_bad_trajectory_parameters(params, expected):
+    with pytest.raises(bt.TrajectoryError, match=re.escape(expected)):
+        bt.RampedSinusoid(**params)
+
+
+def test_unknown_trajectory_type_and_parameter():
+    from boundtrack.trajectories import make_trajectory
+
+    with pytest.raises(bt.UnknownNameError, match="unknown trajectory type 'spiral'; known: "):
+        make_trajectory("spiral")
+    with pytest.raises(bt.TrajectoryError, match="unknown parameter.s. omgea; valid: "):
+        make_trajectory("sinusoid", center=0.0, amplitude=0.1, omgea=1.0, omega=1.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# Gains (boundtrack.Gains.for_robot, make_controller)
+
+
+@pytest.mark.parametrize(
+    "kwargs, expected",
+    [
+        (dict(kp=[4.5, np.nan], kd=1.0), "gain kp (joint 'joint2'): proportional gain K_p is nan"),
+        (dict(kp=[4.5, -1.0], kd=1.0), "gain kp (joint 'joint2'): proportional gain K_p is -1 N.m"),
+        (dict(kp=1.0, kd=0.0), "gain kd (joint 'joint1'): derivative gain K_d is 0 N.m"),
+        (dict(kp=1.0, kd=1.0, ke=[0.5, 1.0]), "gain ke (joint 'joint1'): error gain K_e is 0.5"),
+        (dict(kp=1.0, kd=1.0, u=[500.0, np.inf]), "gain u (joint 'joint2')"),
+        (dict(kp=[1.0, 2.0, 3.0], kd=1.0), "gain kp: has 3 values but the robot has 2 joints"),
+        (dict(kp={"joint1": 1.0, "joint9": 2.0}, kd=1.0), "unknown joint(s) joint9; joints: "),
+        (dict(kp={"joint1": 1.0}, kd=1.0), "gain kp: no value for joint(s) joint2"),
+        (dict(kp="strong", kd=1.0), "gain kp: 'strong' is not a number"),
+    ],
+    ids=[
+        "nan",
+        "negative",
+        "zero",
+        "sigma_below_1",
+        "inf_filter",
+        "wrong_length",
+        "unknown_joint",
+        "missing_joint",
+        "text",
+    ],
+)
+def test_bad_gains(arm2, kwargs, expected):
+    with pytest.raises(bt.GainError) as info:
+        bt.Gains.for_robot(arm2, **kwargs)
+    assert expected in str(info.value)
+    assert info.value.exit_status == 2
+
+
+def test_fixed_error_gain_controllers_refuse_other_gains(arm2):
+    gains = bt.Gains.for_robot(arm2, kp=1.0, kd=1.0, ke=[3.0, 2.0])
+    with pytest.raises(bt.GainError, match=r"gain ke \(joint 'joint1'\): msc .* fixes"):
+        bt.make_controller("msc", arm2, gains)
+    with pytest.raises(bt.UnknownNameError, match="unknown controller 'pid'; known: liu_zhu"):
+        bt.make_controller("pid", arm2, gains)

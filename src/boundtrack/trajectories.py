@@ -481,6 +481,12 @@ def spline_from_csv(
     header: list[str] | None = None
     rows: list[list[float]] = []
     lines: list[int] = []
+    try:
+        p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{p}: not UTF-8 text (byte {exc.start}); save the CSV file as UTF-8 text"
+        ) from None
     with open(p, newline="", encoding="utf-8") as fh:
         for lineno, row in enumerate(csv.reader(fh), start=1):
             if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
@@ -527,9 +533,19 @@ def spline_from_csv(
         for u in ("rad", "deg"):
             if col.endswith(f"[{u}]"):
                 base, col_unit = col[: -len(u) - 2].strip(), u
+        if base == col and col.endswith("]") and "[" in col:
+            raise ConfigError(
+                f"{p}: column {col!r}: unit [{col[col.rindex('[') + 1 : -1]}] is unknown; "
+                "write [rad] or [deg], or no unit for SI values (rad, or m for a prismatic joint)"
+            )
         names.append(base)
         scale.append(np.pi / 180.0 if col_unit == "deg" else 1.0)
     values = data[:, 1:] * np.array(scale)
+    if not names:
+        raise ConfigError(f"{p}: no joint columns after the time column; expected 't,<joint>,...'")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ConfigError(f"{p}: joint(s) {', '.join(dup)} appear in more than one column")
     if joint_names is not None:
         joints = list(joint_names)
         unknown = [n for n in names if n not in joints]
@@ -541,9 +557,6 @@ def spline_from_csv(
         missing = [j for j in joints if j not in names]
         if missing:
             raise ConfigError(f"{p}: no column for joint(s) {', '.join(missing)}")
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise ConfigError(f"{p}: joint(s) {', '.join(dup)} appear in more than one column")
         values = values[:, [names.index(j) for j in joints]]
         names = joints
     if len(rows) < 2:
