@@ -301,11 +301,13 @@ def _materials(obj: pin.GeometryObject) -> tuple[mg.Material, mg.Material]:
     color = tuple(float(c) for c in obj.meshColor)
     no_material = not obj.overrideMaterial and np.allclose(color, _NO_MATERIAL_GREY)
     rgb = _ARM_GREY if no_material else _rgb(color)
-    arm = mg.MeshPhongMaterial(color=rgb, opacity=color[3] if not no_material else 1.0)
+    # side=0: front faces only (three.js FrontSide); meshes' inner faces would otherwise speckle
+    arm = mg.MeshPhongMaterial(color=rgb, opacity=color[3] if not no_material else 1.0, side=0)
     # The ghost is drawn a little behind in depth, so where it coincides with the arm (good
     # tracking) the arm's own surface shows, and the ghost only where the two differ.
     ghost = mg.MeshPhongMaterial(
         color=GHOST_COLOR,
+        side=0,
         opacity=GHOST_OPACITY,
         transparent=True,
         depthWrite=False,
@@ -1122,20 +1124,19 @@ def screenshot(
     at: float | None = None,
     size: tuple[int, int] = (1000, 640),
     executable: str = CHROMIUM,
+    browser: Any = None,
     timeout: float = 60.0,
     **options: Any,
 ) -> Path:
     """Save a PNG of the replay page at playback time ``at`` [s] (default: the middle).
 
     ``target`` is a run (or its .npz, or a Scene), an exported .html file, or an
-    ``http://127.0.0.1`` URL of a live viewer. Needs Playwright (``pip install
-    'boundtrack[test]'``) and Chromium; never downloads a browser.
+    ``http://127.0.0.1`` URL of a live viewer. ``browser`` is a Playwright browser to use (else a
+    headless Chromium is started from ``executable`` and closed). Needs Playwright (``pip install
+    'boundtrack[test]'``); never downloads a browser. The PNG is written atomically.
     """
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        raise MissingDependencyError("playwright", "test") from None
     text = str(target) if isinstance(target, (str, os.PathLike)) else ""
+    out = Path(png)
     tmp_html: Path | None = None
     if text.startswith(("http://", "https://")):
         url = text
@@ -1143,24 +1144,39 @@ def screenshot(
         url = Path(text).resolve().as_uri()
     else:
         scene = _scene(target, options)  # type: ignore[arg-type]
-        tmp_html = Path(png).with_name(f".{Path(png).stem}.replay.html")
+        tmp_html = out.with_name(f".{out.stem}.replay.html")
         export_html(scene, tmp_html)
         url = tmp_html.resolve().as_uri()
-    out = Path(png)
     try:
+        if browser is not None:
+            _shoot(browser, url, out, at, size, timeout)
+            return out
+        try:
+            from playwright.sync_api import sync_playwright
+        except ImportError:
+            raise MissingDependencyError("playwright", "test") from None
         with sync_playwright() as p:
-            browser = launch_chromium(p, executable)
+            own = launch_chromium(p, executable)
             try:
-                page = browser.new_page(viewport={"width": size[0], "height": size[1]})
-                page.goto(url, timeout=timeout * 1000)
-                page.wait_for_function(READY_JS, timeout=timeout * 1000)
-                duration = float(page.evaluate("() => viewer.animator.duration"))
-                page.evaluate(SEEK_JS, 0.5 * duration if at is None else float(at))
-                with atomic_path(out) as tmp:
-                    page.screenshot(path=str(tmp), type="png")
+                _shoot(own, url, out, at, size, timeout)
             finally:
-                browser.close()
+                own.close()
     finally:
         if tmp_html is not None and tmp_html.exists():
             tmp_html.unlink()
     return out
+
+
+def _shoot(
+    browser: Any, url: str, out: Path, at: float | None, size: tuple[int, int], timeout: float
+) -> None:
+    page = browser.new_page(viewport={"width": int(size[0]), "height": int(size[1])})
+    try:
+        page.goto(url, timeout=timeout * 1000)
+        page.wait_for_function(READY_JS, timeout=timeout * 1000)
+        duration = float(page.evaluate("() => viewer.animator.duration"))
+        page.evaluate(SEEK_JS, 0.5 * duration if at is None else float(at))
+        with atomic_path(out) as tmp:
+            page.screenshot(path=str(tmp), type="png")
+    finally:
+        page.close()
