@@ -221,17 +221,20 @@ def _rk4(robot, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,
     model, data, fv = robot.model, robot.data, robot.friction
     cfg = robot.configuration
     half, sixth = 0.5 * dt, dt / 6.0
+    # ABA in the WORLD convention, the one pinocchio.abaInParallel uses: boundtrack.batch then
+    # reproduces these runs to the last bit (and it is no slower than LOCAL here)
+    world = pin.Convention.WORLD
     for _ in range(substeps):
-        a1 = pin.aba(model, data, cfg(q), v, tau - fv * v)
+        a1 = pin.aba(model, data, cfg(q), v, tau - fv * v, world)
         q2 = q + half * v
         v2 = v + half * a1
-        a2 = pin.aba(model, data, cfg(q2), v2, tau - fv * v2)
+        a2 = pin.aba(model, data, cfg(q2), v2, tau - fv * v2, world)
         q3 = q + half * v2
         v3 = v + half * a2
-        a3 = pin.aba(model, data, cfg(q3), v3, tau - fv * v3)
+        a3 = pin.aba(model, data, cfg(q3), v3, tau - fv * v3, world)
         q4 = q + dt * v3
         v4 = v + dt * a3
-        a4 = pin.aba(model, data, cfg(q4), v4, tau - fv * v4)
+        a4 = pin.aba(model, data, cfg(q4), v4, tau - fv * v4, world)
         q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
         v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
     return q, v
@@ -288,9 +291,9 @@ def simulate_sampled(
         if k == n_ticks:
             break
         q, v = _rk4(robot, q, v, tau, dt, substeps)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
             failure = f"the state became non-finite at t = {t_out[k + 1]:.6g} s"
-        elif np.max(np.abs(v)) > max_velocity:
+        elif np.abs(v).max() > max_velocity:
             failure = (
                 f"the run diverged at t = {t_out[k + 1]:.6g} s: a joint speed reached "
                 f"{np.max(np.abs(v)):.3g} rad/s (> {max_velocity:g} rad/s)"
