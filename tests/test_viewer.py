@@ -572,3 +572,9 @@ def test_view_command_errors(
     assert main([a.format(run=run_file) for a in args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("boundtrack view: error:") and needle in err
+
+
+def test_viewer_is_reachable_from_the_package() -> None:
+    assert bt.viewer is viewer and bt.viewer.replay is viewer.replay
+    with pytest.raises(AttributeError, match="no attribute 'vieweer'"):
+        bt.vieweer  # noqa: B018

@@ -55,3 +55,12 @@ __all__ = [
     "register_saturation",
     "simulate",
 ]
+
+
+def __getattr__(name: str) -> object:
+    """``boundtrack.viewer`` loads on first use (it imports meshcat and tornado)."""
+    if name == "viewer":
+        import importlib
+
+        return importlib.import_module(".viewer", __name__)
+    raise AttributeError(f"module 'boundtrack' has no attribute {name!r}")
