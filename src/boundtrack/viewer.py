@@ -1048,7 +1048,10 @@ def replay(
     scene = _scene(run, options)
     server = ReplayServer(scene, port=port)
     out = sys.stdout if stream is None else stream
-    stop = "press Ctrl-C to stop" if serve_for is None else f"for {serve_for:g} s"
+    if not block:
+        stop = "until closed"
+    else:
+        stop = "press Ctrl-C to stop" if serve_for is None else f"for {serve_for:g} s"
     print(f"boundtrack viewer: {scene.robot.name} replay at {server.url} ({stop})", file=out,
           flush=True)
     if open_browser:
