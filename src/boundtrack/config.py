@@ -273,7 +273,7 @@ def _load_robot(spec: dict[str, Any], where: str, base: Path) -> Robot:
         if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
             raise ConfigError(f"{where}: [robot] package_dirs must be a list of folder names")
         kwargs["package_dirs"] = [str((base / d).resolve()) for d in dirs]
-    target = spec.get("name") or str((base / spec["path"]))
+    target = spec.get("name") or str(base / spec["path"])
     return resolve(target, **kwargs)
 
 
@@ -304,9 +304,9 @@ def _vector(value: Any, robot: Robot, key: str, where: str) -> np.ndarray:
         missing = [j for j in robot.joint_names if j not in value]
         unknown = sorted(set(value) - set(robot.joint_names))
         if unknown or missing:
+            what = f"unknown: {', '.join(unknown)}" if unknown else f"missing: {', '.join(missing)}"
             raise ConfigError(
-                f"{where}: {key}: give every joint ({', '.join(robot.joint_names)}); "
-                + (f"unknown: {', '.join(unknown)}" if unknown else f"missing: {', '.join(missing)}")
+                f"{where}: {key}: give every joint ({', '.join(robot.joint_names)}); {what}"
             )
         value = [value[j] for j in robot.joint_names]
     try:
