@@ -3,6 +3,7 @@
 __version__ = "0.1.0"
 
 from . import metrics  # noqa: E402
+from .batch import BatchMember, BatchRun, simulate_batch  # noqa: E402
 from .controllers import CONTROLLERS, Gains, TrackingController, make_controller  # noqa: E402
 from .errors import (  # noqa: E402
     BoundtrackError,
@@ -25,6 +26,8 @@ from .trajectories import RampedSinusoid, Trajectory, paper_trajectory  # noqa: 
 __all__ = [
     "CONTROLLERS",
     "SATURATIONS",
+    "BatchMember",
+    "BatchRun",
     "BoundtrackError",
     "CheckFailed",
     "ConfigError",
@@ -54,6 +57,7 @@ __all__ = [
     "paper_trajectory",
     "register_saturation",
     "simulate",
+    "simulate_batch",
 ]
 
 
