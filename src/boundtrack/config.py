@@ -221,7 +221,8 @@ def _value(v: Any) -> str:
         x = float(v)
         if not math.isfinite(x):
             raise ConfigError(f"cannot write the non-finite number {x} to TOML")
-        return repr(x)
+        text = f"{x:.12g}"  # 12 significant digits: exact enough, and readable
+        return text if any(c in text for c in ".en") else text + ".0"
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, dict):
