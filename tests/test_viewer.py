@@ -512,7 +512,7 @@ def _session_members(sid: int) -> list[int]:
     return members
 
 
-@pytest.mark.parametrize("ending", ["serve-for", "SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("ending", ["serve-for", "SIGINT", "SIGTERM", "SIGKILL"])
 def test_view_command_serves_loopback_then_leaves_nothing(run_file: Path, ending: str) -> None:
     cmd = [sys.executable, "-m", "boundtrack.cli", "view", str(run_file), "--port", "0"]
     if ending == "serve-for":
@@ -527,12 +527,14 @@ def test_view_command_serves_loopback_then_leaves_nothing(run_file: Path, ending
         assert _get(f"http://127.0.0.1:{port}/")[0] == 200
         if ending != "serve-for":
             proc.send_signal(getattr(signal, ending))
-        assert proc.wait(timeout=15) == 0, proc.stderr.read()
+        expected = -signal.SIGKILL if ending == "SIGKILL" else 0  # a kill cannot be caught
+        assert proc.wait(timeout=15) == expected, proc.stderr.read()
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert "stopped" in proc.stdout.read() or ending == "serve-for"
+    if ending in ("SIGINT", "SIGTERM"):
+        assert "stopped" in proc.stdout.read()
     assert _listening(port) == []
     with pytest.raises(ConnectionRefusedError):
         socket.create_connection((viewer.HOST, port), timeout=3.0)
@@ -578,3 +580,20 @@ def test_viewer_is_reachable_from_the_package() -> None:
     assert bt.viewer is viewer and bt.viewer.replay is viewer.replay
     with pytest.raises(AttributeError, match="no attribute 'vieweer'"):
         bt.vieweer  # noqa: B018
+
+
+@pytest.mark.parametrize(
+    ("required", "outcome"), [("0", "1 skipped"), ("1", "REQUIRE_BROWSER=1 but")]
+)
+def test_browser_tests_skip_or_fail_without_chromium(required: str, outcome: str) -> None:
+    env = dict(os.environ, BOUNDTRACK_CHROMIUM="/nonexistent/chromium",
+               BOUNDTRACK_REQUIRE_BROWSER=required)
+    test = Path(__file__).with_name("test_browser.py")
+    done = subprocess.run(
+        [sys.executable, "-m", "pytest", f"{test}::test_screenshot_helper", "-q", "-rs",
+         "-p", "no:cacheprovider"],
+        env=env, capture_output=True, text=True, timeout=120,
+    )
+    assert outcome in done.stdout, done.stdout
+    assert done.returncode == (1 if required == "1" else 0), done.stdout
+    assert "/nonexistent/chromium not found" in done.stdout  # the reason is printed

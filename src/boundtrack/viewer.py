@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import contextlib
 import html as _html
 import json
 import os
@@ -73,8 +74,9 @@ MAX_PATH_POINTS = 4_000
 #: Colours (0xRRGGBB) and opacity of what a replay draws besides the arm's own materials.
 GHOST_COLOR, GHOST_OPACITY = 0x2CA02C, 0.35
 ACTUAL_PATH_COLOR, DESIRED_PATH_COLOR = 0xD62728, 0x2CA02C
-#: Debian's Chromium, and the flags it needs headless (as root, WebGL through SwiftShader, quiet).
-CHROMIUM = "/usr/bin/chromium"
+#: Debian's Chromium (or $BOUNDTRACK_CHROMIUM), and the flags it needs headless: as root, WebGL
+#: through SwiftShader, no calls to the network.
+CHROMIUM = os.environ.get("BOUNDTRACK_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = (
     "--no-sandbox",
     "--use-angle=swiftshader",
@@ -197,6 +199,9 @@ class SceneRecorder:
 
     def open(self) -> SceneRecorder:
         return self
+
+    def close(self) -> None:
+        """Nothing to close: a recorded scene holds no connection (``Visualizer.close()``)."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -883,6 +888,31 @@ def _handlers() -> tuple[type, type, type]:
     return Page, Script, SceneSocket
 
 
+@contextlib.contextmanager
+def _stop_on_signals() -> Iterator[None]:
+    """While inside, SIGINT and SIGTERM raise KeyboardInterrupt (main thread only).
+
+    SIGINT is set even when the process started with it ignored (a shell's background job), so
+    Ctrl-C or ``kill -INT`` always stops the viewer; the previous handlers come back on exit.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def on_term(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = {
+        signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
+        signal.SIGTERM: signal.signal(signal.SIGTERM, on_term),
+    }
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
 class ReplayServer:
     """Serves a :class:`Scene` at ``http://127.0.0.1:PORT/`` from a thread until :meth:`close`.
 
@@ -997,29 +1027,19 @@ class ReplayServer:
     def serve(self, duration: float | None = None) -> None:
         """Block until Ctrl-C (or ``duration`` [s] has passed), then close.
 
-        SIGTERM stops it the same way when called from the main thread. KeyboardInterrupt is
+        SIGTERM stops it like Ctrl-C when called from the main thread. KeyboardInterrupt is
         passed on to the caller after the server has closed.
         """
         deadline = None if duration is None else time.monotonic() + max(float(duration), 0.0)
-        previous: dict[int, Any] = {}
-        if threading.current_thread() is threading.main_thread():
-
-            def on_term(signum: int, frame: object) -> None:
-                raise KeyboardInterrupt
-
-            # Ctrl-C must stop the viewer even when the shell started it with SIGINT ignored.
-            previous[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
-            previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, on_term)
         try:
-            while self._thread.is_alive():
-                wait = 0.25 if deadline is None else min(0.25, deadline - time.monotonic())
-                if wait <= 0:
-                    break
-                self._thread.join(wait)
+            with _stop_on_signals():
+                while self._thread.is_alive():
+                    wait = 0.25 if deadline is None else min(0.25, deadline - time.monotonic())
+                    if wait <= 0:
+                        break
+                    self._thread.join(wait)
         finally:
             self.close()
-            for signum, handler in previous.items():
-                signal.signal(signum, handler)
 
     def __enter__(self) -> ReplayServer:
         return self
@@ -1048,22 +1068,32 @@ def replay(
     scene = _scene(run, options)
     server = ReplayServer(scene, port=port)
     out = sys.stdout if stream is None else stream
+    name = scene.robot.name
     if not block:
-        stop = "until closed"
-    else:
-        stop = "press Ctrl-C to stop" if serve_for is None else f"for {serve_for:g} s"
-    print(f"boundtrack viewer: {scene.robot.name} replay at {server.url} ({stop})", file=out,
-          flush=True)
-    if open_browser:
-        import webbrowser
-
-        webbrowser.open(server.url, new=2)
-    if block:
-        try:
+        print(f"boundtrack viewer: {name} replay at {server.url} (until closed)", file=out,
+              flush=True)
+        if open_browser:
+            _open(server.url)
+        return server
+    stop = "press Ctrl-C to stop" if serve_for is None else f"for {serve_for:g} s"
+    try:
+        with _stop_on_signals():  # before the URL is out: a signal then always stops it cleanly
+            print(f"boundtrack viewer: {name} replay at {server.url} ({stop})", file=out,
+                  flush=True)
+            if open_browser:
+                _open(server.url)
             server.serve(serve_for)
-        except KeyboardInterrupt:
-            print("boundtrack viewer: stopped", file=out, flush=True)
+    except KeyboardInterrupt:
+        print("boundtrack viewer: stopped", file=out, flush=True)
+    finally:
+        server.close()
     return server
+
+
+def _open(url: str) -> None:
+    import webbrowser
+
+    webbrowser.open(url, new=2)
 
 
 def show_run(
