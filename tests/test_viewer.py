@@ -355,6 +355,12 @@ def test_locked_joints_of_the_run_are_used() -> None:
     assert robot.nv == 7 and robot.locked_joints["panda_finger_joint1"] == 0.01
     # the fingers stay drawn, at the locked opening
     assert any("finger" in g.name for g in robot.visual_model.geometryObjects)
+    # a run that records its URDF but not the locks: the file alone has 9 joints, the name's
+    # default locks (the catalog's) give the run's 7
+    source = bt.load_robot("panda").source
+    robot = viewer.robot_for_run(_synthetic("panda", 7, robot_source=source))
+    assert robot.nv == 7 and set(robot.locked_joints) == {"panda_finger_joint1",
+                                                          "panda_finger_joint2"}
 
 
 def test_ur5_meshes_come_from_package_paths(tmp_path: Path) -> None:

@@ -335,45 +335,48 @@ def robot_for_run(
     """The run's robot with its visual geometry.
 
     ``robot`` overrides the run's (a :class:`Robot`, a known name or a URDF path). Otherwise the
-    run's ``metadata["robot_source"]`` URDF is loaded (with the run's ``locked_joints`` and
-    ``package_dirs`` when it records them), falling back to its ``metadata["robot"]`` name.
-    ``package_dirs`` adds folders searched for ``package://`` meshes.
+    run's ``metadata["robot_source"]`` URDF is tried first (the file the run was made with), then
+    its ``metadata["robot"]`` name (known arms bring their mesh folders and locked joints); the
+    run's ``locked_joints`` and ``package_dirs`` are used when it records them. The first robot
+    whose joints match the run's wins. ``package_dirs`` adds folders searched for ``package://``
+    meshes.
     """
     from .robot import load_robot, load_urdf
 
-    meta = run.metadata
-    locked = meta.get("locked_joints")
-    locked = {str(k): float(v) for k, v in dict(locked).items()} if locked else None  # type: ignore[call-overload]
-    dirs = [str(d) for d in (meta.get("package_dirs") or [])]  # type: ignore[union-attr]
-    dirs += [str(d) for d in (package_dirs or [])]
+    meta: dict[str, Any] = dict(run.metadata)
     kwargs: dict[str, Any] = {"load_visuals": True}
-    if locked is not None:
-        kwargs["locked_joints"] = locked
+    if meta.get("locked_joints"):
+        kwargs["locked_joints"] = {str(k): float(v) for k, v in meta["locked_joints"].items()}
+    dirs = [str(d) for d in (meta.get("package_dirs") or [])] + [
+        str(d) for d in (package_dirs or [])
+    ]
     if dirs:
         kwargs["package_dirs"] = dirs
 
-    problems: list[str] = []
     candidates: list[tuple[str, Callable[[], Robot]]] = []
+    problems: list[str] = []
     if isinstance(robot, Robot):
-        if robot.visual_model is not None:
-            candidates.append((robot.name, lambda: robot))  # type: ignore[arg-type,return-value]
+        given = robot
+        if given.visual_model is not None:
+            candidates.append((given.name, lambda: given))
         else:
-            src = Path(robot.source)
-            kw = dict(kwargs, locked_joints=robot.locked_joints or None)
-            kw["package_dirs"] = list(robot.package_dirs) + dirs or None
-            candidates.append((robot.source, lambda: load_urdf(src, name=robot.name, **kw)))  # type: ignore[union-attr]
-    elif robot is not None:
-        candidates.append((str(robot), lambda: load_robot(robot, **kwargs)))  # type: ignore[arg-type]
-    else:
-        source, name = meta.get("robot_source"), meta.get("robot")
-        if source and Path(str(source)).is_file():
+            kw = dict(kwargs, locked_joints=given.locked_joints or None)
+            kw["package_dirs"] = list(given.package_dirs) + dirs or None
             candidates.append(
-                (str(source), lambda: load_urdf(Path(str(source)), name=str(name or ""), **kwargs))
+                (given.source, lambda: load_urdf(Path(given.source), name=given.name, **kw))
             )
-        if name:
-            candidates.append((str(name), lambda: load_robot(str(name), **kwargs)))
-        if source and not Path(str(source)).is_file():
+    elif robot is not None:
+        spec = robot
+        candidates.append((str(spec), lambda: load_robot(spec, **kwargs)))
+    else:
+        source, name = str(meta.get("robot_source") or ""), str(meta.get("robot") or "")
+        if source and Path(source).is_file():
+            candidates.append((source, lambda: load_urdf(Path(source), name=name or None,
+                                                         **kwargs)))
+        elif source:
             problems.append(f"the run's URDF {source} does not exist here")
+        if name:
+            candidates.append((name, lambda: load_robot(name, **kwargs)))
     if not candidates:
         raise ModelError(
             "the run names no robot (metadata has no 'robot' or 'robot_source'); pass the robot: "
@@ -382,10 +385,10 @@ def robot_for_run(
     for label, load in candidates:
         try:
             found = load()
+            _check_joints(run, found)
         except BoundtrackError as exc:
             problems.append(f"{label}: {exc}")
             continue
-        _check_joints(run, found)
         return found
     raise ModelError(
         "the run's robot could not be loaded with its visual geometry: "
@@ -399,13 +402,13 @@ def _check_joints(run: Run, robot: Robot) -> None:
     if run.dof != robot.nv:
         raise ModelError(
             f"the run has {run.dof} joints but robot {robot.name!r} has {robot.nv} "
-            f"({', '.join(robot.joint_names)}); pass the robot the run was made with (--robot)"
+            f"({', '.join(robot.joint_names)})"
         )
     names = run.metadata.get("joint_names")
-    if names and list(names) != list(robot.joint_names):  # type: ignore[call-overload]
+    if isinstance(names, list) and names and names != list(robot.joint_names):
         raise ModelError(
-            f"the run's joints {', '.join(map(str, names))} are not robot {robot.name!r}'s "  # type: ignore[call-overload]
-            f"({', '.join(robot.joint_names)}); pass the robot the run was made with (--robot)"
+            f"the run's joints {', '.join(map(str, names))} are not robot {robot.name!r}'s "
+            f"({', '.join(robot.joint_names)})"
         )
 
 
