@@ -4,6 +4,8 @@ __version__ = "0.1.0"
 
 from . import metrics  # noqa: E402
 from .batch import BatchMember, BatchRun, simulate_batch  # noqa: E402
+from .certify import Certificate, certify, design_gains  # noqa: E402
+from .config import Experiment, default_experiment, load_experiment  # noqa: E402
 from .controllers import CONTROLLERS, Gains, TrackingController, make_controller  # noqa: E402
 from .errors import (  # noqa: E402
     BoundtrackError,
@@ -19,11 +21,34 @@ from .errors import (  # noqa: E402
 from .filters import LinearFilter  # noqa: E402
 from .robot import Robot, load_robot, load_urdf, model_path  # noqa: E402
 from .run import Run, load_run  # noqa: E402
+from .sampled import SampledController, simulate_sampled  # noqa: E402
 from .saturation import SATURATIONS, Saturation, get_saturation, register_saturation  # noqa: E402
 from .simulate import Tolerances, simulate  # noqa: E402
-from .trajectories import RampedSinusoid, Trajectory, paper_trajectory  # noqa: E402
+from .trajectories import (  # noqa: E402
+    MinimumJerk,
+    RampedSinusoid,
+    Sinusoid,
+    SplineTrajectory,
+    Trajectory,
+    check_limits,
+    paper_trajectory,
+    spline_from_csv,
+)
 
 __all__ = [
+    "Certificate",
+    "Experiment",
+    "MinimumJerk",
+    "SampledController",
+    "Sinusoid",
+    "SplineTrajectory",
+    "certify",
+    "check_limits",
+    "default_experiment",
+    "design_gains",
+    "load_experiment",
+    "simulate_sampled",
+    "spline_from_csv",
     "CONTROLLERS",
     "SATURATIONS",
     "BatchMember",
