@@ -72,16 +72,20 @@ class Parameter:
     lower: float | None = None
     strict: bool = False
 
-    def check(self, value: float, where: str) -> None:
-        """Raise :class:`ConfigError` when ``value`` is outside what the parameter admits."""
+    def check(self, value: float, where: str, label: str | None = None) -> None:
+        """Raise :class:`ConfigError` when ``value`` is outside what the parameter admits.
+
+        ``label`` names the value in the message (default: the parameter's name).
+        """
+        label = label or self.name
         if not math.isfinite(value):
-            raise ConfigError(f"{where}: {self.name} is {value}; it must be a finite number")
+            raise ConfigError(f"{where}: {label} is {value}; it must be a finite number")
         if self.lower is not None:
             bad = value <= self.lower if self.strict else value < self.lower
             if bad:
                 rel = ">" if self.strict else ">="
                 raise ConfigError(
-                    f"{where}: {self.name} = {value:g} {self.unit}; {self.meaning} must be "
+                    f"{where}: {label} = {value:g} {self.unit}; {self.meaning} must be "
                     f"{rel} {self.lower:g}"
                 )
 
@@ -433,7 +437,9 @@ def _parse_setup(t: dict[str, object], base_dir: Path, where: str) -> Setup:
     traj = dict(traj)
     ttype = str(traj.pop("type", "paper"))
     if ttype not in TRAJECTORIES:
-        raise UnknownNameError("trajectory type", ttype, TRAJECTORIES, hint=f"in {w} trajectory")
+        raise UnknownNameError(
+            "trajectory type", ttype, TRAJECTORIES, hint=f"It is set in {w} trajectory"
+        )
     try:
         make_trajectory(ttype, **traj)
     except InputError as exc:
@@ -444,11 +450,13 @@ def _parse_setup(t: dict[str, object], base_dir: Path, where: str) -> Setup:
         raise ConfigError(f"{w} duration = {duration:g} s; it must be > 0")
     sim = t.get("simulation", "sampled")
     if sim not in SIMULATIONS:
-        raise UnknownNameError("simulation", str(sim), SIMULATIONS, hint=f"in {w} simulation")
+        raise UnknownNameError(
+            "simulation", str(sim), SIMULATIONS, hint=f"It is set in {w} simulation"
+        )
     finit = t.get("filter_init", "zero")
     if finit not in INITIAL_STATES:
         raise UnknownNameError(
-            "filter initial state", str(finit), INITIAL_STATES, hint=f"in {w} filter_init"
+            "filter initial state", str(finit), INITIAL_STATES, hint=f"It is set in {w} filter_init"
         )
     clip = t.get("clip", False)
     if not isinstance(clip, bool):
@@ -456,7 +464,7 @@ def _parse_setup(t: dict[str, object], base_dir: Path, where: str) -> Setup:
     side = t.get("model_error", "plant")
     if side not in MODEL_ERROR_SIDES:
         raise UnknownNameError(
-            "model_error side", str(side), MODEL_ERROR_SIDES, hint=f"in {w} model_error"
+            "model_error side", str(side), MODEL_ERROR_SIDES, hint=f"It is set in {w} model_error"
         )
     frame = t.get("payload_frame")
     if frame is not None and not isinstance(frame, str):
@@ -488,7 +496,9 @@ def _parse_value(param: Parameter, value: object, where: str, allow_tie: bool = 
     """A base or grid value: checked for type (lengths are checked against the robot later)."""
     if param.kind == "controller":
         if value not in CONTROLLERS:
-            raise UnknownNameError("controller", str(value), CONTROLLERS, hint=f"in {where}")
+            raise UnknownNameError(
+                "controller", str(value), CONTROLLERS, hint=f"It is set in {where}"
+            )
         return value
     if isinstance(value, str):
         if allow_tie and param.name in GAINS and value in GAINS and value != param.name:
@@ -539,7 +549,7 @@ def _parse_law(param: Parameter, value: object, where: str) -> tuple[str, tuple[
         )
     ((law, args),) = value.items()
     if law not in DISTRIBUTIONS:
-        raise UnknownNameError("distribution", law, DISTRIBUTIONS, hint=f"in {where}")
+        raise UnknownNameError("distribution", law, DISTRIBUTIONS, hint=f"It is set in {where}")
     if not isinstance(args, list) or not args:
         raise ConfigError(f"{where}: {law} needs a list, e.g. {law} = [a, b]")
     if param.kind == "controller" and law != "choice":
@@ -691,7 +701,6 @@ class MemberFactory:
 
     def member(self, index: int, grid_index: int, sample: int, point: dict[str, object]) -> Member:
         spec = self.spec
-        where = f"{spec.path}: member {index}"
         axes_vals: dict[str, object] = dict(point)
         for a in spec.random:
             kind = PARAMETERS[a.param].kind
@@ -701,6 +710,8 @@ class MemberFactory:
                 else None
             )
             axes_vals[a.name] = a.draw(_stream(spec.seed, sample, a.name), size)
+        varied = ", ".join(f"{k} = {_fmt(v)}" for k, v in axes_vals.items())
+        where = f"{spec.path}: member {index}" + (f" ({varied})" if varied else "")
         controller = str(axes_vals.get("controller", spec.base.get("controller", "liu_zhu")))
         layered = dict(spec.base)
         layered.update(spec.per_controller.get(controller, {}))
@@ -719,10 +730,10 @@ class MemberFactory:
                     if prm == param:
                         vec[names.index(comp)] = float(v)  # type: ignore[arg-type]
                 for n, x in zip(names, vec):
-                    p.check(float(x), f"{where} {param}.{n}")
+                    p.check(float(x), where, f"{param}.{n}")
                 return vec
             x = float(value)  # type: ignore[arg-type]
-            p.check(x, f"{where} {param}")
+            p.check(x, where)
             return x
 
         gains: dict[str, object] = {g: resolve(g) for g in GAINS}
@@ -745,7 +756,7 @@ class MemberFactory:
             scale = resolve(f"{g}_scale")
             gains[g] = np.asarray(gains[g], dtype=float) * float(scale)  # type: ignore[arg-type]
         gains_arr = {g: np.asarray(v, dtype=float) for g, v in gains.items()}
-        self._check_gains(controller, gains_arr, where, axes_vals)
+        self._check_gains(controller, gains_arr, where)
         e0 = resolve("e0")
         if e0 is None:
             q0_base = resolve("q0")
@@ -772,9 +783,7 @@ class MemberFactory:
             axes=axes_vals,
         )
 
-    def _check_gains(
-        self, controller: str, gains: dict[str, np.ndarray], where: str, axes: dict[str, object]
-    ) -> None:
+    def _check_gains(self, controller: str, gains: dict[str, np.ndarray], where: str) -> None:
         key = (controller,) + tuple(tuple(v.tolist()) for v in gains.values())
         if key in self._checked_gains:
             return
@@ -786,12 +795,11 @@ class MemberFactory:
                     if not np.all(g.__dict__[k] == 1.0):
                         raise GainError(
                             k,
-                            f"{controller} fixes {GAIN_UNITS[k][0]} = 1; set it only for the "
+                            f"{controller} fixes the {GAIN_UNITS[k][0]} = 1; set it only for the "
                             f"controllers that take it ([base.liu_zhu] {k} = ...)",
                         )
         except (GainError, InputError) as exc:
-            varied = ", ".join(f"{k} = {_fmt(v)}" for k, v in axes.items())
-            raise ConfigError(f"{where} ({varied or 'base values'}): {exc}") from None
+            raise ConfigError(f"{where}: {exc}") from None
         self._checked_gains.add(key)
 
 

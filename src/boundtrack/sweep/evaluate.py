@@ -1,0 +1,270 @@
+"""Members to results: simulate each member and score it, one call per batch.
+
+:func:`evaluate_batch` is the unit of work a worker runs. :func:`simulate_member` is the
+per-member reference path; every member's row holds its inputs (:func:`member_inputs`) and its
+scores (:func:`score`):
+
+- ``ok`` / ``message``: whether the run reached the end (a diverging run stops with its reason);
+- ``rms.<joint>``, ``rms_norm`` [rad] (Eqs. (41)-(42)), ``adjust.<joint>`` [s] (settling into
+  ``[setup] band``), ``overshoot.<joint>``, ``final_e.<joint>`` [rad], ``peak_tau.<joint>`` [N.m]:
+  :mod:`boundtrack.metrics` on the true tracking error q_d - q (not the encoder's reading);
+- ``peak_ratio``: max_i peak |tau_i| / tau_iM; ``limit_hit``: some joint's torque reached its
+  limit tau_iM (with ``clip = false``, the default, this is a violation the actuator would have
+  cut off); ``limit_joints``: how many joints did; ``limit_time`` [s]: how long some joint was at
+  or above its limit;
+- ``certified`` and ``bound.<joint>`` [N.m]: the a-priori bound of Eq. (16) for the model the
+  controller believes, its gains and the trajectory, against tau_iM (see :mod:`.certificate`).
+
+Workers keep one context per sweep (the nominal robot, the trajectory, perturbed models and
+certificates already built), so a batch pays for them once per process.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..controllers import Gains, TrackingController, make_controller
+from ..errors import SimulationError
+from ..metrics import evaluate as evaluate_metrics
+from ..robot import Robot, load_robot
+from ..run import Run
+from ..trajectories import Trajectory, make_trajectory
+from .certificate import feedforward_part, member_bound
+from .perturb import Encoder, moving_links, perturbed_robot
+from .spec import GAINS, Member, MemberFactory, SweepSpec
+
+#: Perturbed models kept per process (grid sweeps reuse a few; random ones rarely repeat).
+MODEL_CACHE = 64
+
+
+@dataclass
+class Context:
+    """What every member of one sweep shares, built once per process."""
+
+    spec: SweepSpec
+    robot: Robot
+    trajectory: Trajectory
+    joints: list[str]
+    links: list[str]
+    _models: OrderedDict[tuple[object, ...], Robot] = field(default_factory=OrderedDict)
+    _feedforward: dict[tuple[object, ...], np.ndarray] = field(default_factory=dict)
+
+    def perturbed(
+        self, mass: np.ndarray, inertia: np.ndarray, friction: np.ndarray, payload: float
+    ) -> Robot:
+        """The nominal arm with these errors and payload (cached)."""
+        if payload == 0.0 and not (mass.any() or inertia.any() or friction.any()):
+            return self.robot
+        key = (tuple(mass.tolist()), tuple(inertia.tolist()), tuple(friction.tolist()), payload)
+        hit = self._models.get(key)
+        if hit is not None:
+            self._models.move_to_end(key)
+            return hit
+        setup = self.spec.setup
+        robot = perturbed_robot(
+            self.robot, mass, inertia, friction, payload, setup.payload_frame, setup.payload_radius
+        )
+        self._models[key] = robot
+        if len(self._models) > MODEL_CACHE:
+            self._models.popitem(last=False)
+        return robot
+
+    def models(self, m: Member) -> tuple[Robot, Robot]:
+        """(plant, believed) for member ``m`` (see :mod:`boundtrack.sweep.perturb`)."""
+        zero_l, zero_j = np.zeros(len(self.links)), np.zeros(len(self.joints))
+        errors = self.perturbed(m.mass_error, m.inertia_error, m.friction_error, 0.0)
+        if self.spec.setup.model_error == "controller":
+            plant = self.perturbed(zero_l, zero_l, zero_j, m.payload)
+            return plant, errors
+        plant = self.perturbed(m.mass_error, m.inertia_error, m.friction_error, m.payload)
+        return plant, self.robot
+
+    def controller(self, m: Member, believed: Robot) -> TrackingController:
+        gains = Gains.for_robot(believed, **{g: m.gains[g] for g in GAINS})
+        return make_controller(m.controller, believed, gains)
+
+
+_CONTEXTS: dict[str, Context] = {}
+
+
+def context(spec: SweepSpec) -> Context:
+    """The process's context for ``spec`` (built on first use)."""
+    fp = spec.fingerprint()
+    ctx = _CONTEXTS.get(fp)
+    if ctx is None:
+        setup = spec.setup
+        kwargs: dict[str, object] = {}
+        if setup.locked_joints:
+            kwargs["locked_joints"] = setup.locked_joints
+        if setup.effort_limit is not None:
+            kwargs["effort_limit"] = setup.effort_limit
+        if setup.friction is not None:
+            kwargs["friction"] = setup.friction
+        robot = load_robot(setup.robot, **kwargs)
+        params = {k: v for k, v in setup.trajectory.items() if k != "type"}
+        trajectory = make_trajectory(str(setup.trajectory["type"]), **params)
+        if trajectory.dof != robot.nv:
+            from ..errors import ConfigError
+
+            raise ConfigError(
+                f"{spec.path} [setup] trajectory has {trajectory.dof} joints; robot "
+                f"{robot.name} has {robot.nv} ({', '.join(robot.joint_names)})"
+            )
+        ctx = Context(spec, robot, trajectory, list(robot.joint_names), moving_links(robot))
+        _CONTEXTS.clear()  # one sweep per process at a time
+        _CONTEXTS[fp] = ctx
+    return ctx
+
+
+def member_factory(spec: SweepSpec) -> MemberFactory:
+    """The :class:`MemberFactory` of ``spec`` for its robot."""
+    ctx = context(spec)
+    qd0 = ctx.trajectory.evaluate(0.0)[0]
+    return MemberFactory(spec, ctx.joints, ctx.links, qd0)
+
+
+# -- simulation ----------------------------------------------------------------------------------
+
+
+def simulate_member(spec: SweepSpec, m: Member) -> Run:
+    """Simulate member ``m`` alone (the reference path); raises SimulationError on divergence."""
+    ctx = context(spec)
+    plant, believed = ctx.models(m)
+    ctrl = ctx.controller(m, believed)
+    setup = spec.setup
+    meta = {"sweep": spec.name, "member": m.index}
+    if setup.simulation == "continuous":
+        from ..simulate import simulate
+
+        return simulate(
+            ctrl,
+            ctx.trajectory,
+            setup.duration,
+            q0=m.q0,
+            v0=np.zeros(plant.nv),
+            filter_init=setup.filter_init,
+            clip=setup.clip,
+            metadata=meta,
+        )
+    from .loop import simulate_sampled
+
+    encoder = Encoder(m.encoder_counts, m.noise, m.noise_seed)
+    return simulate_sampled(
+        ctrl,
+        plant,
+        ctx.trajectory,
+        setup.duration,
+        rate=m.rate,
+        q0=m.q0,
+        encoder=encoder,
+        filter_init=setup.filter_init,
+        clip=setup.clip,
+        metadata=meta,
+    )
+
+
+# -- rows ----------------------------------------------------------------------------------------
+
+
+def member_inputs(ctx: Context, m: Member) -> dict[str, object]:
+    """Every input of member ``m`` as flat columns (SI units, radians)."""
+    row: dict[str, object] = {
+        "member": m.index,
+        "grid_index": m.grid_index,
+        "sample": m.sample,
+        "controller": m.controller,
+    }
+    for g in GAINS:
+        for j, x in zip(ctx.joints, m.gains[g]):
+            row[f"{g}.{j}"] = float(x)
+    for name, vec, labels in (
+        ("q0", m.q0, ctx.joints),
+        ("e0", m.e0, ctx.joints),
+        ("mass_error", m.mass_error, ctx.links),
+        ("inertia_error", m.inertia_error, ctx.links),
+        ("friction_error", m.friction_error, ctx.joints),
+    ):
+        for label, x in zip(labels, vec):
+            row[f"{name}.{label}"] = float(x)
+    row.update(payload=m.payload, encoder_counts=m.encoder_counts, noise=m.noise, rate=m.rate)
+    for axis, value in m.axes.items():
+        if axis in row or axis in ("mass_error", "inertia_error", "friction_error", "e0") + GAINS:
+            continue
+        row[axis] = value if isinstance(value, str | int | float) else str(value)
+    return row
+
+
+def score(ctx: Context, m: Member, run: Run | None, message: str = "") -> dict[str, object]:
+    """The scores of member ``m`` from its run (``None`` or partial when it failed)."""
+    joints, lim = ctx.joints, ctx.robot.effort_limit
+    nan = float("nan")
+    out: dict[str, object] = {"ok": not message, "message": message}
+    metrics = (
+        evaluate_metrics(run, ctx.spec.setup.band) if run is not None and not message else None
+    )
+    for key, attr in (
+        ("rms", "rms"),
+        ("adjust", "adjusting_time"),
+        ("overshoot", "overshoot"),
+        ("final_e", "final_error"),
+    ):
+        vals = getattr(metrics, attr) if metrics is not None else [nan] * len(joints)
+        for j, x in zip(joints, vals):
+            out[f"{key}.{j}"] = float(x)
+    out["rms_norm"] = float(metrics.rms_norm) if metrics is not None else nan
+    has_tau = run is not None and run.tau.shape[0] > 0
+    peak = np.max(np.abs(run.tau), axis=0) if has_tau else np.full(len(joints), nan)
+    for j, x in zip(joints, peak):
+        out[f"peak_tau.{j}"] = float(x)
+    out["peak_ratio"] = float(np.max(peak / lim)) if has_tau else nan
+    if has_tau:
+        at_limit = np.abs(run.tau) >= lim  # type: ignore[union-attr]
+        out["limit_hit"] = bool(at_limit.any())
+        out["limit_joints"] = int(at_limit.any(axis=0).sum())
+        dt = float(run.t[1] - run.t[0]) if run.t.size > 1 else 0.0  # type: ignore[union-attr]
+        out["limit_time"] = float(at_limit.any(axis=1).sum() * dt)
+    else:
+        out["limit_hit"], out["limit_joints"], out["limit_time"] = False, 0, nan
+    certified, bound = certificate(ctx, m)
+    out["certified"] = bool(certified)
+    for j, x in zip(joints, bound):
+        out[f"bound.{j}"] = float(x)
+    return out
+
+
+def certificate(ctx: Context, m: Member) -> tuple[bool, np.ndarray]:
+    """(certified, per-joint bound B [N.m]) of Eq. (16) for member ``m`` (see .certificate)."""
+    believed_key: tuple[object, ...] = ()
+    if ctx.spec.setup.model_error == "controller":
+        believed_key = tuple(
+            tuple(v.tolist()) for v in (m.mass_error, m.inertia_error, m.friction_error)
+        )
+    ff = ctx._feedforward.get(believed_key)
+    _, believed = ctx.models(m)
+    if ff is None:
+        ff = feedforward_part(believed, ctx.trajectory, ctx.spec.setup.duration)
+        ctx._feedforward[believed_key] = ff
+    return member_bound(ff, ctx.controller(m, believed), believed.effort_limit)
+
+
+def evaluate_member(spec: SweepSpec, m: Member) -> dict[str, object]:
+    """The row of member ``m``: its inputs and scores, by the per-member reference path."""
+    ctx = context(spec)
+    try:
+        run: Run | None = simulate_member(spec, m)
+        message = ""
+    except SimulationError as exc:
+        run = exc.run if isinstance(exc.run, Run) else None
+        message = str(exc) or "simulation failed"
+    row = member_inputs(ctx, m)
+    row.update(score(ctx, m, run, message))
+    return row
+
+
+def evaluate_batch(spec: SweepSpec, members: Sequence[Member]) -> list[dict[str, object]]:
+    """Rows of a batch of members (one worker task), in the members' order."""
+    return [evaluate_member(spec, m) for m in members]

@@ -1,0 +1,224 @@
+"""Running a sweep: batches on local worker processes or an existing Dask cluster, resumable.
+
+:func:`run_sweep` builds the members, skips those already on disk (see
+:mod:`boundtrack.sweep.store`), cuts the rest into batches of ``[sweep] batch_size`` members and
+sends each batch to one call of :func:`~boundtrack.sweep.evaluate.evaluate_batch`:
+
+- ``workers = 0``: in this process, one batch after the other;
+- ``workers = N`` (default: the number of CPUs): N local worker processes (``spawn``ed; each
+  ignores Ctrl-C, which the parent handles, and exits by itself when the parent dies, SIGKILL
+  included);
+- ``scheduler = ADDRESS``: tasks on the Dask distributed cluster whose scheduler listens at
+  ADDRESS (``tcp://host:8786``); its workers must have boundtrack installed and reach the robot's
+  URDF under the same path.
+
+Each finished batch is written at once, atomically, so an interrupted sweep (Ctrl-C, SIGTERM,
+SIGKILL, a lost node) loses at most the batches in flight; running the same command again
+computes only the missing members, and the final table equals that of an uninterrupted run
+because every member is a deterministic function of the sweep file (its noise included).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import InputError, MissingDependencyError
+from .evaluate import context, evaluate_batch, member_factory
+from .spec import Member, SweepSpec
+from .store import SweepStore
+
+#: Seconds to wait for a Dask scheduler to answer.
+CONNECT_TIMEOUT = 10.0
+
+
+@dataclass
+class SweepResult:
+    """What a finished sweep wrote: the table, the files, and how much was computed now."""
+
+    spec: SweepSpec
+    out: Path
+    table: object  # pandas.DataFrame, one row per member
+    effort_limit: object = None  # tau_M per joint [N.m]
+    files: list[Path] = field(default_factory=list)
+    computed: int = 0
+    reused: int = 0
+    wall_time: float = 0.0
+
+
+def batches_of(members: Sequence[Member], size: int) -> list[list[Member]]:
+    """Consecutive batches of at most ``size`` members."""
+    return [list(members[i : i + size]) for i in range(0, len(members), size)]
+
+
+# -- local worker processes ----------------------------------------------------------------------
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(0.5)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+def _worker_init(parent: int) -> None:
+    """Worker set-up: leave Ctrl-C to the parent; die with it (it may be SIGKILLed)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _run_local(
+    spec: SweepSpec, batches: list[list[Member]], workers: int
+) -> Iterator[list[dict[str, object]]]:
+    if workers == 0 or not batches:
+        for b in batches:
+            yield evaluate_batch(spec, b)
+        return
+    ctx = mp.get_context("spawn")
+    n = max(1, min(workers, len(batches)))
+    pool = ctx.Pool(n, initializer=_worker_init, initargs=(os.getpid(),))
+    try:
+        yield from pool.imap_unordered(_evaluate_job, [(spec, b) for b in batches])
+        pool.close()
+    finally:
+        pool.terminate()
+        pool.join()
+
+
+def _evaluate_job(job: tuple[SweepSpec, list[Member]]) -> list[dict[str, object]]:
+    return evaluate_batch(*job)
+
+
+# -- Dask ----------------------------------------------------------------------------------------
+
+
+def _run_dask(
+    spec: SweepSpec, batches: list[list[Member]], address: str
+) -> Iterator[list[dict[str, object]]]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise MissingDependencyError("distributed", "sweep") from None
+    try:
+        client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        raise InputError(
+            f"--scheduler {address}: no Dask scheduler answered within {CONNECT_TIMEOUT:g} s "
+            f"({exc}); start one with `dask scheduler` and workers with `dask worker {address}`, "
+            "or check the address"
+        ) from None
+    futures = []
+    try:
+        if not client.scheduler_info().get("workers"):
+            client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+        fp = spec.fingerprint()
+        futures = [
+            client.submit(
+                evaluate_batch,
+                spec,
+                b,
+                pure=False,
+                key=f"boundtrack-sweep-{fp}-{b[0].index}-{b[-1].index}",
+            )
+            for b in batches
+        ]
+        for fut in as_completed(futures, loop=client.loop):
+            yield fut.result()
+    except TimeoutError:
+        raise InputError(
+            f"--scheduler {address}: the scheduler has no worker; start one with "
+            f"`dask worker {address}`"
+        ) from None
+    finally:
+        if futures:
+            client.cancel(futures)
+        client.close()
+
+
+# -- the sweep -----------------------------------------------------------------------------------
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | os.PathLike[str],
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+    report: bool = True,
+) -> SweepResult:
+    """Run (or resume) ``spec`` into folder ``out``; write results.parquet, summary.md, plots."""
+    from tqdm import tqdm
+
+    start = time.perf_counter()
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if workers < 0:
+        raise InputError(f"--workers must be >= 0 (0: run in this process), got {workers}")
+    factory = member_factory(spec)
+    members = factory.all()
+    store = SweepStore(out, spec.fingerprint(), spec.name, len(members))
+    with store.locked():
+        store.open()
+        done = store.done()
+        todo = [m for m in members if m.index not in done]
+        batches = batches_of(todo, spec.batch_size)
+        bar = tqdm(
+            total=len(members),
+            initial=len(members) - len(todo),
+            unit="member",
+            desc=spec.name,
+            disable=not progress,
+            mininterval=0.5,
+            smoothing=0.1,
+            file=sys.stderr,
+        )
+        computed = 0
+        try:
+            source = (
+                _run_dask(spec, batches, scheduler)
+                if scheduler
+                else _run_local(spec, batches, workers)
+            )
+            for rows in source:
+                store.write_part(rows)
+                computed += len(rows)
+                bar.update(len(rows))
+        except KeyboardInterrupt:
+            bar.close()
+            left = len(todo) - computed
+            print(
+                f"boundtrack sweep: stopped with {len(members) - left} of {len(members)} members "
+                f"saved in {store.out}; run the same command to compute the other {left}",
+                file=sys.stderr,
+            )
+            raise
+        finally:
+            bar.close()
+        table = store.table()
+        missing = sorted(set(m.index for m in members) - set(table["member"].tolist()))
+        if missing:  # pragma: no cover - every batch above wrote its part
+            raise RuntimeError(f"members {missing[:10]} have no result")
+        files = [store.write_results(table)]
+        result = SweepResult(
+            spec=spec,
+            out=store.out,
+            table=table,
+            effort_limit=context(spec).robot.effort_limit.copy(),
+            files=files,
+            computed=computed,
+            reused=len(members) - len(todo),
+        )
+        if report:
+            from .report import write_report
+
+            result.files += write_report(result, factory)
+    result.wall_time = time.perf_counter() - start
+    return result

@@ -1,0 +1,502 @@
+"""Sweeps: sweep files, members, perturbed plants, encoder, scores, resume, local and Dask runs."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import psutil
+import pytest
+
+import boundtrack as bt
+from boundtrack import paper
+from boundtrack.certify import certify
+from boundtrack.dynamics import gravity, mass_matrix
+from boundtrack.errors import ConfigError, InputError, UnknownNameError
+from boundtrack.sampled import simulate_sampled
+from boundtrack.sweep import Encoder, load_sweep, member_factory, parse_sweep, run_sweep
+from boundtrack.sweep.evaluate import certificate, context, evaluate_member
+from boundtrack.sweep.loop import simulate_sampled as simulate_plant
+from boundtrack.sweep.perturb import perturbed_robot
+from boundtrack.sweep.store import SweepStore
+
+ROOT = Path(__file__).resolve().parent.parent
+
+SMALL = """
+[sweep]
+name = "small"
+samples = 3
+seed = 11
+batch_size = 2
+
+[setup]
+robot = "direct_drive_2dof"
+duration = {duration}
+
+[base]
+kp = [4.5, 4.0]
+kd = [1.5, 0.5]
+kxi = "ke"
+
+[base.liu_zhu]
+ke = [3.0, 2.0]
+
+[grid]
+controller = ["liu_zhu", "msc"]
+
+[random]
+mass_error = {{ uniform = [-0.2, 0.2] }}
+encoder_counts = {{ choice = [4096, 65536] }}
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "sweep.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+def spec_of(text: str, path: str = "test.toml") -> bt.sweep.SweepSpec:
+    import tomllib
+
+    return parse_sweep(tomllib.loads(textwrap.dedent(text)), path=path)
+
+
+def small(duration: float = 1.0, **extra: str) -> str:
+    """SMALL with lines added to sections; sub-tables ("[grid.ke]" ...) go at the end."""
+    text = SMALL.format(duration=duration)
+    for section, lines in extra.items():
+        keys, _, tables = ("\n" + lines).partition("\n[")
+        text = text.replace(f"[{section}]\n", f"[{section}]\n{keys}\n", 1)
+        if tables:
+            text += "\n[" + tables + "\n"
+    return text
+
+
+# -- sweep files ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "section, line, valid",
+    [
+        ("sweep", "sampels = 3", "samples"),
+        ("setup", "durtion = 1.0", "duration"),
+        ("base", "kq = 1.0", "kp"),
+        ("grid", "mass = [0.1]", "mass_error"),
+        ("random", "payload_kg = { uniform = [0, 1] }", "payload"),
+    ],
+)
+def test_unknown_keys_are_rejected_listing_the_valid_ones(section, line, valid):
+    with pytest.raises(ConfigError) as err:
+        spec_of(small(**{section: line}))
+    msg = str(err.value)
+    assert "unknown key" in msg and repr(line.split(" = ")[0]) in msg and valid in msg
+
+
+def test_unknown_section_and_report_key():
+    with pytest.raises(ConfigError, match="valid keys: sweep, setup, base, grid, random, report"):
+        spec_of(small() + "\n[plots]\nx = 1\n")
+    with pytest.raises(ConfigError, match="valid keys: heatmap, best"):
+        spec_of(small() + "\n[report]\nheat = 1\n")
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        (small(random='noise = { gaussian = [0, 1] }'), "unknown distribution 'gaussian'"),
+        (small(random='payload = { uniform = [2, 1] }'), "needs lo < hi"),
+        (small(random='inertia_error = { uniform = [-1.5, 0.2] }'), "must be > -1"),
+        (small(grid='"kp_scale" = []'), "non-empty list"),
+        (small(setup='simulation = "continuous"'), "needs \\[setup\\] simulation = \"sampled\""),
+        (small(setup='trajectory = { type = "spiral" }'), "unknown trajectory type 'spiral'"),
+        (small(setup='model_error = "both"'), "unknown model_error side 'both'"),
+        (small().replace("samples = 3", "samples = 2").split("[random]")[0], "nothing is random"),
+    ],
+)
+def test_bad_values_are_rejected_with_the_fix(text, match):
+    with pytest.raises(InputError, match=match):
+        spec_of(text)
+
+
+def test_gain_errors_name_the_member_the_joint_and_the_fix():
+    # an error gain below 1 on one joint, found when the members are built
+    spec = spec_of(small(grid="[grid.ke]\njoint2 = [2.0, 0.5]").replace(
+        'controller = ["liu_zhu", "msc"]', ""))
+    msg = r"member 3 \(ke.joint2 = 0.5, .*\): ke.joint2 = 0.5 1/rad; the error gain K_e must be"
+    with pytest.raises(ConfigError, match=msg):
+        member_factory(spec).all()
+    # msc fixes K_e = K_xi = 1: a K_e axis on it names the controller and where to set K_e
+    spec = spec_of(small(grid='ke = [1.0, 3.0]').replace("[base.liu_zhu]\nke = [3.0, 2.0]", ""))
+    with pytest.raises(ConfigError, match=r"msc fixes the error gain K_e = 1.*\[base.liu_zhu\]"):
+        member_factory(spec).all()
+    # an axis on a joint the robot does not have lists its joints
+    spec = spec_of(small(grid="[grid.kp]\nelbow = [1.0, 2.0]"))
+    with pytest.raises(ConfigError, match="no joint 'elbow'; joints: joint1, joint2"):
+        member_factory(spec)
+
+
+def test_unknown_controller_lists_the_known_ones():
+    with pytest.raises(UnknownNameError, match="unknown controller 'pid'; known: .*liu_zhu"):
+        spec_of(small().replace('"msc"]', '"pid"]'))
+
+
+# -- members -------------------------------------------------------------------------------------
+
+
+def test_members_grid_order_and_common_random_numbers():
+    spec = spec_of(small(grid='payload = [0.0, 0.5]'))
+    members = member_factory(spec).all()
+    assert spec.size == len(members) == 2 * 2 * 3
+    assert [m.index for m in members] == list(range(12))
+    # the first grid axis (payload, written first) varies slowest, samples fastest
+    assert [a.name for a in spec.grid] == ["payload", "controller"]
+    assert [m.payload for m in members[:6]] == [0.0] * 6
+    assert [m.controller for m in members[:6]] == ["liu_zhu"] * 3 + ["msc"] * 3
+    assert [m.sample for m in members[:6]] == [0, 1, 2] * 2
+    by_sample: dict[int, list[np.ndarray]] = {}
+    for m in members:
+        by_sample.setdefault(m.sample, []).append(m.mass_error)
+    for draws in by_sample.values():  # sample s is the same plant at every grid point
+        assert all(np.array_equal(d, draws[0]) for d in draws)
+    assert not np.array_equal(by_sample[0][0], by_sample[1][0])
+    assert all(np.all(np.abs(m.mass_error) <= 0.2) and m.mass_error.shape == (2,) for m in members)
+    # adding another random axis does not change this axis's draws
+    more = member_factory(spec_of(small(grid='payload = [0.0, 0.5]',
+                                        random='noise = { uniform = [0.0, 1e-4] }'))).all()
+    assert all(np.array_equal(a.mass_error, b.mass_error) for a, b in zip(members, more))
+    assert len({m.noise for m in more}) == 3
+
+
+def test_ties_scales_and_per_joint_axes():
+    spec = spec_of(small(grid="kp_scale = [1.0, 2.0]\n[grid.ke]\njoint1 = [1.5, 4.0]").replace(
+        'controller = ["liu_zhu", "msc"]', ""))
+    members = member_factory(spec).all()
+    assert len(members) == 4 * 3
+    for m in members:
+        np.testing.assert_array_equal(m.gains["kxi"], m.gains["ke"])  # kxi = "ke"
+        assert m.gains["ke"][1] == 2.0  # joint2 keeps [base.liu_zhu]'s value
+        assert m.gains["ke"][0] == m.axes["ke.joint1"]
+        np.testing.assert_array_equal(m.gains["kp"], np.array([4.5, 4.0]) * m.axes["kp_scale"])
+        np.testing.assert_array_equal(m.gains["u"], [500.0, 500.0])
+        np.testing.assert_allclose(m.e0, np.deg2rad([5.0, 10.0]))  # q_d(0) - q0, q0 = 0
+
+
+# -- perturbed plants and the encoder ------------------------------------------------------------
+
+
+def test_perturbed_model_identities(arm2, rng):
+    q = rng.uniform(-np.pi, np.pi, 2)
+    same = perturbed_robot(arm2)
+    np.testing.assert_array_equal(mass_matrix(same, q), mass_matrix(arm2, q))
+    # scaling every mass and every rotational inertia by 1.2 scales M(q) and G(q) by 1.2
+    heavy = perturbed_robot(arm2, 0.2, 0.2, [0.1, -0.5])
+    np.testing.assert_allclose(mass_matrix(heavy, q), 1.2 * mass_matrix(arm2, q), rtol=1e-13)
+    np.testing.assert_allclose(gravity(heavy, q), 1.2 * gravity(arm2, q), rtol=1e-13)
+    np.testing.assert_allclose(heavy.friction, arm2.friction * [1.1, 0.5], rtol=1e-15)
+    np.testing.assert_array_equal(heavy.effort_limit, arm2.effort_limit)
+    assert arm2.model.inertias[1].mass == 10.0  # the nominal model is untouched
+    # a 1 kg point payload at the tool, 0.4 m beyond joint 2 along link 2
+    m, l2, l1 = 1.0, 0.4, 0.6006122448979592
+    load = perturbed_robot(arm2, payload=m)
+    dM = mass_matrix(load, q) - mass_matrix(arm2, q)
+    c2 = np.cos(q[1])
+    expected = m * np.array(
+        [[l1**2 + l2**2 + 2 * l1 * l2 * c2, l2**2 + l1 * l2 * c2], [l2**2 + l1 * l2 * c2, l2**2]]
+    )
+    np.testing.assert_allclose(dM, expected, atol=1e-12)
+    g = 9.81
+    dG = gravity(load, q) - gravity(arm2, q)
+    s1, s12 = np.sin(q[0]), np.sin(q[0] + q[1])
+    np.testing.assert_allclose(dG, m * g * np.array([l1 * s1 + l2 * s12, l2 * s12]), atol=1e-12)
+
+
+def test_encoder_quantizes_and_its_noise_is_reproducible(rng):
+    q = rng.uniform(-3, 3, 1000)
+    enc = Encoder(4096)
+    step = 2 * np.pi / 4096
+    y = enc(q)
+    np.testing.assert_allclose(np.round(y / step), y / step, atol=1e-9)
+    assert np.max(np.abs(y - q)) <= step / 2 + 1e-15
+    noisy = Encoder(0, 1e-3, (1, 2, 3))
+    a = noisy(q)
+    noisy.reset()
+    np.testing.assert_array_equal(noisy(q), a)
+    assert 0.8e-3 < np.std(a - q) < 1.2e-3
+    assert Encoder().exact and not enc.exact
+
+
+def test_plant_loop_equals_simulate_sampled_for_the_nominal_plant(arm2):
+    ctrl = bt.make_controller("liu_zhu", arm2, paper.paper_gains(arm2, "liu_zhu"))
+    ref = simulate_sampled(ctrl, bt.paper_trajectory(), 1.0, q0=[0.0, 0.0])
+    run = simulate_plant(ctrl, arm2, bt.paper_trajectory(), 1.0, q0=[0.0, 0.0],
+                         encoder=Encoder())
+    for key in ("t", "q", "v", "q_des", "qd_des", "e", "xi", "tau"):
+        np.testing.assert_array_equal(getattr(run, key), getattr(ref, key), err_msg=key)
+
+
+def test_plant_loop_uses_the_plant_and_scores_the_true_error(arm2):
+    ctrl = bt.make_controller("liu_zhu", arm2, paper.paper_gains(arm2, "liu_zhu"))
+    traj = bt.paper_trajectory()
+    nominal = simulate_plant(ctrl, arm2, traj, 1.0)
+    heavy = simulate_plant(ctrl, perturbed_robot(arm2, 0.2), traj, 1.0)
+    assert not np.allclose(heavy.q, nominal.q)
+    coarse = simulate_plant(ctrl, arm2, traj, 1.0, encoder=Encoder(256))
+    np.testing.assert_array_equal(coarse.e, coarse.q_des - coarse.q)  # true, not measured, error
+    assert not np.allclose(coarse.tau, nominal.tau)
+
+
+# -- scores --------------------------------------------------------------------------------------
+
+
+def test_member_certificate_agrees_with_certify():
+    spec = spec_of(small(10.0, grid="[grid.kp]\njoint1 = [4.5, 12.0, 14.0]").replace(
+        '"msc"]', '"msc", "loria_ortega"]'))
+    ctx = context(spec)
+    seen = set()
+    for m in member_factory(spec).all():
+        if m.sample:
+            continue
+        ok, bound = certificate(ctx, m)
+        cert = certify(ctx.controller(m, ctx.robot), ctx.trajectory, spec.setup.duration)
+        assert ok == cert.certified
+        np.testing.assert_allclose(bound, [j.bound for j in cert.joints], rtol=1e-12)
+        seen.add((m.controller, m.gains["kp"][0], ok))
+    assert ("liu_zhu", 4.5, True) in seen and ("liu_zhu", 14.0, False) in seen
+    assert ("loria_ortega", 4.5, False) in seen  # unsaturated: no bound
+
+
+def test_row_holds_every_input_and_score():
+    spec = spec_of(small(duration=0.5))
+    ctx = context(spec)
+    m = member_factory(spec).all()[0]
+    row = evaluate_member(spec, m)
+    for col in ("member", "controller", "kp.joint1", "kxi.joint2", "u.joint1", "e0.joint2",
+                "q0.joint1", "mass_error.link1", "inertia_error.link2", "friction_error.joint1",
+                "payload", "encoder_counts", "noise", "rate", "ok", "rms.joint1", "rms_norm",
+                "adjust.joint2", "overshoot.joint1", "peak_tau.joint2", "peak_ratio", "limit_hit",
+                "limit_joints", "limit_time", "certified", "bound.joint1"):
+        assert col in row, col
+    run = bt.sweep.simulate_member(spec, m)
+    assert row["rms_norm"] == bt.metrics.rms_norm(run)
+    assert row["peak_tau.joint1"] == np.max(np.abs(run.tau[:, 0]))
+    peaks = np.max(np.abs(run.tau), axis=0)
+    assert row["peak_ratio"] == pytest.approx(np.max(peaks / ctx.robot.effort_limit))
+    assert row["ok"] is True and row["certified"] is True and row["limit_hit"] is False
+
+
+def test_a_diverging_member_is_a_failed_row_not_a_crash():
+    spec = spec_of(small(duration=2.0, base="rate = 20.0").replace(
+        'controller = ["liu_zhu", "msc"]', 'controller = ["loria_ortega"]'))
+    row = evaluate_member(spec, member_factory(spec).all()[0])
+    assert row["ok"] is False and "diverged" in str(row["message"])
+    assert np.isnan(row["rms_norm"]) and row["limit_hit"] is True
+
+
+# -- runs, resume, report ------------------------------------------------------------------------
+
+
+def test_run_report_and_a_second_run_reuses_everything(tmp_path):
+    text = small(duration=0.5, grid="[grid.kp]\njoint1 = [4.5, 6.0]\njoint2 = [2.0, 20.0]")
+    spec = spec_of(text)
+    res = run_sweep(spec, tmp_path / "out", workers=0, progress=False)
+    t = res.table
+    assert t["member"].tolist() == list(range(spec.size)) and res.computed == spec.size
+    on_disk = pd.read_parquet(tmp_path / "out" / "results.parquet")
+    pd.testing.assert_frame_equal(on_disk, t)
+    names = {f.name for f in res.files}
+    assert {"results.parquet", "summary.md", "heatmap_rms.png", "dist_rms.png",
+            "dist_peak_torque.png"} <= names
+    summary = (tmp_path / "out" / "summary.md").read_text()
+    for head in ("## Best certified settings", "## Torque limits without saturation",
+                 "## Sensitivity to each perturbation"):
+        assert head in summary
+    best = summary.split("## Best certified settings")[1].split("not certified")[0]
+    rows = [r.split(" | ") for r in best.splitlines() if r.startswith(("| liu", "| msc"))]
+    assert len(rows) == 4  # (kp1, kp2) = (4.5 | 6, 2) for both controllers: 4 of 8 certified
+    assert all(r[2] == "2" and r[3] == "yes" for r in rows)  # kp2 = 20 breaks Eq. (16)
+    assert not t.loc[t["kp.joint2"] == 20.0, "certified"].any()
+    assert "`mass_error.link1` (random)" in summary
+    again = run_sweep(spec, tmp_path / "out", workers=0, progress=False)
+    assert again.computed == 0 and again.reused == spec.size
+    pd.testing.assert_frame_equal(again.table, t)
+
+
+def test_a_folder_of_another_sweep_or_a_live_lock_is_refused(tmp_path):
+    spec = spec_of(small(duration=0.2))
+    run_sweep(spec, tmp_path / "out", workers=0, progress=False, report=False)
+    other = spec_of(small(duration=0.3))
+    with pytest.raises(ConfigError, match="holds the results of another sweep"):
+        run_sweep(other, tmp_path / "out", workers=0, progress=False)
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        (tmp_path / "out" / ".lock").write_text(str(holder.pid))
+        with pytest.raises(ConfigError, match=f"process {holder.pid}"):
+            run_sweep(spec, tmp_path / "out", workers=0, progress=False)
+    finally:
+        holder.kill()
+        holder.wait()
+    # the holder is gone: its stale lock is taken over
+    run_sweep(spec, tmp_path / "out", workers=0, progress=False, report=False)
+    assert not (tmp_path / "out" / ".lock").exists()
+
+
+def _cli(*args: str, **kw) -> subprocess.Popen:  # type: ignore[no-untyped-def]
+    return subprocess.Popen([sys.executable, "-m", "boundtrack.cli", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _descendants(pid: int) -> list[psutil.Process]:
+    try:
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+def _gone(procs: list[psutil.Process], timeout: float = 15.0) -> list[psutil.Process]:
+    """Those of ``procs`` still running after ``timeout`` [s]."""
+    _, alive = psutil.wait_procs(procs, timeout=timeout)
+    return [p for p in alive if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
+def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
+    text = small(duration=1.0).replace("samples = 3", "samples = 6").replace(
+        "batch_size = 2", "batch_size = 1").replace('"msc"]', '"msc", "loria_ortega"]')
+    path = write(tmp_path, text)
+    spec = load_sweep(path)
+    out = tmp_path / "out"
+    proc = _cli("sweep", str(path), "--out", str(out), "--workers", "2", "--no-progress")
+    children: list[psutil.Process] = []
+    try:
+        deadline = time.monotonic() + 120
+        while len(list((out / "parts").glob("part-*.parquet"))) < 2:
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "no batch finished within 120 s"
+            children = _descendants(proc.pid) or children
+            time.sleep(0.01)
+        children = _descendants(proc.pid) or children
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert len(children) >= 2  # the two workers (and multiprocessing's helper)
+    assert not _gone(children), "worker processes outlived the interrupted sweep"
+    done = SweepStore(out, spec.fingerprint(), spec.name, spec.size).done()
+    assert 2 <= len(done) < spec.size, "the sweep was not interrupted midway"
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130
+        assert f"of {spec.size} members saved" in err
+    else:
+        assert proc.returncode == -signal.SIGKILL
+    resumed = run_sweep(spec, out, workers=0, progress=False, report=False)
+    assert (resumed.computed, resumed.reused) == (spec.size - len(done), len(done))
+    table = pd.read_parquet(out / "results.parquet")
+    assert table["member"].tolist() == list(range(spec.size))  # none lost, none twice
+    reference = run_sweep(spec, tmp_path / "ref", workers=0, progress=False, report=False)
+    pd.testing.assert_frame_equal(table, reference.table)
+
+
+def test_dask_cluster_gives_the_local_table_and_leaves_no_process(tmp_path):
+    dask = Path(sys.executable).with_name("dask")
+    assert dask.exists(), f"the dask command line ({dask}) comes with the sweep extra"
+    sched_file = tmp_path / "scheduler.json"
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    started: list[subprocess.Popen] = []
+    tree: list[psutil.Process] = []
+
+    def start(name: str, *args: str) -> subprocess.Popen:
+        with open(logs / f"{name}.log", "w") as log:
+            p = subprocess.Popen([str(dask), *args], stdout=log, stderr=subprocess.STDOUT,
+                                 start_new_session=True, cwd=tmp_path)
+        started.append(p)
+        return p
+
+    try:
+        start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+              "--scheduler-file", str(sched_file))
+        deadline = time.monotonic() + 60
+        while not sched_file.exists():
+            assert time.monotonic() < deadline, (logs / "scheduler.log").read_text()
+            time.sleep(0.1)
+        time.sleep(0.2)
+        address = json.loads(sched_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        for i in (1, 2):
+            start(f"worker{i}", "worker", "--scheduler-file", str(sched_file), "--host",
+                  "127.0.0.1", "--nthreads", "1", "--no-dashboard", "--name", f"w{i}")
+        from distributed import Client
+
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(2, timeout=60)
+            assert len(client.scheduler_info()["workers"]) == 2
+        path = write(tmp_path, small(duration=0.5))
+        run = _cli("sweep", str(path), "--out", str(tmp_path / "dask"), "--scheduler", address,
+                   "--no-progress")
+        stdout, err = run.communicate(timeout=300)
+        assert run.returncode == 0, err
+        for p in started:
+            tree += [psutil.Process(p.pid)] + _descendants(p.pid)
+        remote = pd.read_parquet(tmp_path / "dask" / "results.parquet")
+        local = run_sweep(load_sweep(path), tmp_path / "local", workers=0, progress=False,
+                          report=False)
+        pd.testing.assert_frame_equal(remote, local.table)
+    finally:
+        for p in started:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in started:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+    assert len(tree) >= 3
+    assert not _gone(tree), "a Dask process outlived the test"
+
+
+def test_cli_reports_a_bad_sweep_file_in_one_line(tmp_path):
+    path = write(tmp_path, small(setup="durtion = 2"))
+    proc = _cli("sweep", str(path), "--out", str(tmp_path / "o"))
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "unknown key(s) 'durtion'" in lines[0] and "Traceback" not in err
+    proc = _cli("sweep", str(path).replace("sweep.toml", "missing.toml"))
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and "no such sweep file" in err
+
+
+# -- the examples --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["sweep_error_gains", "sweep_robust_2dof", "sweep_robust_ur5"])
+def test_examples_parse_and_build_their_members(name):
+    spec = load_sweep(ROOT / "examples" / f"{name}.toml")
+    members = member_factory(spec).all()
+    assert len(members) == spec.size > 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["sweep_error_gains", "sweep_robust_2dof", "sweep_robust_ur5"])
+def test_examples_run(tmp_path, name):
+    spec = load_sweep(ROOT / "examples" / f"{name}.toml")
+    res = run_sweep(spec, tmp_path / name, progress=False)
+    t = res.table
+    assert len(t) == spec.size and t["ok"].all()
+    assert (tmp_path / name / "summary.md").is_file()
+    bounded = t[t["controller"] != "loria_ortega"]
+    # certified members never exceed their certified bound, whatever the plant does
+    for j in context(spec).joints:
+        cert = bounded[bounded["certified"]]
+        assert np.all(cert[f"peak_tau.{j}"] <= cert[f"bound.{j}"])
