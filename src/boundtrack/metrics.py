@@ -90,14 +90,15 @@ class Metrics:
 
     def table(self, joint_names: list[str]) -> str:
         """Per-joint text table in the units users read (deg for angles)."""
+        w = max([5, *map(len, joint_names)]) + 2
         head = (
-            f"{'joint':<16}{'adjust [s]':>11}{'overshoot [deg]':>17}{'RMS [deg]':>11}"
+            f"{'joint':<{w}}{'adjust [s]':>11}{'overshoot [deg]':>17}{'RMS [deg]':>11}"
             f"{'peak |tau| [N.m]':>18}{'final e [deg]':>15}"
         )
         rows = [head]
         for i, j in enumerate(joint_names):
             rows.append(
-                f"{j:<16}{self.adjusting_time[i]:>11.3f}{np.rad2deg(self.overshoot[i]):>17.4f}"
+                f"{j:<{w}}{self.adjusting_time[i]:>11.3f}{np.rad2deg(self.overshoot[i]):>17.4f}"
                 f"{np.rad2deg(self.rms[i]):>11.4f}{self.peak_torque[i]:>18.3f}"
                 f"{np.rad2deg(self.final_error[i]):>15.5f}"
             )
