@@ -1,15 +1,17 @@
 """Replay a UR5 run (example-robot-data's meshes) in the browser.
 
-The liu_zhu controller (Eq. (14) with the atan saturation) tracks a ramped sinusoid about a raised
-posture from a 0.3 rad initial error on the first three joints, with modest gains that keep every
-torque well inside the UR5's limits (150 N.m on the base joints, 28 N.m on the wrist). The run is
-saved, written as a self-contained HTML replay and served live at http://127.0.0.1:7000/ until
-Ctrl-C: the solid arm is q(t), the translucent green arm q_d(t), the lines the paths of tool0.
+Runs the certified UR5 experiment of ``examples/ur5.toml`` (liu_zhu, a 0.3 rad sinusoid on every
+joint about the zero posture, 0.1 rad initial error, 1 kHz sampled-data control: what
+``boundtrack track examples/ur5.toml`` runs), saves the run, writes a self-contained HTML replay
+(~6 MB with the meshes; opens offline) and serves it live at http://127.0.0.1:7000/ until Ctrl-C.
+The solid arm is q(t), the translucent green arm q_d(t) (apart from it while the initial error
+decays, in the first second), the lines the actual (red) and desired (green) paths of tool0.
 
     python examples/replay_ur5.py                       # write, then serve until Ctrl-C
     python examples/replay_ur5.py --no-serve --screenshot docs/img/replay_ur5.png
 
-The same replay from the command line: ``boundtrack view results/replay_ur5/liu_zhu.npz``.
+The same from the command line: ``boundtrack track examples/ur5.toml --view``, or
+``boundtrack view results/replay_ur5/liu_zhu.npz`` for the saved run.
 """
 
 from __future__ import annotations
@@ -19,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-import boundtrack as bt
 from boundtrack import viewer
+from boundtrack.config import load_experiment
 
-HOME = np.array([0.0, -1.2, 1.4, -1.8, -1.57, 0.0])  # [rad] a raised posture, tool pointing down
+EXPERIMENT = Path(__file__).resolve().with_name("ur5.toml")
 
 
 def main() -> None:
@@ -33,34 +35,18 @@ def main() -> None:
     parser.add_argument("--screenshot", type=Path, help="also save a PNG (needs Chromium)")
     args = parser.parse_args()
 
-    robot = bt.load_robot("ur5")
-    trajectory = bt.RampedSinusoid(
-        offset=HOME,  # [rad] c: where q_d starts
-        ramp=[0.6, -0.5, 0.7, 0.4, 0.5, 0.8],  # [rad] A: drift of the centre
-        amplitude=[0.5, 0.3, 0.4, 0.5, 0.5, 0.6],  # [rad] B
-        omega=[1.2, 1.5, 1.8, 2.0, 1.6, 2.2],  # [rad/s]
-        rate=1.0,  # [1/s^3] how fast the motion ramps in
-    )
-    gains = bt.Gains.for_robot(
-        robot,
-        kp=[60.0, 60.0, 40.0, 8.0, 8.0, 8.0],  # [N.m]
-        kd=[20.0, 20.0, 15.0, 3.0, 3.0, 3.0],  # [N.m]
-        ke=2.0,
-        kxi=2.0,
-        u=500.0,  # [1/s]
-    )
-    controller = bt.make_controller("liu_zhu", robot, gains)
-    q0 = HOME + np.array([0.3, -0.3, 0.3, 0.0, 0.0, 0.0])  # [rad] e(0) on the first three joints
-    run = bt.simulate(controller, trajectory, 8.0, q0=q0, rate=200.0)
+    experiment = load_experiment(EXPERIMENT)  # robot, trajectory, certified gains, q(0)
+    run = experiment.run()
+    robot = experiment.robot
     peak = np.abs(run.tau).max(axis=0)
     print(f"peak |tau| = {peak.round(1).tolist()} N.m (limits {robot.effort_limit.tolist()} N.m)")
 
     saved = run.save(args.out / "liu_zhu.npz")
-    scene = viewer.build_scene(run)
+    scene = viewer.build_scene(run)  # real time, ghost arm and tool0 paths by default
     page = viewer.export_html(scene, args.out / "replay.html")
     print(f"wrote {saved} and {page} ({page.stat().st_size / 1e6:.1f} MB)")
     if args.screenshot is not None:
-        print(f"wrote {viewer.screenshot(page, args.screenshot, at=0.4)}")
+        print(f"wrote {viewer.screenshot(page, args.screenshot, at=0.5)}")  # [s]
     if not args.no_serve:
         viewer.replay(scene, port=args.port)  # prints the URL; Ctrl-C stops it
 

@@ -91,6 +91,8 @@ _VIEWER_JS = Path(meshcat.__file__).resolve().parent / "viewer" / "dist" / "main
 # Pinocchio's default meshColor when the URDF gives no <material>.
 _NO_MATERIAL_GREY = (0.9, 0.9, 0.9, 1.0)
 _ARM_GREY = 0x9DA3AD
+# How far right of the motion's centre the camera looks, per metre of camera distance.
+_SIDE_SHIFT = 0.15
 # three.js cylinders and cones run along y; Pinocchio's (coal's) along z.
 _Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
 
@@ -435,7 +437,9 @@ class Scene:
     ``duration`` [s] is the playback length ((t_end - t_0) / speed), ``fps`` [1/s] the playback
     frame rate of the animation, ``frames`` its number of key frames. ``vis`` is a
     :class:`meshcat.Visualizer`: objects drawn through it join the scene (and reach open pages
-    while a :class:`ReplayServer` serves it).
+    while a :class:`ReplayServer` serves it). ``center`` [m] is the centre of the motion,
+    ``target`` [m] the world point the camera looks at, ``camera`` [m] the camera's position
+    relative to ``target``.
     """
 
     vis: meshcat.Visualizer
@@ -452,6 +456,7 @@ class Scene:
     ghost: bool
     paths: bool
     center: np.ndarray
+    target: np.ndarray
     camera: np.ndarray
 
     def messages(self) -> list[bytes]:
@@ -638,9 +643,12 @@ def build_scene(
 
     recorder = SceneRecorder()
     vis = meshcat.Visualizer(window=recorder)
+    # The camera looks at the origin (meshcat 0.3.2 cannot move its target): the scene is moved
+    # so that the motion's centre sits a little left of it, clear of the controls panel on the
+    # page's right; grid and axes move along.
+    target = center + _SIDE_SHIFT * np.linalg.norm(cam) * _right_of(cam)
     shift = np.eye(4)
-    shift[:3, 3] = -center
-    # The motion's centre goes to the origin, where the camera looks; grid and axes move along.
+    shift[:3, 3] = -target
     vis.set_transform(shift)
     vis["/Grid"].set_transform(shift)
     vis["/Axes"].set_transform(shift)
@@ -687,8 +695,17 @@ def build_scene(
         ghost=ghost,
         paths=paths,
         center=center,
+        target=target,
         camera=cam,
     )
+
+
+def _right_of(camera: np.ndarray) -> np.ndarray:
+    """Unit vector pointing right in a view from ``camera`` toward the origin, z up."""
+    forward = -camera / np.linalg.norm(camera)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    n = np.linalg.norm(right)
+    return right / n if n > 1e-9 else np.array([1.0, 0.0, 0.0])
 
 
 def _view_direction(points: np.ndarray) -> np.ndarray:
