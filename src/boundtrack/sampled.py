@@ -32,8 +32,9 @@ of the classical Runge-Kutta method, dt = h / substeps, f(q, v) = (v, aba(q, v, 
     q4 = q + dt * v3;    v4 = v + dt * a3;    a4 = f(q4, v4)
     q <- q + dt/6 * (v + 2 * v2 + 2 * v3 + v4);  v <- v + dt/6 * (a1 + 2 * a2 + 2 * a3 + a4)
 
-(with 2 * v2 etc. evaluated left to right as written). Continuous joints are integrated in their
-angle, and Pinocchio receives (cos, sin) through :meth:`Robot.configuration`.
+(with 2 * v2 etc. evaluated left to right as written; tau - F_v * v is just tau when F_v = 0).
+Continuous joints are integrated in their angle, and Pinocchio receives (cos, sin) through
+:meth:`Robot.configuration`.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from . import __version__
+from . import __version__, kernels
 from .controllers import TrackingController
 from .errors import InputError, SimulationError
 from .run import Run
@@ -212,32 +213,78 @@ class SampledController:
             add(t2a, t2b, out=r)
             return tau
 
-        return compute
+        code = kernels.saturation_code(self._sat)
+        if not identity or code is None or not kernels.enabled():
+            return compute
+        # The same tick with steps 2 and 4-6 in one compiled loop (boundtrack.kernels).
+        kernel = kernels.compiled()
+        p = kernels.parameters(u, g.ke, g.kxi, g.kp, g.kd, self._a, self._b, lim)
+        fl = kernels.flags(code, friction, clip)
+        ndarray, f64 = np.ndarray, np.float64
+
+        def compute_compiled(t: float, q: np.ndarray) -> np.ndarray:
+            if not ctrl._started or type(q) is not ndarray or q.dtype != f64:
+                return compute(t, q)  # the first tick starts the filter; odd inputs
+            x = t * rate
+            k = int(x + 0.5)
+            if k < n_table and abs(x - k) < 1e-6 and k >= 0:
+                qd, vd, ad, fvvd = tq[k], tv[k], ta[k], tf[k]
+            else:
+                qd, vd, ad = evaluate(t)
+                fvvd = vd * fv
+            ctrl.q_des, ctrl.qd_des = qd, vd
+            tau = rnea(model, data, q, vd, ad)  # checks the size of q
+            kernel(tau, q, qd, fvvd, w, p, fl)
+            return tau
+
+        compute_compiled.__doc__ = compute.__doc__
+        return compute_compiled
 
 
 def _rk4(robot, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,
          substeps: int) -> tuple[np.ndarray, np.ndarray]:
     """``substeps`` RK4 steps of dt [s] of Eq. (1) with tau held (see the module docstring)."""
+    return _rk4_stepper(robot, dt, substeps)(q, v, tau)
+
+
+def _rk4_stepper(robot, dt: float, substeps: int):  # noqa: ANN202
+    """The RK4 integrator of the module docstring as a closure over the model (the F_v v terms
+    are skipped when F_v = 0; the configuration map is skipped without continuous joints)."""
     model, data, fv = robot.model, robot.data, robot.friction
-    cfg = robot.configuration
+    friction = bool(np.any(fv != 0.0))
+    cfg = (lambda x: x) if robot._identity_chart else robot.configuration
+    aba = pin.aba
     half, sixth = 0.5 * dt, dt / 6.0
-    # ABA in the WORLD convention, the one pinocchio.abaInParallel uses: boundtrack.batch then
-    # reproduces these runs to the last bit (and it is no slower than LOCAL here)
-    world = pin.Convention.WORLD
-    for _ in range(substeps):
-        a1 = pin.aba(model, data, cfg(q), v, tau - fv * v, world)
-        q2 = q + half * v
-        v2 = v + half * a1
-        a2 = pin.aba(model, data, cfg(q2), v2, tau - fv * v2, world)
-        q3 = q + half * v2
-        v3 = v + half * a2
-        a3 = pin.aba(model, data, cfg(q3), v3, tau - fv * v3, world)
-        q4 = q + dt * v3
-        v4 = v + dt * a3
-        a4 = pin.aba(model, data, cfg(q4), v4, tau - fv * v4, world)
-        q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
-        v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    return q, v
+
+    def step(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        for _ in range(substeps):
+            if friction:
+                a1 = aba(model, data, cfg(q), v, tau - fv * v)
+                q2 = q + half * v
+                v2 = v + half * a1
+                a2 = aba(model, data, cfg(q2), v2, tau - fv * v2)
+                q3 = q + half * v2
+                v3 = v + half * a2
+                a3 = aba(model, data, cfg(q3), v3, tau - fv * v3)
+                q4 = q + dt * v3
+                v4 = v + dt * a3
+                a4 = aba(model, data, cfg(q4), v4, tau - fv * v4)
+            else:
+                a1 = aba(model, data, cfg(q), v, tau)
+                q2 = q + half * v
+                v2 = v + half * a1
+                a2 = aba(model, data, cfg(q2), v2, tau)
+                q3 = q + half * v2
+                v3 = v + half * a2
+                a3 = aba(model, data, cfg(q3), v3, tau)
+                q4 = q + dt * v3
+                v4 = v + dt * a3
+                a4 = aba(model, data, cfg(q4), v4, tau)
+            q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
+            v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return q, v
+
+    return step
 
 
 def simulate_sampled(
@@ -279,6 +326,7 @@ def simulate_sampled(
     q = _initial(q0, n, "q0", "rad")
     v = _initial(v0, n, "v0", "rad/s")
     q_init, v_init = q.copy(), v.copy()
+    stepper = _rk4_stepper(robot, dt, substeps)
     cols = {k: np.empty((n_ticks + 1, n)) for k in ("q", "v", "q_des", "qd_des", "e", "xi", "tau")}
     t_out = np.arange(n_ticks + 1) / ctrl.rate
     failure = ""
@@ -290,7 +338,7 @@ def simulate_sampled(
         cols["e"][k], cols["xi"][k] = ctrl.e, ctrl.xi
         if k == n_ticks:
             break
-        q, v = _rk4(robot, q, v, tau, dt, substeps)
+        q, v = stepper(q, v, tau)
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
             failure = f"the state became non-finite at t = {t_out[k + 1]:.6g} s"
         elif np.abs(v).max() > max_velocity:
