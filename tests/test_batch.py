@@ -14,6 +14,13 @@ from boundtrack.sampled import SampledController, _rk4, simulate_sampled
 KEYS = ("q", "v", "e", "xi", "tau", "q_des", "qd_des")
 
 
+@pytest.fixture(autouse=True)
+def numpy_tick(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Single runs on the numpy tick, whose operations the batch repeats bit for bit (the
+    optional compiled tick agrees to rounding: see test_compiled_single_runs_agree_to_1e9)."""
+    monkeypatch.setenv("BOUNDTRACK_NUMBA", "0")
+
+
 def assert_same_run(a: bt.Run, b: bt.Run, exact: bool = True) -> None:
     assert a.t.shape == b.t.shape
     np.testing.assert_array_equal(a.t, b.t)
@@ -178,15 +185,22 @@ def test_continuous_joints_agree_to_1e9() -> None:
 
 
 def test_summaries_without_recording_and_threads_change_nothing(arm2, ctrl) -> None:
-    members = [BatchMember(gains=gain_set(arm2, i), q0=[0.1 * i, -0.1]) for i in range(4)]
+    from boundtrack.batch import MIN_MEMBERS_PER_THREAD
+
+    rng = np.random.default_rng(5)
+    members = [BatchMember(gains=gain_set(arm2, i % 4), q0=rng.normal(size=2) * 0.2)
+               for i in range(2 * MIN_MEMBERS_PER_THREAD)]  # enough for two threads
     tr = bt.paper_trajectory()
-    full = simulate_batch(ctrl, tr, 0.3, members, num_threads=1)
-    lean = simulate_batch(ctrl, tr, 0.3, members, num_threads=2, record=False)
+    full = simulate_batch(ctrl, tr, 0.05, members, num_threads=1)
+    lean = simulate_batch(ctrl, tr, 0.05, members, num_threads=2, record=False)
     assert lean.q is None and lean.tau is None
     for key in ("q_final", "v_final", "rms", "peak_torque", "samples", "success"):
         np.testing.assert_array_equal(getattr(lean, key), getattr(full, key), err_msg=key)
     with pytest.raises(bt.InputError, match="record=False"):
         lean.run(0)
+    single = simulate_sampled(bt.make_controller("liu_zhu", arm2, members[7].gains), tr, 0.05,
+                              q0=members[7].q0)
+    np.testing.assert_array_equal(lean.q_final[7], single.q[-1])
     copies = simulate_batch(ctrl, tr, 0.3, 3, num_threads=1, record=False)
     np.testing.assert_array_equal(copies.q_final[0], copies.q_final[2])
 
@@ -206,3 +220,16 @@ def test_bad_batches_are_rejected(arm2, ctrl) -> None:
         simulate_batch(ctrl, tr, 1.0, 2, substeps=0)
     with pytest.raises(bt.InputError, match="member 5 does not exist"):
         simulate_batch(ctrl, tr, 0.01, 2).run(5)
+
+
+def test_compiled_single_runs_agree_to_1e9(arm2, monkeypatch) -> None:
+    pytest.importorskip("numba")
+    monkeypatch.delenv("BOUNDTRACK_NUMBA")
+    tr = bt.paper_trajectory()
+    members = [BatchMember(gains=gain_set(arm2, i), q0=[0.2, -0.1 * i]) for i in range(3)]
+    for name in ("liu_zhu", "moreno_valenzuela"):
+        c = bt.make_controller(name, arm2, gain_set(arm2, 0))
+        batch = simulate_batch(c, tr, 1.0, members, num_threads=1)
+        for i, m in enumerate(members):
+            single = simulate_sampled(bt.make_controller(name, arm2, m.gains), tr, 1.0, q0=m.q0)
+            assert_same_run(batch.run(i), single, exact=False)

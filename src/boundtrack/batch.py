@@ -12,8 +12,10 @@ model, see below).
 Each member computes exactly what :func:`boundtrack.sampled.simulate_sampled` computes for it
 alone: the same table of q_d, q̇d, q̈d, the same element-wise operations in the same order (steps
 1-6 of :mod:`boundtrack.sampled`), the same classical RK4 with the torque held, and Pinocchio's
-ABA in the same (WORLD) convention, so for arms without continuous joints the runs agree to the
-last bit (``tests/test_batch.py`` checks 1e-9 and equality).
+ABA in the same (WORLD) convention. For arms without continuous joints the runs agree to the last
+bit with the single run's numpy tick; with its optional compiled tick (:mod:`boundtrack.kernels`)
+they agree to the rounding of arctan/tanh, and with continuous joints to the rounding of the angle
+wrap (``tests/test_batch.py`` checks equality and 1e-9).
 
 Models. Pinocchio's batched calls take one model for the whole batch (a ``ModelPool`` holds one
 copy per thread), so members are grouped by model: members whose plant (or believed model) is the
@@ -46,6 +48,11 @@ from .trajectories import Trajectory
 
 #: Largest recorded history (q, v, e, xi, tau of every member at every tick) [bytes].
 MAX_RECORD_BYTES = 4 * 2**30
+
+#: A group of members sharing a model is split over threads only from this many members per
+#: thread: below it the threads' start-up and barrier cost more than they save (and on a busy
+#: machine a descheduled thread stalls the whole call).
+MIN_MEMBERS_PER_THREAD = 128
 
 
 @dataclass(frozen=True)
@@ -147,7 +154,7 @@ class _Groups:
     """Contiguous runs of members sharing one Pinocchio model, each with its ModelPool."""
 
     def __init__(self, robots: list[Robot], num_threads: int) -> None:
-        self.segments: list[tuple[int, int, pin.Model, pin.ModelPool]] = []
+        self.segments: list[tuple[int, int, int, pin.ModelPool]] = []
         pools: dict[int, pin.ModelPool] = {}
         start = 0
         for i in range(1, len(robots) + 1):
@@ -156,20 +163,18 @@ class _Groups:
                 pool = pools.get(id(model))
                 if pool is None:
                     pool = pools[id(model)] = pin.ModelPool(model, num_threads)
-                self.segments.append((start, i, model, pool))
+                threads = max(1, min(num_threads, (i - start) // MIN_MEMBERS_PER_THREAD))
+                self.segments.append((start, i, threads, pool))
                 start = i
-        self.num_threads = num_threads
 
     def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: np.ndarray) -> None:
         """out[i] = rnea(q[i], v[i], a[i]) for every member (arrays (B, nq) / (B, nv))."""
-        nt = self.num_threads
-        for s, e, _, pool in self.segments:
+        for s, e, nt, pool in self.segments:
             pin.rneaInParallel(nt, pool, q[s:e].T, v[s:e].T, a[s:e].T, out[s:e].T)
 
     def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> None:
         """out[i] = aba(q[i], v[i], tau[i]) (Pinocchio's WORLD convention) for every member."""
-        nt = self.num_threads
-        for s, e, _, pool in self.segments:
+        for s, e, nt, pool in self.segments:
             pin.abaInParallel(nt, pool, q[s:e].T, v[s:e].T, tau[s:e].T, out[s:e].T)
 
 
@@ -241,7 +246,8 @@ def simulate_batch(
     A member that diverges stops there (``success`` False, its message says when and why) while
     the others go on. ``record`` keeps every member's history (needed by :meth:`BatchRun.run`);
     without it only the summaries are kept. ``num_threads`` for Pinocchio's parallel calls
-    (default: the CPU count).
+    (default: the CPU count; a group of members sharing a model uses at most one thread per
+    :data:`MIN_MEMBERS_PER_THREAD` members).
     """
     if isinstance(members, int):
         if members < 1:

@@ -25,7 +25,8 @@ reproduces these runs to the last bit):
    operations), formed as p = [a | b] * [r | e], r_k+1 = p[:nv] + p[nv:].
 
 The plant x = (q, q̇) is integrated over each period with tau_k held, by ``substeps`` fixed steps
-of the classical Runge-Kutta method, dt = h / substeps, f(q, v) = (v, aba(q, v, tau - F_v * v)):
+of the classical Runge-Kutta method, dt = h / substeps, f(q, v) = (v, aba(q, v, tau - F_v * v))
+(Pinocchio's ABA in its WORLD convention, as ``abaInParallel`` computes it):
 
     a1 = f(q, v);  q2 = q + dt/2 * v;   v2 = v + dt/2 * a1;  a2 = f(q2, v2)
     q3 = q + dt/2 * v2;  v3 = v + dt/2 * a2;  a3 = f(q3, v3)
@@ -253,33 +254,36 @@ def _rk4_stepper(robot, dt: float, substeps: int):  # noqa: ANN202
     model, data, fv = robot.model, robot.data, robot.friction
     friction = bool(np.any(fv != 0.0))
     cfg = (lambda x: x) if robot._identity_chart else robot.configuration
+    # ABA in Pinocchio's WORLD convention, the one pinocchio.abaInParallel uses, so that
+    # boundtrack.batch reproduces these runs to the last bit (and no slower than LOCAL here)
+    world = pin.Convention.WORLD
     aba = pin.aba
     half, sixth = 0.5 * dt, dt / 6.0
 
     def step(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         for _ in range(substeps):
             if friction:
-                a1 = aba(model, data, cfg(q), v, tau - fv * v)
+                a1 = aba(model, data, cfg(q), v, tau - fv * v, world)
                 q2 = q + half * v
                 v2 = v + half * a1
-                a2 = aba(model, data, cfg(q2), v2, tau - fv * v2)
+                a2 = aba(model, data, cfg(q2), v2, tau - fv * v2, world)
                 q3 = q + half * v2
                 v3 = v + half * a2
-                a3 = aba(model, data, cfg(q3), v3, tau - fv * v3)
+                a3 = aba(model, data, cfg(q3), v3, tau - fv * v3, world)
                 q4 = q + dt * v3
                 v4 = v + dt * a3
-                a4 = aba(model, data, cfg(q4), v4, tau - fv * v4)
+                a4 = aba(model, data, cfg(q4), v4, tau - fv * v4, world)
             else:
-                a1 = aba(model, data, cfg(q), v, tau)
+                a1 = aba(model, data, cfg(q), v, tau, world)
                 q2 = q + half * v
                 v2 = v + half * a1
-                a2 = aba(model, data, cfg(q2), v2, tau)
+                a2 = aba(model, data, cfg(q2), v2, tau, world)
                 q3 = q + half * v2
                 v3 = v + half * a2
-                a3 = aba(model, data, cfg(q3), v3, tau)
+                a3 = aba(model, data, cfg(q3), v3, tau, world)
                 q4 = q + dt * v3
                 v4 = v + dt * a3
-                a4 = aba(model, data, cfg(q4), v4, tau)
+                a4 = aba(model, data, cfg(q4), v4, tau, world)
             q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
             v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         return q, v

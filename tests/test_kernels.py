@@ -1,0 +1,100 @@
+"""The optional compiled tick kernel agrees with the numpy path it replaces."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import boundtrack as bt
+from boundtrack import kernels
+from boundtrack.sampled import SampledController, simulate_sampled
+
+CASES = [("liu_zhu", False), ("loria_nijmeijer", True), ("loria_ortega", False), ("msc", True)]
+
+
+def numpy_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("BOUNDTRACK_NUMBA", "0")
+    assert not kernels.enabled()
+
+
+def controller(robot: bt.Robot, name: str) -> bt.TrackingController:
+    if name in ("liu_zhu", "moreno_valenzuela"):
+        g = bt.Gains.for_robot(robot, kp=[30.0, 12.0], kd=[6.0, 3.0], ke=[3.0, 2.0],
+                               kxi=[2.0, 1.5], u=[500.0, 300.0])
+    else:
+        g = bt.Gains.for_robot(robot, kp=[30.0, 12.0], kd=[6.0, 3.0], u=[500.0, 300.0])
+    return bt.make_controller(name, robot, g)
+
+
+@pytest.mark.parametrize("name,clip", CASES)
+def test_kernel_source_equals_the_numpy_tick(arm2, monkeypatch, name, clip) -> None:
+    """The kernel's Python source (what numba compiles) against SampledController's numpy path,
+    tick by tick from random states: the same operations, so the same bits."""
+    c = controller(arm2, name)
+    tr = bt.paper_trajectory()
+    numpy_path(monkeypatch)
+    sc = SampledController(c, tr, rate=1000.0, clip=clip, horizon=0.05)
+    n = arm2.nv
+    table = sc._table
+    p = kernels.parameters(c.gains.u, c.gains.ke, c.gains.kxi, c.gains.kp, c.gains.kd, sc._a,
+                           sc._b, arm2.effort_limit)
+    fl = kernels.flags(kernels.saturation_code(c.saturation), sc._has_friction, clip)
+    rng = np.random.default_rng(11)
+    w = np.zeros(3 * n)
+    for k in range(40):
+        q = rng.normal(size=n) * (3.0 if k % 7 == 0 else 0.2)  # huge errors too
+        tau = sc.compute(k / 1000.0, q).copy()
+        if k == 0:
+            w[:n] = sc.r  # the first tick starts the filter (numpy path in both)
+            continue
+        mine = pin.rnea(arm2.model, arm2.data, q, table[1][k], table[2][k])
+        kernels.tick_feedback(mine, q, table[0][k], table[3][k], w, p, fl)
+        if c.saturation.name == "linear":
+            np.testing.assert_array_equal(mine, tau)
+        else:  # math.atan / math.tanh may round differently from numpy's in the last bit
+            np.testing.assert_allclose(mine, tau, rtol=1e-14, atol=1e-14)
+        np.testing.assert_array_equal(w, sc._w)  # e, xi and the filter update: bit for bit
+
+
+@pytest.mark.parametrize("name,clip", CASES)
+def test_compiled_runs_agree_with_the_numpy_runs(arm2, monkeypatch, name, clip) -> None:
+    pytest.importorskip("numba")
+    c = controller(arm2, name)
+    tr = bt.paper_trajectory()
+    fast = simulate_sampled(c, tr, 0.5, clip=clip, q0=[0.3, -0.4])
+    numpy_path(monkeypatch)
+    slow = simulate_sampled(c, tr, 0.5, clip=clip, q0=[0.3, -0.4])
+    for key in ("q", "v", "e", "xi", "tau"):
+        a, b = getattr(fast, key), getattr(slow, key)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12, err_msg=key)
+
+
+def test_the_kernel_is_used_only_where_it_applies(arm2, monkeypatch) -> None:
+    pytest.importorskip("numba")
+    c = controller(arm2, "liu_zhu")
+    sc = SampledController(c, bt.paper_trajectory(), horizon=0.01)
+    assert sc.compute.__name__ == "compute_compiled"
+    monkeypatch.setenv("BOUNDTRACK_NUMBA", "0")
+    assert SampledController(c, bt.paper_trajectory()).compute.__name__ == "compute"
+    monkeypatch.delenv("BOUNDTRACK_NUMBA")
+    kinova = bt.load_robot("kinova")  # continuous joints: the numpy path
+    g = bt.Gains.for_robot(kinova, kp=5.0, kd=1.0)
+    tr = bt.RampedSinusoid(offset=kinova.default_posture(), ramp=0.0, amplitude=0.1, omega=1.0,
+                           rate=1.0)
+    assert SampledController(bt.make_controller("msc", kinova, g), tr).compute.__name__ == "compute"
+    # the first tick after reset() starts the filter on the numpy path, later ones compile
+    sc.reset()
+    q = np.array([0.1, 0.2])
+    taus = [sc.compute(k / 1000.0, q).copy() for k in range(3)]
+    monkeypatch.setenv("BOUNDTRACK_NUMBA", "0")
+    ref = SampledController(c, bt.paper_trajectory(), horizon=0.01)
+    np.testing.assert_allclose(taus, [ref.compute(k / 1000.0, q) for k in range(3)], rtol=1e-13)
+
+
+def test_user_saturations_are_not_mistaken_for_built_ins() -> None:
+    atan = bt.get_saturation("atan")
+    mine = bt.Saturation("atan", lambda x, s: np.arctan(s * x) * 0.5, atan.derivative, atan.p / 2)
+    assert kernels.saturation_code(atan) == 0
+    assert kernels.saturation_code(mine) is None
+    assert kernels.flags(1, True, True) == 13
