@@ -141,7 +141,9 @@ def _assert_loopback_only(port: int) -> None:
     assert listening == ["127.0.0.1"], f"port {port} listens on {listening}"
     addresses = _host_addresses()
     if not addresses:
-        pytest.skip("this machine has no non-loopback address to try connections on")
+        reason = "this machine has no non-loopback address to try connections on"
+        print(f"\nskipped: {reason}")
+        pytest.skip(reason)
     for family, sockaddr in addresses:
         assert _refused(family, sockaddr, port), f"{sockaddr[0]}:{port} accepted a connection"
     with socket.create_connection((viewer.HOST, port), timeout=3.0):
@@ -183,7 +185,9 @@ def test_recorder_keeps_latest_state_parents_first_animation_last() -> None:
         ("set_animation", ""),
     ]
     assert msgs[1]["object"]["geometries"][0]["radius"] == 0.2
-    assert rec.wait() == "ok"  # never blocks for a browser
+    assert rec.wait() == "ok" and vis.wait() == "ok"  # never blocks for a browser
+    assert 'id="boundtrack-scene"' in vis.static_html()  # meshcat's export works too
+    vis.close()  # and closing is harmless (meshcat's own window raises AttributeError)
 
 
 def test_animation_is_real_time_and_follows_the_closed_form(
