@@ -531,7 +531,9 @@ def design_gains(
             f"({controller.saturation.name}): no gain keeps Eq. (16); use a bounded one"
         )
     ff, _, _ = feedforward_bound(robot, trajectory, duration, spacing=spacing)
-    room = (1.0 - margin) * robot.effort_limit - ff
+    # aim 1e-9 (relative) below the target: certify's test is strict (bound < tau_M) and the
+    # products below round, so exactly-on-target gains would fail their own certificate
+    room = (1.0 - margin) * (1.0 - 1e-9) * robot.effort_limit - ff
     bad = [f"{j} (feedforward bound {ff[i]:.4g} N.m of tau_M = {robot.effort_limit[i]:g} N.m)"
            for i, j in enumerate(robot.joint_names) if room[i] <= 0]
     if bad:
