@@ -42,10 +42,13 @@ ROBOTS = ("direct_drive_2dof", "ur5", "panda")
 ROUNDING = 8 * np.finfo(float).eps
 #: States per Hypothesis example (one vectorized batch).
 BATCH = 2048
+#: States per Hypothesis example of the certified suite (each example designs and certifies gains).
+CERTIFIED_BATCH = 4096
 #: States per robot and controller: slow suite, default run.
 SLOW_STATES, FAST_STATES = 100_000, 4 * BATCH
 #: Energy drift allowed for the passive arm, relative to the run's largest kinetic energy.
 ENERGY_RTOL = 1e-6
+
 
 @pytest.fixture(scope="module")
 def robots() -> dict[str, bt.Robot]:
@@ -123,7 +126,8 @@ def _torques(ctrl: TrackingController, s: dict[str, np.ndarray]) -> tuple[np.nda
     ff = _feedforward_many(robot, s)
     with np.errstate(over="ignore"):  # sigma * 1e300 overflows to inf; sat(inf) = p
         tau = ff + ctrl.feedback(s["e"], s["xi"])
-        for i in range(0, BATCH, BATCH // 4):
+        size = len(s["q"])
+        for i in range(0, size, size // 4):
             one = ctrl.torque(
                 robot.configuration(s["q"][i]),
                 s["e"][i],
@@ -201,6 +205,141 @@ def test_the_check_catches_a_leaky_saturation(robots):
 
     with pytest.raises(AssertionError, match="> bound"):
         _run_strict_bound(robots["direct_drive_2dof"], "liu_zhu", BATCH, {}, make)
+
+
+# Certified gains never exceed tau_M
+
+
+@st.composite
+def _certified_settings(draw: st.DrawFn, robot: bt.Robot, controller: str) -> dict[str, object]:
+    """A trajectory inside the arm's position and velocity limits, and gains designed and
+    certified for it (boundtrack.certify.design_gains, then certify)."""
+    from hypothesis import assume
+
+    from boundtrack.certify import certify, design_gains, feedforward_bound
+    from boundtrack.trajectories import Sinusoid, check_limits
+
+    n = robot.nv
+    unit = st.floats(0.0, 1.0)
+    frac = np.array(draw(st.lists(unit, min_size=3 * n, max_size=3 * n))).reshape(3, n)
+    lo, hi = robot.lower, robot.upper
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    mid = np.where(finite, 0.5 * (lo + hi), 0.0)
+    half = np.where(finite, 0.5 * (hi - lo), np.pi)
+    amp = np.minimum(0.05 + 0.45 * frac[0], 1.0) * 0.8 * half  # [rad], inside the range
+    center = mid + (frac[1] - 0.5) * 2.0 * (0.9 * half - amp)
+    vmax = np.where(np.isfinite(robot.velocity_limit), robot.velocity_limit, 10.0)
+    omega = (0.1 + 0.8 * frac[2]) * vmax / np.maximum(amp, 1e-9)  # [rad/s]: |q̇d| < 0.9 vmax
+    omega = np.minimum(omega, 6.0)
+    trajectory = Sinusoid(center=center, amplitude=amp, omega=omega, phase=0.0)
+    duration = 4.0  # [s]
+    check_limits(robot, trajectory, duration)
+    positive = st.floats(-1.0, 2.0).map(lambda k: 10.0**k)
+    gains = {
+        "kp": draw(st.lists(positive, min_size=n, max_size=n)),
+        "kd": draw(st.lists(positive, min_size=n, max_size=n)),
+    }
+    if not bt.CONTROLLERS[controller].fixed_error_gain:
+        gains["ke"] = draw(st.lists(st.floats(1.0, 20.0), min_size=n, max_size=n))
+        gains["kxi"] = draw(st.lists(st.floats(1.0, 20.0), min_size=n, max_size=n))
+    # slow the trajectory down until its feedforward leaves room below tau_M, then draw a margin
+    # that still leaves some (design_gains would otherwise have nothing to design)
+    for _ in range(8):
+        ff, _, _ = feedforward_bound(robot, trajectory, duration)
+        if np.all(ff < 0.95 * robot.effort_limit):
+            break
+        trajectory = Sinusoid(center=center, amplitude=amp, omega=0.5 * trajectory.omega)
+    room = float(np.min(1.0 - ff / robot.effort_limit))
+    assume(room > 0.01)  # gravity alone takes (nearly) all of some joint's torque
+    margin = draw(st.floats(0.0, 0.9)) * room
+    base = bt.make_controller(controller, robot, bt.Gains.for_robot(robot, **gains))
+    designed = design_gains(base, trajectory, duration, margin=margin)
+    ctrl = bt.make_controller(controller, robot, designed)
+    cert = certify(ctrl, trajectory, duration, margin=margin)
+    assert cert.certified, cert.table()
+    return {
+        "controller": ctrl,
+        "trajectory": trajectory,
+        "duration": duration,
+        "bound": np.array([j.bound for j in cert.joints]),
+        "seed": draw(st.integers(0, 2**63 - 1)),
+        "e_top": draw(st.floats(0.0, 300.0)),
+        "xi_top": draw(st.floats(0.0, 300.0)),
+    }
+
+
+def _run_certified(robot: bt.Robot, controller: str, states: int, tally: dict) -> None:
+    key = (robot.name, controller, "tau_M, certified gains")
+    record = tally.setdefault(key, [0, 0])
+    tried = [0]
+    batch = CERTIFIED_BATCH
+
+    @settings(
+        max_examples=math.ceil(states / batch),
+        deadline=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+        database=None,
+    )
+    @given(setting=_certified_settings(robot, controller))
+    def check(setting):
+        ctrl = setting["controller"]
+        rng = np.random.default_rng(setting["seed"])
+        n = robot.nv
+        t = rng.uniform(0.0, setting["duration"], batch)
+        _, qd_dot, qd_ddot = setting["trajectory"].evaluate_many(t)
+        s = {
+            # any configuration: the certificate holds for all q, inside the limits or not
+            "q": rng.uniform(-2 * np.pi, 2 * np.pi, (batch, n)),
+            "qd_dot": qd_dot,
+            "qd_ddot": qd_ddot,
+            "e": _huge(rng, (batch, n), setting["e_top"]),
+            "xi": _huge(rng, (batch, n), setting["xi_top"]),
+        }
+        if robot.has_continuous or robot.model.nq != n:
+            s["q"] = np.clip(s["q"], *_box(robot))
+        tau, _ = _torques(ctrl, s)
+        over_bound = ~(np.abs(tau) <= setting["bound"] * (1.0 + ROUNDING))
+        over_limit = ~(np.abs(tau) < robot.effort_limit)
+        bad = over_bound | over_limit
+        record[0] += batch
+        record[1] += int(bad.sum())
+        tried[0] += batch
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise AssertionError(
+                f"{robot.name}/{controller} joint {robot.joint_names[j]}: |tau| = {abs(tau[i, j])}"
+                f" N.m, certified bound {setting['bound'][j]}, tau_M = {robot.effort_limit[j]}"
+            )
+
+    check()
+    assert tried[0] >= states, f"Hypothesis ran {tried[0]} states, fewer than {states}"
+
+
+@pytest.mark.parametrize("controller", BOUNDED)
+@pytest.mark.parametrize("robot_name", ROBOTS)
+def test_certified_gains_stay_below_tau_max_fast(robots, torque_tally, robot_name, controller):
+    _run_certified(robots[robot_name], controller, 2 * CERTIFIED_BATCH, torque_tally)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", BOUNDED)
+@pytest.mark.parametrize("robot_name", ROBOTS)
+def test_certified_gains_stay_below_tau_max_slow(robots, torque_tally, robot_name, controller):
+    _run_certified(robots[robot_name], controller, SLOW_STATES, torque_tally)
+
+
+def test_uncertified_gains_do_exceed_tau_max(robots, paper_gains):
+    """The check above can fail: the paper's gains x10 are not certified, and a state with large
+    errors drives joint 2 past tau_2M = 20 N.m."""
+    from boundtrack.certify import certify
+
+    robot = robots["direct_drive_2dof"]
+    ctrl = bt.make_controller("liu_zhu", robot, paper_gains.scaled(kp=10, kd=10))
+    cert = certify(ctrl, bt.paper_trajectory(), 10.0)
+    assert not cert.certified and "joint2" in cert.failing
+    q, qd, qdd = np.array([0.5, 0.5]), np.zeros(2), np.zeros(2)
+    tau = ctrl.torque(q, np.full(2, 1e6), np.full(2, 1e6), qd, qdd)
+    assert abs(tau[1]) > robot.effort_limit[1]
 
 
 def test_unbounded_controller_is_not_covered(robots):
