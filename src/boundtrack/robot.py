@@ -62,15 +62,17 @@ def _as_joint_vector(
         missing = [j for j in names if j not in values]
         if missing:
             raise ModelError(f"{what}: no value for joint(s) {', '.join(missing)} [{unit}]")
-        arr = np.array([float(values[j]) for j in names])
-    else:
+        values = [values[j] for j in names]
+    try:
         arr = np.array(values, dtype=float).reshape(-1)
-        if arr.size == 1:
-            arr = np.full(n, float(arr[0]))
-        if arr.size != n:
-            raise ModelError(
-                f"{what}: expected {n} values (joints {', '.join(names)}), got {arr.size}"
-            )
+    except (TypeError, ValueError):
+        raise ModelError(
+            f"{what}: {values!r} is not a number or a list of numbers [{unit}]"
+        ) from None
+    if arr.size == 1:
+        arr = np.full(n, float(arr[0]))
+    if arr.size != n:
+        raise ModelError(f"{what}: expected {n} values (joints {', '.join(names)}), got {arr.size}")
     for j, x in zip(names, arr):
         if not np.isfinite(x) or (x <= 0 if positive else x < 0):
             need = "> 0" if positive else ">= 0"
