@@ -296,7 +296,14 @@ def _load_trajectory(spec: dict[str, Any], robot: Robot, where: str, base: Path)
         return spline_from_csv(base / params["csv"], robot.joint_names,
                                unit=params.get("unit", "rad"))
     if kind == "spline":
-        params.pop("unit", None)
+        unit = params.pop("unit", "rad")  # inline points take the unit too, as a CSV does
+        if unit not in ("rad", "deg"):
+            raise ConfigError(f"{where}: [trajectory] unit {unit!r} is unknown; valid: rad, deg")
+        if unit == "deg" and "points" in params:
+            try:
+                params["points"] = np.deg2rad(np.asarray(params["points"], dtype=float)).tolist()
+            except (TypeError, ValueError):
+                pass  # not numbers: make_trajectory says so
     return make_trajectory(kind, **params)
 
 
@@ -378,6 +385,7 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
             raise ConfigError(
                 f"{where}: [initial] q0 of joint {j!r} is {q0[i]:.4g} rad, outside its limits "
                 f"[{robot.lower[i]:.4g}, {robot.upper[i]:.4g}] rad"
+                + (" (angles here are radians, not degrees)" if abs(q0[i]) > 2 * np.pi else "")
             )
     v0 = _vector(init["v0"], robot, "[initial] v0", where) if "v0" in init else None
     filt = init.get("filter", "zero")
