@@ -292,6 +292,31 @@ def test_row_holds_every_input_and_score():
     assert row["ok"] is True and row["certified"] is True and row["limit_hit"] is False
 
 
+def _same_row(a: dict, b: dict) -> bool:
+    """Equal rows; floats to 1e-9 relative (the batched simulator's contract)."""
+    return a.keys() == b.keys() and all(
+        bool(np.isclose(a[k], b[k], rtol=1e-9, atol=1e-12, equal_nan=True))
+        if isinstance(a[k], float) else a[k] == b[k]
+        for k in a
+    )
+
+
+def test_batched_rows_equal_the_per_member_rows():
+    # two saturations (atan, linear), perturbed plants and friction, a payload, an encoder
+    # member (per-member path) and, at 20 Hz, members that diverge
+    text = small(duration=2.0, grid="rate = [1000.0, 20.0]", base="payload = 0.3").replace(
+        '"msc"]', '"msc", "loria_ortega"]').replace("samples = 3", "samples = 4").replace(
+        "encoder_counts = { choice = [4096, 65536] }",
+        "encoder_counts = { choice = [0, 65536] }\nfriction_error = { uniform = [-0.2, 0.2] }")
+    spec = spec_of(text)
+    members = member_factory(spec).all()
+    batched = bt.sweep.evaluate_batch(spec, members)
+    alone = [evaluate_member(spec, m) for m in members]
+    assert all(_same_row(a, b) for a, b in zip(batched, alone))
+    assert any(not r["ok"] for r in alone) and any(r["ok"] for r in alone)
+    assert {m.encoder_counts for m in members} == {0, 65536}
+
+
 def test_a_diverging_member_is_a_failed_row_not_a_crash():
     spec = spec_of(small(duration=2.0, base="rate = 20.0").replace(
         'controller = ["liu_zhu", "msc"]', 'controller = ["loria_ortega"]'))
@@ -310,7 +335,7 @@ def test_run_report_and_a_second_run_reuses_everything(tmp_path):
     t = res.table
     assert t["member"].tolist() == list(range(spec.size)) and res.computed == spec.size
     on_disk = pd.read_parquet(tmp_path / "out" / "results.parquet")
-    pd.testing.assert_frame_equal(on_disk, t)
+    pd.testing.assert_frame_equal(on_disk, t, check_exact=True)
     names = {f.name for f in res.files}
     assert {"results.parquet", "summary.md", "heatmap_rms.png", "dist_rms.png",
             "dist_peak_torque.png"} <= names
@@ -326,7 +351,17 @@ def test_run_report_and_a_second_run_reuses_everything(tmp_path):
     assert "`mass_error.link1` (random)" in summary
     again = run_sweep(spec, tmp_path / "out", workers=0, progress=False)
     assert again.computed == 0 and again.reused == spec.size
-    pd.testing.assert_frame_equal(again.table, t)
+    pd.testing.assert_frame_equal(again.table, t, check_exact=True)
+
+
+def test_batches_are_fixed_blocks_of_members_whatever_is_done():
+    from boundtrack.sweep.runner import batches_of
+
+    members = member_factory(spec_of(small())).all()  # 6 members
+    assert [[m.index for m in b] for b in batches_of(members, 4)] == [[0, 1, 2, 3], [4, 5]]
+    # with members 0, 1 and 4 done, the rest keep their blocks: never [2, 3, 5]
+    left = batches_of(members, 4, {0, 1, 4})
+    assert [[m.index for m in b] for b in left] == [[2, 3], [5]]
 
 
 def test_a_folder_of_another_sweep_or_a_live_lock_is_refused(tmp_path):
@@ -403,7 +438,7 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
     table = pd.read_parquet(out / "results.parquet")
     assert table["member"].tolist() == list(range(spec.size))  # none lost, none twice
     reference = run_sweep(spec, tmp_path / "ref", workers=0, progress=False, report=False)
-    pd.testing.assert_frame_equal(table, reference.table)
+    pd.testing.assert_frame_equal(table, reference.table, check_exact=True)
 
 
 def test_dask_cluster_gives_the_local_table_and_leaves_no_process(tmp_path):
@@ -450,7 +485,7 @@ def test_dask_cluster_gives_the_local_table_and_leaves_no_process(tmp_path):
         remote = pd.read_parquet(tmp_path / "dask" / "results.parquet")
         local = run_sweep(load_sweep(path), tmp_path / "local", workers=0, progress=False,
                           report=False)
-        pd.testing.assert_frame_equal(remote, local.table)
+        pd.testing.assert_frame_equal(remote, local.table, check_exact=True)
     finally:
         for p in started:
             if p.poll() is None:

@@ -15,6 +15,9 @@ scores (:func:`score`):
 - ``certified`` and ``bound.<joint>`` [N.m]: the a-priori bound of Eq. (16) for the model the
   controller believes, its gains and the trajectory, against tau_iM (see :mod:`.certificate`).
 
+:func:`evaluate_batch` runs the members it can in lockstep on :mod:`boundtrack.batch`;
+``tests/test_sweep.py`` checks its rows equal the per-member ones.
+
 Workers keep one context per sweep (the nominal robot, the trajectory, perturbed models and
 certificates already built), so a batch pays for them once per process.
 """
@@ -27,13 +30,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..controllers import Gains, TrackingController, make_controller
+from ..controllers import Gains, TrackingController, get_controller_spec, make_controller
 from ..errors import SimulationError
 from ..metrics import evaluate as evaluate_metrics
 from ..robot import Robot, load_robot
 from ..run import Run
 from ..trajectories import Trajectory, make_trajectory
 from .certificate import feedforward_part, member_bound
+from .loop import simulate_sampled, substeps_for
 from .perturb import Encoder, moving_links, perturbed_robot
 from .spec import GAINS, Member, MemberFactory, SweepSpec
 
@@ -150,8 +154,6 @@ def simulate_member(spec: SweepSpec, m: Member) -> Run:
             clip=setup.clip,
             metadata=meta,
         )
-    from .loop import simulate_sampled
-
     encoder = Encoder(m.encoder_counts, m.noise, m.noise_seed)
     return simulate_sampled(
         ctrl,
@@ -265,6 +267,64 @@ def evaluate_member(spec: SweepSpec, m: Member) -> dict[str, object]:
     return row
 
 
+def batchable(spec: SweepSpec, m: Member) -> bool:
+    """Whether :func:`boundtrack.batch.simulate_batch` can run member ``m`` (sampled-data
+    control and an exact encoder: the batched loop reads q as it is)."""
+    return spec.setup.simulation == "sampled" and m.encoder_counts == 0 and m.noise == 0.0
+
+
+def _evaluate_batched(ctx: Context, members: Sequence[Member]) -> list[dict[str, object]]:
+    """Rows of members sharing a saturation and a rate, simulated in lockstep."""
+    from ..batch import BatchMember, simulate_batch
+
+    setup = ctx.spec.setup
+    batch, controllers = [], []
+    for m in members:
+        plant, believed = ctx.models(m)
+        ctrl = ctx.controller(m, believed)
+        controllers.append(ctrl)
+        batch.append(BatchMember(gains=ctrl.gains, q0=m.q0, plant=plant, model=believed))
+    rate = members[0].rate
+    result = simulate_batch(
+        controllers[0],
+        ctx.trajectory,
+        setup.duration,
+        batch,
+        rate=rate,
+        substeps=substeps_for(rate),
+        filter_init=setup.filter_init,
+        clip=setup.clip,
+        num_threads=1,  # parallelism comes from the worker processes
+        metadata={"sweep": ctx.spec.name},
+    )
+    rows = []
+    for i, m in enumerate(members):
+        row = member_inputs(ctx, m)
+        row.update(score(ctx, m, result.run(i), result.messages[i]))
+        rows.append(row)
+    return rows
+
+
 def evaluate_batch(spec: SweepSpec, members: Sequence[Member]) -> list[dict[str, object]]:
-    """Rows of a batch of members (one worker task), in the members' order."""
-    return [evaluate_member(spec, m) for m in members]
+    """Rows of a batch of members (one worker task), in the members' order.
+
+    Members that :func:`batchable` admits are grouped by saturation and control rate and each
+    group is simulated in lockstep by :func:`boundtrack.batch.simulate_batch`, which computes for
+    every member exactly what its single run computes; the others (continuous time, encoder
+    effects) and lone members take the per-member path, :func:`evaluate_member`.
+    """
+    ctx = context(spec)
+    rows: dict[int, dict[str, object]] = {}
+    groups: dict[tuple[str, float], list[Member]] = {}
+    for m in members:
+        if batchable(spec, m):
+            sat = get_controller_spec(m.controller).saturation
+            groups.setdefault((sat, m.rate), []).append(m)
+        else:
+            rows[m.index] = evaluate_member(spec, m)
+    for group in groups.values():
+        if len(group) == 1:
+            rows[group[0].index] = evaluate_member(spec, group[0])
+        else:
+            rows.update((m.index, r) for m, r in zip(group, _evaluate_batched(ctx, group)))
+    return [rows[m.index] for m in members]

@@ -53,9 +53,23 @@ class SweepResult:
     wall_time: float = 0.0
 
 
-def batches_of(members: Sequence[Member], size: int) -> list[list[Member]]:
-    """Consecutive batches of at most ``size`` members."""
-    return [list(members[i : i + size]) for i in range(0, len(members), size)]
+def batches_of(
+    members: Sequence[Member], size: int, done: set[int] | None = None
+) -> list[list[Member]]:
+    """The batches still to run: members k*size ... (k+1)*size - 1 form batch k, always.
+
+    Batches are fixed blocks of member indices (``[sweep] batch_size`` is part of the sweep's
+    fingerprint), so a member is simulated with the same companions in every run, resumed or
+    not, local or on Dask: the batched simulator's last bits cannot depend on how a sweep was
+    interrupted. Members in ``done`` are left out.
+    """
+    done = done or set()
+    out = []
+    for i in range(0, len(members), size):
+        block = [m for m in members[i : i + size] if m.index not in done]
+        if block:
+            out.append(block)
+    return out
 
 
 # -- local worker processes ----------------------------------------------------------------------
@@ -169,7 +183,7 @@ def run_sweep(
         store.open()
         done = store.done()
         todo = [m for m in members if m.index not in done]
-        batches = batches_of(todo, spec.batch_size)
+        batches = batches_of(members, spec.batch_size, done)
         bar = tqdm(
             total=len(members),
             initial=len(members) - len(todo),
