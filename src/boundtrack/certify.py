@@ -307,7 +307,7 @@ class Attained:
     samples: int
 
 
-def attained(robot: Robot, samples: int = 300, seed: int = 0, polish: int = 2) -> Attained:
+def attained(robot: Robot, samples: int = 200, seed: int = 0, polish: int = 1) -> Attained:
     """Sample configurations uniformly in the joint limits (a whole turn for full-circle joints),
     then locally maximize each quantity from the best sample (L-BFGS-B, ``polish`` starts)."""
     from scipy.optimize import minimize
@@ -334,7 +334,7 @@ def attained(robot: Robot, samples: int = 300, seed: int = 0, polish: int = 2) -
         order = np.argsort(vals[:, col])[::-1][:polish]
         for s in order:
             res = minimize(lambda th, c=col: -quantities(th)[c], thetas[s], method="L-BFGS-B",
-                           bounds=list(zip(lo, hi)), options={"maxiter": 40})
+                           bounds=list(zip(lo, hi)), options={"maxiter": 25})
             best[col] = max(best[col], -float(res.fun))
     # k_c of Property 4: ||C(q, x)||_2 / ||x|| over sampled q and directions
     kc = 0.0
