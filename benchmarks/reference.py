@@ -81,3 +81,51 @@ def continuous_reference(robot, gains, traj, duration, *, rtol=1e-9, atol=1e-11,
             y_out[k:j] = solver.dense_output()(t_out[k:j]).T
             k = j
     return t_out, y_out, steps
+
+
+def sampled_reference(robot, gains, traj, duration, *, rate=1000.0, q0=None):
+    """1 kHz sampled-data control written as a plain loop: ZOH torque, the exact filter update,
+    classical RK4 on Pinocchio's ABA (one step per period); records q, v, e, xi, tau per tick.
+
+    The reference is tabulated on the tick grid first, as a real loop with a known trajectory
+    would; no divergence checks. Returns a dict of (N+1, n) arrays.
+    """
+    model, data = robot.model, robot.data
+    world = pin.Convention.WORLD
+    fv = robot.friction
+    kp, kd, ke, kxi, u = gains.kp, gains.kd, gains.ke, gains.kxi, gains.u
+    h = 1.0 / rate
+    a_f = np.exp(-u * h)
+    b_f = (1.0 - a_f) * u
+    n_ticks = int(round(duration * rate))
+    t = np.arange(n_ticks + 1) / rate
+    tq, tv, ta = traj.evaluate_many(t)
+    n = robot.nv
+    out = {k: np.empty((n_ticks + 1, n)) for k in ("q", "v", "e", "xi", "tau")}
+    q = np.zeros(n) if q0 is None else np.array(q0, dtype=float)
+    v = np.zeros(n)
+    r = np.zeros(n)
+    half, sixth = 0.5 * h, h / 6.0
+    for k in range(n_ticks + 1):
+        e = tq[k] - q
+        xi = u * e - r
+        tau = (pin.rnea(model, data, q, tv[k], ta[k]) + fv * tv[k]) + (
+            kp * np.arctan(ke * e) + kd * np.arctan(kxi * xi)
+        )
+        r = a_f * r + b_f * e
+        out["q"][k], out["v"][k], out["e"][k], out["xi"][k], out["tau"][k] = q, v, e, xi, tau
+        if k == n_ticks:
+            break
+        a1 = pin.aba(model, data, q, v, tau - fv * v, world)
+        q2 = q + half * v
+        v2 = v + half * a1
+        a2 = pin.aba(model, data, q2, v2, tau - fv * v2, world)
+        q3 = q + half * v2
+        v3 = v + half * a2
+        a3 = pin.aba(model, data, q3, v3, tau - fv * v3, world)
+        q4 = q + h * v3
+        v4 = v + h * a3
+        a4 = pin.aba(model, data, q4, v4, tau - fv * v4, world)
+        q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
+        v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return out

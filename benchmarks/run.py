@@ -163,7 +163,43 @@ def bench_throughput(cfg: dict[str, object]) -> dict[str, object]:
             **cmp.to_dict(),
         }
     }
-    out["targets"] = []
+    targets = []
+    from boundtrack.sampled import simulate_sampled
+
+    out["sampled"] = {}
+    for name in ("direct_drive_2dof", "ur5"):
+        robot, ctrl, traj, q0, T = experiment(name)
+        res: dict[str, object] = {}
+
+        def ours_s(ctrl=ctrl, traj=traj, T=T, q0=q0, res=res) -> None:
+            res["ours"] = simulate_sampled(ctrl, traj, T, q0=q0)
+
+        def ours_np(ctrl=ctrl, traj=traj, T=T, q0=q0, res=res) -> None:
+            with numpy_tick():
+                res["numpy"] = simulate_sampled(ctrl, traj, T, q0=q0)
+
+        def bare_s(robot=robot, ctrl=ctrl, traj=traj, T=T, q0=q0, res=res) -> None:
+            res["bare"] = reference.sampled_reference(robot, ctrl.gains, traj, T, q0=q0)
+
+        cmp = side_by_side({"boundtrack": ours_s, "boundtrack_numpy_tick": ours_np,
+                            "bare": bare_s}, baseline="bare",
+                           repeats=int(cfg["wall_repeats"]), number=1)
+        diff = max(float(np.max(np.abs(getattr(res["numpy"], k) - res["bare"][k])))
+                   for k in res["bare"])
+        out["sampled"][name] = {
+            "simulated_seconds": T,
+            "rate_hz": 1000.0,
+            "throughput_sim_s_per_wall_s": {k: T / v for k, v in cmp.times.items()},
+            "cost_ratio_vs_bare": cmp.ratios,
+            "max_abs_difference_numpy_tick_vs_bare": diff,
+            **cmp.to_dict(),
+        }
+        targets.append(_target(f"sampled sim / bare loop, {name}", cmp.ratios["boundtrack"],
+                               "<=", 1.3))
+        if name == "ur5":
+            targets.append(_target("sampled 10 s UR5 run at 1 kHz, wall [s] (issue 3)",
+                                   cmp.times["boundtrack"], "<=", 1.0))
+    out["targets"] = targets
     return out
 
 
@@ -220,6 +256,190 @@ def chain_trajectory(n: int) -> bt.RampedSinusoid:
 
 
 # ---------------------------------------------------------------------------------------------
+# experiments used by several sections
+
+
+EXAMPLES = HERE.parent / "examples"
+
+
+def experiment(name: str):  # noqa: ANN201
+    """(robot, controller, trajectory, q0, duration) of the paper's liu_zhu run or an example."""
+    from boundtrack import paper
+
+    if name == "direct_drive_2dof":
+        robot = bt.load_robot(name)
+        ctrl = bt.make_controller("liu_zhu", robot, paper.paper_gains(robot, "liu_zhu"))
+        return robot, ctrl, bt.paper_trajectory(), np.zeros(2), paper.DURATION
+    from boundtrack.config import load_experiment
+
+    ex = load_experiment(EXAMPLES / f"{name}.toml")
+    return ex.robot, ex.controller(), ex.trajectory, ex.initial_state()[0], ex.duration
+
+
+class numpy_tick:  # noqa: N801 (a context manager read like a phrase)
+    """Within the block, new SampledControllers use the numpy tick (BOUNDTRACK_NUMBA=0)."""
+
+    def __enter__(self) -> None:
+        self.old = os.environ.get("BOUNDTRACK_NUMBA")
+        os.environ["BOUNDTRACK_NUMBA"] = "0"
+
+    def __exit__(self, *exc: object) -> None:
+        if self.old is None:
+            del os.environ["BOUNDTRACK_NUMBA"]
+        else:
+            os.environ["BOUNDTRACK_NUMBA"] = self.old
+
+
+# ---------------------------------------------------------------------------------------------
+# (a) one controller tick against a bare pinocchio.rnea call
+
+
+def bench_tick(cfg: dict[str, object]) -> dict[str, object]:
+    import pinocchio as pin
+
+    from boundtrack import kernels
+    from boundtrack.sampled import SampledController
+    from boundtrack.simulate import ClosedLoop
+
+    out: dict[str, object] = {"compiled_kernel": kernels.enabled(), "arms": {}}
+    targets = []
+    for name in ("direct_drive_2dof", "ur5", "panda"):
+        robot, ctrl, traj, q0, T = experiment(name)
+        n = robot.nv
+        sc = SampledController(ctrl, traj, 1000.0, horizon=T)
+        with numpy_tick():
+            sc_np = SampledController(ctrl, traj, 1000.0, horizon=T)
+        sc_live = SampledController(ctrl, traj, 1000.0)  # no table: evaluates q_d(t) per tick
+        q = traj.evaluate(1.234)[0] + 0.01
+        _, vd, ad = traj.evaluate(1.234)
+        model, data = robot.model, robot.data
+        loop = ClosedLoop(ctrl, traj)
+        y = np.concatenate((q, np.full(n, 0.05), np.zeros(n)))
+        cases: dict[str, Callable[[], object]] = {
+            "rnea": lambda m=model, d=data, q=q, v=vd, a=ad: pin.rnea(m, d, q, v, a),
+            "tick": lambda sc=sc, q=q: sc.compute(1.234, q),
+            "tick_numpy": lambda sc=sc_np, q=q: sc.compute(1.234, q),
+            "tick_evaluating_trajectory": lambda sc=sc_live, q=q: sc.compute(1.234, q),
+            "continuous_rhs": lambda loop=loop, y=y: loop(1.234, y),
+        }
+        cmp = side_by_side(cases, baseline="rnea", repeats=int(cfg["micro_repeats"]),
+                           target=float(cfg["micro_target"]))
+        out["arms"][name] = {"joints": n, **cmp.to_dict()}
+        if name != "direct_drive_2dof":
+            targets.append(_target(f"tick / rnea, {name}", cmp.ratios["tick"], "<=", 2.0))
+        if name == "ur5":
+            targets.append(_target("tick / rnea, ur5 (issue 3)", cmp.ratios["tick"], "<=", 3.0))
+    out["targets"] = targets
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# (e) batched simulation against the same members one by one
+
+
+def _batch_members(robot: bt.Robot, base: bt.Gains, B: int, seed: int = 1) -> list:
+    """B gain sets (K_p, K_d scaled by 0.5-1.5 per joint) and initial errors (+-0.1 rad)."""
+    from boundtrack.batch import BatchMember
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(B):
+        g = bt.Gains.for_robot(robot, kp=base.kp * rng.uniform(0.5, 1.5, robot.nv),
+                               kd=base.kd * rng.uniform(0.5, 1.5, robot.nv), ke=base.ke,
+                               kxi=base.kxi, u=base.u)
+        out.append(BatchMember(gains=g, q0=rng.uniform(-0.1, 0.1, robot.nv)))
+    return out
+
+
+def bench_batch(cfg: dict[str, object]) -> dict[str, object]:
+    from boundtrack.batch import simulate_batch
+    from boundtrack.sampled import simulate_sampled
+
+    B = int(cfg["batch_size"])
+    T = float(cfg["batch_duration"])
+    n_alone = int(cfg["batch_alone"])
+    out: dict[str, object] = {"members": B, "simulated_seconds": T, "arms": {}}
+    targets = []
+    for name in ("direct_drive_2dof", "ur5"):
+        robot, ctrl, traj, q0, _ = experiment(name)
+        members = _batch_members(robot, ctrl.gains, B)
+        for m in members:
+            object.__setattr__(m, "q0", q0 + m.q0)
+        steps = {}
+
+        def batch(nt: int, members=members, ctrl=ctrl, traj=traj, steps=steps) -> None:
+            run = simulate_batch(ctrl, traj, T, members, num_threads=nt, record=False)
+            steps["batch"] = run.member_steps
+
+        def alone(members=members, ctrl=ctrl, traj=traj, robot=robot, steps=steps) -> None:
+            total = 0
+            for m in members[:n_alone]:
+                c = bt.make_controller(ctrl.name, robot, m.gains)
+                total += simulate_sampled(c, traj, T, q0=m.q0).t.size - 1
+            steps["alone"] = total
+
+        cases = {"alone": alone, "batch_1_thread": lambda: batch(1),
+                 "batch_2_threads": lambda: batch(2)}
+        cmp = side_by_side(cases, baseline="alone", repeats=int(cfg["wall_repeats"]), number=1)
+        rate = {
+            "alone": steps["alone"] / cmp.times["alone"],
+            "batch_1_thread": steps["batch"] / cmp.times["batch_1_thread"],
+            "batch_2_threads": steps["batch"] / cmp.times["batch_2_threads"],
+        }
+        # per member-step, batch over alone, from the side-by-side ratios of wall times
+        per_step = {k: cmp.ratios[k] * steps["alone"] / steps["batch"] for k in cmp.ratios}
+        speedup = {k: 1.0 / v for k, v in per_step.items()}
+        out["arms"][name] = {
+            "member_steps_per_second": rate,
+            "speedup_vs_one_by_one": speedup,
+            "one_by_one_members_timed": n_alone,
+            **cmp.to_dict(),
+        }
+        best = max(speedup, key=speedup.get)
+        targets.append(_target(f"batch / one-by-one member-steps/s, {name} (B = {B}, {best})",
+                               speedup[best], ">=", 5.0))
+        if name == "direct_drive_2dof":
+            top = max(rate["batch_1_thread"], rate["batch_2_threads"])
+            targets.append(_target(f"batch member-steps/s, 2-DOF (B = {B})", top, ">=", 1e6))
+    out["targets"] = targets
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# (f) boundtrack certify on UR5 and Panda, as a user runs it
+
+
+def bench_certify(cfg: dict[str, object]) -> dict[str, object]:
+    import contextlib
+    import io
+
+    from boundtrack import cli
+
+    exe = Path(sys.executable).with_name("boundtrack")
+    out: dict[str, object] = {"arms": {}}
+    targets = []
+    for name in ("ur5", "panda"):
+        toml = EXAMPLES / f"{name}.toml"
+        cmd = [str(exe), "certify", str(toml)]
+
+        def command(cmd=cmd) -> int:
+            return subprocess.run(cmd, capture_output=True, check=False).returncode
+
+        def in_process(toml=toml) -> int:
+            with contextlib.redirect_stdout(io.StringIO()):
+                return cli.main(["certify", str(toml)])
+
+        seconds, status = wall(command, repeats=int(cfg["wall_repeats"]))
+        inproc, status2 = wall(in_process, repeats=int(cfg["wall_repeats"]))
+        out["arms"][name] = {"command": f"boundtrack certify examples/{name}.toml",
+                             "wall_seconds_command": seconds, "exit_status": status,
+                             "wall_seconds_in_process": inproc, "exit_status_in_process": status2}
+        targets.append(_target(f"certify wall time, {name} [s]", seconds, "<=", 5.0))
+    out["targets"] = targets
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
 # table, targets, main
 
 
@@ -229,16 +449,21 @@ def _target(name: str, measured: float, op: str, limit: float) -> dict[str, obje
 
 
 BENCHES: dict[str, Callable[[dict[str, object]], dict[str, object]]] = {
+    "tick": bench_tick,
     "throughput": bench_throughput,
     "reproduce": bench_reproduce,
     "chains": bench_chains,
+    "batch": bench_batch,
+    "certify": bench_certify,
 }
 
 CONFIGS = {
-    "full": dict(repeats=7, wall_repeats=3, throughput_duration=10.0,
-                 chain_sizes=[2, 3, 4, 6, 8, 12, 16, 20, 25, 30], batch_size=1000),
-    "quick": dict(repeats=3, wall_repeats=1, throughput_duration=2.0,
-                  chain_sizes=[2, 6, 12, 30], batch_size=200),
+    "full": dict(repeats=7, micro_repeats=41, micro_target=0.004, wall_repeats=3,
+                 throughput_duration=10.0, chain_sizes=[2, 3, 4, 6, 8, 12, 16, 20, 25, 30],
+                 batch_size=1000, batch_duration=1.0, batch_alone=20),
+    "quick": dict(repeats=3, micro_repeats=9, micro_target=0.004, wall_repeats=1,
+                  throughput_duration=2.0, chain_sizes=[2, 6, 12, 30], batch_size=200,
+                  batch_duration=0.2, batch_alone=5),
 }
 
 

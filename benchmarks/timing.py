@@ -63,8 +63,9 @@ def side_by_side(
     ``number`` fixes the calls per timing (per case or for all); by default each case is
     calibrated to last about ``target`` [s] per timing.
     """
-    for fn in cases.values():  # warm up (first-call caches, lazy imports, JIT)
-        fn()
+    for fn in cases.values():  # warm up (first-call caches, lazy imports, JIT compiles)
+        for _ in range(3):
+            fn()
     if number is None:
         counts = {k: calibrate(fn, target) for k, fn in cases.items()}
     elif isinstance(number, int):
