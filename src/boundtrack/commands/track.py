@@ -64,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
 
     from .. import metrics
     from .._io import write_text_atomic
+    from ..errors import SimulationError
     from ..trajectories import check_limits
 
     ex = load(args)
@@ -86,8 +87,14 @@ def run(args: argparse.Namespace) -> int:
     def progress(t: float) -> None:
         bar.update(round(t, 3) - bar.n)
 
+    out = args.out or Path("results/track") / f"{ex.name}.npz"
     try:
         result = ex.run(progress=progress)
+    except SimulationError as exc:
+        if exc.run is not None and len(exc.run.t):  # keep the data up to the failure
+            exc.run.save(out)
+            print(f"the run up to t = {exc.run.t[-1]:g} s (success = False) saved to {out}")
+        raise
     finally:
         bar.close()
     m = metrics.evaluate(result)
@@ -101,7 +108,6 @@ def run(args: argparse.Namespace) -> int:
     ratio = np.max(peak / robot.effort_limit)
     print(f"peak |tau_i| / tau_iM: max {ratio:.3f} "
           + ("(every joint inside its effort limit)" if not over else "(LIMIT EXCEEDED)"))
-    out = args.out or Path("results/track") / f"{ex.name}.npz"
     result.save(out)
     print(f"run saved to {out}")
     if args.view:
