@@ -206,3 +206,32 @@ def test_proposition1_uses_the_papers_alphas(paper_ctrl: bt.TrackingController) 
 def test_margin_is_validated(paper_ctrl: bt.TrackingController) -> None:
     with pytest.raises(bt.InputError, match="margin"):
         certify(paper_ctrl, bt.paper_trajectory(), 1.0, margin=1.5)
+
+
+@pytest.mark.slow
+def test_certified_bound_holds_for_random_certified_settings() -> None:
+    """Property: for random gains the certificate accepts, runs from random initial states
+    (errors up to 20 rad, speeds up to 20 rad/s) never exceed the certified bound."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    arm2 = bt.load_robot("direct_drive_2dof")
+    tr = bt.paper_trajectory()
+    pos = st.floats(0.05, 1.0)
+
+    @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(fp=pos, fd=pos, ke=st.floats(1.0, 10.0), kxi=st.floats(1.0, 10.0),
+           u=st.floats(20.0, 800.0), q0=st.lists(st.floats(-20, 20), min_size=2, max_size=2),
+           v0=st.lists(st.floats(-20, 20), min_size=2, max_size=2))
+    def check(fp, fd, ke, kxi, u, q0, v0) -> None:
+        base = bt.Gains.for_robot(arm2, kp=[4.5, 4.0], kd=[1.5, 0.5], ke=ke, kxi=kxi, u=u)
+        top = design_gains(bt.make_controller("liu_zhu", arm2, base), tr, 2.0, margin=0.0)
+        g = bt.Gains.for_robot(arm2, kp=top.kp * fp, kd=top.kd * fd, ke=ke, kxi=kxi, u=u)
+        ctrl = bt.make_controller("liu_zhu", arm2, g)
+        cert = certify(ctrl, tr, 2.0)
+        assert cert.certified
+        run = simulate_sampled(ctrl, tr, 2.0, rate=2000.0, q0=q0, v0=v0)
+        bound = np.array([j.bound for j in cert.joints])
+        assert np.all(np.max(np.abs(run.tau), axis=0) < bound)
+
+    check()
