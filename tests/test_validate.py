@@ -642,3 +642,236 @@ def test_fixed_error_gain_controllers_refuse_other_gains(arm2):
         bt.make_controller("msc", arm2, gains)
     with pytest.raises(bt.UnknownNameError, match="unknown controller 'pid'; known: liu_zhu"):
         bt.make_controller("pid", arm2, gains)
+
+
+# ----------------------------------------------------------------------------------------------
+# Experiment files (boundtrack.config)
+
+_PAPER_TOML = Path(__file__).resolve().parents[1] / "examples" / "paper_2dof.toml"
+
+
+def _edit(**changes):
+    """A mutation of the parsed paper_2dof.toml: {"gains.kp": value} sets, value None deletes."""
+
+    def mutate(data):
+        for key, value in changes.items():
+            *tables, last = key.split(".")
+            node = data
+            for t in tables:
+                node = node.setdefault(t, {})
+            if value is None:
+                node.pop(last)
+            else:
+                node[last] = value
+
+    return mutate
+
+
+NAN = float("nan")
+#: id -> (mutation of examples/paper_2dof.toml, error class, substrings of its message)
+BAD_EXPERIMENTS = {
+    "unknown_top_key": (
+        _edit(durration=5),
+        bt.ConfigError,
+        ("unknown key(s) durration", "valid keys: duration"),
+    ),
+    "unknown_gain_key": (
+        _edit(**{"gains.Kp": 1}),
+        bt.ConfigError,
+        ("Kp in [gains]", "valid keys: kp, kd"),
+    ),
+    "unknown_trajectory_key": (
+        _edit(**{"trajectory.omega": 1}),
+        bt.ConfigError,
+        ("omega in [trajectory]", "valid keys: type"),
+    ),
+    "section_not_a_table": (_edit(gains=5), bt.ConfigError, ("gains must be a table",)),
+    "robot_name_and_path": (
+        _edit(**{"robot.path": "x.urdf"}),
+        bt.ConfigError,
+        ("exactly one of name",),
+    ),
+    "unknown_robot": (
+        _edit(**{"robot.name": "r2d2"}),
+        bt.UnknownNameError,
+        ("unknown robot 'r2d2'", "known: direct_drive_2dof"),
+    ),
+    "missing_urdf": (
+        _edit(**{"robot.name": None, "robot.path": "missing.urdf"}),
+        bt.ModelError,
+        ("missing.urdf: no such file",),
+    ),
+    "lock_unknown_joint": (
+        _edit(**{"robot.locked_joints": {"elbow": 0.0}}),
+        bt.ModelError,
+        ("cannot lock joint 'elbow'", "joints: joint1, joint2"),
+    ),
+    "effort_not_a_number": (
+        _edit(**{"robot.effort_limit": "big"}),
+        bt.ModelError,
+        ("effort limit tau_M: 'big' is not a number", "[N.m]"),
+    ),
+    "effort_negative": (
+        _edit(**{"robot.effort_limit": [-1.0, 20.0]}),
+        bt.ModelError,
+        ("joint 'joint1' is -1.0 N.m", "> 0"),
+    ),
+    "friction_wrong_length": (
+        _edit(**{"robot.friction": [1.0, 2.0, 3.0]}),
+        bt.ModelError,
+        ("expected 2 values (joints joint1, joint2), got 3",),
+    ),
+    "unknown_trajectory_type": (
+        _edit(**{"trajectory.type": "spiral"}),
+        bt.ConfigError,
+        ("type 'spiral' is unknown", "valid: paper"),
+    ),
+    "trajectory_wrong_joints": (
+        _edit(trajectory={"type": "sinusoid", "center": [0, 0, 0], "amplitude": 0.1, "omega": 1.0}),
+        bt.ConfigError,
+        ("the trajectory has 3 joints", "has 2 (joint1, joint2)"),
+    ),
+    "trajectory_outside_limits": (
+        _edit(
+            trajectory={
+                "type": "sinusoid",
+                "center": [0, 6.2],
+                "amplitude": [0.1, 0.5],
+                "omega": [1, 1],
+            }
+        ),
+        bt.TrajectoryError,
+        ("joint 'joint2' leaves its position limits", "t = "),
+    ),
+    "gain_nan": (
+        _edit(**{"gains.kp": [NAN, 4.0]}),
+        bt.GainError,
+        ("gain kp (joint 'joint1')", "nan", "finite"),
+    ),
+    "gain_with_unit_text": (
+        _edit(**{"gains.kp": "4.5 N.m"}),
+        bt.GainError,
+        ("'4.5 N.m' is not a number",),
+    ),
+    "gain_wrong_length": (
+        _edit(**{"gains.kp": [1, 2, 3]}),
+        bt.GainError,
+        ("has 3 values but the robot has 2 joints",),
+    ),
+    "gains_missing_kd": (_edit(**{"gains.kd": None}), bt.ConfigError, ("needs kp and kd",)),
+    "unknown_controller": (
+        _edit(controller="pid"),
+        bt.ConfigError,
+        ("controller 'pid' is unknown", "valid: liu_zhu"),
+    ),
+    "duration_with_unit_text": (
+        _edit(duration="10 s"),
+        bt.ConfigError,
+        ("duration [s] must be a number, got '10 s'",),
+    ),
+    "duration_negative": (_edit(duration=-1), bt.ConfigError, ("duration [s]", "positive")),
+    "duration_nan": (_edit(duration=NAN), bt.ConfigError, ("duration [s]", "finite")),
+    "unknown_mode": (_edit(mode="discrete"), bt.ConfigError, ("mode 'discrete' is unknown",)),
+    "clip_not_boolean": (_edit(clip="yes"), bt.ConfigError, ("clip must be true or false",)),
+    "q0_wrong_length": (
+        _edit(**{"initial.q0": [0, 0, 0]}),
+        bt.ConfigError,
+        ("q0 must be 2 finite numbers",),
+    ),
+    "q0_in_degrees": (
+        _edit(**{"initial.q0": [90, 45]}),
+        bt.ConfigError,
+        ("q0 of joint 'joint1' is 90 rad", "radians, not degrees"),
+    ),
+    "v0_nan": (_edit(**{"initial.v0": [NAN, 0]}), bt.ConfigError, ("v0 must be 2 finite",)),
+    "unknown_filter_start": (
+        _edit(**{"initial.filter": "warm"}),
+        bt.ConfigError,
+        ("filter 'warm' is unknown", "zero, steady"),
+    ),
+    "sampled_rate_negative": (
+        _edit(**{"sampled.rate": -1000}),
+        bt.ConfigError,
+        ("[sampled] rate [Hz]", "positive"),
+    ),
+    "substeps_zero": (
+        _edit(**{"sampled.substeps": 0}),
+        bt.ConfigError,
+        ("substeps must be a whole number >= 1",),
+    ),
+    "margin_not_a_fraction": (
+        _edit(**{"certify.margin": 1.0}),
+        bt.ConfigError,
+        ("margin must be a fraction in [0, 1)",),
+    ),
+    "spline_unknown_unit": (
+        _edit(
+            trajectory={
+                "type": "spline",
+                "times": [0, 1],
+                "points": [[0, 0], [1, 1]],
+                "unit": "grad",
+            }
+        ),
+        bt.ConfigError,
+        ("unit 'grad' is unknown", "rad, deg"),
+    ),
+    "spline_csv_missing": (
+        _edit(trajectory={"type": "spline", "csv": "nope.csv"}),
+        bt.ConfigError,
+        ("nope.csv: no such CSV file",),
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_EXPERIMENTS))
+def test_bad_experiment(tmp_path, case):
+    import tomllib
+
+    from boundtrack.config import experiment_from_dict
+
+    mutate, error, expected = BAD_EXPERIMENTS[case]
+    data = tomllib.loads(_PAPER_TOML.read_text())
+    mutate(data)
+    with pytest.raises(error) as info:
+        experiment_from_dict(data, where="exp.toml", base=tmp_path)
+    msg = str(info.value)
+    for part in expected:
+        assert part in msg, f"{part!r} not in {msg!r}"
+    assert info.value.exit_status == 2
+
+
+def test_inline_spline_in_degrees():
+    import tomllib
+
+    from boundtrack.config import experiment_from_dict
+
+    data = tomllib.loads(_PAPER_TOML.read_text())
+    data["trajectory"] = {
+        "type": "spline",
+        "times": [0, 5, 10],
+        "points": [[0, 0], [90, 45], [0, 0]],
+        "unit": "deg",
+    }
+    ex = experiment_from_dict(data, where="exp.toml")
+    np.testing.assert_allclose(ex.trajectory.evaluate(5.0)[0], [np.pi / 2, np.pi / 4])
+
+
+@pytest.mark.parametrize(
+    "content, expected",
+    [
+        ("duration = 10\n[robot\nname = 'x'\n", "not valid TOML: .* line 2"),
+        ("duration = 10 s\n", "not valid TOML: .* line 1"),
+        (b"\xff\xfe\x00", "not a UTF-8 text file"),
+    ],
+    ids=["unclosed_table", "unit_after_number", "not_text"],
+)
+def test_broken_experiment_files(tmp_path, content, expected):
+    from boundtrack.config import load_experiment
+
+    path = tmp_path / "exp.toml"
+    path.write_bytes(content if isinstance(content, bytes) else content.encode())
+    with pytest.raises(bt.ConfigError, match=expected):
+        load_experiment(path)
+    with pytest.raises(bt.ConfigError, match="no such experiment file"):
+        load_experiment(tmp_path / "missing.toml")
