@@ -331,3 +331,55 @@ def test_killed_writer_leaves_no_file_under_the_final_name(tmp_path):
     # what is left is a hidden temporary file, never something that loads as the target
     leftovers = list(tmp_path.iterdir())
     assert all(p.name.startswith(".big.npz.") for p in leftovers)
+
+
+# ----------------------------------------------------------------------------------------------
+# track and certify: the statuses a user sees
+
+_EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _toml(tmp_path: Path, text: str, name: str = "exp.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_certify_pass_and_fail(tmp_path, capsys):
+    assert cli.main(["certify", str(_EXAMPLES / "paper_2dof.toml")]) == 0
+    capsys.readouterr()
+    text = (_EXAMPLES / "paper_2dof.toml").read_text()
+    text = text.replace("kp = [4.5, 4.0]", "kp = [45.0, 40.0]").replace(
+        "kd = [1.5, 0.5]", "kd = [15.0, 5.0]"
+    )
+    assert "kp = [45.0, 40.0]" in text
+    assert cli.main(["certify", str(_toml(tmp_path, text))]) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("boundtrack certify: error: ") and "joint" in err[0]
+
+
+def test_track_bad_experiment_key(tmp_path, capsys):
+    text = (_EXAMPLES / "paper_2dof.toml").read_text().replace("duration =", "durration =")
+    assert cli.main(["track", str(_toml(tmp_path, text)), "--no-progress"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "unknown key(s) durration" in err[0] and "valid keys:" in err[0]
+
+
+def test_track_divergence_exits_3_and_keeps_the_data(tmp_path, capsys):
+    """The linear controller with huge gains sampled at 100 Hz is unstable: exit 3, and the run
+    up to the failure is saved (success = False)."""
+    path = _toml(
+        tmp_path,
+        'duration = 2.0\ncontroller = "loria_ortega"\nmode = "sampled"\n'
+        '[robot]\nname = "direct_drive_2dof"\n[trajectory]\ntype = "paper"\n'
+        "[gains]\nkp = [20000.0, 20000.0]\nkd = [2000.0, 2000.0]\n[sampled]\nrate = 100.0\n",
+    )
+    out = tmp_path / "diverged.npz"
+    assert cli.main(["track", str(path), "--out", str(out), "--no-progress"]) == 3
+    captured = capsys.readouterr()
+    err = captured.err.splitlines()
+    assert len(err) == 1 and "diverged at t = " in err[0]
+    run = bt.load_run(out)
+    assert run.success is False and "diverged" in run.message
+    assert 0 < run.t[-1] < 2.0 and np.isfinite(run.q).all()
+    assert f"saved to {out}" in captured.out
