@@ -207,6 +207,9 @@ def bench_throughput(cfg: dict[str, object]) -> dict[str, object]:
 # (d) per-step cost against the number of joints
 
 
+TICKS = 100  # sampled-data periods timed per chain
+
+
 def _fit_exponent(n: list[int], cost: list[float]) -> float:
     """Slope of log(cost) against log(n) by least squares."""
     return float(np.polyfit(np.log(n), np.log(cost), 1)[0])
@@ -215,6 +218,7 @@ def _fit_exponent(n: list[int], cost: list[float]) -> float:
 def bench_chains(cfg: dict[str, object]) -> dict[str, object]:
     import pinocchio as pin
 
+    from boundtrack.sampled import simulate_sampled
     from boundtrack.simulate import ClosedLoop
 
     sizes = list(cfg["chain_sizes"])  # type: ignore[arg-type]
@@ -231,20 +235,31 @@ def bench_chains(cfg: dict[str, object]) -> dict[str, object]:
             q, v = y[:n].copy(), y[n : 2 * n].copy()
             a = np.zeros(n)
             model, data = robot.model, robot.data
+            ticks = TICKS
+            q0 = traj.evaluate(0.0)[0] - 0.05
             cases: dict[str, Callable[[], object]] = {
+                # one sampled-data step: tick + RK4 over the period + recording, per period
+                "sampled_step": lambda c=ctrl, tr=traj, q0=q0: simulate_sampled(
+                    c, tr, TICKS / 1000.0, q0=q0),
                 "rhs": lambda loop=loop, y=y: loop(0.3, y),
                 "aba": lambda m=model, d=data, q=q, v=v, a=a: pin.aba(m, d, q, v, a),
+                "rnea": lambda m=model, d=data, q=q, v=v, a=a: pin.rnea(m, d, q, v, a),
             }
             cmp = side_by_side(cases, baseline="aba", repeats=int(cfg["repeats"]))
-            rows.append({"joints": n, **{f"{k}_seconds": t for k, t in cmp.times.items()}})
-    exps = {
-        k: _fit_exponent(sizes, [r[f"{k}_seconds"] for r in rows]) for k in ("rhs", "aba")
-    }
+            times = dict(cmp.times)
+            times["sampled_step"] /= ticks
+            rows.append({"joints": n, **{f"{k}_seconds": t for k, t in times.items()}})
+    exps = {k: _fit_exponent(sizes, [r[f"{k}_seconds"] for r in rows])
+            for k in ("sampled_step", "rhs", "aba", "rnea")}
     return {
         "rows": rows,
         "fitted_exponent": exps,
-        "targets": [_target("chains: per-step cost exponent (continuous rhs), 2-30 joints",
-                            exps["rhs"], "<=", 1.3)],
+        "fit": "least squares of log(cost) on log(joints) over all sizes",
+        "targets": [
+            _target("chains: sampled step cost exponent, 2-30 joints", exps["sampled_step"],
+                    "<=", 1.3),
+            _target("chains: continuous rhs cost exponent, 2-30 joints", exps["rhs"], "<=", 1.3),
+        ],
     }
 
 
