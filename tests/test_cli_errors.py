@@ -177,7 +177,9 @@ def test_bad_urdf_one_line_per_problem(tmp_path, saved_run):
 def test_load_run_rejects_a_file_that_is_not_a_run(tmp_path):
     path = tmp_path / "other.npz"
     np.savez(path, x=np.zeros(3))
-    with pytest.raises(bt.InputError, match="not a boundtrack run .missing arrays"):
+    with pytest.raises(
+        bt.InputError, match=r"^\S*other.npz: not a boundtrack run \(missing arrays"
+    ):
         bt.load_run(path)
 
 

@@ -85,6 +85,8 @@ def load_run(path: str | os.PathLike[str]) -> Run:
                 )
             arrays = {k: np.array(z[k]) for k in RUN_ARRAYS if k in z}
             meta = json.loads(str(z["metadata"]))
+    except InputError:
+        raise  # already says what is wrong (InputError is a ValueError too)
     except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
         raise InputError(f"{p}: not a readable .npz run file ({exc})") from exc
     n = arrays["q"].shape
