@@ -221,10 +221,10 @@ class SampledController:
         kernel = kernels.compiled()
         p = kernels.parameters(u, g.ke, g.kxi, g.kp, g.kd, self._a, self._b, lim)
         fl = kernels.flags(code, friction, clip)
-        ndarray, f64 = np.ndarray, np.float64
+        ndarray, f64 = np.ndarray, np.dtype(np.float64)  # the native float64 dtype singleton
 
         def compute_compiled(t: float, q: np.ndarray) -> np.ndarray:
-            if not ctrl._started or type(q) is not ndarray or q.dtype != f64:
+            if not ctrl._started or type(q) is not ndarray or q.dtype is not f64:
                 return compute(t, q)  # the first tick starts the filter; odd inputs
             x = t * rate
             k = int(x + 0.5)
