@@ -499,6 +499,17 @@ def print_table(results: dict[str, object]) -> None:
               f"{r['op'] + ' ' + _fmt(r['target']):>12}  {'yes' if r['met'] else 'NO'}")
 
 
+def markdown_table(results: dict[str, object]) -> str:
+    """The targets as a Markdown table (the README's Performance table)."""
+    lines = ["| figure | measured | target | met |", "|---|---|---|---|"]
+    for sec in results["sections"].values():
+        for r in sec.get("targets", []):
+            op = "≤" if r["op"] == "<=" else "≥"
+            lines.append(f"| {r['name']} | {_fmt(r['measured'])} | {op} {_fmt(r['target'])} | "
+                         f"{'yes' if r['met'] else '**no**'} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats, smaller batches")
@@ -506,7 +517,13 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"comma-separated sections (default all: {','.join(SECTIONS)})")
     ap.add_argument("--out", type=Path, default=HERE / "results.json",
                     help="JSON file to write (default benchmarks/results.json)")
+    ap.add_argument("--markdown", type=Path, default=None, metavar="RESULTS_JSON",
+                    help="print the targets of an existing results file as a Markdown table "
+                    "and exit (measures nothing)")
     args = ap.parse_args(argv)
+    if args.markdown is not None:
+        print(markdown_table(json.loads(args.markdown.read_text())))
+        return 0
     wanted = [s.strip() for s in args.only.split(",") if s.strip()]
     unknown = [s for s in wanted if s not in SECTIONS]
     if unknown:
