@@ -139,3 +139,13 @@ def test_bad_arguments_are_rejected(paper_ctrl: bt.TrackingController) -> None:
         simulate_sampled(paper_ctrl, bt.paper_trajectory(), 1.0, substeps=0)
     with pytest.raises(bt.InputError, match="control rate"):
         SampledController(paper_ctrl, bt.paper_trajectory(), rate=0.0)
+
+
+def test_a_real_loop_may_pass_lists_or_other_dtypes(paper_ctrl: bt.TrackingController) -> None:
+    a = SampledController(paper_ctrl, bt.paper_trajectory(), rate=1000.0)
+    b = SampledController(paper_ctrl, bt.paper_trajectory(), rate=1000.0)
+    for k in range(3):
+        q = [0.1 * k, -0.2]
+        np.testing.assert_array_equal(a.compute(k / 1000.0, q),
+                                      b.compute(k / 1000.0, np.array(q, dtype=np.float32)
+                                                .astype(np.float64)))

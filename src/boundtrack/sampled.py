@@ -173,10 +173,13 @@ class SampledController:
         tq, tv, ta, tf = table if table is not None else ([], [], [], [])
         evaluate, fv = self.trajectory.evaluate, self._fv
         rnea, subtract, multiply, add = pin.rnea, np.subtract, np.multiply, np.add
+        ndarray, asarray, f64 = np.ndarray, np.asarray, np.dtype(np.float64)
 
         def compute(t: float, q: np.ndarray) -> np.ndarray:
             """The torque tau_k [N.m] to hold over [t, t + h) from the joint angles ``q`` [rad]
             at time ``t`` [s] (steps 1-6 of the module docstring). Returns a new array."""
+            if q.__class__ is not ndarray or q.dtype is not f64:
+                q = asarray(q, dtype=float)  # a list or another dtype from the caller
             x = t * rate
             k = int(x + 0.5)
             if k < n_table and abs(x - k) < 1e-6 and k >= 0:
