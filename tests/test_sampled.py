@@ -146,6 +146,10 @@ def test_a_real_loop_may_pass_lists_or_other_dtypes(paper_ctrl: bt.TrackingContr
     b = SampledController(paper_ctrl, bt.paper_trajectory(), rate=1000.0)
     for k in range(3):
         q = [0.1 * k, -0.2]
-        np.testing.assert_array_equal(a.compute(k / 1000.0, q),
-                                      b.compute(k / 1000.0, np.array(q, dtype=np.float32)
-                                                .astype(np.float64)))
+        # (lists take the numpy path; float64 arrays may take the compiled one: last-bit equal)
+        np.testing.assert_allclose(a.compute(k / 1000.0, q),
+                                   b.compute(k / 1000.0, np.array(q)), rtol=1e-13, atol=1e-13)
+    c = SampledController(paper_ctrl, bt.paper_trajectory(), rate=1000.0)
+    np.testing.assert_allclose(c.compute(0.0, np.array([0.0, -0.25], dtype=np.float32)),
+                               SampledController(paper_ctrl, bt.paper_trajectory()).compute(
+                                   0.0, [0.0, -0.25]), rtol=1e-13, atol=1e-13)
