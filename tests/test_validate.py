@@ -184,10 +184,14 @@ BAD_URDFS: dict[str, tuple[Callable[[ET.Element], None], tuple[str, ...]]] = {
     ),
     "two_roots": (_append('<link name="orphan"/>'), ("2 root links", "'orphan'")),
     "mimic_unknown_joint": (
-        _append(
-            '<joint name="j3" type="revolute"><parent link="tool"/><child link="l3"/>'
-            '<limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="nope"/></joint>'
-        ),
+        lambda root: [
+            _append('<link name="l3"/>')(root),
+            _append(
+                '<joint name="j3" type="revolute"><parent link="tool"/><child link="l3"/>'
+                '<limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="nope"/>'
+                "</joint>"
+            )(root),
+        ],
         ("joint 'j3'", "<mimic joint='nope'>"),
     ),
     # a leaf link with neither mass nor inertia: the mass matrix is singular
@@ -875,3 +879,39 @@ def test_broken_experiment_files(tmp_path, content, expected):
         load_experiment(path)
     with pytest.raises(bt.ConfigError, match="no such experiment file"):
         load_experiment(tmp_path / "missing.toml")
+
+
+# ----------------------------------------------------------------------------------------------
+# docs/bad_inputs.md names only tests that exist
+
+
+def test_the_bad_input_table_names_real_tests():
+    """Every ``test_file.py::test_name[case, ...]`` in docs/bad_inputs.md is a test function of
+    that file and each case id occurs in it; every case of the tables above has its row."""
+    import ast
+
+    tests = Path(__file__).resolve().parent
+    doc = (tests.parent / "docs" / "bad_inputs.md").read_text()
+    refs = re.findall(r"(test_\w+\.py)::(test_\w+)(?:\[([^\]]*)\])?", doc)
+    assert len(refs) > 100
+    for file, name, cases in refs:
+        source = (tests / file).read_text()
+        names = {n.name for n in ast.walk(ast.parse(source)) if isinstance(n, ast.FunctionDef)}
+        assert name in names, f"{file}::{name} named in docs/bad_inputs.md does not exist"
+        for case in filter(None, (c.strip() for c in cases.split(","))):
+            assert f'"{case}"' in source, f"{file}::{name}[{case}]: no such case"
+    defined = {
+        n.name
+        for f in tests.glob("test_*.py")
+        for n in ast.walk(ast.parse(f.read_text()))
+        if isinstance(n, ast.FunctionDef)
+    }
+    for name in re.findall(r"`(test_\w+)(?![\w.])", doc):  # bare names too
+        assert name in defined, f"{name} named in docs/bad_inputs.md does not exist"
+    for table, test in (
+        (BAD_URDFS, "test_bad_urdf_is_rejected"),
+        (BAD_CSVS, "test_bad_csv_trajectory"),
+        (BAD_EXPERIMENTS, "test_bad_experiment"),
+    ):
+        for case in table:
+            assert f"{test}[{case}]" in doc, f"{test}[{case}] has no row in docs/bad_inputs.md"
