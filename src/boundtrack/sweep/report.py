@@ -7,20 +7,23 @@
 - **Torque limits without saturation.** With ``clip = false`` the commanded torque is applied
   as is, so ``limit_hit`` counts the members whose torque would have been cut by the actuator.
 - **Sensitivity.** For every perturbation that varies (a random draw or a grid axis other than
-  the controller and the gains): per controller, Spearman's rank correlation of the input x (and
-  of |x|) with RMS ||e|| and of x with max_i peak |tau_i| / tau_iM, and the mean RMS ||e|| in the
-  lower, middle and upper third of x (grid axes: at each level), which shows a harm that grows
-  with the error's size in either direction.
+  the controller and the gains), per controller and stratified by setting (:func:`sensitivity`):
+  Spearman's rank correlation of the input x (and of |x|) with RMS ||e|| and of x with
+  max_i peak |tau_i| / tau_iM, and the mean RMS ||e|| at each value of x or in the lower, middle
+  and upper third of x, which shows a harm that grows with the error's size in either
+  direction.
 - **Plots.** ``heatmap_rms.png``: mean RMS ||e|| over two numeric grid axes (the extended Fig. 2),
   one panel per controller, uncertified cells hatched. ``dist_rms.png`` and
-  ``dist_peak_torque.png``: the distributions of RMS ||e|| and of each joint's peak |tau_i|
-  (with tau_iM) over the members, per controller, when the sweep draws model errors or noise.
+  ``dist_peak_torque.png``: box plots (each member a dot) of RMS ||e|| and of each joint's peak
+  |tau_i| (with tau_iM) over the random draws of each setting, when the sweep draws model errors
+  or noise.
 
 Angles are reported in degrees (the paper's unit), torques in N.m.
 """
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -117,43 +120,77 @@ def _spearman(x, y) -> float:  # type: ignore[no-untyped-def]
     return float(np.corrcoef(rx, ry)[0, 1])
 
 
+#: Inputs with at most this many distinct values are reported per value, others by thirds.
+DISCRETE_LEVELS = 5
+
+
 def sensitivity(result: SweepResult, factory: MemberFactory) -> list[dict[str, object]]:
     """Per varied perturbation input and controller: rank correlations and RMS by level.
 
-    ``levels`` holds the mean RMS ||e|| [deg] of the input's lower, middle and upper third of
-    members (random inputs) or of each grid level; ``rho_abs`` is the rank correlation with |x|
-    (a perturbation whose harm grows with its size either way shows there, not in ``rho_rms``).
+    Stratified by setting: the statistics are taken within each setting (a grid point of the
+    other grid axes: gains, ...), so a perturbation is judged with everything else held, then
+    combined over the controller's settings. ``rho_rms`` (``rho_abs``, ``rho_torque``) is the
+    median over settings of Spearman's rank correlation of x (of |x|, for inputs on both sides of
+    0) with RMS ||e|| (of x with max_i peak |tau_i| / tau_iM). ``levels`` is the mean RMS ||e||
+    [deg] at each value of an input with few values (grid axes, choices), else in the lower,
+    middle and upper third of a setting's members, averaged over settings.
     """
     t = result.table
     rows: list[dict[str, object]] = []
     ok = t[t["ok"]]
+    grid_cols = [a.name for a in result.spec.grid if a.name in t.columns]
     for col, kind in perturbation_inputs(result, factory):
-        for ctrl, sub in ok.groupby("controller", sort=False):
-            x = sub[col].to_numpy(dtype=float)
-            rms = sub["rms_norm"].to_numpy(dtype=float) * DEG
-            ratio = sub["peak_ratio"].to_numpy(dtype=float)
-            if len(x) < 2 or np.ptp(x) == 0:
+        held = [c for c in grid_cols if c not in (col, "controller")]
+        for ctrl, by_ctrl in ok.groupby("controller", sort=False):
+            x_all = by_ctrl[col].to_numpy(dtype=float)
+            values = np.unique(x_all)
+            if values.size < 2:
                 continue
-            if kind == "random":
-                order = np.argsort(x, kind="stable")
-                parts = np.array_split(order, min(3, len(x)))
-                levels = [float(np.mean(rms[part])) for part in parts]
-            else:
-                means = sub.groupby(col)["rms_norm"].mean() * DEG
-                levels = [float(v) for v in means.to_numpy()]
-            spans_zero = x.min() < 0 < x.max()
+            discrete = values.size <= DISCRETE_LEVELS
+            stats = []
+            for _, sub in by_ctrl.groupby(held, sort=False) if held else [((), by_ctrl)]:
+                x = sub[col].to_numpy(dtype=float)
+                rms = sub["rms_norm"].to_numpy(dtype=float) * DEG
+                ratio = sub["peak_ratio"].to_numpy(dtype=float)
+                if len(x) < 2 or np.ptp(x) == 0:
+                    continue
+                if discrete:
+                    lv = [float(np.mean(rms[x == v])) if np.any(x == v) else np.nan for v in values]
+                else:
+                    parts = np.array_split(np.argsort(x, kind="stable"), min(3, len(x)))
+                    lv = [float(np.mean(rms[p])) for p in parts] + [np.nan] * (3 - len(parts))
+                spans_zero = x.min() < 0 < x.max()
+                stats.append(
+                    (
+                        _spearman(x, rms),
+                        _spearman(np.abs(x), rms) if spans_zero else np.nan,
+                        _spearman(x, ratio),
+                        lv,
+                    )
+                )
+            if not stats:
+                continue
+            rho = np.array([s[:3] for s in stats], dtype=float)
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                med = np.nanmedian(rho, axis=0) if rho.size else [np.nan] * 3
+                levels = np.nanmean(np.array([s[3] for s in stats], dtype=float), axis=0)
             rows.append(
                 dict(
                     input=col,
                     kind=kind,
                     controller=ctrl,
-                    n=len(x),
-                    lo=float(x.min()),
-                    hi=float(x.max()),
-                    rho_rms=_spearman(x, rms),
-                    rho_abs=_spearman(np.abs(x), rms) if spans_zero else float("nan"),
-                    rho_torque=_spearman(x, ratio),
-                    levels=levels,
+                    settings=len(stats),
+                    n=len(by_ctrl),
+                    lo=float(x_all.min()),
+                    hi=float(x_all.max()),
+                    rho_rms=float(med[0]),
+                    rho_abs=float(med[1]),
+                    rho_torque=float(med[2]),
+                    levels=[float(v) for v in levels],
+                    how="per value (" + ", ".join(_fmt(float(v), 3) for v in values) + ")"
+                    if discrete
+                    else "thirds",
                 )
             )
     return rows
@@ -261,9 +298,10 @@ def summary_markdown(result: SweepResult, factory: MemberFactory) -> str:
     lines += ["## Sensitivity to each perturbation", ""]
     if sens:
         lines += [
-            "Spearman's ρ of the input x (and of |x|, for inputs on both sides of 0) with RMS ‖e‖ "
-            "and of x with max peak/τ_M; mean RMS ‖e‖ [deg] of the members in the lower, middle "
-            "and upper third of x (random inputs) or at each level (grid axes).",
+            "Within each setting (the other grid values held), then combined per controller: "
+            "the median over settings of Spearman's ρ of the input x (and of |x|, for inputs on "
+            "both sides of 0) with RMS ‖e‖ and of x with max peak/τ_M, and the mean RMS ‖e‖ at "
+            "each value of x, or in the lower, middle and upper third of x.",
             "",
         ]
         head = [
@@ -273,19 +311,21 @@ def summary_markdown(result: SweepResult, factory: MemberFactory) -> str:
             "ρ(x, RMS)",
             "ρ(\\|x\\|, RMS)",
             "ρ(x, peak/τ_M)",
-            "mean RMS ‖e‖ by level [deg]",
+            "mean RMS ‖e‖ [deg]",
+            "levels",
         ]
         lines += _md_table(
             head,
             [
                 [
-                    f"`{r['input']}` ({r['kind']})",
+                    f"`{r['input']}`",
                     r["controller"],
                     f"{_fmt(r['lo'], 3)} … {_fmt(r['hi'], 3)}",
                     r["rho_rms"],
                     r["rho_abs"],
                     r["rho_torque"],
                     " / ".join(f"{v:.3g}" for v in r["levels"]),  # type: ignore[attr-defined]
+                    r["how"],
                 ]
                 for r in sens
             ],
@@ -313,7 +353,11 @@ def heatmap_axes(result: SweepResult) -> tuple[str, str] | None:
 
 
 def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
-    """Mean RMS ||e|| [deg] over two grid axes, one panel per controller."""
+    """Mean RMS ||e|| [deg] over two grid axes, one panel per controller.
+
+    Each cell is the mean over the random draws (and any other grid axis) at that point; a
+    hatched cell has a member that Eq. (16) does not certify.
+    """
     axes_xy = heatmap_axes(result)
     if axes_xy is None:
         return None
@@ -321,13 +365,10 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
     t = result.table
     plt = _plt()
     ctrls = list(dict.fromkeys(t["controller"]))
-    fig, axs = plt.subplots(1, len(ctrls), figsize=(4.8 * len(ctrls) + 0.8, 4.2), squeeze=False)
     xs = np.sort(t[xcol].unique())
     ys = np.sort(t[ycol].unique())
-    vmin = float(np.nanmin(t["rms_norm"])) * DEG
-    vmax = float(np.nanmax(t["rms_norm"])) * DEG
-    im = None
-    for ax, ctrl in zip(axs[0], ctrls):
+    panels = []
+    for ctrl in ctrls:
         sub = t[t["controller"] == ctrl]
         grid = np.full((len(ys), len(xs)), np.nan)
         cert = np.zeros_like(grid, dtype=bool)
@@ -335,18 +376,25 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
             i, j = int(np.searchsorted(ys, yv)), int(np.searchsorted(xs, xv))
             grid[i, j] = float(g["rms_norm"].mean()) * DEG
             cert[i, j] = bool(g["certified"].all())
+        panels.append((ctrl, grid, cert))
+    values = np.concatenate([g.ravel() for _, g, _ in panels])
+    vmin, vmax = float(np.nanmin(values)), float(np.nanmax(values))
+    fig, axs = plt.subplots(1, len(ctrls), figsize=(4.8 * len(ctrls) + 0.8, 4.4), squeeze=False)
+    im = None
+    for ax, (ctrl, grid, cert) in zip(axs[0], panels):
         im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis_r", vmin=vmin, vmax=vmax)
         for i in range(len(ys)):
             for j in range(len(xs)):
                 if np.isfinite(grid[i, j]):
+                    dark = (grid[i, j] - vmin) > 0.6 * (vmax - vmin)
                     ax.text(
                         j,
                         i,
                         f"{grid[i, j]:.2f}",
                         ha="center",
                         va="center",
-                        fontsize=7,
-                        color="w" if grid[i, j] > (vmin + vmax) / 2 else "k",
+                        fontsize=8,
+                        color="w" if dark else "k",
                     )
                 if not cert[i, j]:
                     ax.add_patch(
@@ -360,60 +408,89 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
         ax.set_ylabel(ycol)
         ax.set_title(ctrl)
     fig.colorbar(im, ax=axs[0].tolist(), label="RMS ‖e‖ [deg]")
-    n = result.spec.samples
+    others = [a.name for a in result.spec.grid if a.name not in (xcol, ycol, "controller")]
+    pooled = (["the random draws"] if result.spec.samples > 1 else []) + others
     fig.suptitle(
         f"{result.spec.name}: RMS of ‖e‖ over {xcol} and {ycol}"
-        + (f" (mean of {n} samples)" if n > 1 else "")
-        + "; hatched: not certified"
+        + (f" (mean over {', '.join(pooled)})" if pooled else "")
+        + "; hatched: not certified by Eq. (16)",
+        y=1.02,
     )
     return _save(fig, path)
 
 
-def _groups(t):  # type: ignore[no-untyped-def]
-    return list(t.groupby("controller", sort=False))
+#: Most settings drawn as separate boxes; beyond, the members are grouped by controller.
+MAX_BOXES = 24
+COLORS = {"liu_zhu": "tab:blue", "msc": "tab:green", "loria_ortega": "tab:red"}
+
+
+def _box_groups(result: SweepResult, t) -> tuple[list[tuple[str, str, object]], str]:  # type: ignore[no-untyped-def]
+    """(label, controller, rows) per setting (grid point), or per controller when there are too
+    many settings; and the x-axis label saying what the labels hold."""
+    cols = [a.name for a in result.spec.grid if a.name in t.columns and a.name != "controller"]
+    by_setting = list(t.groupby("grid_index", sort=True))
+    if len(by_setting) > MAX_BOXES or not cols:
+        groups = [(str(c), str(c), sub) for c, sub in t.groupby("controller", sort=False)]
+        return groups, "controller"
+    out = []
+    for _, sub in by_setting:
+        first = sub.iloc[0]
+        label = str(first["controller"]) + "\n" + " · ".join(_fmt(first[c]) for c in cols)
+        out.append((label, str(first["controller"]), sub))
+    return out, "setting: controller, " + " · ".join(cols)
+
+
+def _boxes(ax, groups, values) -> None:  # type: ignore[no-untyped-def]
+    data = [np.asarray(values(sub), dtype=float) for _, _, sub in groups]
+    parts = ax.boxplot(data, patch_artist=True, widths=0.6, showfliers=False)
+    for patch, (_, ctrl, _) in zip(parts["boxes"], groups):
+        patch.set_facecolor(COLORS.get(ctrl, "tab:gray"))
+        patch.set_alpha(0.35)
+    rng = np.random.default_rng(0)  # fixed jitter: the same plot every run
+    for k, d in enumerate(data, start=1):
+        ax.plot(k + rng.uniform(-0.15, 0.15, d.size), d, ".", ms=3, color="0.2")
+    ax.set_xticks(range(1, len(groups) + 1), [g[0] for g in groups], fontsize=7)
+    ax.grid(alpha=0.3, axis="y")
 
 
 def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -> list[Path]:
-    """Histograms of RMS ||e|| and of each joint's peak |tau_i| per controller."""
+    """Box plots (every member a dot) of RMS ||e|| and each joint's peak |tau_i| per setting."""
     spec, t = result.spec, result.table
     if spec.samples < 2 and not spec.random:
         return []
     t = t[t["ok"]]
     plt = _plt()
-    files = []
-    fig, ax = plt.subplots(figsize=(7.0, 4.0))
-    for ctrl, sub in _groups(t):
-        ax.hist(
-            sub["rms_norm"] * DEG,
-            bins=20,
-            histtype="step",
-            lw=1.6,
-            label=f"{ctrl} (median {np.median(sub['rms_norm']) * DEG:.3g} deg)",
-        )
-    ax.set_xlabel("RMS ‖e‖ [deg]")
-    ax.set_ylabel("members")
-    ax.set_title(f"{spec.name}: RMS of the tracking error under model error")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    files.append(_save(fig, out / "dist_rms.png"))
+    groups, xlabel = _box_groups(result, t)
+    width = max(6.0, 0.85 * len(groups) + 2.0)
+    fig, ax = plt.subplots(figsize=(width, 4.2))
+    _boxes(ax, groups, lambda sub: sub["rms_norm"] * DEG)
+    ax.set_ylabel("RMS ‖e‖ [deg]")
+    ax.set_xlabel(xlabel)
+    ax.set_title(
+        f"{spec.name}: RMS of the tracking error over the {spec.samples} draws per setting"
+    )
+    files = [_save(fig, out / "dist_rms.png")]
 
     joints = factory.joints
-    cols = min(3, len(joints))
-    rows = int(np.ceil(len(joints) / cols))
-    fig, axs = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
     lim = np.asarray(result.effort_limit, dtype=float)
+    fig, axs = plt.subplots(
+        len(joints), 1, figsize=(width, 2.6 * len(joints) + 0.6), sharex=True, squeeze=False
+    )
     for i, j in enumerate(joints):
-        ax = axs[i // cols][i % cols]
-        for ctrl, sub in _groups(t):
-            ax.hist(sub[f"peak_tau.{j}"], bins=20, histtype="step", lw=1.4, label=ctrl)
-        ax.axvline(lim[i], color="k", ls="--", lw=1.0, label="τ_M")
-        ax.set_xlabel(f"peak |τ| {j} [N.m]")
-        ax.set_ylabel("members")
-        ax.grid(alpha=0.3)
-    for k in range(len(joints), rows * cols):
-        axs[k // cols][k % cols].axis("off")
-    axs[0][0].legend(fontsize=8)
-    fig.suptitle(f"{spec.name}: peak torque per joint under model error (τ_M dashed)")
+        ax = axs[i][0]
+        _boxes(ax, groups, lambda sub, j=j: sub[f"peak_tau.{j}"])
+        ax.axhline(lim[i], color="k", ls="--", lw=1.0)
+        ax.set_ylabel(f"peak |τ| {j}\n[N.m]")
+        ax.text(
+            0.995,
+            lim[i],
+            f" τ_M = {lim[i]:g} N.m",
+            transform=ax.get_yaxis_transform(),
+            ha="right",
+            va="bottom",
+            fontsize=8,
+        )
+    axs[0][0].set_title(f"{spec.name}: peak torque per joint over the draws (τ_M dashed)")
     fig.tight_layout()
     files.append(_save(fig, out / "dist_peak_torque.png"))
     return files
