@@ -100,13 +100,19 @@ def test_two_dof_bounds_are_the_exact_maxima(arm2: bt.Robot) -> None:
     np.testing.assert_allclose(mb.G, [48.02 + 1.96, 1.96], rtol=1e-9)
 
 
-@pytest.mark.parametrize("name", ["direct_drive_2dof", "ur5", "panda", "kinova"])
-def test_analytic_bounds_hold_at_random_configurations(name: str) -> None:
-    robot = bt.load_robot(name)
+@pytest.mark.parametrize(
+    "name, kwargs",
+    [("direct_drive_2dof", {}), ("ur5", {}), ("panda", {}), ("kinova", {}),
+     ("panda", {"locked_joints": {}}),  # with its two prismatic fingers
+     ("baxter", {})],  # a tree: two arms on one torso
+)
+def test_analytic_bounds_hold_at_random_configurations(name: str, kwargs: dict) -> None:
+    robot = bt.load_robot(name, **kwargs)
     mb = model_bounds(robot)
     rng = np.random.default_rng(7)
     for _ in range(60):
         theta = rng.uniform(-2 * np.pi, 2 * np.pi, robot.nv)  # limits or not: bounds are global
+        theta = np.where(robot.revolute, theta, np.clip(theta, robot.lower, robot.upper))
         q = robot.configuration(theta)
         M = pin.crba(robot.model, robot.data, q)
         M = np.triu(M) + np.triu(M, 1).T
