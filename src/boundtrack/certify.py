@@ -25,7 +25,8 @@ Method (an analytic bound; guaranteed):
      Since (C(q, v) v)_i = v^T Gamma_i(q) v, |C_i(q, v) v| <= |v|^T Gbar_i |v| <= k_ci ||v||^2
      with k_ci = ||Gbar_i||_2 >= max_q ||Gamma_i(q)||_2.
 
-   These hold for all q (not only inside the limits), so they cover any configuration reached.
+   These hold for every angle of the revolute joints (not only inside the limits), so they cover
+   any configuration reached; a prismatic joint enters through its stroke, max(|lower|, |upper|).
 2. *Time maxima, guaranteed.* The trajectory is sampled on a grid of spacing h (<= 1 ms), and
    each maximum is raised by h/2 times a bound of its time derivative built from the trajectory's
    analytic jerk bound (:meth:`~boundtrack.trajectories.Trajectory.bounds`).
