@@ -165,16 +165,24 @@ class Robot:
         return np.array([_is_revolute(self.model.joints[j]) for j in self._joint_ids()], dtype=bool)
 
     def default_posture(self) -> np.ndarray:
-        """A posture inside the joint limits [rad or m]: :attr:`home` when it is inside them,
-        else the middle of each limited joint's range and 0 for full-circle joints."""
+        """A posture inside the joint limits [rad or m]: :attr:`home` where it is inside them
+        (a revolute joint's home angle shifted by whole turns if that brings it inside), else
+        the middle of the joint's range, and 0 for full-circle joints."""
         finite = np.isfinite(self.lower) & np.isfinite(self.upper) & ~self.full_circle
-        mid = np.zeros(self.nv)
-        mid[finite] = 0.5 * (self.lower[finite] + self.upper[finite])
-        if self.home is not None:
-            home = np.asarray(self.home, dtype=float)
-            if home.shape == mid.shape and np.all((home >= self.lower) & (home <= self.upper)):
-                return home.copy()
-        return mid
+        out = np.zeros(self.nv)
+        out[finite] = 0.5 * (self.lower[finite] + self.upper[finite])
+        if self.home is None:
+            return out
+        home = np.asarray(self.home, dtype=float).copy()
+        if home.shape != out.shape:
+            return out
+        for i in np.flatnonzero(self.revolute):
+            if home[i] < self.lower[i] or home[i] > self.upper[i]:
+                turns = np.ceil((self.lower[i] - home[i]) / (2 * np.pi)) if np.isfinite(
+                    self.lower[i]) else 0.0
+                home[i] += 2 * np.pi * turns
+        inside = (home >= self.lower) & (home <= self.upper)
+        return np.where(inside, home, out)
 
     def describe(self) -> str:
         """One line per joint: name, effort limit, friction, position and velocity limits."""
