@@ -139,6 +139,25 @@ def _torques(ctrl: TrackingController, s: dict[str, np.ndarray]) -> tuple[np.nda
     return tau, ff
 
 
+def _count(record: list[int], tried: list[int], bad: np.ndarray, describe) -> None:
+    """Add a batch to the tally (states, violations); raise on the first violation."""
+    record[0] += bad.shape[0]
+    record[1] += int(bad.sum())
+    tried[0] += bad.shape[0]
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise AssertionError(describe(i, j))
+
+
+def _settings(examples: int, *health: HealthCheck):
+    return settings(
+        max_examples=examples,
+        deadline=None,
+        suppress_health_check=[HealthCheck.too_slow, *health],
+        database=None,
+    )
+
+
 def _run_strict_bound(
     robot: bt.Robot,
     controller: str,
@@ -149,15 +168,9 @@ def _run_strict_bound(
     """Hypothesis batches until ``states`` states are tried; ``make`` builds the controller."""
     key = (robot.name, controller, "strict bound, Eq. (15)")
     record = tally.setdefault(key, [0, 0])
-    examples = math.ceil(states / BATCH)
     tried = [0]
 
-    @settings(
-        max_examples=examples,
-        deadline=None,
-        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-        database=None,
-    )
+    @_settings(math.ceil(states / BATCH), HealthCheck.data_too_large)
     @given(batch=_batches(robot, controller))
     def check(batch):
         gains = bt.Gains.for_robot(robot, **batch["gains"])
@@ -166,15 +179,16 @@ def _run_strict_bound(
         tau, ff = _torques(ctrl, s)
         bound = np.abs(ff) + ctrl.feedback_bound
         bad = ~(np.abs(tau) <= bound * (1.0 + ROUNDING))  # NaN counts as a violation
-        record[0] += BATCH
-        record[1] += int(bad.sum())
-        tried[0] += BATCH
-        if bad.any():
-            i, j = np.argwhere(bad)[0]
-            raise AssertionError(
-                f"{robot.name}/{controller} joint {robot.joint_names[j]}: |tau| = {abs(tau[i, j])} "
-                f"> bound {bound[i, j]} at e = {s['e'][i, j]}, xi = {s['xi'][i, j]}"
-            )
+        _count(
+            record,
+            tried,
+            bad,
+            lambda i, j: (
+                f"{robot.name}/{controller} joint {robot.joint_names[j]}: |tau| = "
+                f"{abs(tau[i, j])} > bound {bound[i, j]} at e = {s['e'][i, j]}, "
+                f"xi = {s['xi'][i, j]}"
+            ),
+        )
 
     check()
     assert tried[0] >= states, f"Hypothesis ran {tried[0]} states, fewer than {states}"
@@ -274,12 +288,7 @@ def _run_certified(robot: bt.Robot, controller: str, states: int, tally: dict) -
     tried = [0]
     batch = CERTIFIED_BATCH
 
-    @settings(
-        max_examples=math.ceil(states / batch),
-        deadline=None,
-        suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
-        database=None,
-    )
+    @_settings(math.ceil(states / batch), HealthCheck.filter_too_much)
     @given(setting=_certified_settings(robot, controller))
     def check(setting):
         ctrl = setting["controller"]
@@ -300,16 +309,16 @@ def _run_certified(robot: bt.Robot, controller: str, states: int, tally: dict) -
         tau, _ = _torques(ctrl, s)
         over_bound = ~(np.abs(tau) <= setting["bound"] * (1.0 + ROUNDING))
         over_limit = ~(np.abs(tau) < robot.effort_limit)
-        bad = over_bound | over_limit
-        record[0] += batch
-        record[1] += int(bad.sum())
-        tried[0] += batch
-        if bad.any():
-            i, j = np.argwhere(bad)[0]
-            raise AssertionError(
-                f"{robot.name}/{controller} joint {robot.joint_names[j]}: |tau| = {abs(tau[i, j])}"
-                f" N.m, certified bound {setting['bound'][j]}, tau_M = {robot.effort_limit[j]}"
-            )
+        _count(
+            record,
+            tried,
+            over_bound | over_limit,
+            lambda i, j: (
+                f"{robot.name}/{controller} joint {robot.joint_names[j]}: |tau| = "
+                f"{abs(tau[i, j])} N.m, certified bound {setting['bound'][j]}, "
+                f"tau_M = {robot.effort_limit[j]}"
+            ),
+        )
 
     check()
     assert tried[0] >= states, f"Hypothesis ran {tried[0]} states, fewer than {states}"
