@@ -103,6 +103,12 @@ def run(args: argparse.Namespace) -> int:
               f"{max(j.bound / j.tau_max for j in check.joints):.4f})")
         print(f"written to {out}")
         return 0
+    if not cert.certified and not np.isfinite(cert.p):
+        raise CheckFailed(
+            f"controller {ex.controller_name!r} has no torque bound (saturation "
+            f"{cert.saturation}, p = inf): no gains satisfy Eq. (16); use a bounded instance "
+            "(liu_zhu, msc, loria_nijmeijer, moreno_valenzuela)"
+        )
     if not cert.certified:
         raise CheckFailed("; ".join(
             f"joint {j.joint!r} is not certified: bound {j.bound:.4g} N.m vs tau_M = "
