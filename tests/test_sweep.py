@@ -348,7 +348,9 @@ def test_run_report_and_a_second_run_reuses_everything(tmp_path):
     assert len(rows) == 4  # (kp1, kp2) = (4.5 | 6, 2) for both controllers: 4 of 8 certified
     assert all(r[2] == "2" and r[3] == "yes" for r in rows)  # kp2 = 20 breaks Eq. (16)
     assert not t.loc[t["kp.joint2"] == 20.0, "certified"].any()
-    assert "`mass_error.link1` (random)" in summary
+    sens = summary.split("## Sensitivity to each perturbation")[1]
+    assert "| `mass_error.link1` | liu_zhu |" in sens and "| thirds |" in sens
+    assert "`encoder_counts`" not in sens  # its three draws happen to pick 4096 each time
     again = run_sweep(spec, tmp_path / "out", workers=0, progress=False)
     assert again.computed == 0 and again.reused == spec.size
     pd.testing.assert_frame_equal(again.table, t, check_exact=True)

@@ -194,8 +194,8 @@ def member_inputs(ctx: Context, m: Member) -> dict[str, object]:
             row[f"{name}.{label}"] = float(x)
     row.update(payload=m.payload, encoder_counts=m.encoder_counts, noise=m.noise, rate=m.rate)
     for axis, value in m.axes.items():
-        if axis in row or axis in ("mass_error", "inertia_error", "friction_error", "e0") + GAINS:
-            continue
+        if axis in row or isinstance(value, np.ndarray):
+            continue  # per-joint / per-link draws are in the columns above
         row[axis] = value if isinstance(value, str | int | float) else str(value)
     return row
 

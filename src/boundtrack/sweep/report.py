@@ -55,13 +55,14 @@ def _save(fig, path: Path) -> Path:  # type: ignore[no-untyped-def]
 
 
 def perturbation_inputs(result: SweepResult, factory: MemberFactory) -> list[tuple[str, str]]:
-    """(column, kind) of every varied perturbation input; kind is "random" or "grid"."""
+    """(column, kind) of every varied numeric perturbation input; kind is "grid", "choice" (a
+    random pick among values) or "random" (a continuous draw)."""
     out: list[tuple[str, str]] = []
     skip = ("controller",) + GAINS + tuple(f"{g}_scale" for g in GAINS)
     for a in result.spec.axes:
         if a.param in skip:
             continue
-        kind = "random" if a.is_random else "grid"
+        kind = "grid" if not a.is_random else "choice" if a.law == "choice" else "random"
         p = PARAMETERS[a.param]
         if a.component is None and p.kind in ("joint", "link"):
             if a.is_random:
@@ -71,7 +72,8 @@ def perturbation_inputs(result: SweepResult, factory: MemberFactory) -> list[tup
                 out.append((a.name, kind))
         else:
             out.append((a.name, kind))
-    return [(c, k) for c, k in out if c in result.table.columns]
+    t = result.table
+    return [(c, k) for c, k in out if c in t.columns and np.issubdtype(t[c].dtype, np.number)]
 
 
 def _settings(result: SweepResult):  # type: ignore[no-untyped-def]
@@ -120,10 +122,6 @@ def _spearman(x, y) -> float:  # type: ignore[no-untyped-def]
     return float(np.corrcoef(rx, ry)[0, 1])
 
 
-#: Inputs with at most this many distinct values are reported per value, others by thirds.
-DISCRETE_LEVELS = 5
-
-
 def sensitivity(result: SweepResult, factory: MemberFactory) -> list[dict[str, object]]:
     """Per varied perturbation input and controller: rank correlations and RMS by level.
 
@@ -132,8 +130,8 @@ def sensitivity(result: SweepResult, factory: MemberFactory) -> list[dict[str, o
     combined over the controller's settings. ``rho_rms`` (``rho_abs``, ``rho_torque``) is the
     median over settings of Spearman's rank correlation of x (of |x|, for inputs on both sides of
     0) with RMS ||e|| (of x with max_i peak |tau_i| / tau_iM). ``levels`` is the mean RMS ||e||
-    [deg] at each value of an input with few values (grid axes, choices), else in the lower,
-    middle and upper third of a setting's members, averaged over settings.
+    [deg] at each value of a grid axis or a random choice, else in the lower, middle and upper
+    third of a setting's members, averaged over settings.
     """
     t = result.table
     rows: list[dict[str, object]] = []
@@ -146,7 +144,7 @@ def sensitivity(result: SweepResult, factory: MemberFactory) -> list[dict[str, o
             values = np.unique(x_all)
             if values.size < 2:
                 continue
-            discrete = values.size <= DISCRETE_LEVELS
+            discrete = kind != "random"
             stats = []
             for _, sub in by_ctrl.groupby(held, sort=False) if held else [((), by_ctrl)]:
                 x = sub[col].to_numpy(dtype=float)
