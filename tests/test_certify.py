@@ -241,3 +241,14 @@ def test_certified_bound_holds_for_random_certified_settings() -> None:
         assert np.all(np.max(np.abs(run.tau), axis=0) < bound)
 
     check()
+
+
+def test_design_against_the_printed_eq16(paper_ctrl: bt.TrackingController) -> None:
+    tr = bt.paper_trajectory()
+    g = design_gains(paper_ctrl, tr, 10.0, margin=0.0, against="eq16")
+    cert = certify(bt.make_controller("liu_zhu", paper_ctrl.robot, g), tr, 10.0)
+    assert cert.certified and all(j.eq16_holds for j in cert.joints)
+    for j in cert.joints:
+        assert j.eq16 == pytest.approx(j.tau_max, rel=1e-8)
+    with pytest.raises(bt.CheckFailed, match="joint1"):  # 116 N.m of feedforward terms > 114
+        design_gains(paper_ctrl, tr, 10.0, margin=0.05, against="eq16")

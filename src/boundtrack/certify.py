@@ -513,15 +513,20 @@ def design_gains(
     margin: float = 0.05,
     per_joint: bool = True,
     spacing: float | None = None,
+    against: str = "bound",
 ) -> Gains:
     """The largest gains keeping the certified bound <= (1 - margin) tau_iM on every joint.
 
     K_p and K_d of each joint are scaled by one factor, which keeps the user's ratio
     k_pi / k_di (and K_e, K_xi, U unchanged): s_i = ((1 - margin) tau_iM - feedforward_i) /
     ((k_pi + k_di) p). ``per_joint=False`` uses the smallest s_i on every joint (keeping the ratios
-    between joints too). Raises :class:`CheckFailed` naming the joints whose feedforward alone
-    leaves no room.
+    between joints too). ``against="eq16"`` designs against the printed right-hand side of
+    Eq. (16) (its four feedforward terms maximized separately, never smaller than the certified
+    bound) instead of the certified bound (``"bound"``). Raises :class:`CheckFailed` naming the
+    joints whose feedforward alone leaves no room.
     """
+    if against not in ("bound", "eq16"):
+        raise InputError(f"against must be 'bound' or 'eq16', got {against!r}")
     if not (0.0 <= margin < 1.0):
         raise InputError(f"margin must be a fraction in [0, 1), got {margin!r}")
     robot = controller.robot
@@ -531,7 +536,10 @@ def design_gains(
             f"controller {controller.name!r} uses an unbounded saturation "
             f"({controller.saturation.name}): no gain keeps Eq. (16); use a bounded one"
         )
-    ff, _, _ = feedforward_bound(robot, trajectory, duration, spacing=spacing)
+    ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing)
+    if against == "eq16":
+        ff = (mb.m_row * tb.qdd_norm + mb.k_c * tb.qd_norm**2 + mb.G
+              + robot.friction * tb.qd_abs)
     # aim 1e-9 (relative) below the target: certify's test is strict (bound < tau_M) and the
     # products below round, so exactly-on-target gains would fail their own certificate
     room = (1.0 - margin) * (1.0 - 1e-9) * robot.effort_limit - ff

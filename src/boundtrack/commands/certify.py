@@ -23,6 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="write the largest gains that keep the bound with the margin")
     p.add_argument("--uniform", action="store_true",
                    help="with --design: one factor for all joints (default: per joint)")
+    p.add_argument("--eq16", action="store_true",
+                   help="with --design: keep the printed Eq. (16) (terms maximized separately) "
+                   "instead of the certified bound")
     p.add_argument("--out", type=Path, default=None,
                    help="with --design: TOML file to write (default: results/certify/"
                    "<experiment>_designed.toml)")
@@ -87,14 +90,16 @@ def run(args: argparse.Namespace) -> int:
         write_text_atomic(args.json, json.dumps(doc, indent=2, default=float))
     if args.design:
         gains = design_gains(ctrl, ex.trajectory, ex.duration, margin=margin,
-                             per_joint=not args.uniform)
+                             per_joint=not args.uniform, against="eq16" if args.eq16 else "bound")
         designed = replace(ex, gains=gains, margin=margin)
         check = certify(designed.controller(), ex.trajectory, ex.duration, margin=margin)
         out = args.out or Path("results/certify") / f"{ex.name}_designed.toml"
-        how = "one factor for all joints" if args.uniform else "per joint"
+        how = ("one factor for all joints" if args.uniform else "per joint") + (
+            ", against the printed Eq. (16)" if args.eq16 else "")
         header = (f"gains designed by boundtrack certify --design ({how}, margin "
                   f"{100 * margin:g} %) from {ex.source}\nlargest K_p, K_d keeping each joint's "
-                  "certified bound <= (1 - margin) tau_M, k_p/k_d ratios kept")
+                  + ("Eq. (16) right-hand side" if args.eq16 else "certified bound")
+                  + " <= (1 - margin) tau_M, k_p/k_d ratios kept")
         write_text_atomic(out, designed.to_toml(header))
         print(f"designed gains ({how}, margin {100 * margin:g} %):")
         print(f"  K_p [N.m] = {np.array2string(gains.kp, precision=5)}")
