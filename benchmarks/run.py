@@ -410,10 +410,11 @@ def bench_batch(cfg: dict[str, object]) -> dict[str, object]:
             "one_by_one_members_timed": n_alone,
             **cmp.to_dict(),
         }
-        best = max(speedup, key=speedup.get)
-        targets.append(_target(f"batch / one-by-one member-steps/s, {name} (B = {B}, {best})",
-                               speedup[best], ">=", 5.0))
-        if name == "direct_drive_2dof":
+        if name == "direct_drive_2dof":  # the targets are stated for the paper's arm
+            best = max(speedup, key=speedup.get)
+            targets.append(_target(
+                f"batch / one-by-one member-steps/s, 2-DOF (B = {B}, {best.replace('_', ' ')})",
+                speedup[best], ">=", 5.0))
             top = max(rate["batch_1_thread"], rate["batch_2_threads"])
             targets.append(_target(f"batch member-steps/s, 2-DOF (B = {B})", top, ">=", 1e6))
     out["targets"] = targets

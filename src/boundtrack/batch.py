@@ -29,7 +29,6 @@ each member a Robot copy with its own ``friction`` but the same ``model`` object
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
@@ -246,8 +245,10 @@ def simulate_batch(
     A member that diverges stops there (``success`` False, its message says when and why) while
     the others go on. ``record`` keeps every member's history (needed by :meth:`BatchRun.run`);
     without it only the summaries are kept. ``num_threads`` for Pinocchio's parallel calls
-    (default: the CPU count; a group of members sharing a model uses at most one thread per
-    :data:`MIN_MEMBERS_PER_THREAD` members).
+    (default 1; a group of members sharing a model uses at most one thread per
+    :data:`MIN_MEMBERS_PER_THREAD` members). More threads pay only on cores nobody else uses:
+    Pinocchio's OpenMP threads wait for each other at every call, so one descheduled thread
+    stalls the batch (on a shared 2-core machine 2 threads ran 2-7x slower than 1).
     """
     if isinstance(members, int):
         if members < 1:
@@ -263,7 +264,7 @@ def simulate_batch(
     if int(substeps) != substeps or substeps < 1:
         raise InputError(f"substeps must be a whole number >= 1, got {substeps!r}")
     substeps = int(substeps)
-    nt = int(num_threads) if num_threads is not None else (os.cpu_count() or 1)
+    nt = 1 if num_threads is None else int(num_threads)
     if nt < 1:
         raise InputError(f"num_threads must be >= 1, got {num_threads!r}")
     base = controller.robot
