@@ -502,6 +502,15 @@ def test_dask_cluster_gives_the_local_table_and_leaves_no_process(tmp_path):
     assert not _gone(tree), "a Dask process outlived the test"
 
 
+def test_no_scheduler_at_the_address_is_bad_input(tmp_path, monkeypatch):
+    from boundtrack.sweep import runner
+
+    monkeypatch.setattr(runner, "CONNECT_TIMEOUT", 1.0)
+    with pytest.raises(InputError, match="no Dask scheduler answered within 1 s.*dask scheduler"):
+        run_sweep(spec_of(small(0.2)), tmp_path / "o", scheduler="tcp://127.0.0.1:9",
+                  progress=False)
+
+
 def test_cli_reports_a_bad_sweep_file_in_one_line(tmp_path):
     path = write(tmp_path, small(setup="durtion = 2"))
     proc = _cli("sweep", str(path), "--out", str(tmp_path / "o"))

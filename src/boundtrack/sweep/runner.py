@@ -30,7 +30,8 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError, MissingDependencyError
+from .. import __version__
+from ..errors import BoundtrackError, InputError, MissingDependencyError
 from .evaluate import context, evaluate_batch, member_factory
 from .spec import Member, SweepSpec
 from .store import SweepStore
@@ -131,7 +132,13 @@ def _run_dask(
     futures = []
     try:
         if not client.scheduler_info().get("workers"):
-            client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+            try:
+                client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+            except TimeoutError:
+                raise InputError(
+                    f"--scheduler {address}: the scheduler has no worker; start one with "
+                    f"`dask worker {address}`"
+                ) from None
         fp = spec.fingerprint()
         futures = [
             client.submit(
@@ -144,12 +151,14 @@ def _run_dask(
             for b in batches
         ]
         for fut in as_completed(futures, loop=client.loop):
-            yield fut.result()
-    except TimeoutError:
-        raise InputError(
-            f"--scheduler {address}: the scheduler has no worker; start one with "
-            f"`dask worker {address}`"
-        ) from None
+            try:
+                rows = fut.result()
+            except ImportError as exc:
+                raise BoundtrackError(
+                    f"a Dask worker of {address} could not import {exc.name or exc}: install "
+                    f"boundtrack {__version__} with its sweep extra on every worker"
+                ) from None
+            yield rows
     finally:
         if futures:
             client.cancel(futures)
