@@ -98,3 +98,53 @@ def test_user_saturations_are_not_mistaken_for_built_ins() -> None:
     assert kernels.saturation_code(atan) == 0
     assert kernels.saturation_code(mine) is None
     assert kernels.flags(1, True, True) == 13
+
+
+@pytest.mark.parametrize("name,clip", CASES)
+def test_rhs_kernel_source_equals_the_numpy_right_hand_side(arm2, monkeypatch, name,
+                                                              clip) -> None:
+    from boundtrack.simulate import ClosedLoop
+
+    c = controller(arm2, name)
+    tr = bt.paper_trajectory()
+    numpy_path(monkeypatch)
+    loop = ClosedLoop(c, tr, clip=clip)
+    assert loop._kernel is None
+    g = c.gains
+    p = np.vstack([g.u, g.ke, g.kxi, g.kp, g.kd, arm2.friction, arm2.effort_limit])
+    fl = kernels.flags(kernels.saturation_code(c.saturation), True, clip)
+    rng = np.random.default_rng(2)
+    n = arm2.nv
+    for k in range(30):
+        t = 0.37 * k
+        y = rng.normal(size=3 * n) * (4.0 if k % 5 == 0 else 0.3)
+        qd, vd, ad = tr.evaluate(t)
+        tau = pin.rnea(arm2.model, arm2.data, y[:n], vd, ad)
+        out = np.empty(3 * n)
+        kernels.rhs_feedback(tau, y, qd, vd, p, out, fl)
+        out[n : 2 * n] = pin.aba(arm2.model, arm2.data, y[:n], y[n : 2 * n], tau)
+        ref = loop(t, y)
+        if c.saturation.name == "linear":
+            np.testing.assert_array_equal(out, ref)
+        else:
+            np.testing.assert_allclose(out, ref, rtol=1e-13, atol=1e-12)
+
+
+def test_compiled_continuous_runs_agree(arm2, monkeypatch) -> None:
+    pytest.importorskip("numba")
+    from boundtrack.simulate import ClosedLoop
+
+    c = controller(arm2, "liu_zhu")
+    tr = bt.paper_trajectory()
+    assert ClosedLoop(c, tr)._kernel is not None
+
+    class Mine(bt.TrackingController):  # a subclass may change Eq. (14): no kernel for it
+        pass
+
+    assert ClosedLoop(Mine(arm2, c.gains, "atan"), tr)._kernel is None
+    fast = bt.simulate(c, tr, 2.0, q0=[0.2, -0.3])
+    numpy_path(monkeypatch)
+    slow = bt.simulate(c, tr, 2.0, q0=[0.2, -0.3])
+    # LSODA may take other steps after a last-bit difference; both meet its tolerances
+    np.testing.assert_allclose(fast.e, slow.e, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(bt.metrics.rms(fast), bt.metrics.rms(slow), rtol=1e-6)

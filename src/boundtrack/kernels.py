@@ -1,16 +1,18 @@
-"""Optional compiled kernel for the controller tick's arithmetic outside Pinocchio.
+"""Optional compiled kernels for the hot paths' arithmetic outside Pinocchio.
 
-One sampled-data tick (:mod:`boundtrack.sampled`, steps 2 and 4-6) is a dozen element-wise
-operations on nv-vectors; numpy spends ~0.3 us of call overhead on each, several times the cost of
-the arithmetic for 2-7 joints. With numba installed (``pip install "boundtrack[fast]"``)
-:class:`~boundtrack.sampled.SampledController` runs them as one compiled loop over the joints,
-doing the same IEEE operations in the same order (no fast-math, no fused multiply-add), so its
-torques equal the numpy path's except where numba's arctan/tanh round differently from numpy's in
-the last bit (``tests/test_kernels.py`` checks both paths agree). The numpy path is always there
-and is used when numba is missing, for robots with continuous joints, for saturations other than
-``atan``, ``tanh`` and ``linear``, and when the environment sets ``BOUNDTRACK_NUMBA=0``.
+One sampled-data tick (:mod:`boundtrack.sampled`, steps 2 and 4-6) and one continuous-time
+right-hand side (:class:`boundtrack.simulate.ClosedLoop`) are a dozen element-wise operations on
+nv-vectors around the Pinocchio calls; numpy spends ~0.3 us of call overhead on each, several
+times the cost of the arithmetic for 2-7 joints. With numba installed
+(``pip install "boundtrack[fast]"``) they run as one compiled loop over the joints, doing the
+same IEEE operations in the same order (no fast-math, no fused multiply-add), so the results equal
+the numpy path's except where numba's arctan/tanh round differently from numpy's in the last bit
+(``tests/test_kernels.py`` checks both paths agree). The numpy path is always there and is used
+when numba is missing, for robots with continuous joints, for saturations other than the built-in
+``atan``, ``tanh`` and ``linear``, for subclasses of TrackingController (the right-hand side), and
+when the environment sets ``BOUNDTRACK_NUMBA=0``.
 
-The kernel is compiled on first use and cached on disk (numba's ``cache=True``).
+Kernels are compiled on first use and cached on disk (numba's ``cache=True``).
 """
 
 from __future__ import annotations
@@ -75,26 +77,68 @@ def tick_feedback(tau, q, qd, fvvd, w, p, flags):  # noqa: ANN001, ANN201
         w[i] = p[5, i] * w[i] + p[6, i] * e
 
 
-_COMPILED: list[Callable[..., None] | None] = []
+def rhs_feedback(tau, y, qd, vd, p, out, flags):  # noqa: ANN001, ANN201
+    """The continuous-time right-hand side's arithmetic outside Pinocchio, in place.
+
+    :class:`boundtrack.simulate.ClosedLoop` with y = [q | q̇ | rho]: e = q_d - q,
+    xi = U (e - rho), tau = (rnea + F_v q̇d) + (K_p sat(K_e e) + K_d sat(K_xi xi)), clipped when
+    asked, then the plant's net torque tau - F_v q̇ for ABA. ``tau`` holds rnea(q, q̇d, q̈d) on
+    entry and the net torque on return; ``out`` (3 nv) receives q̇ and xi in its first and last
+    thirds (ABA's accelerations go in the middle). ``p`` rows: u, ke, kxi, kp, kd, F_v, tau_max.
+    """
+    n = qd.shape[0]
+    sat = flags & 3
+    clip = flags & 8
+    for i in range(n):
+        e = qd[i] - y[i]
+        xi = p[0, i] * (e - y[2 * n + i])
+        t = tau[i] + p[5, i] * vd[i]
+        x1 = p[1, i] * e
+        x2 = p[2, i] * xi
+        if sat == 0:
+            s1 = math.atan(x1)
+            s2 = math.atan(x2)
+        elif sat == 1:
+            s1 = math.tanh(x1)
+            s2 = math.tanh(x2)
+        else:
+            s1 = x1
+            s2 = x2
+        t = t + (p[3, i] * s1 + p[4, i] * s2)
+        if clip:
+            lo = -p[6, i]
+            if t < lo:
+                t = lo
+            if t > p[6, i]:
+                t = p[6, i]
+        v = y[n + i]
+        tau[i] = t - p[5, i] * v
+        out[i] = v
+        out[2 * n + i] = xi
+
+
+#: The kernels by name: their Python source (compiled on first use by :func:`compiled`).
+KERNELS: dict[str, Callable[..., None]] = {"tick": tick_feedback, "rhs": rhs_feedback}
+_COMPILED: dict[str, Callable[..., None] | None] = {}
 
 
 def enabled() -> bool:
-    """Whether the compiled kernel may be used (numba importable, not BOUNDTRACK_NUMBA=0)."""
+    """Whether the compiled kernels may be used (numba importable, not BOUNDTRACK_NUMBA=0)."""
     if os.environ.get("BOUNDTRACK_NUMBA", "1").strip().lower() in ("0", "false", "no", "off"):
         return False
-    return compiled() is not None
+    return compiled("tick") is not None
 
 
-def compiled() -> Callable[..., None] | None:
-    """The numba-compiled :func:`tick_feedback`, or None without numba (imported lazily)."""
-    if not _COMPILED:
+def compiled(name: str = "tick") -> Callable[..., None] | None:
+    """The numba-compiled kernel ``name`` of :data:`KERNELS`, or None without numba."""
+    if name not in _COMPILED:
         try:
             import numba
         except ImportError:
-            _COMPILED.append(None)
+            _COMPILED[name] = None
         else:
-            _COMPILED.append(numba.njit(cache=True, nogil=True)(tick_feedback))
-    return _COMPILED[0]
+            _COMPILED[name] = numba.njit(cache=True, nogil=True)(KERNELS[name])
+    return _COMPILED[name]
 
 
 def saturation_code(sat: object) -> int | None:

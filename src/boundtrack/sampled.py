@@ -221,7 +221,7 @@ class SampledController:
         if not identity or code is None or not kernels.enabled():
             return compute
         # The same tick with steps 2 and 4-6 in one compiled loop (boundtrack.kernels).
-        kernel = kernels.compiled()
+        kernel = kernels.compiled("tick")
         p = kernels.parameters(u, g.ke, g.kxi, g.kp, g.kd, self._a, self._b, lim)
         fl = kernels.flags(code, friction, clip)
         ndarray, f64 = np.ndarray, np.dtype(np.float64)  # the native float64 dtype singleton

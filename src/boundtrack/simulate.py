@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 
-from . import __version__
+from . import __version__, kernels
 from .controllers import TrackingController
 from .errors import InputError, SimulationError, TrajectoryError
 from .run import Run
@@ -69,6 +69,16 @@ class ClosedLoop:
         self._lim = robot.effort_limit
         self._neg_lim = -robot.effort_limit
         self._identity_chart = not robot.has_continuous and robot.model.nq == robot.nv
+        # the optional compiled arithmetic of __call__ (boundtrack.kernels), for Eq. (14) itself
+        self._kernel = None
+        code = kernels.saturation_code(controller.saturation)
+        if (self._identity_chart and code is not None and type(controller) is TrackingController
+                and kernels.enabled()):
+            g = controller.gains
+            self._kernel = kernels.compiled("rhs")
+            self._p = np.ascontiguousarray(
+                np.vstack([g.u, g.ke, g.kxi, g.kp, g.kd, robot.friction, robot.effort_limit]))
+            self._flags = kernels.flags(code, True, clip)
 
     def signals(self, t: float, y: np.ndarray) -> tuple[np.ndarray, ...]:
         """(q_d, q̇d, e, xi, tau) at state ``y``."""
@@ -112,6 +122,12 @@ class ClosedLoop:
         n = self.n
         theta, v = y[:n], y[n : 2 * n]
         qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
+        if self._kernel is not None:  # the same operations, compiled
+            tau = pin.rnea(self._model, self._data, theta, qd_dot, qd_ddot)
+            out = np.empty(3 * n)
+            self._kernel(tau, y, qd, qd_dot, self._p, out, self._flags)
+            out[n : 2 * n] = pin.aba(self._model, self._data, theta, v, tau)
+            return out
         if self._identity_chart:
             e, q = qd - theta, theta
         else:
