@@ -106,6 +106,8 @@ def bench_reproduce(cfg: dict[str, object]) -> dict[str, object]:
         return {c: paper.run_paper(c, robot=robot, tolerances=tol) for c in paper.CONTROLLERS}
 
     seconds, runs = wall(three, repeats=int(cfg["wall_repeats"]))
+    with numpy_tick():
+        seconds_numpy, _ = wall(three, repeats=int(cfg["wall_repeats"]))
     tight = three(bt.Tolerances(rtol=1e-10, atol=1e-12))
     per_run, rms, rel = {}, {}, {}
     for c, run in runs.items():
@@ -116,6 +118,7 @@ def bench_reproduce(cfg: dict[str, object]) -> dict[str, object]:
     worst = max(v for r in rel.values() for v in r.values())
     return {
         "wall_seconds_three_runs": seconds,
+        "wall_seconds_three_runs_numpy_path": seconds_numpy,
         "wall_seconds_each": per_run,
         "integrator_steps": {c: r.metadata["integrator_steps"] for c, r in runs.items()},
         "rms_deg": rms,
@@ -292,7 +295,8 @@ def experiment(name: str):  # noqa: ANN201
 
 
 class numpy_tick:  # noqa: N801 (a context manager read like a phrase)
-    """Within the block, new SampledControllers use the numpy tick (BOUNDTRACK_NUMBA=0)."""
+    """Within the block, new SampledControllers and ClosedLoops use the numpy path
+    (BOUNDTRACK_NUMBA=0), not the compiled kernels."""
 
     def __enter__(self) -> None:
         self.old = os.environ.get("BOUNDTRACK_NUMBA")
@@ -476,7 +480,7 @@ BENCHES: dict[str, Callable[[dict[str, object]], dict[str, object]]] = {
 CONFIGS = {
     "full": dict(repeats=7, micro_repeats=41, micro_target=0.004, wall_repeats=3,
                  throughput_duration=10.0, chain_sizes=[2, 3, 4, 6, 8, 12, 16, 20, 25, 30],
-                 batch_size=1000, batch_duration=1.0, batch_alone=20),
+                 batch_size=1000, batch_duration=0.5, batch_alone=20),
     "quick": dict(repeats=3, micro_repeats=9, micro_target=0.004, wall_repeats=1,
                   throughput_duration=2.0, chain_sizes=[2, 6, 12, 30], batch_size=200,
                   batch_duration=0.2, batch_alone=5),
