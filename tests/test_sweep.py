@@ -218,6 +218,31 @@ def test_perturbed_model_identities(arm2, rng):
     np.testing.assert_allclose(dG, m * g * np.array([l1 * s1 + l2 * s12, l2 * s12]), atol=1e-12)
 
 
+def test_model_error_in_the_controller_and_payload_in_the_plant(arm2, rng):
+    text = small(setup='model_error = "controller"',
+                 base="mass_error = 0.2\ninertia_error = 0.2\npayload = 1.0")
+    spec = spec_of(text.replace("mass_error = { uniform = [-0.2, 0.2] }", ""))
+    ctx = context(spec)
+    m = member_factory(spec).all()[0]
+    plant, believed = ctx.models(m)
+    q = rng.uniform(-np.pi, np.pi, 2)
+    np.testing.assert_allclose(mass_matrix(believed, q), 1.2 * mass_matrix(arm2, q), rtol=1e-13)
+    np.testing.assert_allclose(mass_matrix(plant, q),
+                               mass_matrix(perturbed_robot(arm2, payload=1.0), q), rtol=1e-15)
+    assert ctx.controller(m, believed).robot is believed
+    # the certificate is that of the model the controller believes
+    ok, bound = certificate(ctx, m)
+    cert = certify(ctx.controller(m, believed), ctx.trajectory, spec.setup.duration)
+    np.testing.assert_allclose(bound, [j.bound for j in cert.joints], rtol=1e-12)
+
+
+def test_a_trajectory_outside_the_limits_is_refused():
+    traj = ('trajectory = { type = "ramped_sinusoid", offset = [7.0, 0.0], amplitude = 0.1, '
+            "omega = 1.0 }")
+    with pytest.raises(ConfigError, match="trajectory: joint 'joint1' leaves its position limits"):
+        context(spec_of(small(setup=traj)))
+
+
 def test_encoder_quantizes_and_its_noise_is_reproducible(rng):
     q = rng.uniform(-3, 3, 1000)
     enc = Encoder(4096)

@@ -31,11 +31,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..controllers import Gains, TrackingController, get_controller_spec, make_controller
-from ..errors import SimulationError
+from ..errors import ConfigError, SimulationError, TrajectoryError
 from ..metrics import evaluate as evaluate_metrics
 from ..robot import Robot, load_robot
 from ..run import Run
-from ..trajectories import Trajectory, make_trajectory
+from ..trajectories import Trajectory, check_limits, make_trajectory
 from .certificate import feedforward_part, member_bound
 from .loop import simulate_sampled, substeps_for
 from .perturb import Encoder, moving_links, perturbed_robot
@@ -79,11 +79,10 @@ class Context:
 
     def models(self, m: Member) -> tuple[Robot, Robot]:
         """(plant, believed) for member ``m`` (see :mod:`boundtrack.sweep.perturb`)."""
-        zero_l, zero_j = np.zeros(len(self.links)), np.zeros(len(self.joints))
-        errors = self.perturbed(m.mass_error, m.inertia_error, m.friction_error, 0.0)
         if self.spec.setup.model_error == "controller":
+            zero_l, zero_j = np.zeros(len(self.links)), np.zeros(len(self.joints))
             plant = self.perturbed(zero_l, zero_l, zero_j, m.payload)
-            return plant, errors
+            return plant, self.perturbed(m.mass_error, m.inertia_error, m.friction_error, 0.0)
         plant = self.perturbed(m.mass_error, m.inertia_error, m.friction_error, m.payload)
         return plant, self.robot
 
@@ -111,13 +110,10 @@ def context(spec: SweepSpec) -> Context:
         robot = load_robot(setup.robot, **kwargs)
         params = {k: v for k, v in setup.trajectory.items() if k != "type"}
         trajectory = make_trajectory(str(setup.trajectory["type"]), **params)
-        if trajectory.dof != robot.nv:
-            from ..errors import ConfigError
-
-            raise ConfigError(
-                f"{spec.path} [setup] trajectory has {trajectory.dof} joints; robot "
-                f"{robot.name} has {robot.nv} ({', '.join(robot.joint_names)})"
-            )
+        try:  # the joint count, and q_d inside the position and velocity limits
+            check_limits(robot, trajectory, setup.duration)
+        except TrajectoryError as exc:
+            raise ConfigError(f"{spec.path} [setup] trajectory: {exc}") from None
         ctx = Context(spec, robot, trajectory, list(robot.joint_names), moving_links(robot))
         _CONTEXTS.clear()  # one sweep per process at a time
         _CONTEXTS[fp] = ctx
