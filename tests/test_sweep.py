@@ -428,7 +428,8 @@ def _gone(procs: list[psutil.Process], timeout: float = 15.0) -> list[psutil.Pro
     return [p for p in alive if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL],
+                         ids=["SIGINT", "SIGTERM", "SIGKILL"])
 def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
     text = small(duration=1.0).replace("samples = 3", "samples = 6").replace(
         "batch_size = 2", "batch_size = 1").replace('"msc"]', '"msc", "loria_ortega"]')
@@ -455,7 +456,7 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
     assert not _gone(children), "worker processes outlived the interrupted sweep"
     done = SweepStore(out, spec.fingerprint(), spec.name, spec.size).done()
     assert 2 <= len(done) < spec.size, "the sweep was not interrupted midway"
-    if sig == signal.SIGINT:
+    if sig != signal.SIGKILL:  # Ctrl-C, and SIGTERM alike: stopped cleanly
         assert proc.returncode == 130
         assert f"of {spec.size} members saved" in err
     else:

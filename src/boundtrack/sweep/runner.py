@@ -165,6 +165,18 @@ def _run_dask(
         client.close()
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _sigterm_as_interrupt():  # type: ignore[no-untyped-def]
+    """Treat SIGTERM as Ctrl-C while the sweep runs (workers stopped, saved batches kept);
+    returns the handler to restore, or None off the main thread (signals cannot be set there)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _interrupt)
+
+
 # -- the sweep -----------------------------------------------------------------------------------
 
 
@@ -204,12 +216,11 @@ def run_sweep(
             file=sys.stderr,
         )
         computed = 0
+        restore = _sigterm_as_interrupt()
+        source = (
+            _run_dask(spec, batches, scheduler) if scheduler else _run_local(spec, batches, workers)
+        )
         try:
-            source = (
-                _run_dask(spec, batches, scheduler)
-                if scheduler
-                else _run_local(spec, batches, workers)
-            )
             for rows in source:
                 store.write_part(rows)
                 computed += len(rows)
@@ -224,7 +235,10 @@ def run_sweep(
             )
             raise
         finally:
+            source.close()  # stops the worker processes or cancels the cluster's tasks now
             bar.close()
+            if restore is not None:
+                signal.signal(signal.SIGTERM, restore)
         table = store.table()
         missing = sorted(set(m.index for m in members) - set(table["member"].tolist()))
         if missing:  # pragma: no cover - every batch above wrote its part
