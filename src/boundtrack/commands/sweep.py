@@ -20,6 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--out",
         type=Path,
         default=None,
+        metavar="DIR",
         help="output folder (default: results/sweeps/<sweep name>)",
     )
     p.add_argument(
