@@ -148,12 +148,16 @@ def bench_throughput(cfg: dict[str, object]) -> dict[str, object]:
     def ours() -> None:
         runs["ours"] = bt.simulate(ctrl, traj, T)
 
+    def ours_np() -> None:
+        with numpy_tick():
+            runs["numpy"] = bt.simulate(ctrl, traj, T)
+
     def bare() -> None:
         runs["bare"] = reference.continuous_reference(robot, gains, traj, T)
 
-    cmp = side_by_side({"boundtrack": ours, "bare": bare}, baseline="bare",
-                       repeats=int(cfg["wall_repeats"]), number=1)
-    same = float(np.max(np.abs(runs["ours"].q - runs["bare"][1][:, : robot.nv])))
+    cmp = side_by_side({"boundtrack": ours, "boundtrack_numpy_path": ours_np, "bare": bare},
+                       baseline="bare", repeats=int(cfg["wall_repeats"]), number=1)
+    same = float(np.max(np.abs(runs["numpy"].q - runs["bare"][1][:, : robot.nv])))
     out: dict[str, object] = {
         "continuous": {
             "robot": robot.name,
@@ -161,8 +165,10 @@ def bench_throughput(cfg: dict[str, object]) -> dict[str, object]:
             "throughput_sim_s_per_wall_s": {k: T / v for k, v in cmp.times.items()},
             "cost_ratio_vs_bare": cmp.ratios["boundtrack"],
             "integrator_steps": {"boundtrack": runs["ours"].metadata["integrator_steps"],
+                                 "boundtrack_numpy_path": runs["numpy"].metadata[
+                                     "integrator_steps"],
                                  "bare": runs["bare"][2]},
-            "max_abs_q_difference_rad": same,
+            "max_abs_q_difference_numpy_path_vs_bare_rad": same,
             **cmp.to_dict(),
         }
     }
