@@ -236,6 +236,15 @@ def test_model_error_in_the_controller_and_payload_in_the_plant(arm2, rng):
     np.testing.assert_allclose(bound, [j.bound for j in cert.joints], rtol=1e-12)
 
 
+def test_a_spline_from_csv_next_to_the_sweep_file(tmp_path):
+    (tmp_path / "way.csv").write_text("t,joint1 [deg],joint2 [deg]\n0,0,0\n1,20,-10\n2,10,5\n")
+    path = write(tmp_path, small(setup='trajectory = { type = "spline", csv = "way.csv" }'))
+    spec = load_sweep(path)
+    assert spec.setup.trajectory["csv"] == str(tmp_path / "way.csv")  # absolute, for workers
+    q, _, _ = context(spec).trajectory.evaluate(1.0)
+    np.testing.assert_allclose(q, np.deg2rad([20.0, -10.0]), atol=1e-12)
+
+
 def test_a_trajectory_outside_the_limits_is_refused():
     traj = ('trajectory = { type = "ramped_sinusoid", offset = [7.0, 0.0], amplitude = 0.1, '
             "omega = 1.0 }")

@@ -35,11 +35,11 @@ from ..errors import ConfigError, SimulationError, TrajectoryError
 from ..metrics import evaluate as evaluate_metrics
 from ..robot import Robot, load_robot
 from ..run import Run
-from ..trajectories import Trajectory, check_limits, make_trajectory
+from ..trajectories import Trajectory, check_limits
 from .certificate import feedforward_part, member_bound
 from .loop import simulate_sampled, substeps_for
 from .perturb import Encoder, moving_links, perturbed_robot
-from .spec import GAINS, Member, MemberFactory, SweepSpec
+from .spec import GAINS, Member, MemberFactory, SweepSpec, make_trajectory_table
 
 #: Perturbed models kept per process (grid sweeps reuse a few; random ones rarely repeat).
 MODEL_CACHE = 64
@@ -108,9 +108,8 @@ def context(spec: SweepSpec) -> Context:
         if setup.friction is not None:
             kwargs["friction"] = setup.friction
         robot = load_robot(setup.robot, **kwargs)
-        params = {k: v for k, v in setup.trajectory.items() if k != "type"}
-        trajectory = make_trajectory(str(setup.trajectory["type"]), **params)
         try:  # the joint count, and q_d inside the position and velocity limits
+            trajectory = make_trajectory_table(setup.trajectory, robot, f"{spec.path} [setup]")
             check_limits(robot, trajectory, setup.duration)
         except TrajectoryError as exc:
             raise ConfigError(f"{spec.path} [setup] trajectory: {exc}") from None

@@ -9,8 +9,9 @@ checked; an unknown one is rejected with the valid ones listed):
 ``[setup]``
     ``robot`` (a name from ``boundtrack robots`` or a URDF path, relative to the sweep file),
     ``locked_joints``, ``effort_limit`` [N.m], ``friction`` [N.m.s/rad] (the nominal F_v),
-    ``trajectory`` (a table: ``type`` from :data:`boundtrack.trajectories.TRAJECTORIES`, default
-    ``"paper"``, and that family's parameters in SI units), ``duration`` [s],
+    ``trajectory`` (a table as an experiment file's ``[trajectory]``: ``type`` from
+    :data:`boundtrack.trajectories.TRAJECTORIES`, default ``"paper"``, and that family's
+    parameters in SI units; a spline may read ``csv = "file.csv"`` with ``unit``), ``duration`` [s],
     ``simulation`` (``"sampled"``, the default: the controller runs at ``rate`` with zero-order
     hold; or ``"continuous"``), ``filter_init`` (``"zero"`` or ``"steady"``), ``clip`` (clip the
     applied torque at tau_M, default false), ``model_error`` (``"plant"``, the default: the plant is
@@ -54,7 +55,7 @@ from ..controllers import CONTROLLERS, GAIN_UNITS, Gains, get_controller_spec
 from ..errors import ConfigError, GainError, InputError, UnknownNameError
 from ..filters import INITIAL_STATES
 from ..metrics import PAPER_BAND
-from ..trajectories import TRAJECTORIES, make_trajectory
+from ..trajectories import TRAJECTORIES
 
 GAINS = tuple(GAIN_UNITS)  # kp, kd, ke, kxi, u
 
@@ -176,6 +177,15 @@ def _number(where: str, value: object, integer: bool = False) -> float:
     if integer and not float(value).is_integer():
         raise ConfigError(f"{where}: expected an integer, got {value!r}")
     return float(value)
+
+
+def make_trajectory_table(table: dict[str, object], robot: object, where: str):  # type: ignore[no-untyped-def]
+    """The trajectory of a ``[setup] trajectory`` table, read as an experiment file's
+    ``[trajectory]`` (:mod:`boundtrack.config`: any family of
+    :data:`~boundtrack.trajectories.TRAJECTORIES`, a spline from ``csv`` with ``unit``)."""
+    from ..config import _load_trajectory
+
+    return _load_trajectory(dict(table), robot, f"{where} trajectory", Path("."))  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -435,16 +445,18 @@ def _parse_setup(t: dict[str, object], base_dir: Path, where: str) -> Setup:
     if not isinstance(traj, dict):
         raise ConfigError(f'{w}: trajectory must be a table, e.g. {{type = "paper"}}')
     traj = dict(traj)
-    ttype = str(traj.pop("type", "paper"))
-    if ttype not in TRAJECTORIES:
+    traj.setdefault("type", "paper")
+    if traj["type"] not in TRAJECTORIES:
         raise UnknownNameError(
-            "trajectory type", ttype, TRAJECTORIES, hint=f"It is set in {w} trajectory"
+            "trajectory type", str(traj["type"]), TRAJECTORIES, hint=f"It is set in {w} trajectory"
         )
-    try:
-        make_trajectory(ttype, **traj)
-    except InputError as exc:
-        raise ConfigError(f"{w} trajectory: {exc}") from None
-    traj["type"] = ttype
+    if isinstance(traj.get("csv"), str):  # workers may run elsewhere: the path, resolved
+        traj["csv"] = str((base_dir / traj["csv"]).resolve())
+    if not (traj["type"] == "spline" and "csv" in traj):  # a CSV needs the robot's joints
+        try:
+            make_trajectory_table(traj, None, w)
+        except InputError as exc:
+            raise ConfigError(f"{w} trajectory: {exc}") from None
     duration = _number(f"{w} duration", t.get("duration", 10.0))
     if not duration > 0:
         raise ConfigError(f"{w} duration = {duration:g} s; it must be > 0")
