@@ -478,6 +478,34 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
     pd.testing.assert_frame_equal(table, reference.table, check_exact=True)
 
 
+def test_a_worker_killed_from_outside_stops_the_sweep_instead_of_hanging(tmp_path):
+    text = small(duration=1.0).replace("samples = 3", "samples = 6").replace(
+        "batch_size = 2", "batch_size = 1")
+    path = write(tmp_path, text)
+    out = tmp_path / "out"
+    proc = _cli("sweep", str(path), "--out", str(out), "--workers", "2", "--no-progress")
+    try:
+        deadline = time.monotonic() + 120
+        while not list((out / "parts").glob("part-*.parquet")):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        children = _descendants(proc.pid)
+        workers = [c for c in children if "spawn_main" in " ".join(c.cmdline())]
+        assert workers
+        workers[0].kill()
+        _, err = proc.communicate(timeout=60)  # no hang
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 3 and "a worker process died" in err and "Traceback" not in err
+    assert not _gone(children)
+    spec = load_sweep(path)
+    resumed = run_sweep(spec, out, workers=0, progress=False, report=False)
+    assert resumed.reused >= 1 and len(resumed.table) == spec.size
+
+
 def test_dask_cluster_gives_the_local_table_and_leaves_no_process(tmp_path):
     dask = Path(sys.executable).with_name("dask")
     assert dask.exists(), f"the dask command line ({dask}) comes with the sweep extra"

@@ -27,6 +27,8 @@ import sys
 import threading
 import time
 from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -96,19 +98,34 @@ def _run_local(
         for b in batches:
             yield evaluate_batch(spec, b)
         return
-    ctx = mp.get_context("spawn")
     n = max(1, min(workers, len(batches)))
-    pool = ctx.Pool(n, initializer=_worker_init, initargs=(os.getpid(),))
+    pool = ProcessPoolExecutor(
+        n,
+        mp_context=mp.get_context("spawn"),
+        initializer=_worker_init,
+        initargs=(os.getpid(),),
+    )
     try:
-        yield from pool.imap_unordered(_evaluate_job, [(spec, b) for b in batches])
-        pool.close()
+        futures = [pool.submit(evaluate_batch, spec, b) for b in batches]
+        for fut in as_completed(futures):
+            try:
+                rows = fut.result()
+            except BrokenProcessPool:
+                raise BoundtrackError(
+                    "a worker process died (killed from outside, or out of memory: try a smaller "
+                    "[sweep] batch_size); the finished batches are saved: run the same command "
+                    "to compute the rest"
+                ) from None
+            yield rows
     finally:
-        pool.terminate()
-        pool.join()
-
-
-def _evaluate_job(job: tuple[SweepSpec, list[Member]]) -> list[dict[str, object]]:
-    return evaluate_batch(*job)
+        # stop at once: running batches are dropped (their members are not saved, so a resumed
+        # sweep computes them), queued ones cancelled
+        procs = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            proc.join(10)
 
 
 # -- Dask ----------------------------------------------------------------------------------------
@@ -118,7 +135,8 @@ def _run_dask(
     spec: SweepSpec, batches: list[list[Member]], address: str
 ) -> Iterator[list[dict[str, object]]]:
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
+        from distributed import as_completed as dask_completed
     except ImportError:
         raise MissingDependencyError("distributed", "sweep") from None
     try:
@@ -150,7 +168,7 @@ def _run_dask(
             )
             for b in batches
         ]
-        for fut in as_completed(futures, loop=client.loop):
+        for fut in dask_completed(futures, loop=client.loop):
             try:
                 rows = fut.result()
             except ImportError as exc:
