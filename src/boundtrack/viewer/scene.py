@@ -53,10 +53,10 @@ with warnings.catch_warnings():  # meshcat 0.3.2 imports pyzmq's deprecated zmq.
     import meshcat.geometry as mg
     from meshcat.animation import Animation
 
-from ._io import atomic_path, write_text_atomic
-from .errors import BoundtrackError, InputError, MissingDependencyError, ModelError
-from .robot import Robot
-from .run import Run, load_run
+from .._io import atomic_path, write_text_atomic
+from ..errors import BoundtrackError, InputError, MissingDependencyError, ModelError
+from ..robot import Robot
+from ..run import Run, load_run
 
 #: The only address the live viewer listens on.
 HOST = "127.0.0.1"
@@ -343,7 +343,7 @@ def robot_for_run(
     whose joints match the run's wins. ``package_dirs`` adds folders searched for ``package://``
     meshes.
     """
-    from .robot import load_robot, load_urdf
+    from ..robot import load_robot, load_urdf
 
     meta: dict[str, Any] = dict(run.metadata)
     kwargs: dict[str, Any] = {"load_visuals": True}
