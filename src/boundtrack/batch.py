@@ -437,10 +437,14 @@ def simulate_batch(
             a4 = f(q4, v4)
             q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
             v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        bad = ~(np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1))
-        fast = np.abs(v).max(axis=1) > max_velocity
-        stop = (bad | fast) & alive
-        if stop.any():
+        # whole-batch checks first (cheap); per member only when something is wrong
+        if np.isfinite(q).all() and np.isfinite(v).all() and np.abs(v).max() <= max_velocity:
+            stop = None
+        else:
+            bad = ~(np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1))
+            fast = np.abs(v).max(axis=1) > max_velocity
+            stop = (bad | fast) & alive
+        if stop is not None and stop.any():
             t_next = t_out[k + 1]
             for i in np.flatnonzero(stop):
                 messages[i] = (
