@@ -398,7 +398,7 @@ def test_ur5_meshes_come_from_package_paths(tmp_path: Path) -> None:
 
 
 def test_capsule_mesh_has_the_capsule_extent() -> None:
-    cap = viewer.scene._capsule(0.1, 0.5)
+    cap = viewer.geometry._capsule(0.1, 0.5)
     np.testing.assert_allclose(cap.vertices.min(axis=0), [-0.1, -0.1, -0.35], atol=1e-6)
     np.testing.assert_allclose(cap.vertices.max(axis=0), [0.1, 0.1, 0.35], atol=1e-6)
     assert cap.faces.max() < len(cap.vertices)
@@ -460,7 +460,7 @@ def test_server_listens_on_loopback_only(scene2: viewer.Scene) -> None:
         status, body = _get(server.url)
         assert status == 200 and b"MeshCat.Viewer" in body and b'src="main.min.js"' in body
         status, js = _get(server.url + "main.min.js")
-        assert status == 200 and js == viewer.scene._VIEWER_JS.read_bytes()
+        assert status == 200 and js == viewer.page.VIEWER_JS.read_bytes()
     assert _listening(server.port) == [] and not server.running
 
 
@@ -498,9 +498,9 @@ def test_busy_port_is_reported() -> None:
         taken.listen()
         port = taken.getsockname()[1]
         with pytest.raises(bt.InputError, match=rf"cannot listen on 127.0.0.1:{port}.*--port"):
-            viewer.scene._bind(port)
+            viewer.server._bind(port)
     with pytest.raises(bt.InputError, match="0..65535"):
-        viewer.scene._bind(70000)
+        viewer.server._bind(70000)
 
 
 def test_replay_never_waits_for_a_browser(scene2: viewer.Scene) -> None:
@@ -590,6 +590,12 @@ def test_viewer_is_reachable_from_the_package() -> None:
     assert bt.viewer is viewer and bt.viewer.replay is viewer.replay
     with pytest.raises(AttributeError, match="no attribute 'vieweer'"):
         bt.vieweer  # noqa: B018
+
+
+def test_plain_import_leaves_meshcat_out() -> None:
+    code = "import sys, boundtrack; print('meshcat' in sys.modules)"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == "False"
 
 
 @pytest.mark.parametrize(

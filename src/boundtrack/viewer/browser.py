@@ -1,0 +1,115 @@
+"""Screenshots of a replay page with a headless Chromium (Playwright from the test extra)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from .._io import atomic_path
+from ..errors import MissingDependencyError
+from ..run import Run
+from .recorder import ViewerError
+from .scene import Scene, as_scene, export_html
+
+#: Debian's Chromium (or $BOUNDTRACK_CHROMIUM), and the flags it needs headless: as root, WebGL
+#: through SwiftShader, no calls to the network.
+CHROMIUM = os.environ.get("BOUNDTRACK_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = (
+    "--no-sandbox",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+)
+
+#: JavaScript run in the page: pause the animation, go to a playback time [s], render.
+SEEK_JS = """(t) => new Promise((resolve) => {
+  const a = viewer.animator;
+  a.pause();
+  a.seek(t);
+  a.display_progress(Math.max(0, Math.min(a.duration, t)));
+  viewer.set_dirty();
+  requestAnimationFrame(() => requestAnimationFrame(() => resolve(a.duration)));
+})"""
+#: JavaScript condition true once the page holds the scene and its animation.
+READY_JS = "() => window.viewer && viewer.animator && viewer.animator.actions.length > 0"
+
+
+def launch_chromium(playwright: Any, executable: str = CHROMIUM) -> Any:
+    """A headless Chromium driven by Playwright: Debian's binary, never a download."""
+    if not Path(executable).is_file():
+        raise ViewerError(
+            f"{executable} not found; install Debian's chromium (apt-get install chromium) or pass "
+            "the browser's path"
+        )
+    return playwright.chromium.launch(
+        executable_path=executable, headless=True, args=list(CHROMIUM_ARGS)
+    )
+
+
+def screenshot(
+    target: Run | Scene | str | os.PathLike[str],
+    png: str | os.PathLike[str],
+    *,
+    at: float | None = None,
+    size: tuple[int, int] = (1000, 640),
+    executable: str = CHROMIUM,
+    browser: Any = None,
+    timeout: float = 60.0,
+    **options: Any,
+) -> Path:
+    """Save a PNG of the replay page at playback time ``at`` [s] (default: the middle).
+
+    ``target`` is a run (or its .npz, or a Scene), an exported .html file, or an
+    ``http://127.0.0.1`` URL of a live viewer. ``browser`` is a Playwright browser to use (else a
+    headless Chromium is started from ``executable`` and closed). Needs Playwright (``pip install
+    'boundtrack[test]'``); never downloads a browser. The PNG is written atomically.
+    """
+    text = str(target) if isinstance(target, (str, os.PathLike)) else ""
+    out = Path(png)
+    tmp_html: Path | None = None
+    if text.startswith(("http://", "https://")):
+        url = text
+    elif text.lower().endswith((".html", ".htm")):
+        url = Path(text).resolve().as_uri()
+    else:
+        scene = as_scene(target, options)  # type: ignore[arg-type]
+        tmp_html = out.with_name(f".{out.stem}.replay.html")
+        export_html(scene, tmp_html)
+        url = tmp_html.resolve().as_uri()
+    try:
+        if browser is not None:
+            _shoot(browser, url, out, at, size, timeout)
+            return out
+        try:
+            from playwright.sync_api import sync_playwright
+        except ImportError:
+            raise MissingDependencyError("playwright", "test") from None
+        with sync_playwright() as p:
+            own = launch_chromium(p, executable)
+            try:
+                _shoot(own, url, out, at, size, timeout)
+            finally:
+                own.close()
+    finally:
+        if tmp_html is not None and tmp_html.exists():
+            tmp_html.unlink()
+    return out
+
+
+def _shoot(
+    browser: Any, url: str, out: Path, at: float | None, size: tuple[int, int], timeout: float
+) -> None:
+    page = browser.new_page(viewport={"width": int(size[0]), "height": int(size[1])})
+    try:
+        page.goto(url, timeout=timeout * 1000)
+        page.wait_for_function(READY_JS, timeout=timeout * 1000)
+        duration = float(page.evaluate("() => viewer.animator.duration"))
+        page.evaluate(SEEK_JS, 0.5 * duration if at is None else float(at))
+        with atomic_path(out) as tmp:
+            page.screenshot(path=str(tmp), type="png")
+    finally:
+        page.close()
