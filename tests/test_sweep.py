@@ -189,6 +189,22 @@ def test_ties_scales_and_per_joint_axes():
         np.testing.assert_allclose(m.e0, np.deg2rad([5.0, 10.0]))  # q_d(0) - q0, q0 = 0
 
 
+def test_initial_errors_by_scale_and_by_value():
+    spec = spec_of(small(grid="e0_scale = [0.0, 2.0]").replace(
+        'controller = ["liu_zhu", "msc"]', ""))
+    qd0 = np.deg2rad([5.0, 10.0])  # the paper's q_d(0); q0 = 0 gives e(0) = q_d(0)
+    for m in member_factory(spec).all():
+        np.testing.assert_allclose(m.e0, m.axes["e0_scale"] * qd0, rtol=1e-15)
+        np.testing.assert_allclose(m.q0, qd0 - m.e0, rtol=1e-15)
+    spec = spec_of(small(base="e0 = [0.1, -0.2]"))
+    m = member_factory(spec).all()[0]
+    np.testing.assert_allclose(m.q0, qd0 - [0.1, -0.2], rtol=1e-15)
+    run = bt.sweep.simulate_member(spec, m)
+    np.testing.assert_allclose(run.e[0], [0.1, -0.2], atol=1e-15)
+    with pytest.raises(ConfigError, match="give q0 or e0, not both"):
+        spec_of(small(base="e0 = 0.1\nq0 = 0.0"))
+
+
 # -- perturbed plants and the encoder ------------------------------------------------------------
 
 
