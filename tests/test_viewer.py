@@ -598,6 +598,13 @@ def test_plain_import_leaves_meshcat_out() -> None:
     assert proc.stdout.strip() == "False"
 
 
+def test_viewer_error_is_in_the_one_hierarchy() -> None:
+    from boundtrack.errors import ViewerError
+
+    assert viewer.ViewerError is ViewerError and issubclass(ViewerError, bt.BoundtrackError)
+    assert ViewerError.exit_status == 3
+
+
 @pytest.mark.parametrize(
     ("required", "outcome"), [("0", "1 skipped"), ("1", "REQUIRE_BROWSER=1 but")]
 )

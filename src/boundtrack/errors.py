@@ -88,3 +88,7 @@ class MissingDependencyError(BoundtrackError):
         super().__init__(
             f"{package} is not installed; install it with: pip install 'boundtrack[{extra}]'"
         )
+
+
+class ViewerError(BoundtrackError):
+    """The viewer could not serve or render a scene (exit status 3)."""

@@ -45,9 +45,10 @@ with warnings.catch_warnings():
     import meshcat
     import meshcat.geometry as mg
 
+from ..errors import ViewerError
 from .browser import CHROMIUM, CHROMIUM_ARGS, READY_JS, SEEK_JS, launch_chromium, screenshot
 from .geometry import GHOST_COLOR, GHOST_OPACITY, geometry_to_meshcat
-from .recorder import SceneRecorder, ViewerError
+from .recorder import SceneRecorder
 from .run_robot import end_effector_frame, robot_for_run
 from .scene import (
     ACTUAL_PATH_COLOR,

@@ -10,12 +10,8 @@ from typing import Any
 
 import umsgpack
 
-from ..errors import BoundtrackError
+from ..errors import ViewerError
 from .page import render_page
-
-
-class ViewerError(BoundtrackError):
-    """The viewer could not serve or render a scene (exit status 3)."""
 
 
 @dataclass

@@ -18,10 +18,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
-from ..errors import InputError
+from ..errors import InputError, ViewerError
 from ..run import Run
 from .page import VIEWER_JS, render_page
-from .recorder import ViewerError
 from .scene import Scene, as_scene, export_html
 
 #: The only address the live viewer listens on.
