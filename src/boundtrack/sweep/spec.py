@@ -19,7 +19,7 @@ checked; an unknown one is rejected with the valid ones listed):
     ``payload_frame`` (default ``tool0``, ``tool``, else the last body), ``payload_radius`` [m]
     (0: a point mass), ``band`` [rad] (the adjusting-time band, default the paper's 0.02 deg).
 ``[base]``
-    The value of every member parameter when it is not varied (see :data:`PARAMETERS`); a sub-table
+    The value of every member parameter when it is not varied; a sub-table
     named after a controller (``[base.liu_zhu]``) overrides values for that controller only. A gain
     may name another gain to follow it: ``kxi = "ke"`` (the paper's K_xi = K_e).
 ``[grid]``
@@ -33,6 +33,29 @@ checked; an unknown one is rejected with the valid ones listed):
 ``[report]``
     ``heatmap = [x, y]`` (two axes for the RMS heatmap; default: the first two numeric grid axes),
     ``best`` (how many settings the summary lists, default 5).
+
+Member parameters (:data:`PARAMETERS`; per joint: a number for all joints, a list, or
+``{joint = value}``; per link: the same over the moving links, named by their first body frame):
+
+==================  =========  ====================================================  ==========
+name                per        meaning [unit]                                        default
+==================  =========  ====================================================  ==========
+controller                     a name of :data:`boundtrack.CONTROLLERS`              liu_zhu
+kp, kd              joint      K_p, K_d [N.m], > 0                                   (required)
+ke, kxi             joint      K_e [1/rad], K_xi [s/rad], >= 1; or another gain's    1
+                               name to follow it
+u                   joint      filter gain U [1/s], > 0                              500
+kp_scale ... u_scale           factor on that gain, > 0                              1
+q0 / e0             joint      q(0) [rad] / e(0) = q_d(0) - q(0) [rad]               q0 = 0
+e0_scale                       factor on e(0)                                        1
+mass_error          link       relative error of the mass (0.2: +20 %), > -1         0
+inertia_error       link       relative error of the rotational inertia, > -1        0
+friction_error      joint      relative error of F_v, > -1                           0
+payload                        point mass (or sphere) at the tool [kg], >= 0         0
+encoder_counts                 encoder resolution [counts/rev] (0: exact)            0
+noise                          std. dev. of Gaussian noise on the measured q [rad]   0
+rate                           control rate [Hz]                                     1000
+==================  =========  ====================================================  ==========
 
 Units are SI and radians throughout, as everywhere in boundtrack.
 """
