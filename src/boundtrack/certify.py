@@ -53,6 +53,7 @@ found over sampled q and directions x, and a2 depends on the radius eta of the i
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -269,25 +270,40 @@ def model_bounds(robot: Robot) -> ModelBounds:
 # --------------------------------------------------------------------------------------------
 
 
-def christoffel(robot: Robot, q: np.ndarray) -> np.ndarray:
+def christoffel(robot: Robot, q: np.ndarray, pool: pin.ModelPool | None = None) -> np.ndarray:
     """Gamma_i(q) (n, n, n), symmetric in the last two indices: (C(q, v) v)_i = v^T Gamma_i v.
 
     By polarization of c(v) = rnea(q, v, 0) - G(q): Gamma_jk = (c(e_j + e_k) - c(e_j - e_k)) / 4
-    (exact, no finite differences). ``q`` is Pinocchio's configuration.
+    (exact, no finite differences). ``q`` is Pinocchio's configuration. The 1 + n^2 RNEA calls
+    go in one ``rneaInParallel`` call (pass a ``pool`` of the robot's model when calling often).
     """
-    model, data = robot.model, robot.data
     n = robot.nv
-    zero = np.zeros(n)
-    g = pin.rnea(model, data, q, zero, zero)
+    v, zero, j, k = _polarization(n)
+    qs = np.repeat(np.asarray(q, dtype=float)[None, :], v.shape[0], axis=0)
+    pool = pool if pool is not None else pin.ModelPool(robot.model, 1)
+    c = pin.rneaInParallel(1, pool, qs.T, v.T, zero.T).T  # row m: rnea(q, v_m, 0)
     out = np.zeros((n, n, n))
-    eye = np.eye(n)
-    for j in range(n):
-        out[:, j, j] = pin.rnea(model, data, q, eye[j], zero) - g
-        for k in range(j + 1, n):
-            cp = pin.rnea(model, data, q, eye[j] + eye[k], zero)
-            cm = pin.rnea(model, data, q, eye[j] - eye[k], zero)
-            out[:, j, k] = out[:, k, j] = 0.25 * (cp - cm)
+    diag = np.arange(n)
+    out[:, diag, diag] = (c[1 : n + 1] - c[0]).T
+    m = j.size
+    half = 0.25 * (c[n + 1 : n + 1 + m] - c[n + 1 + m :])
+    out[:, j, k] = half.T
+    out[:, k, j] = half.T
     return out
+
+
+@functools.lru_cache(maxsize=32)
+def _polarization(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Velocities 0, e_j, then e_j + e_k and e_j - e_k for j < k (rows), zero accelerations,
+    and the (j, k) pairs, for :func:`christoffel` on n joints."""
+    eye = np.eye(n)
+    j, k = np.triu_indices(n, 1)
+    v = np.vstack((np.zeros(n), eye, eye[j] + eye[k], eye[j] - eye[k]))
+    for arr in (v, j, k):
+        arr.setflags(write=False)
+    zero = np.zeros_like(v)
+    zero.setflags(write=False)
+    return v, zero, j, k
 
 
 def _box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
@@ -318,14 +334,15 @@ def attained(robot: Robot, samples: int = 200, seed: int = 0, polish: int = 1) -
     n = robot.nv
     model, data = robot.model, robot.data
     cfg = robot.configuration
+    pool = pin.ModelPool(model, 1)
 
     def quantities(theta: np.ndarray) -> np.ndarray:
         q = cfg(theta)
         M = pin.crba(model, data, q)
         M = np.triu(M) + np.triu(M, 1).T
         G = pin.computeGeneralizedGravity(model, data, q)
-        Gam = christoffel(robot, q)
-        kc = [np.max(np.abs(np.linalg.eigvalsh(Gam[i]))) for i in range(n)]
+        Gam = christoffel(robot, q, pool)
+        kc = np.max(np.abs(np.linalg.eigvalsh(Gam)), axis=1)  # all n symmetric Gamma_i at once
         return np.concatenate((np.linalg.norm(M, axis=1), np.abs(G), kc))
 
     thetas = rng.uniform(lo, hi, size=(samples, n))
