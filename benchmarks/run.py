@@ -457,9 +457,13 @@ def bench_certify(cfg: dict[str, object]) -> dict[str, object]:
 
         seconds, status = wall(command, repeats=int(cfg["wall_repeats"]))
         inproc, status2 = wall(in_process, repeats=int(cfg["wall_repeats"]))
+        attained, _ = wall(lambda cmd=cmd: subprocess.run(cmd + ["--attained"],
+                                                          capture_output=True, check=False),
+                           repeats=int(cfg["wall_repeats"]))
         out["arms"][name] = {"command": f"boundtrack certify examples/{name}.toml",
                              "wall_seconds_command": seconds, "exit_status": status,
-                             "wall_seconds_in_process": inproc, "exit_status_in_process": status2}
+                             "wall_seconds_in_process": inproc, "exit_status_in_process": status2,
+                             "wall_seconds_command_attained": attained}
         targets.append(_target(f"certify wall time, {name} [s]", seconds, "<=", 5.0))
     out["targets"] = targets
     return out
