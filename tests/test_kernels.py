@@ -148,3 +148,28 @@ def test_compiled_continuous_runs_agree(arm2, monkeypatch) -> None:
     # LSODA may take other steps after a last-bit difference; both meet its tolerances
     np.testing.assert_allclose(fast.e, slow.e, rtol=0, atol=1e-7)
     np.testing.assert_allclose(bt.metrics.rms(fast), bt.metrics.rms(slow), rtol=1e-6)
+
+
+def test_a_kernel_that_cannot_be_cached_or_compiled_leaves_the_numpy_path() -> None:
+    calls = []
+
+    class FakeDispatcher:
+        def __init__(self, fn, cache: bool) -> None:
+            self.fn, self.cache = fn, cache
+
+        def compile(self, signature: str) -> None:
+            calls.append((self.cache, signature))
+            if self.cache or fail_all:
+                raise RuntimeError("cannot cache function: no locator available")
+
+    class FakeNumba:
+        @staticmethod
+        def njit(cache: bool, nogil: bool):  # noqa: ANN205
+            return lambda fn: FakeDispatcher(fn, cache)
+
+    fail_all = False
+    k = kernels._compile(FakeNumba, kernels.tick_feedback, kernels.SIGNATURES["tick"])
+    assert isinstance(k, FakeDispatcher) and k.cache is False  # compiled without the disk cache
+    assert [c for c, _ in calls] == [True, False]
+    fail_all = True
+    assert kernels._compile(FakeNumba, kernels.tick_feedback, kernels.SIGNATURES["tick"]) is None

@@ -119,6 +119,11 @@ def rhs_feedback(tau, y, qd, vd, p, out, flags):  # noqa: ANN001, ANN201
 
 #: The kernels by name: their Python source (compiled on first use by :func:`compiled`).
 KERNELS: dict[str, Callable[..., None]] = {"tick": tick_feedback, "rhs": rhs_feedback}
+#: The argument types the hot paths pass (compiled eagerly; other layouts compile on demand).
+SIGNATURES = {
+    "tick": "void(f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[:, ::1], i8)",
+    "rhs": "void(f8[::1], f8[::1], f8[::1], f8[::1], f8[:, ::1], f8[::1], i8)",
+}
 _COMPILED: dict[str, Callable[..., None] | None] = {}
 
 
@@ -137,8 +142,24 @@ def compiled(name: str = "tick") -> Callable[..., None] | None:
         except ImportError:
             _COMPILED[name] = None
         else:
-            _COMPILED[name] = numba.njit(cache=True, nogil=True)(KERNELS[name])
+            _COMPILED[name] = _compile(numba, KERNELS[name], SIGNATURES[name])
     return _COMPILED[name]
+
+
+def _compile(
+    numba: object, fn: Callable[..., None], signature: str
+) -> Callable[..., None] | None:
+    """Compile ``fn`` for ``signature`` with numba's disk cache; without it if the cache cannot
+    be written (a read-only install, no writable home); None if numba cannot compile at all,
+    so the numpy path is used."""
+    for cache in (True, False):
+        try:
+            kernel = numba.njit(cache=cache, nogil=True)(fn)  # type: ignore[attr-defined]
+            kernel.compile(signature)
+            return kernel
+        except Exception:  # noqa: BLE001 (any failure leaves the numpy path, never a crash)
+            continue
+    return None
 
 
 def saturation_code(sat: object) -> int | None:
