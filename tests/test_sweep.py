@@ -24,7 +24,6 @@ from boundtrack.errors import ConfigError, InputError, UnknownNameError
 from boundtrack.sampled import simulate_sampled
 from boundtrack.sweep import Encoder, load_sweep, member_factory, parse_sweep, run_sweep
 from boundtrack.sweep.evaluate import certificate, context, evaluate_member
-from boundtrack.sweep.loop import simulate_sampled as simulate_plant
 from boundtrack.sweep.perturb import perturbed_robot
 from boundtrack.sweep.store import SweepStore
 
@@ -286,8 +285,8 @@ def test_encoder_quantizes_and_its_noise_is_reproducible(rng):
 def test_plant_loop_equals_simulate_sampled_for_the_nominal_plant(arm2):
     ctrl = bt.make_controller("liu_zhu", arm2, paper.paper_gains(arm2, "liu_zhu"))
     ref = simulate_sampled(ctrl, bt.paper_trajectory(), 1.0, q0=[0.0, 0.0])
-    run = simulate_plant(ctrl, arm2, bt.paper_trajectory(), 1.0, q0=[0.0, 0.0],
-                         encoder=Encoder())
+    run = simulate_sampled(ctrl, bt.paper_trajectory(), 1.0, q0=[0.0, 0.0], plant=arm2,
+                           measure=Encoder())
     for key in ("t", "q", "v", "q_des", "qd_des", "e", "xi", "tau"):
         np.testing.assert_array_equal(getattr(run, key), getattr(ref, key), err_msg=key)
 
@@ -295,10 +294,10 @@ def test_plant_loop_equals_simulate_sampled_for_the_nominal_plant(arm2):
 def test_plant_loop_uses_the_plant_and_scores_the_true_error(arm2):
     ctrl = bt.make_controller("liu_zhu", arm2, paper.paper_gains(arm2, "liu_zhu"))
     traj = bt.paper_trajectory()
-    nominal = simulate_plant(ctrl, arm2, traj, 1.0)
-    heavy = simulate_plant(ctrl, perturbed_robot(arm2, 0.2), traj, 1.0)
+    nominal = simulate_sampled(ctrl, traj, 1.0, plant=arm2)
+    heavy = simulate_sampled(ctrl, traj, 1.0, plant=perturbed_robot(arm2, 0.2))
     assert not np.allclose(heavy.q, nominal.q)
-    coarse = simulate_plant(ctrl, arm2, traj, 1.0, encoder=Encoder(256))
+    coarse = simulate_sampled(ctrl, traj, 1.0, plant=arm2, measure=Encoder(256))
     np.testing.assert_array_equal(coarse.e, coarse.q_des - coarse.q)  # true, not measured, error
     assert not np.allclose(coarse.tau, nominal.tau)
 

@@ -4,7 +4,8 @@ A real controller runs at a fixed period h = 1/rate (1 kHz, say): it reads the j
 t_k = k h, computes a torque and holds it until t_k+1 (zero-order hold). :class:`SampledController`
 is that controller, stateful and independent of the simulator: ``reset()`` then one
 ``compute(t_k, q_k) -> tau_k`` per tick, as a robot's control loop would call it.
-:func:`simulate_sampled` closes the loop on the model, integrating the plant between samples.
+:func:`simulate_sampled` closes the loop on the model, integrating the plant between samples
+(optionally a plant other than the controller's model, read through a measurement of q).
 
 One tick k (the exact arithmetic, in this order; element-wise on nv-vectors, "sat" the
 controller's saturation; a batched reimplementation doing the same operations in the same order
@@ -48,6 +49,7 @@ import pinocchio as pin
 from . import __version__, kernels
 from .controllers import TrackingController
 from .errors import InputError, SimulationError
+from .robot import Robot
 from .run import Run
 from .simulate import _initial
 from .trajectories import Trajectory
@@ -305,6 +307,8 @@ def simulate_sampled(
     v0: object = None,
     filter_init: str | np.ndarray = "zero",
     clip: bool = False,
+    plant: Robot | None = None,
+    measure: Callable[[np.ndarray], np.ndarray] | None = None,
     max_velocity: float = 1e3,
     progress: Callable[[float], None] | None = None,
     metadata: dict[str, object] | None = None,
@@ -317,13 +321,28 @@ def simulate_sampled(
     integrate the plant per period. Divergence (a non-finite state or a joint speed above
     ``max_velocity`` [rad/s]) raises :class:`SimulationError` with the run up to there.
     Returns a :class:`Run` with ``metadata["mode"] == "sampled"``.
+
+    ``plant`` is the robot integrated (default: the controller's own, whose model the
+    feedforward uses); it must have the controller's joints, and may differ in masses,
+    inertias, friction or a payload (a model error the controller does not know of). With a
+    plant, ``metadata["plant_friction"]`` records its F_v. ``measure`` maps the true joint angles
+    [rad] to what the controller reads (an encoder's quantization and noise, e.g.
+    :class:`boundtrack.sweep.Encoder`); it is called once per tick, in order, and is not reset
+    here (describe it in ``metadata``). With a ``measure`` the run's ``e`` is still the true
+    error q_d (-) q, not the measured one the controller acted on.
     """
+    robot = controller.robot
+    if plant is not None and plant.joint_names != robot.joint_names:
+        raise InputError(
+            f"the plant's joints {plant.joint_names} differ from the controller's "
+            f"{robot.joint_names}"
+        )
+    body = robot if plant is None else plant
     if not (np.isfinite(duration) and duration > 0):
         raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
     if int(substeps) != substeps or substeps < 1:
         raise InputError(f"substeps must be a whole number >= 1, got {substeps!r}")
     substeps = int(substeps)
-    robot = controller.robot
     n = robot.nv
     ctrl = SampledController(controller, trajectory, rate, filter_init=filter_init, clip=clip,
                              horizon=duration)
@@ -333,16 +352,21 @@ def simulate_sampled(
     q = _initial(q0, n, "q0", "rad")
     v = _initial(v0, n, "v0", "rad/s")
     q_init, v_init = q.copy(), v.copy()
-    stepper = _rk4_stepper(robot, dt, substeps)
+    stepper = _rk4_stepper(body, dt, substeps)
     cols = {k: np.empty((n_ticks + 1, n)) for k in ("q", "v", "q_des", "qd_des", "e", "xi", "tau")}
     t_out = np.arange(n_ticks + 1) / ctrl.rate
     failure = ""
     k = 0
     for k in range(n_ticks + 1):
-        tau = ctrl.compute(float(t_out[k]), q)
+        if measure is None:
+            tau = ctrl.compute(float(t_out[k]), q)
+            cols["e"][k] = ctrl.e
+        else:  # the controller acts on the reading; the run keeps the true error
+            tau = ctrl.compute(float(t_out[k]), measure(q))
+            cols["e"][k] = body.difference(q, ctrl.q_des)
         cols["q"][k], cols["v"][k], cols["tau"][k] = q, v, tau
         cols["q_des"][k], cols["qd_des"][k] = ctrl.q_des, ctrl.qd_des
-        cols["e"][k], cols["xi"][k] = ctrl.e, ctrl.xi
+        cols["xi"][k] = ctrl.xi
         if k == n_ticks:
             break
         q, v = stepper(q, v, tau)
@@ -379,6 +403,8 @@ def simulate_sampled(
         "integrator": {"method": "RK4", "step": dt, "substeps": substeps},
         "boundtrack_version": __version__,
     }
+    if plant is not None:
+        meta["plant_friction"] = plant.friction.tolist()
     meta.update(metadata or {})
     run = Run(t=t_out[:m], metadata=meta, **{key: val[:m] for key, val in cols.items()})
     if failure:

@@ -24,6 +24,7 @@ certificates already built), so a batch pays for them once per process.
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -35,14 +36,22 @@ from ..errors import ConfigError, SimulationError, TrajectoryError
 from ..metrics import evaluate as evaluate_metrics
 from ..robot import Robot, load_robot
 from ..run import Run
+from ..sampled import simulate_sampled
 from ..trajectories import Trajectory, check_limits
 from .certificate import feedforward_part, member_bound
-from .loop import simulate_sampled, substeps_for
 from .perturb import Encoder, moving_links, perturbed_robot
 from .spec import GAINS, Member, MemberFactory, SweepSpec, make_trajectory_table
 
 #: Perturbed models kept per process (grid sweeps reuse a few; random ones rarely repeat).
 MODEL_CACHE = 64
+
+#: Largest plant integration step [s]: periods longer than this are split into RK4 substeps.
+MAX_SUBSTEP = 1e-3
+
+
+def substeps_for(rate: float, max_substep: float = MAX_SUBSTEP) -> int:
+    """RK4 steps per control period 1/rate [s] so that none is longer than ``max_substep``."""
+    return max(1, math.ceil(1.0 / (rate * max_substep) - 1e-9))
 
 
 @dataclass
@@ -149,17 +158,21 @@ def simulate_member(spec: SweepSpec, m: Member) -> Run:
             clip=setup.clip,
             metadata=meta,
         )
+    # the plant integrated, the believed model in the controller, q read through the encoder;
+    # the run's e is the true error q_d - q
     encoder = Encoder(m.encoder_counts, m.noise, m.noise_seed)
+    meta["encoder"] = None if encoder.exact else {"step": encoder.step, "noise": encoder.noise}
     return simulate_sampled(
         ctrl,
-        plant,
         ctx.trajectory,
         setup.duration,
         rate=m.rate,
+        substeps=substeps_for(m.rate),
         q0=m.q0,
-        encoder=encoder,
         filter_init=setup.filter_init,
         clip=setup.clip,
+        plant=plant,
+        measure=None if encoder.exact else encoder,
         metadata=meta,
     )
 
