@@ -9,7 +9,7 @@ import pytest
 import boundtrack as bt
 from boundtrack.batch import BatchMember, simulate_batch, with_friction
 from boundtrack.robot import robot_from_model
-from boundtrack.sampled import SampledController, _rk4, simulate_sampled
+from boundtrack.sampled import simulate_sampled
 
 KEYS = ("q", "v", "e", "xi", "tau", "q_des", "qd_des")
 
@@ -30,26 +30,6 @@ def assert_same_run(a: bt.Run, b: bt.Run, exact: bool = True) -> None:
             np.testing.assert_array_equal(x, y, err_msg=k)
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-9, err_msg=k)
     assert a.success == b.success and a.message == b.message
-
-
-def alone(controller, plant, traj, duration, *, q0, v0=None, filter_init="zero", clip=False,
-          rate=1000.0, substeps=1):
-    """The member's loop run by itself: SampledController on the believed model, RK4 on the
-    plant (what simulate_sampled does when plant and model are the same robot)."""
-    n = plant.nv
-    sc = SampledController(controller, traj, rate, filter_init=filter_init, clip=clip,
-                           horizon=duration)
-    n_ticks = int(round(duration * rate))
-    q = np.array(q0, dtype=float)
-    v = np.zeros(n) if v0 is None else np.array(v0, dtype=float)
-    rows = {k: [] for k in ("q", "v", "e", "xi", "tau")}
-    for k in range(n_ticks + 1):
-        tau = sc.compute(k / rate, q)
-        for key, val in (("q", q), ("v", v), ("e", sc.e), ("xi", sc.xi), ("tau", tau)):
-            rows[key].append(np.array(val))
-        if k < n_ticks:
-            q, v = _rk4(plant, q, v, tau, 1.0 / rate / substeps, substeps)
-    return {k: np.array(v) for k, v in rows.items()}
 
 
 @pytest.fixture(scope="module")
@@ -128,10 +108,8 @@ def test_perturbed_plants_and_believed_models(arm2, ctrl) -> None:
         plant = m.plant or arm2
         believed = m.model or arm2
         c = bt.make_controller("liu_zhu", believed, ctrl.gains)
-        ref = alone(c, plant, tr, 0.3, q0=m.q0)
         member = batch.run(i)
-        for k, val in ref.items():
-            np.testing.assert_array_equal(getattr(member, k), val, err_msg=f"{i} {k}")
+        assert_same_run(member, simulate_sampled(c, tr, 0.3, q0=m.q0, plant=plant))
         assert member.metadata["plant_friction"] == plant.friction.tolist()
         assert member.metadata["friction"] == believed.friction.tolist()
 
@@ -144,8 +122,7 @@ def test_friction_copies_share_one_batched_call(arm2, ctrl) -> None:
     batch = simulate_batch(ctrl, tr, 0.3, members, num_threads=1)
     assert batch.metadata["batch"]["plant_calls_per_stage"] == 1
     for i, p in enumerate(plants):
-        ref = alone(ctrl, p, tr, 0.3, q0=[0.2, 0.1])
-        np.testing.assert_array_equal(batch.run(i).q, ref["q"])
+        assert_same_run(batch.run(i), simulate_sampled(ctrl, tr, 0.3, q0=[0.2, 0.1], plant=p))
     assert not np.array_equal(batch.q_final[0], batch.q_final[2])
     with pytest.raises(bt.InputError, match="friction"):
         with_friction(arm2, [-1.0, 0.0])
