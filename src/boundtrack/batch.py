@@ -28,7 +28,6 @@ each member a Robot copy with its own ``friction`` but the same ``model`` object
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
@@ -36,13 +35,13 @@ import numpy as np
 import pinocchio as pin
 
 from . import __version__
+from ._checks import check_dof, check_duration, check_rate, check_substeps, initial_vector
 from .controllers import Gains, TrackingController
 from .errors import InputError
 from .filters import LinearFilter
 from .robot import Robot
 from .run import Run
 from .sampled import _INPLACE
-from .simulate import _initial
 from .trajectories import Trajectory
 
 #: Largest recorded history (q, v, e, xi, tau of every member at every tick) [bytes].
@@ -257,20 +256,15 @@ def simulate_batch(
     members = list(members)
     if not members:
         raise InputError("a batch needs at least one member, got an empty list")
-    if not (math.isfinite(duration) and duration > 0):
-        raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
-    if not (math.isfinite(rate) and rate > 0):
-        raise InputError(f"control rate must be a positive number [Hz], got {rate!r}")
-    if int(substeps) != substeps or substeps < 1:
-        raise InputError(f"substeps must be a whole number >= 1, got {substeps!r}")
-    substeps = int(substeps)
+    check_duration(duration)
+    check_rate(rate)
+    substeps = check_substeps(substeps)
     nt = 1 if num_threads is None else int(num_threads)
     if nt < 1:
         raise InputError(f"num_threads must be >= 1, got {num_threads!r}")
     base = controller.robot
     n = base.nv
-    if trajectory.dof != n:
-        raise InputError(f"the trajectory has {trajectory.dof} joints, robot {base.name} has {n}")
+    check_dof(trajectory, base)
     B = len(members)
     rate = float(rate)
     h = 1.0 / rate
@@ -340,8 +334,8 @@ def simulate_batch(
         tq, tv, ta = (np.vstack([x] + [e[j] for e in extra]) for j, x in enumerate((tq, tv, ta)))
     t_out = np.arange(n_hist) / rate
 
-    q = stack([_initial(m.q0, n, "q0", "rad") for m in sorted_members])
-    v = stack([_initial(m.v0, n, "v0", "rad/s") for m in sorted_members])
+    q = stack([initial_vector(m.q0, n, "q0", "rad") for m in sorted_members])
+    v = stack([initial_vector(m.v0, n, "v0", "rad/s") for m in sorted_members])
     q_init, v_init = q.copy(), v.copy()
 
     w = np.zeros((B, 3 * n))  # [r | e | xi] per member, as in SampledController

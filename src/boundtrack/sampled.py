@@ -47,11 +47,11 @@ import numpy as np
 import pinocchio as pin
 
 from . import __version__, kernels
+from ._checks import check_dof, check_duration, check_rate, check_substeps, initial_vector
 from .controllers import TrackingController
 from .errors import InputError, SimulationError
 from .robot import Robot
 from .run import Run
-from .simulate import _initial
 from .trajectories import Trajectory
 
 #: Saturations computed in place, without temporaries: name -> ufunc of sigma * x.
@@ -87,13 +87,9 @@ class SampledController:
         clip: bool = False,
         horizon: float | None = None,
     ) -> None:
-        if not (np.isfinite(rate) and rate > 0):
-            raise InputError(f"control rate must be a positive number [Hz], got {rate!r}")
+        check_rate(rate)
         robot = controller.robot
-        if trajectory.dof != robot.nv:
-            raise InputError(
-                f"the trajectory has {trajectory.dof} joints, robot {robot.name} has {robot.nv}"
-            )
+        check_dof(trajectory, robot)
         self.controller = controller
         self.trajectory = trajectory
         self.robot = robot
@@ -338,19 +334,16 @@ def simulate_sampled(
             f"{robot.joint_names}"
         )
     body = robot if plant is None else plant
-    if not (np.isfinite(duration) and duration > 0):
-        raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
-    if int(substeps) != substeps or substeps < 1:
-        raise InputError(f"substeps must be a whole number >= 1, got {substeps!r}")
-    substeps = int(substeps)
+    check_duration(duration)
+    substeps = check_substeps(substeps)
     n = robot.nv
     ctrl = SampledController(controller, trajectory, rate, filter_init=filter_init, clip=clip,
                              horizon=duration)
     n_ticks = max(1, int(round(duration * ctrl.rate)))
     h = ctrl.period
     dt = h / substeps
-    q = _initial(q0, n, "q0", "rad")
-    v = _initial(v0, n, "v0", "rad/s")
+    q = initial_vector(q0, n, "q0", "rad")
+    v = initial_vector(v0, n, "v0", "rad/s")
     q_init, v_init = q.copy(), v.copy()
     stepper = _rk4_stepper(body, dt, substeps)
     cols = {k: np.empty((n_ticks + 1, n)) for k in ("q", "v", "q_des", "qd_des", "e", "xi", "tau")}

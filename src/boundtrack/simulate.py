@@ -20,6 +20,7 @@ import pinocchio as pin
 from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 
 from . import __version__, kernels
+from ._checks import check_dof, check_duration, check_rate, initial_vector
 from .controllers import TrackingController
 from .errors import InputError, SimulationError, TrajectoryError
 from .run import Run
@@ -36,17 +37,6 @@ class Tolerances:
     atol: float = 1e-11
 
 
-def _initial(value: object, n: int, what: str, unit: str) -> np.ndarray:
-    if value is None:
-        return np.zeros(n)
-    arr = np.array(value, dtype=float).reshape(-1)
-    if arr.size == 1:
-        arr = np.full(n, arr[0])
-    if arr.size != n or not np.all(np.isfinite(arr)):
-        raise InputError(f"{what} must be {n} finite numbers [{unit}], got {value!r}")
-    return arr
-
-
 class ClosedLoop:
     """The right-hand side f(t, y) of the closed loop, plus the signals read from a state."""
 
@@ -54,10 +44,7 @@ class ClosedLoop:
         self, controller: TrackingController, trajectory: Trajectory, clip: bool = False
     ) -> None:
         robot = controller.robot
-        if trajectory.dof != robot.nv:
-            raise InputError(
-                f"the trajectory has {trajectory.dof} joints, robot {robot.name} has {robot.nv}"
-            )
+        check_dof(trajectory, robot)
         self.robot = robot
         self.controller = controller
         self.trajectory = trajectory
@@ -164,16 +151,14 @@ def simulate(
     joint speed above ``max_velocity`` [rad/s] stops the run with :class:`SimulationError`, whose
     ``run`` attribute holds the samples up to the last good step.
     """
-    if not (np.isfinite(duration) and duration > 0):
-        raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
-    if not (np.isfinite(rate) and rate > 0):
-        raise InputError(f"output rate must be a positive number [Hz], got {rate!r}")
+    check_duration(duration)
+    check_rate(rate, "output")
     if method not in METHODS:
         raise InputError(f"integrator {method!r} is unknown; known: {', '.join(METHODS)}")
     loop = ClosedLoop(controller, trajectory, clip)
     robot, n = loop.robot, loop.n
-    theta0 = _initial(q0, n, "q0", "rad")
-    vel0 = _initial(v0, n, "v0", "rad/s")
+    theta0 = initial_vector(q0, n, "q0", "rad")
+    vel0 = initial_vector(v0, n, "v0", "rad/s")
     start = trajectory.evaluate(0.0)
     qd0 = start[0]
     if not all(np.isfinite(x).all() for x in start):
