@@ -41,7 +41,7 @@ from .errors import InputError
 from .filters import LinearFilter
 from .robot import Robot
 from .run import Run
-from .sampled import _INPLACE
+from .sampled import INPLACE_SATURATIONS
 from .trajectories import Trajectory
 
 #: Largest recorded history (q, v, e, xi, tau of every member at every tick) [bytes].
@@ -322,7 +322,7 @@ def simulate_batch(
     lim = stack([r.effort_limit for r in models])
     neg_lim = -lim
     sat = controller.saturation
-    inplace = _INPLACE.get(sat.name)
+    inplace = INPLACE_SATURATIONS.get(sat.name)
 
     # the reference, tabulated exactly as SampledController.tabulate does for this horizon
     n_table = int(np.ceil(duration * rate - 1e-9)) + 1

@@ -55,7 +55,7 @@ from .run import Run
 from .trajectories import Trajectory
 
 #: Saturations computed in place, without temporaries: name -> ufunc of sigma * x.
-_INPLACE = {"atan": np.arctan, "tanh": np.tanh}
+INPLACE_SATURATIONS = {"atan": np.arctan, "tanh": np.tanh}
 
 
 class SampledController:
@@ -159,7 +159,7 @@ class SampledController:
         t2 = np.empty(2 * n)
         t2a, t2b = t2[:n], t2[n:]
         fb = np.empty(n)
-        inplace = _INPLACE.get(self._sat.name)
+        inplace = INPLACE_SATURATIONS.get(self._sat.name)
         satfunc = self._sat.func
         lim, neg_lim = robot.effort_limit, -robot.effort_limit
         clip, friction = self.clip, self._has_friction
