@@ -278,7 +278,8 @@ def _load_robot(spec: dict[str, Any], where: str, base: Path) -> Robot:
     return resolve(target, **kwargs)
 
 
-def _load_trajectory(spec: dict[str, Any], robot: Robot, where: str, base: Path) -> Trajectory:
+def trajectory_from_dict(spec: dict[str, Any], robot: Robot, where: str, base: Path) -> Trajectory:
+    """The trajectory of a ``[trajectory]`` table for ``robot``; a ``csv`` is read from ``base``."""
     kind = spec.get("type")
     if kind is None:
         raise ConfigError(
@@ -345,7 +346,7 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
     if "trajectory" not in data:
         raise ConfigError(f"{where}: a [trajectory] table is needed (type = ...)")
     robot = _load_robot(data["robot"], where, base)
-    trajectory = _load_trajectory(data["trajectory"], robot, where, base)
+    trajectory = trajectory_from_dict(data["trajectory"], robot, where, base)
     if trajectory.dof != robot.nv:
         raise ConfigError(
             f"{where}: the trajectory has {trajectory.dof} joints, robot {robot.name} has "
@@ -422,17 +423,24 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
     )
 
 
-def load_experiment(path: str | os.PathLike[str], *, check: bool = True) -> Experiment:
-    """Read an experiment TOML file (module docstring); errors name the key and the fix."""
+def read_toml(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
+    """The parsed TOML document of a ``kind`` file (experiment, sweep); a missing file, bad TOML
+    or a file that is not UTF-8 text raises ConfigError naming the file."""
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(f"{p}: no such experiment file")
+        raise ConfigError(f"{p}: no such {kind} file")
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        return tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{p}: not a UTF-8 text file ({exc})") from exc
+
+
+def load_experiment(path: str | os.PathLike[str], *, check: bool = True) -> Experiment:
+    """Read an experiment TOML file (module docstring); errors name the key and the fix."""
+    p = Path(path)
+    data = read_toml(p, "experiment")
     return experiment_from_dict(data, where=str(p), base=p.parent, name=p.stem, check=check)
 
 

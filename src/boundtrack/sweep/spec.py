@@ -65,7 +65,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 import zlib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -74,6 +73,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import read_toml, trajectory_from_dict
 from ..controllers import CONTROLLERS, GAIN_UNITS, Gains, get_controller_spec
 from ..errors import ConfigError, GainError, InputError, UnknownNameError
 from ..filters import INITIAL_STATES
@@ -206,9 +206,7 @@ def make_trajectory_table(table: dict[str, object], robot: object, where: str): 
     """The trajectory of a ``[setup] trajectory`` table, read as an experiment file's
     ``[trajectory]`` (:mod:`boundtrack.config`: any family of
     :data:`~boundtrack.trajectories.TRAJECTORIES`, a spline from ``csv`` with ``unit``)."""
-    from ..config import _load_trajectory
-
-    return _load_trajectory(dict(table), robot, f"{where} trajectory", Path("."))  # type: ignore[arg-type]
+    return trajectory_from_dict(dict(table), robot, f"{where} trajectory", Path("."))  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -339,14 +337,7 @@ class SweepSpec:
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and check a sweep file (see the module docstring); errors name the key and the fix."""
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{p}: no such sweep file")
-    try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{p}: not a UTF-8 text file ({exc})") from exc
+    raw = read_toml(p, "sweep")
     return parse_sweep(raw, base_dir=p.parent, path=str(p))
 
 
