@@ -10,33 +10,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_path
+from ._plotting import pyplot, save_figure
 from .paper import FIG2_ERROR_GAINS, LABELS, Study
 from .run import Run
 from .saturation import get_saturation
 
 COLORS = {"liu_zhu": "tab:blue", "msc": "tab:green", "loria_ortega": "tab:red"}
-
-
-def _plt():  # type: ignore[no-untyped-def]
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> Path:  # type: ignore[no-untyped-def]
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=130, bbox_inches="tight")
-    _plt().close(fig)
-    return path
+DPI = 130  # [dots per inch] of the PNG figures
 
 
 def fig1(path: Path) -> Path:
     """Fig. 1: arctan(sigma x) for sigma = 1, 3, 10, and tanh x."""
-    plt = _plt()
+    plt = pyplot()
     x = np.linspace(-3, 3, 1201)
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     atan, tanh = get_saturation("atan"), get_saturation("tanh")
@@ -51,11 +36,11 @@ def fig1(path: Path) -> Path:
     ax.set_title("Fig. 1  Saturation functions: arctan(sigma x) (p = pi/2) and tanh x (p = 1)")
     ax.legend()
     ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path, DPI)
 
 
 def _two_joint_plot(title: str, ylabel: str):  # type: ignore[no-untyped-def]
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(7.2, 6.4), sharex=True)
     fig.suptitle(title)
     for ax, tag in zip(axes, ("(a) 1st joint", "(b) 2nd joint")):
@@ -76,7 +61,7 @@ def fig2(fig2_runs: dict[tuple[float, float], Run], path: Path) -> Path:
             ax.plot(run.t, np.rad2deg(run.e[:, j]), lw=1.1, label=f"diag{{{eg[0]:g}, {eg[1]:g}}}")
     for ax in axes:
         ax.legend(title="K_e = K_xi")
-    return _save(fig, path)
+    return save_figure(fig, path, DPI)
 
 
 def fig3(run: Run, path: Path) -> Path:
@@ -88,7 +73,7 @@ def fig3(run: Run, path: Path) -> Path:
         ax.plot(run.t, np.rad2deg(run.q_des[:, j]), "k--", lw=1.2, label="desired q_d")
         ax.plot(run.t, np.rad2deg(run.q[:, j]), color=COLORS["liu_zhu"], lw=1.1, label="actual q")
         ax.legend()
-    return _save(fig, path)
+    return save_figure(fig, path, DPI)
 
 
 def fig4(runs: dict[str, Run], path: Path) -> Path:
@@ -105,7 +90,7 @@ def fig4(runs: dict[str, Run], path: Path) -> Path:
             )
     for ax in axes:
         ax.legend()
-    return _save(fig, path)
+    return save_figure(fig, path, DPI)
 
 
 def fig5(runs: dict[str, Run], path: Path, effort_limit: np.ndarray) -> Path:
@@ -113,7 +98,7 @@ def fig5(runs: dict[str, Run], path: Path, effort_limit: np.ndarray) -> Path:
 
     The right column zooms into the first 50 ms, where L-O's transient is.
     """
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(
         2, 2, figsize=(10.5, 6.4), sharex="col", gridspec_kw={"width_ratios": [2.2, 1]}
     )
@@ -137,7 +122,7 @@ def fig5(runs: dict[str, Run], path: Path, effort_limit: np.ndarray) -> Path:
         axes[j][1].legend(loc="upper right", fontsize=7)
     axes[1][0].set_xlabel("t [s]")
     axes[1][1].set_xlabel("t [s]")
-    return _save(fig, path)
+    return save_figure(fig, path, DPI)
 
 
 def write_figures(study: Study, out_dir: str | os.PathLike[str]) -> list[Path]:

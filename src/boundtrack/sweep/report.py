@@ -29,29 +29,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._io import atomic_path, write_text_atomic
+from .._io import write_text_atomic
+from .._plotting import pyplot, save_figure
 from .spec import GAINS, PARAMETERS, MemberFactory
 
 if TYPE_CHECKING:  # pragma: no cover
     from .runner import SweepResult
 
 DEG = 180.0 / np.pi
-
-
-def _plt():  # type: ignore[no-untyped-def]
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> Path:  # type: ignore[no-untyped-def]
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight")
-    _plt().close(fig)
-    return path
+DPI = 120  # [dots per inch] of the PNG plots
 
 
 def perturbation_inputs(result: SweepResult, factory: MemberFactory) -> list[tuple[str, str]]:
@@ -361,7 +347,7 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
         return None
     xcol, ycol = axes_xy
     t = result.table
-    plt = _plt()
+    plt = pyplot()
     ctrls = list(dict.fromkeys(t["controller"]))
     xs = np.sort(t[xcol].unique())
     ys = np.sort(t[ycol].unique())
@@ -414,7 +400,7 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
         + "; hatched: not certified by Eq. (16)",
         y=1.02,
     )
-    return _save(fig, path)
+    return save_figure(fig, path, DPI)
 
 
 #: Most settings drawn as separate boxes; beyond, the members are grouped by controller.
@@ -457,7 +443,7 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
     if spec.samples < 2 and not spec.random:
         return []
     t = t[t["ok"]]
-    plt = _plt()
+    plt = pyplot()
     groups, xlabel = _box_groups(result, t)
     width = max(6.0, 0.85 * len(groups) + 2.0)
     fig, ax = plt.subplots(figsize=(width, 4.2))
@@ -467,7 +453,7 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
     ax.set_title(
         f"{spec.name}: RMS of the tracking error over the {spec.samples} draws per setting"
     )
-    files = [_save(fig, out / "dist_rms.png")]
+    files = [save_figure(fig, out / "dist_rms.png", DPI)]
 
     joints = factory.joints
     lim = np.asarray(result.effort_limit, dtype=float)
@@ -490,7 +476,7 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
         )
     axs[0][0].set_title(f"{spec.name}: peak torque per joint over the draws (τ_M dashed)")
     fig.tight_layout()
-    files.append(_save(fig, out / "dist_peak_torque.png"))
+    files.append(save_figure(fig, out / "dist_peak_torque.png", DPI))
     return files
 
 
