@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ._experiment import add_experiment_arguments, load
+
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
@@ -14,8 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "compare it with tau_iM. Exit status 0 when every joint is certified, 1 when any is not. "
         "--design proposes the largest gains that keep the bound with a margin, as TOML.",
     )
-    p.add_argument("config", nargs="?", type=Path, help="experiment file (.toml)")
-    p.add_argument("--robot", help="certify the default experiment of an arm (boundtrack robots)")
+    add_experiment_arguments(p, "certify the default experiment of an arm (boundtrack robots)")
     p.add_argument("--margin", type=float, default=None,
                    help="required fraction of tau_M left free (default: the file's, else 0; "
                    "0.05 with --design)")
@@ -66,7 +67,6 @@ def run(args: argparse.Namespace) -> int:
     from .._io import write_text_atomic
     from ..certify import attained, certify, design_gains, proposition1
     from ..errors import CheckFailed, InputError
-    from .track import load
 
     ex = load(args)
     margin = args.margin

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ._experiment import add_experiment_arguments, load
+
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
@@ -14,8 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "final error, and save the run (.npz, loadable with boundtrack.load_run). With --robot "
         "NAME and no file, a default trajectory and gains derived from the arm's limits are used.",
     )
-    p.add_argument("config", nargs="?", type=Path, help="experiment file (.toml)")
-    p.add_argument("--robot", help="an arm name (boundtrack robots) for the default experiment")
+    add_experiment_arguments(p, "an arm name (boundtrack robots) for the default experiment")
     p.add_argument("--out", type=Path, default=None,
                    help="run file (default: results/track/<experiment>.npz)")
     p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
@@ -28,34 +29,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="replay the run in the browser viewer when done")
     p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
     p.set_defaults(func=run)
-
-
-def load(args: argparse.Namespace):  # noqa: ANN201 - shared with the certify command
-    """The experiment named by ``args.config`` / ``args.robot``, with command-line overrides."""
-    from dataclasses import replace
-
-    from ..config import default_experiment, load_experiment
-    from ..errors import InputError
-
-    if (args.config is None) == (args.robot is None):
-        raise InputError("give an experiment file (CONFIG.toml) or --robot NAME, not both")
-    duration = getattr(args, "duration", None)
-    if duration is not None and not (duration > 0):
-        raise InputError(f"--duration must be a positive number of seconds, got {duration}")
-    if args.config is not None:
-        ex = load_experiment(args.config)
-        if duration is not None:
-            ex = replace(ex, duration=float(duration))
-    else:
-        ex = default_experiment(args.robot, duration=float(duration or 10.0))
-    if getattr(args, "mode", None):
-        ex = replace(ex, mode=args.mode)
-    rate = getattr(args, "rate", None)
-    if rate is not None:
-        if not (rate > 0):
-            raise InputError(f"--rate must be a positive number [Hz], got {rate}")
-        ex = replace(ex, rate=float(rate))
-    return ex
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,0 +1,40 @@
+"""What ``track`` and ``certify`` share: an experiment named by a file or by ``--robot NAME``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_experiment_arguments(p: argparse.ArgumentParser, robot_help: str) -> None:
+    """The positional experiment file and ``--robot NAME`` (give one of the two)."""
+    p.add_argument("config", nargs="?", type=Path, help="experiment file (.toml)")
+    p.add_argument("--robot", help=robot_help)
+
+
+def load(args: argparse.Namespace):  # noqa: ANN201
+    """The experiment named by ``args.config`` / ``args.robot``, with command-line overrides."""
+    from dataclasses import replace
+
+    from ..config import default_experiment, load_experiment
+    from ..errors import InputError
+
+    if (args.config is None) == (args.robot is None):
+        raise InputError("give an experiment file (CONFIG.toml) or --robot NAME, not both")
+    duration = getattr(args, "duration", None)
+    if duration is not None and not (duration > 0):
+        raise InputError(f"--duration must be a positive number of seconds, got {duration}")
+    if args.config is not None:
+        ex = load_experiment(args.config)
+        if duration is not None:
+            ex = replace(ex, duration=float(duration))
+    else:
+        ex = default_experiment(args.robot, duration=float(duration or 10.0))
+    if getattr(args, "mode", None):
+        ex = replace(ex, mode=args.mode)
+    rate = getattr(args, "rate", None)
+    if rate is not None:
+        if not (rate > 0):
+            raise InputError(f"--rate must be a positive number [Hz], got {rate}")
+        ex = replace(ex, rate=float(rate))
+    return ex
