@@ -40,7 +40,7 @@ from .controllers import Gains, TrackingController
 from .errors import InputError
 from .filters import LinearFilter
 from .robot import Robot
-from .run import Run
+from .run import Run, filter_init_metadata
 from .sampled import INPLACE_SATURATIONS
 from .trajectories import Trajectory
 
@@ -493,7 +493,7 @@ def simulate_batch(
             "controller": dict(controller.describe(), gains=gains[j].to_dict()),
             "q0": q_init[j].tolist(),
             "v0": v_init[j].tolist(),
-            "filter_init": fi if isinstance(fi, str) else np.asarray(fi).tolist(),
+            "filter_init": filter_init_metadata(fi),
         })
     out = BatchRun(
         t=t_out,

@@ -7,11 +7,16 @@ import os
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._io import atomic_path
 from .errors import InputError
+
+if TYPE_CHECKING:
+    from .controllers import TrackingController
+    from .trajectories import Trajectory
 
 #: Arrays every saved run holds, with their units.
 RUN_ARRAYS = {
@@ -69,6 +74,26 @@ class Run:
             with open(tmp, "wb") as fh:
                 np.savez_compressed(fh, metadata=np.array(json.dumps(meta)), **arrays)
         return target
+
+
+def setting_metadata(controller: TrackingController, trajectory: Trajectory) -> dict[str, object]:
+    """The metadata a simulated run starts with: the controller's robot (name, source, joints,
+    tau_M [N.m], F_v [N.m.s/rad]), the controller and the trajectory."""
+    robot = controller.robot
+    return {
+        "robot": robot.name,
+        "robot_source": robot.source,
+        "joint_names": robot.joint_names,
+        "effort_limit": robot.effort_limit.tolist(),
+        "friction": robot.friction.tolist(),
+        "controller": controller.describe(),
+        "trajectory": trajectory.describe(),
+    }
+
+
+def filter_init_metadata(filter_init: object) -> object:
+    """r(0) as the run records it: the mode's name, or the vector [rad/s] as a list."""
+    return filter_init if isinstance(filter_init, str) else np.asarray(filter_init).tolist()
 
 
 def load_run(path: str | os.PathLike[str]) -> Run:

@@ -51,7 +51,7 @@ from ._checks import check_dof, check_duration, check_rate, check_substeps, init
 from .controllers import TrackingController
 from .errors import InputError, SimulationError
 from .robot import Robot
-from .run import Run
+from .run import Run, filter_init_metadata, setting_metadata
 from .trajectories import Trajectory
 
 #: Saturations computed in place, without temporaries: name -> ufunc of sigma * x.
@@ -377,18 +377,11 @@ def simulate_sampled(
             progress(float(t_out[k]))
     m = k if failure else n_ticks + 1
     meta: dict[str, object] = {
-        "robot": robot.name,
-        "robot_source": robot.source,
-        "joint_names": robot.joint_names,
-        "effort_limit": robot.effort_limit.tolist(),
-        "friction": robot.friction.tolist(),
-        "controller": controller.describe(),
-        "trajectory": trajectory.describe(),
+        **setting_metadata(controller, trajectory),
         "duration": float(t_out[n_ticks]),
         "q0": q_init.tolist(),
         "v0": v_init.tolist(),
-        "filter_init": filter_init if isinstance(filter_init, str)
-        else np.asarray(filter_init).tolist(),
+        "filter_init": filter_init_metadata(filter_init),
         "clip": bool(clip),
         "mode": "sampled",
         "rate": ctrl.rate,

@@ -23,7 +23,7 @@ from . import __version__, kernels
 from ._checks import check_dof, check_duration, check_rate, initial_vector
 from .controllers import TrackingController
 from .errors import InputError, SimulationError, TrajectoryError
-from .run import Run
+from .run import Run, filter_init_metadata, setting_metadata
 from .trajectories import Trajectory
 
 METHODS = {"LSODA": LSODA, "BDF": BDF, "Radau": Radau, "DOP853": DOP853, "RK45": RK45}
@@ -240,21 +240,12 @@ def _collect(
 ) -> Run:
     n = loop.n
     cols = loop.signals_many(t, y)
-    robot = loop.robot
     meta: dict[str, object] = {
-        "robot": robot.name,
-        "robot_source": robot.source,
-        "joint_names": robot.joint_names,
-        "effort_limit": robot.effort_limit.tolist(),
-        "friction": robot.friction.tolist(),
-        "controller": loop.controller.describe(),
-        "trajectory": loop.trajectory.describe(),
+        **setting_metadata(loop.controller, loop.trajectory),
         "duration": duration,
         "q0": q0.tolist(),
         "v0": v0.tolist(),
-        "filter_init": filter_init
-        if isinstance(filter_init, str)
-        else np.asarray(filter_init).tolist(),
+        "filter_init": filter_init_metadata(filter_init),
         "clip": clip,
         "mode": "continuous",
         "integrator": {"method": method, "rtol": tol.rtol, "atol": tol.atol},
