@@ -94,3 +94,12 @@ def test_fixed_error_gain_instances_reject_other_gains(arm2):
         bt.make_controller("msc", arm2, g)
     with pytest.raises(bt.UnknownNameError, match="liu_zhu"):
         bt.make_controller("pid", arm2, g)
+
+
+def test_torque_many_equals_row_by_row(arm2, paper_gains, rng):
+    """The batched torque used to record runs is the torque applied, row by row."""
+    ctrl = bt.make_controller("liu_zhu", arm2, paper_gains)
+    q, qd, qdd = rng.uniform(-3, 3, (50, 2)), rng.uniform(-3, 3, (50, 2)), rng.normal(0, 9, (50, 2))
+    e, xi = rng.normal(0, 0.5, (50, 2)), rng.normal(0, 5, (50, 2))
+    rows = np.array([ctrl.torque(*a) for a in zip(q, e, xi, qd, qdd)])
+    np.testing.assert_allclose(ctrl.torque_many(q, e, xi, qd, qdd), rows, rtol=1e-13, atol=1e-12)

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import feedforward
+from .dynamics import feedforward, feedforward_many
 from .errors import GainError, UnknownNameError
 from .filters import LinearFilter
 from .robot import Robot
@@ -188,6 +188,16 @@ class TrackingController:
     ) -> np.ndarray:
         """Eq. (14) at configuration ``q`` [N.m]."""
         return feedforward(self.robot, q, qd_dot, qd_ddot) + self.feedback(e, xi)
+
+    def torque_many(
+        self, q: np.ndarray, e: np.ndarray, xi: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`torque` for each row of the arguments (one batched RNEA call) [N.m].
+
+        A subclass that changes :meth:`torque` changes this too, so recorded runs show the
+        torque that was applied.
+        """
+        return feedforward_many(self.robot, q, qd_dot, qd_ddot) + self.feedback(e, xi)
 
     @property
     def feedback_bound(self) -> np.ndarray:

@@ -21,6 +21,15 @@ def feedforward(robot: Robot, q: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.nda
     return pin.rnea(robot.model, robot.data, q, qd_dot, qd_ddot) + robot.friction * qd_dot
 
 
+def feedforward_many(
+    robot: Robot, q: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray
+) -> np.ndarray:
+    """:func:`feedforward` for each row of ``q``, ``qd_dot``, ``qd_ddot``: one batched RNEA call."""
+    pool = pin.ModelPool(robot.model, 1)
+    rnea = pin.rneaInParallel(1, pool, q.T, qd_dot.T, qd_ddot.T).T
+    return rnea + robot.friction * qd_dot
+
+
 def mass_matrix(robot: Robot, q: np.ndarray) -> np.ndarray:
     """M(q) [kg.m^2] by CRBA, symmetric."""
     M = pin.crba(robot.model, robot.data, q)

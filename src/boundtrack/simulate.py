@@ -95,11 +95,7 @@ class ClosedLoop:
             q = theta
         else:
             q = np.array([robot.configuration(th) for th in theta]).reshape(len(t), -1)
-        # every sample's feedforward (Eq. (14)) in one batched RNEA call
-        pool = pin.ModelPool(self._model, 1)
-        rnea = pin.rneaInParallel(1, pool, q.T, qd_dot.T, qd_ddot.T).T
-        ff = rnea + self._friction * qd_dot
-        tau = ff + ctrl.feedback(e, xi)
+        tau = ctrl.torque_many(q, e, xi, qd_dot, qd_ddot)
         if self.clip:
             tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
         return qd, qd_dot, e, xi, tau
