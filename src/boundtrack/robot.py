@@ -103,7 +103,9 @@ class Robot:
 
     def __post_init__(self) -> None:
         self.data = self.model.createData()
-        self._idx_q = np.array([self.model.joints[j].idx_q for j in self._joint_ids()])
+        # where each joint's coordinates start in q; continuous joints hold (cos, sin) there
+        idx_q = np.array([self.model.joints[j].idx_q for j in self._joint_ids()], dtype=int)
+        self._iq_cont, self._iq_other = idx_q[self.continuous], idx_q[~self.continuous]
         self._identity_chart = self.model.nq == self.model.nv and not self.continuous.any()
 
     def _joint_ids(self) -> list[int]:
@@ -122,13 +124,11 @@ class Robot:
         """Pinocchio configuration q (nq) of the joint angles ``theta`` (nv) [rad or m]."""
         if self._identity_chart:
             return np.asarray(theta, dtype=float)
+        theta = np.asarray(theta, dtype=float)
         q = np.empty(self.model.nq)
-        for i, jid in enumerate(self._joint_ids()):
-            iq = self.model.joints[jid].idx_q
-            if self.continuous[i]:
-                q[iq], q[iq + 1] = np.cos(theta[i]), np.sin(theta[i])
-            else:
-                q[iq] = theta[i]
+        q[self._iq_other] = theta[~self.continuous]
+        q[self._iq_cont] = np.cos(theta[self.continuous])
+        q[self._iq_cont + 1] = np.sin(theta[self.continuous])
         return q
 
     def angles(self, q: np.ndarray) -> np.ndarray:
@@ -136,9 +136,8 @@ class Robot:
         if self._identity_chart:
             return np.asarray(q, dtype=float)
         theta = np.empty(self.nv)
-        for i, jid in enumerate(self._joint_ids()):
-            iq = self.model.joints[jid].idx_q
-            theta[i] = np.arctan2(q[iq + 1], q[iq]) if self.continuous[i] else q[iq]
+        theta[~self.continuous] = q[self._iq_other]
+        theta[self.continuous] = np.arctan2(q[self._iq_cont + 1], q[self._iq_cont])
         return theta
 
     def difference(self, theta: np.ndarray, theta_d: np.ndarray) -> np.ndarray:
