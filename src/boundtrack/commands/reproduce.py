@@ -53,14 +53,16 @@ def run(args: argparse.Namespace) -> int:
         mininterval=0.25,
         bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} simulated s [{elapsed}<{remaining}]",
     )
-    state: dict[str, object] = {"label": None, "done": 0.0, "t": 0.0}
+    state: dict[str, object] = {"label": None, "offset": -duration}
 
     def progress(label: str, t: float) -> None:
-        if label != state["label"]:
-            state["label"], state["t"] = label, 0.0
+        if label != state["label"]:  # the next run starts
+            state["label"] = label
+            state["offset"] = float(state["offset"]) + duration  # type: ignore[arg-type]
             bar.set_description(label, refresh=False)
-        bar.update(t - float(state["t"]))  # type: ignore[arg-type]
-        state["t"] = t
+        # absolute position, clamped: summed increments could pass the total by rounding
+        bar.n = min(bar.total, float(state["offset"]) + t)  # type: ignore[arg-type]
+        bar.update(0)
 
     try:
         study = paper.run_study(duration=duration, progress=progress)
