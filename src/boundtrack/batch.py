@@ -180,15 +180,12 @@ class _Chart:
     """Joint angles (B, n) -> Pinocchio configurations (B, nq), and errors q_d (-) q, batched."""
 
     def __init__(self, robot: Robot) -> None:
-        model = robot.model
-        self.identity = model.nq == robot.nv and not robot.has_continuous
-        self.nq = model.nq
-        idx = [model.joints[model.getJointId(j)].idx_q for j in robot.joint_names]
-        cont = robot.continuous
-        self.plain = np.flatnonzero(~cont)
-        self.cont = np.flatnonzero(cont)
-        self.iq_plain = np.array([idx[i] for i in self.plain], dtype=int)
-        self.iq_cos = np.array([idx[i] for i in self.cont], dtype=int)
+        # the chart Robot.configuration uses, built once in Robot.__post_init__
+        self.identity = robot._identity_chart
+        self.nq = robot.model.nq
+        self.plain = np.flatnonzero(~robot.continuous)
+        self.cont = np.flatnonzero(robot.continuous)
+        self.iq_plain, self.iq_cos = robot._iq_other, robot._iq_cont
 
     def configuration(self, theta: np.ndarray) -> np.ndarray:
         if self.identity:
