@@ -308,7 +308,8 @@ def trajectory_from_dict(spec: dict[str, Any], robot: Robot, where: str, base: P
     return make_trajectory(kind, **params)
 
 
-def _vector(value: Any, robot: Robot, key: str, where: str) -> np.ndarray:
+def _vector(value: Any, robot: Robot, key: str, where: str, unit: str = "rad") -> np.ndarray:
+    """One value per joint [``unit``]: a number (all joints), a list or a { joint = value }."""
     if isinstance(value, dict):
         missing = [j for j in robot.joint_names if j not in value]
         unknown = sorted(set(value) - set(robot.joint_names))
@@ -321,12 +322,12 @@ def _vector(value: Any, robot: Robot, key: str, where: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
-        raise ConfigError(f"{where}: {key} must be numbers [rad], got {value!r}") from None
+        raise ConfigError(f"{where}: {key} must be numbers [{unit}], got {value!r}") from None
     if arr.size == 1:
         arr = np.full(robot.nv, arr[0])
     if arr.size != robot.nv or not np.all(np.isfinite(arr)):
         raise ConfigError(
-            f"{where}: {key} must be {robot.nv} finite numbers (joints "
+            f"{where}: {key} must be {robot.nv} finite numbers [{unit}] (joints "
             f"{', '.join(robot.joint_names)}), got {value!r}"
         )
     return arr
@@ -388,10 +389,10 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
                 f"[{robot.lower[i]:.4g}, {robot.upper[i]:.4g}] rad"
                 + (" (angles here are radians, not degrees)" if abs(q0[i]) > 2 * np.pi else "")
             )
-    v0 = _vector(init["v0"], robot, "[initial] v0", where) if "v0" in init else None
+    v0 = _vector(init["v0"], robot, "[initial] v0", where, "rad/s") if "v0" in init else None
     filt = init.get("filter", "zero")
     if not isinstance(filt, str):
-        filt = _vector(filt, robot, "[initial] filter", where)
+        filt = _vector(filt, robot, "[initial] filter", where, "rad/s")
     elif filt not in ("zero", "steady"):
         raise ConfigError(f"{where}: [initial] filter {filt!r} is unknown; valid: zero, steady "
                           "or a list r(0) [rad/s]")
