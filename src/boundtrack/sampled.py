@@ -171,6 +171,7 @@ class SampledController:
         tq, tv, ta, tf = table if table is not None else ([], [], [], [])
         evaluate, fv = self.trajectory.evaluate, self._fv
         rnea, subtract, multiply, add = pin.rnea, np.subtract, np.multiply, np.add
+        # np.dtype(np.float64) is the native float64 dtype singleton: compared with ``is``
         ndarray, asarray, f64 = np.ndarray, np.asarray, np.dtype(np.float64)
 
         def compute(t: float, q: np.ndarray) -> np.ndarray:
@@ -222,7 +223,6 @@ class SampledController:
         kernel = kernels.compiled("tick")
         p = kernels.parameters(u, g.ke, g.kxi, g.kp, g.kd, self._a, self._b, lim)
         fl = kernels.flags(code, friction, clip)
-        ndarray, f64 = np.ndarray, np.dtype(np.float64)  # the native float64 dtype singleton
 
         def compute_compiled(t: float, q: np.ndarray) -> np.ndarray:
             if not ctrl._started or type(q) is not ndarray or q.dtype is not f64:
@@ -241,12 +241,6 @@ class SampledController:
 
         compute_compiled.__doc__ = compute.__doc__
         return compute_compiled
-
-
-def _rk4(robot, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,
-         substeps: int) -> tuple[np.ndarray, np.ndarray]:
-    """``substeps`` RK4 steps of dt [s] of Eq. (1) with tau held (see the module docstring)."""
-    return _rk4_stepper(robot, dt, substeps)(q, v, tau)
 
 
 def _rk4_stepper(robot, dt: float, substeps: int):  # noqa: ANN202
