@@ -39,7 +39,7 @@ from ._checks import check_dof, check_duration, check_rate, check_substeps, init
 from .controllers import Gains, TrackingController
 from .errors import InputError
 from .filters import LinearFilter
-from .robot import Robot
+from .robot import Robot, _as_joint_vector
 from .run import Run, filter_init_metadata
 from .sampled import INPLACE_SATURATIONS
 from .trajectories import Trajectory
@@ -71,15 +71,14 @@ class BatchMember:
 
 def with_friction(robot: Robot, friction: object) -> Robot:
     """A copy of ``robot`` with viscous friction F_v = ``friction`` [N.m.s/rad] that shares its
-    Pinocchio model (so batch members differing only in friction share one batched call)."""
-    fv = np.array(friction, dtype=float).reshape(-1)
-    if fv.size == 1:
-        fv = np.full(robot.nv, fv[0])
-    if fv.size != robot.nv or not np.all(np.isfinite(fv)) or np.any(fv < 0):
-        raise InputError(
-            f"friction must be {robot.nv} finite values >= 0 [N.m.s/rad] (joints "
-            f"{', '.join(robot.joint_names)}), got {friction!r}"
-        )
+    Pinocchio model (so batch members differing only in friction share one batched call).
+
+    ``friction`` is one value for all joints, one per joint, or ``{joint: value}``, as
+    :func:`~boundtrack.robot.load_urdf` takes it (checked the same way, naming the joint).
+    """
+    fv = _as_joint_vector(
+        friction, robot.joint_names, "viscous friction F_v", "N.m.s/rad", positive=False
+    )
     copy = replace(robot, friction=fv)
     copy.data = robot.data
     return copy
