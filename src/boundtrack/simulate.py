@@ -55,7 +55,7 @@ class ClosedLoop:
         self._model, self._data, self._friction = robot.model, robot.data, robot.friction
         self._lim = robot.effort_limit
         self._neg_lim = -robot.effort_limit
-        self._identity_chart = not robot.has_continuous and robot.model.nq == robot.nv
+        self._identity_chart = robot._identity_chart  # q is theta: no configuration map
         # the optional compiled arithmetic of __call__ (boundtrack.kernels), for Eq. (14) itself
         self._kernel = None
         code = kernels.saturation_code(controller.saturation)
@@ -86,15 +86,12 @@ class ClosedLoop:
         n, robot, ctrl = self.n, self.robot, self.controller
         theta, rho = y[:, :n], y[:, 2 * n :]
         qd, qd_dot, qd_ddot = self.trajectory.evaluate_many(t)
-        if robot.has_continuous:
-            e = np.array([robot.difference(a, b) for a, b in zip(theta, qd)]).reshape(theta.shape)
-        else:
-            e = qd - theta
-        xi = self.u * (e - rho)
         if self._identity_chart:
-            q = theta
+            e, q = qd - theta, theta
         else:
+            e = np.array([robot.difference(a, b) for a, b in zip(theta, qd)]).reshape(theta.shape)
             q = np.array([robot.configuration(th) for th in theta]).reshape(len(t), -1)
+        xi = self.u * (e - rho)
         tau = ctrl.torque_many(q, e, xi, qd_dot, qd_ddot)
         if self.clip:
             tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
