@@ -59,6 +59,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from ._checks import check_dof
 from .controllers import Gains, TrackingController
 from .errors import CheckFailed, InputError
 from .robot import Robot
@@ -458,10 +459,7 @@ def feedforward_bound(
 ) -> tuple[np.ndarray, ModelBounds, TrajectoryBounds]:
     """Per joint, a guaranteed bound of |M_i q̈d + C_i(q, q̇d) q̇d + G_i + f_vi q̇di| over all q and
     t in [0, duration] [N.m] (step 3 of the module docstring, without the feedback term)."""
-    if trajectory.dof != robot.nv:
-        raise InputError(
-            f"the trajectory has {trajectory.dof} joints, robot {robot.name} has {robot.nv}"
-        )
+    check_dof(trajectory, robot)
     mb = mb or model_bounds(robot)
     tb = tb or trajectory.bounds(duration, spacing)
     t = time_grid(duration, spacing)
