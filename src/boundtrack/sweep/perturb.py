@@ -5,8 +5,9 @@
   scaled the same way per joint, and which may carry a payload at the tool: a point mass (or a
   solid sphere of ``payload_radius``) added to the inertia of the tool frame's parent joint at the
   frame's placement. Effort limits stay the nominal ones.
-- :func:`member_models`: the (plant, believed) pair of a member: by default the plant carries the
-  errors and the payload and the controller believes the nominal model; with
+- :meth:`boundtrack.sweep.evaluate.Context.models`: the (plant, believed) pair of a member: by
+  default the plant carries the errors and the payload and the controller believes the nominal
+  model; with
   ``[setup] model_error = "controller"`` the controller believes the perturbed masses, inertias and
   friction while the plant is nominal (the payload is always the plant's, unknown to the
   controller).
@@ -75,12 +76,9 @@ def perturbed_robot(
     ``mass_error``, ``inertia_error`` are relative (0.2 = +20 %), per moving link or one for all;
     ``friction_error`` per joint; ``payload`` [kg] at the tool frame, ``payload_radius`` [m].
     """
-    n_links = nominal.model.njoints - 1
-    fm = 1.0 + np.broadcast_to(np.asarray(mass_error, dtype=float), (n_links,))
-    fi = 1.0 + np.broadcast_to(np.asarray(inertia_error, dtype=float), (n_links,))
-    ff = 1.0 + np.broadcast_to(np.asarray(friction_error, dtype=float), (nominal.nv,))
-    if np.any(fm <= 0) or np.any(fi <= 0) or np.any(ff <= 0):
-        raise ConfigError("a relative mass, inertia or friction error must be > -1 (-100 %)")
+    fm = _factors(nominal, mass_error, "mass_error", per_link=True)
+    fi = _factors(nominal, inertia_error, "inertia_error", per_link=True)
+    ff = _factors(nominal, friction_error, "friction_error", per_link=False)
     model = pin.Model(nominal.model)
     for jid in range(1, model.njoints):
         inertia = model.inertias[jid]
@@ -106,6 +104,28 @@ def perturbed_robot(
         package_dirs=nominal.package_dirs,
         locked_joints=nominal.locked_joints,
     )
+
+
+def _factors(nominal: Robot, error: object, what: str, per_link: bool) -> np.ndarray:
+    """1 + ``error`` per moving link (or per joint), each relative error checked > -1."""
+    n = nominal.model.njoints - 1 if per_link else nominal.nv
+    try:
+        err = np.broadcast_to(np.asarray(error, dtype=float), (n,))
+    except ValueError:
+        names = moving_links(nominal) if per_link else nominal.joint_names
+        raise ConfigError(
+            f"{what}: expected one relative error or {n} (one per "
+            f"{'moving link' if per_link else 'joint'}: {', '.join(names)}), got {error!r}"
+        ) from None
+    bad = np.flatnonzero(~((err > -1.0) & np.isfinite(err)))
+    if bad.size:
+        names = moving_links(nominal) if per_link else nominal.joint_names
+        i = int(bad[0])
+        raise ConfigError(
+            f"{what} of {names[i]} is {err[i]:g}; a relative error must be a finite number "
+            "> -1 (-100 %)"
+        )
+    return 1.0 + err
 
 
 class Encoder:
