@@ -61,6 +61,7 @@ import pinocchio as pin
 
 from ._checks import check_dof
 from .controllers import Gains, TrackingController
+from .dynamics import coriolis_matrix, gravity, mass_matrix
 from .errors import CheckFailed, InputError
 from .robot import Robot
 from .saturation import Saturation
@@ -333,15 +334,13 @@ def attained(robot: Robot, samples: int = 200, seed: int = 0, polish: int = 1) -
     rng = np.random.default_rng(seed)
     lo, hi = _box(robot)
     n = robot.nv
-    model, data = robot.model, robot.data
     cfg = robot.configuration
-    pool = pin.ModelPool(model, 1)
+    pool = pin.ModelPool(robot.model, 1)
 
     def quantities(theta: np.ndarray) -> np.ndarray:
         q = cfg(theta)
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        G = pin.computeGeneralizedGravity(model, data, q)
+        M = mass_matrix(robot, q)
+        G = gravity(robot, q)
         Gam = christoffel(robot, q, pool)
         kc = np.max(np.abs(np.linalg.eigvalsh(Gam)), axis=1)  # all n symmetric Gamma_i at once
         return np.concatenate((np.linalg.norm(M, axis=1), np.abs(G), kc))
@@ -360,7 +359,7 @@ def attained(robot: Robot, samples: int = 200, seed: int = 0, polish: int = 1) -
     for th in thetas[: max(20, samples // 5)]:
         q = cfg(th)
         for x in np.vstack((np.eye(n), rng.normal(size=(n, n)))):
-            C = pin.computeCoriolisMatrix(model, data, q, x)
+            C = coriolis_matrix(robot, q, x)
             kc = max(kc, float(np.linalg.norm(C, 2) / np.linalg.norm(x)))
     return Attained(m_row=best[:n], G=best[n : 2 * n], k_c_row=best[2 * n :], k_c=kc,
                     samples=samples)

@@ -57,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from .controllers import CONTROLLERS, Gains, TrackingController, make_controller
+from .dynamics import mass_matrix
 from .errors import ConfigError, InputError
 from .robot import Robot
 from .run import Run
@@ -482,8 +483,6 @@ def default_gains(robot: Robot, trajectory: Trajectory, duration: float,
     f_vi, at least 0.02 k_p), with k_p <= 30^2 M_ii + 30 f_vi and k_d <= (1000 M_ii + f_vi) / 2 so
     that 1 kHz sampled control stays well damped; K_e = K_xi = 1 and U = 20 sqrt(k_p / M_ii)
     clipped to [50, 300] 1/s."""
-    import pinocchio as pin
-
     from .certify import feedforward_bound
 
     ff, _, _ = feedforward_bound(robot, trajectory, duration)
@@ -496,8 +495,7 @@ def default_gains(robot: Robot, trajectory: Trajectory, duration: float,
             + ", ".join(bad)
         )
     S = DEFAULT_FEEDBACK_SHARE * room / saturation_p  # k_p + k_d [N.m]
-    M = pin.crba(robot.model, robot.data, robot.configuration(robot.default_posture()))
-    m = np.diag(np.triu(M) + np.triu(M, 1).T).copy()
+    m = np.diag(mass_matrix(robot, robot.configuration(robot.default_posture()))).copy()
     fv, z, w_max = robot.friction, DEFAULT_DAMPING, DEFAULT_MAX_OMEGA
 
     def kd_of(kp: np.ndarray) -> np.ndarray:
@@ -546,10 +544,7 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0) -> Ex
     q0 = np.clip(qd0 + step, robot.lower, robot.upper)
     # RK4 on the plant is stable when each joint's friction pole f_vi / M_ii stays well inside
     # its stability region: at most 0.5 per step
-    import pinocchio as pin
-
-    M = pin.crba(robot.model, robot.data, robot.configuration(c))
-    pole = float(np.max(robot.friction / np.diag(np.triu(M) + np.triu(M, 1).T)))
+    pole = float(np.max(robot.friction / np.diag(mass_matrix(robot, robot.configuration(c)))))
     substeps = max(1, int(math.ceil(pole * 1e-3 / 0.5)))
     spec = {"name": robot.name} if isinstance(name_or_robot, str) else {"path": robot.source}
     if robot.locked_joints:
