@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from boundtrack._io import write_text_atomic
+
 AXES = ("0 0 1", "0 1 0", "1 0 0")
 
 
@@ -56,6 +58,4 @@ def chain_urdf(n: int, *, total_length: float = 1.2, total_mass: float = 12.0) -
 
 def write_chain(folder: Path, n: int) -> Path:
     """Write ``chain_<n>.urdf`` into ``folder``; return its path."""
-    path = Path(folder) / f"chain_{n}.urdf"
-    path.write_text(chain_urdf(n))
-    return path
+    return write_text_atomic(Path(folder) / f"chain_{n}.urdf", chain_urdf(n))
