@@ -37,8 +37,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def _print_certificate(cert, ex) -> None:  # noqa: ANN001
-    import numpy as np
-
     tb = cert.trajectory_bounds
     print(f"{cert.robot}: {len(cert.joints)} joints, saturation {cert.saturation} "
           f"(p = {cert.p:.4g}), {ex.duration:g} s, margin {100 * cert.margin:g} %")
@@ -57,12 +55,13 @@ def _print_certificate(cert, ex) -> None:  # noqa: ANN001
             print(f"  {j}: ||M_i|| {a.m_row[i]:.4g} of bound {mb.m_row[i]:.4g}; |G_i| "
                   f"{a.G[i]:.4g} of {mb.G[i]:.4g}; ||Gamma_i|| {a.k_c_row[i]:.4g} of "
                   f"{mb.k_c[i]:.4g}")
-    del np
 
 
 def run(args: argparse.Namespace) -> int:
     import json
     from dataclasses import replace
+
+    import numpy as np
 
     from .._io import write_text_atomic
     from ..certify import attained, certify, design_gains, proposition1
@@ -80,8 +79,6 @@ def run(args: argparse.Namespace) -> int:
     at = cert.attained or attained(ex.robot, samples=60, polish=0)
     q0, v0 = ex.initial_state()
     qd0, vd0, _ = ex.trajectory.evaluate(0.0)
-    import numpy as np
-
     eta = float(np.linalg.norm(np.concatenate((ex.robot.difference(q0, qd0), vd0 - v0))))
     prop = proposition1(ctrl, cert.trajectory_bounds.qd_norm, max(eta, 1e-6), at.k_c)
     print(prop.describe())
