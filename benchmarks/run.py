@@ -5,10 +5,12 @@
     python benchmarks/run.py --only tick,batch --out /tmp/results.json
 
 Sections (issue 5): ``tick`` (a), ``throughput`` (b), ``reproduce`` (c), ``chains`` (d),
-``batch`` (e), ``certify`` (f). Every speed figure that has a target is a ratio of two workloads
-timed in alternation in this process (median of repeats), because the machine is shared and
-absolute times drift; absolute times are recorded beside them. Nothing here is a test: the
-targets are reported as met or missed, never asserted.
+``batch`` (e), ``certify`` (f). Every comparison (tick / rnea, simulation / bare loop, batch /
+one by one) is a ratio of two workloads timed in alternation in this process (median of repeats),
+because the machine is shared and absolute times drift; absolute times are recorded beside them.
+The issue's absolute targets (wall seconds of reproduce, of the UR5 run and of certify; batched
+member-steps per second) are reported as measured, with the load average at the start and the end
+of the run. Nothing here is a test: the targets are reported as met or missed, never asserted.
 """
 
 from __future__ import annotations
@@ -362,8 +364,9 @@ def bench_tick(cfg: dict[str, object]) -> dict[str, object]:
 # (e) batched simulation against the same members one by one
 
 
-def _batch_members(robot: bt.Robot, base: bt.Gains, B: int, seed: int = 1) -> list:
-    """B gain sets (K_p, K_d scaled by 0.5-1.5 per joint) and initial errors (+-0.1 rad)."""
+def _batch_members(robot: bt.Robot, base: bt.Gains, B: int, q0: np.ndarray,
+                   seed: int = 1) -> list:
+    """B gain sets (K_p, K_d scaled by 0.5-1.5 per joint) and initial states q0 + (+-0.1 rad)."""
     from boundtrack.batch import BatchMember
 
     rng = np.random.default_rng(seed)
@@ -372,7 +375,7 @@ def _batch_members(robot: bt.Robot, base: bt.Gains, B: int, seed: int = 1) -> li
         g = bt.Gains.for_robot(robot, kp=base.kp * rng.uniform(0.5, 1.5, robot.nv),
                                kd=base.kd * rng.uniform(0.5, 1.5, robot.nv), ke=base.ke,
                                kxi=base.kxi, u=base.u)
-        out.append(BatchMember(gains=g, q0=rng.uniform(-0.1, 0.1, robot.nv)))
+        out.append(BatchMember(gains=g, q0=q0 + rng.uniform(-0.1, 0.1, robot.nv)))
     return out
 
 
@@ -387,9 +390,7 @@ def bench_batch(cfg: dict[str, object]) -> dict[str, object]:
     targets = []
     for name in ("direct_drive_2dof", "ur5"):
         robot, ctrl, traj, q0, _ = experiment(name)
-        members = _batch_members(robot, ctrl.gains, B)
-        for m in members:
-            object.__setattr__(m, "q0", q0 + m.q0)
+        members = _batch_members(robot, ctrl.gains, B, q0)
         steps = {}
 
         def batch(nt: int, members=members, ctrl=ctrl, traj=traj, steps=steps) -> None:
