@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import boundtrack as bt
-from boundtrack import viewer
+from boundtrack import metrics, paper, viewer
 
 
 def main() -> None:
@@ -33,17 +33,10 @@ def main() -> None:
     args = parser.parse_args()
 
     robot = bt.load_robot("direct_drive_2dof")
-    gains = bt.Gains.for_robot(
-        robot,
-        kp=[4.5, 4.0],  # [N.m]
-        kd=[1.5, 0.5],  # [N.m]
-        ke=[3.0, 2.0],
-        kxi=[3.0, 2.0],
-        u=500.0,  # [1/s]
-    )
-    controller = bt.make_controller("liu_zhu", robot, gains)
-    run = bt.simulate(controller, bt.paper_trajectory(), 10.0)  # q(0) = 0: e(0) = (5, 10) deg
-    peak = np.abs(run.tau).max(axis=0)
+    # the paper's setting: K_p = (4.5, 4) N.m, K_d = (1.5, 0.5) N.m, K_e = K_xi = (3, 2),
+    # U = 500 1/s, T = 10 s, q(0) = 0 so e(0) = (5, 10) deg
+    run = paper.run_paper("liu_zhu", robot=robot)
+    peak = metrics.peak_torque(run)  # [N.m]
     print(f"peak |tau| = {peak.round(2).tolist()} N.m (limits {robot.effort_limit.tolist()} N.m)")
 
     saved = run.save(args.out / "liu_zhu.npz")
