@@ -13,11 +13,13 @@ def add_experiment_arguments(p: argparse.ArgumentParser, robot_help: str) -> Non
 
 
 def load(args: argparse.Namespace):  # noqa: ANN201
-    """The experiment named by ``args.config`` / ``args.robot``, with command-line overrides."""
+    """The experiment named by ``args.config`` / ``args.robot``, with command-line overrides;
+    its trajectory is checked against the robot's limits over the duration that will run."""
     from dataclasses import replace
 
     from ..config import default_experiment, load_experiment
     from ..errors import InputError
+    from ..trajectories import check_limits
 
     if (args.config is None) == (args.robot is None):
         raise InputError("give an experiment file (CONFIG.toml) or --robot NAME, not both")
@@ -25,11 +27,13 @@ def load(args: argparse.Namespace):  # noqa: ANN201
     if duration is not None and not (duration > 0):
         raise InputError(f"--duration must be a positive number of seconds, got {duration}")
     if args.config is not None:
-        ex = load_experiment(args.config)
+        # checked at the file's duration unless --duration replaces it
+        ex = load_experiment(args.config, check=duration is None)
         if duration is not None:
             ex = replace(ex, duration=float(duration))
+            check_limits(ex.robot, ex.trajectory, ex.duration)
     else:
-        ex = default_experiment(args.robot, duration=float(duration or 10.0))
+        ex = default_experiment(args.robot, duration=float(duration or 10.0))  # checks the limits
     if getattr(args, "mode", None):
         ex = replace(ex, mode=args.mode)
     rate = getattr(args, "rate", None)

@@ -38,10 +38,8 @@ def run(args: argparse.Namespace) -> int:
     from .. import metrics
     from .._io import write_text_atomic
     from ..errors import SimulationError
-    from ..trajectories import check_limits
 
-    ex = load(args)
-    check_limits(ex.robot, ex.trajectory, ex.duration)
+    ex = load(args)  # the trajectory is checked against the limits there
     robot, g = ex.robot, ex.gains
     print(f"{robot.name}: {robot.nv} DOF, {ex.controller_name} controller, {ex.mode} "
           + (f"at {ex.rate:g} Hz" if ex.mode == "sampled" else "time (LSODA)")
