@@ -21,6 +21,7 @@ naming the joint and the time.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from abc import ABC, abstractmethod
@@ -482,42 +483,42 @@ def spline_from_csv(
     rows: list[list[float]] = []
     lines: list[int] = []
     try:
-        p.read_text(encoding="utf-8")
+        text = p.read_bytes().decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(
             f"{p}: not UTF-8 text (byte {exc.start}); save the CSV file as UTF-8 text"
         ) from None
-    with open(p, newline="", encoding="utf-8") as fh:
-        for lineno, row in enumerate(csv.reader(fh), start=1):
-            if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
-                continue
-            cells = [c.strip() for c in row]
-            if header is None:
-                header = cells
-                if header[0].lower() not in _TIME_HEADERS:
-                    raise ConfigError(
-                        f"{p}: line {lineno}: the first column must be the time 't' [s], "
-                        f"got {header[0]!r}"
-                    )
-                continue
-            if len(cells) != len(header):
+    # newline="": the csv module sees the line ends as written (as open(..., newline="") gives)
+    for lineno, row in enumerate(csv.reader(io.StringIO(text, newline="")), start=1):
+        if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
+            continue
+        cells = [c.strip() for c in row]
+        if header is None:
+            header = cells
+            if header[0].lower() not in _TIME_HEADERS:
                 raise ConfigError(
-                    f"{p}: line {lineno}: {len(cells)} values but the header has {len(header)} "
-                    "columns"
+                    f"{p}: line {lineno}: the first column must be the time 't' [s], "
+                    f"got {header[0]!r}"
                 )
-            vals = []
-            for col, c in zip(header, cells):
-                try:
-                    x = float(c)
-                except ValueError:
-                    raise ConfigError(
-                        f"{p}: line {lineno}, column {col!r}: {c!r} is not a number"
-                    ) from None
-                if not math.isfinite(x):
-                    raise ConfigError(f"{p}: line {lineno}, column {col!r}: {c!r} is not finite")
-                vals.append(x)
-            rows.append(vals)
-            lines.append(lineno)
+            continue
+        if len(cells) != len(header):
+            raise ConfigError(
+                f"{p}: line {lineno}: {len(cells)} values but the header has {len(header)} "
+                "columns"
+            )
+        vals = []
+        for col, c in zip(header, cells):
+            try:
+                x = float(c)
+            except ValueError:
+                raise ConfigError(
+                    f"{p}: line {lineno}, column {col!r}: {c!r} is not a number"
+                ) from None
+            if not math.isfinite(x):
+                raise ConfigError(f"{p}: line {lineno}, column {col!r}: {c!r} is not finite")
+            vals.append(x)
+        rows.append(vals)
+        lines.append(lineno)
     if header is None or not rows:
         raise ConfigError(f"{p}: no header and data rows; expected 't,<joint>,...' then numbers")
     data = np.array(rows)
