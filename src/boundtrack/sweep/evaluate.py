@@ -208,8 +208,15 @@ def member_inputs(ctx: Context, m: Member) -> dict[str, object]:
     return row
 
 
-def score(ctx: Context, m: Member, run: Run | None, message: str = "") -> dict[str, object]:
-    """The scores of member ``m`` from its run (``None`` or partial when it failed)."""
+def score(
+    ctx: Context,
+    m: Member,
+    run: Run | None,
+    message: str = "",
+    controller: TrackingController | None = None,
+) -> dict[str, object]:
+    """The scores of member ``m`` from its run (``None`` or partial when it failed);
+    ``controller`` is the member's, when the caller has built it already."""
     joints, lim = ctx.joints, ctx.robot.effort_limit
     nan = float("nan")
     out: dict[str, object] = {"ok": not message, "message": message}
@@ -239,15 +246,18 @@ def score(ctx: Context, m: Member, run: Run | None, message: str = "") -> dict[s
         out["limit_time"] = float(at_limit.any(axis=1).sum() * dt)
     else:
         out["limit_hit"], out["limit_joints"], out["limit_time"] = False, 0, nan
-    certified, bound = certificate(ctx, m)
+    certified, bound = certificate(ctx, m, controller)
     out["certified"] = bool(certified)
     for j, x in zip(joints, bound):
         out[f"bound.{j}"] = float(x)
     return out
 
 
-def certificate(ctx: Context, m: Member) -> tuple[bool, np.ndarray]:
-    """(certified, per-joint bound B [N.m]) of Eq. (16) for member ``m`` (see .certificate)."""
+def certificate(
+    ctx: Context, m: Member, controller: TrackingController | None = None
+) -> tuple[bool, np.ndarray]:
+    """(certified, per-joint bound B [N.m]) of Eq. (16) for member ``m`` (see .certificate);
+    ``controller`` is the member's (:meth:`Context.controller`), built here when not given."""
     believed_key: tuple[object, ...] = ()
     if ctx.spec.setup.model_error == "controller":
         believed_key = tuple(
@@ -258,7 +268,9 @@ def certificate(ctx: Context, m: Member) -> tuple[bool, np.ndarray]:
     if ff is None:
         ff = feedforward_part(believed, ctx.trajectory, ctx.spec.setup.duration)
         ctx._feedforward[believed_key] = ff
-    return member_bound(ff, ctx.controller(m, believed), believed.effort_limit)
+    if controller is None:
+        controller = ctx.controller(m, believed)
+    return member_bound(ff, controller, believed.effort_limit)
 
 
 def evaluate_member(spec: SweepSpec, m: Member) -> dict[str, object]:
@@ -308,7 +320,7 @@ def _evaluate_batched(ctx: Context, members: Sequence[Member]) -> list[dict[str,
     rows = []
     for i, m in enumerate(members):
         row = member_inputs(ctx, m)
-        row.update(score(ctx, m, result.run(i), result.messages[i]))
+        row.update(score(ctx, m, result.run(i), result.messages[i], controllers[i]))
         rows.append(row)
     return rows
 
