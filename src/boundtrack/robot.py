@@ -202,8 +202,7 @@ class Robot:
 
 def _is_revolute(jmodel: pin.JointModel) -> bool:
     """True for revolute / continuous joints (Pinocchio short names JointModelR*), not prismatic."""
-    kind = jmodel.shortname()
-    return kind.startswith("JointModelR") and not kind.startswith("JointModelP")
+    return jmodel.shortname().startswith("JointModelR")
 
 
 def _joint_is_supported(jmodel: pin.JointModel) -> tuple[bool, bool]:
