@@ -353,7 +353,8 @@ def robot_from_model(
         effort = _as_joint_vector(effort_limit, names, "effort limit tau_M", "N.m")
     if friction is None:
         fric = np.array(model.damping, dtype=float).copy()
-        _as_joint_vector(fric, names, "<dynamics damping>", "N.m.s/rad", positive=False)
+        _as_joint_vector(fric, names, f"{source}: <dynamics damping> (viscous friction F_v)",
+                         "N.m.s/rad", positive=False)
     else:
         fric = _as_joint_vector(
             friction, names, "viscous friction F_v", "N.m.s/rad", positive=False
