@@ -650,8 +650,10 @@ def _check_joint_vectors(robot: Robot, problems: list[str]) -> None:
             problems.append(f"{robot.source}: {what} has shape {np.shape(vec)}, expected ({n},)")
     if problems:
         return
+    revolute = robot.revolute
     for i, j in enumerate(robot.joint_names):
         where = f"{robot.source}: joint {j!r}"
+        unit, speed = ("rad", "rad/s") if revolute[i] else ("m", "m/s")
         tau = robot.effort_limit[i]
         if not (np.isfinite(tau) and tau > 0):
             problems.append(
@@ -660,19 +662,25 @@ def _check_joint_vectors(robot: Robot, problems: list[str]) -> None:
             )
         fv = robot.friction[i]
         if not (np.isfinite(fv) and fv >= 0):
-            problems.append(f"{where}: viscous friction {fv:g} N.m.s/rad must be finite and >= 0")
+            problems.append(
+                f"{where}: viscous friction {fv:g} N.m.s/rad must be finite and >= 0; set "
+                "<dynamics damping> or pass friction="
+            )
         lo, hi = robot.lower[i], robot.upper[i]
         if np.isnan(lo) or np.isnan(hi):
-            problems.append(f"{where}: position limits [{lo}, {hi}] are not numbers")
+            problems.append(f"{where}: position limits [{lo}, {hi}] are not numbers [{unit}]")
         elif lo > hi:
-            problems.append(f"{where}: lower limit {lo:g} > upper limit {hi:g} [rad]; swap them")
+            problems.append(f"{where}: lower limit {lo:g} > upper limit {hi:g} [{unit}]; swap them")
         elif lo == hi:
             problems.append(
-                f"{where}: lower limit = upper limit = {lo:g} rad: the joint cannot move"
+                f"{where}: lower limit = upper limit = {lo:g} {unit}: the joint cannot move; "
+                "widen the range, or lock it (locked_joints=)"
             )
         vel = robot.velocity_limit[i]
         if not vel > 0:
-            problems.append(f"{where}: velocity limit {vel:g} rad/s must be > 0")
+            problems.append(
+                f"{where}: velocity limit {vel:g} {speed} must be > 0; set <limit velocity>"
+            )
 
 
 def _check_mass_matrix(robot: Robot, problems: list[str]) -> None:
