@@ -39,7 +39,7 @@ from ._checks import check_dof, check_duration, check_rate, check_substeps, init
 from .controllers import Gains, TrackingController
 from .errors import InputError
 from .filters import LinearFilter
-from .robot import Robot, _as_joint_vector
+from .robot import Robot, as_joint_vector
 from .run import Run, filter_init_metadata
 from .sampled import INPLACE_SATURATIONS
 from .trajectories import Trajectory
@@ -76,7 +76,7 @@ def with_friction(robot: Robot, friction: object) -> Robot:
     ``friction`` is one value for all joints, one per joint, or ``{joint: value}``, as
     :func:`~boundtrack.robot.load_urdf` takes it (checked the same way, naming the joint).
     """
-    fv = _as_joint_vector(
+    fv = as_joint_vector(
         friction, robot.joint_names, "viscous friction F_v", "N.m.s/rad", positive=False
     )
     copy = replace(robot, friction=fv)
@@ -180,11 +180,11 @@ class _Chart:
 
     def __init__(self, robot: Robot) -> None:
         # the chart Robot.configuration uses, built once in Robot.__post_init__
-        self.identity = robot._identity_chart
+        self.identity = robot.identity_chart
         self.nq = robot.model.nq
         self.plain = np.flatnonzero(~robot.continuous)
         self.cont = np.flatnonzero(robot.continuous)
-        self.iq_plain, self.iq_cos = robot._iq_other, robot._iq_cont
+        self.iq_plain, self.iq_cos = robot.iq_other, robot.iq_continuous
 
     def configuration(self, theta: np.ndarray) -> np.ndarray:
         if self.identity:

@@ -47,7 +47,7 @@ def model_path(name: str) -> Path:
     return models_dir() / SHIPPED_MODELS[name]
 
 
-def _as_joint_vector(
+def as_joint_vector(
     values: object, names: list[str], what: str, unit: str, positive: bool = True
 ) -> np.ndarray:
     """A per-joint vector from a scalar, a sequence or a {joint: value} mapping."""
@@ -105,8 +105,10 @@ class Robot:
         self.data = self.model.createData()
         # where each joint's coordinates start in q; continuous joints hold (cos, sin) there
         idx_q = np.array([self.model.joints[j].idx_q for j in self._joint_ids()], dtype=int)
-        self._iq_cont, self._iq_other = idx_q[self.continuous], idx_q[~self.continuous]
-        self._identity_chart = self.model.nq == self.model.nv and not self.continuous.any()
+        #: Start in q of the continuous joints' (cos, sin) pairs, and of the other joints' angle.
+        self.iq_continuous, self.iq_other = idx_q[self.continuous], idx_q[~self.continuous]
+        #: True when Pinocchio's q is the joint angles themselves (no continuous joint).
+        self.identity_chart = self.model.nq == self.model.nv and not self.continuous.any()
 
     def _joint_ids(self) -> list[int]:
         return [self.model.getJointId(n) for n in self.joint_names]
@@ -122,27 +124,27 @@ class Robot:
 
     def configuration(self, theta: np.ndarray) -> np.ndarray:
         """Pinocchio configuration q (nq) of the joint angles ``theta`` (nv) [rad or m]."""
-        if self._identity_chart:
+        if self.identity_chart:
             return np.asarray(theta, dtype=float)
         theta = np.asarray(theta, dtype=float)
         q = np.empty(self.model.nq)
-        q[self._iq_other] = theta[~self.continuous]
-        q[self._iq_cont] = np.cos(theta[self.continuous])
-        q[self._iq_cont + 1] = np.sin(theta[self.continuous])
+        q[self.iq_other] = theta[~self.continuous]
+        q[self.iq_continuous] = np.cos(theta[self.continuous])
+        q[self.iq_continuous + 1] = np.sin(theta[self.continuous])
         return q
 
     def angles(self, q: np.ndarray) -> np.ndarray:
         """Joint angles (nv) of a Pinocchio configuration ``q`` (nq); inverse of configuration()."""
-        if self._identity_chart:
+        if self.identity_chart:
             return np.asarray(q, dtype=float)
         theta = np.empty(self.nv)
-        theta[~self.continuous] = q[self._iq_other]
-        theta[self.continuous] = np.arctan2(q[self._iq_cont + 1], q[self._iq_cont])
+        theta[~self.continuous] = q[self.iq_other]
+        theta[self.continuous] = np.arctan2(q[self.iq_continuous + 1], q[self.iq_continuous])
         return theta
 
     def difference(self, theta: np.ndarray, theta_d: np.ndarray) -> np.ndarray:
         """Error e = q_d (-) q (Eq. (8)) by Pinocchio's configuration-space difference [rad]."""
-        if self._identity_chart:
+        if self.identity_chart:
             return theta_d - theta
         return pin.difference(
             self.model, self.configuration(theta), self.configuration(theta_d)
@@ -350,13 +352,13 @@ def robot_from_model(
             )
         effort = effort_urdf.copy()
     else:
-        effort = _as_joint_vector(effort_limit, names, "effort limit tau_M", "N.m")
+        effort = as_joint_vector(effort_limit, names, "effort limit tau_M", "N.m")
     if friction is None:
         fric = np.array(model.damping, dtype=float).copy()
-        _as_joint_vector(fric, names, f"{source}: <dynamics damping> (viscous friction F_v)",
+        as_joint_vector(fric, names, f"{source}: <dynamics damping> (viscous friction F_v)",
                          "N.m.s/rad", positive=False)
     else:
-        fric = _as_joint_vector(
+        fric = as_joint_vector(
             friction, names, "viscous friction F_v", "N.m.s/rad", positive=False
         )
     vel = np.array(model.velocityLimit, dtype=float).copy()

@@ -164,7 +164,7 @@ class SampledController:
         lim, neg_lim = robot.effort_limit, -robot.effort_limit
         clip, friction = self.clip, self._has_friction
         model, data = robot.model, robot.data
-        identity = robot._identity_chart
+        identity = robot.identity_chart
         difference, configuration = robot.difference, robot.configuration
         rate = self.rate
         table, n_table = self._table, self._n_table
@@ -248,7 +248,7 @@ def _rk4_stepper(robot, dt: float, substeps: int):  # noqa: ANN202
     are skipped when F_v = 0; the configuration map is skipped without continuous joints)."""
     model, data, fv = robot.model, robot.data, robot.friction
     friction = bool(np.any(fv != 0.0))
-    cfg = (lambda x: x) if robot._identity_chart else robot.configuration
+    cfg = (lambda x: x) if robot.identity_chart else robot.configuration
     # ABA in Pinocchio's WORLD convention, the one pinocchio.abaInParallel uses, so that
     # boundtrack.batch reproduces these runs to the last bit (and no slower than LOCAL here)
     world = pin.Convention.WORLD

@@ -55,7 +55,7 @@ class ClosedLoop:
         self._model, self._data, self._friction = robot.model, robot.data, robot.friction
         self._lim = robot.effort_limit
         self._neg_lim = -robot.effort_limit
-        self._identity_chart = robot._identity_chart  # q is theta: no configuration map
+        self._identity_chart = robot.identity_chart  # q is theta: no configuration map
         # the optional compiled arithmetic of __call__ (boundtrack.kernels), for Eq. (14) itself
         self._kernel = None
         code = kernels.saturation_code(controller.saturation)
