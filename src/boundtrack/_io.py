@@ -15,7 +15,9 @@ def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iter
 
     On any exception the temporary file is removed, so an interrupted write never leaves a
     truncated file under the final name. ``suffix`` defaults to the target's own suffix (some
-    writers, ``numpy.savez`` and matplotlib among them, pick the format from it).
+    writers, ``numpy.savez`` and matplotlib among them, pick the format from it). The file gets
+    the permissions a plain ``open(path, "w")`` would give (0666 less the umask), not the 0600 of
+    a temporary file, so results can be shared.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -30,11 +32,18 @@ def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iter
         yield tmp_path
         with open(tmp_path, "rb+") as fh:
             os.fsync(fh.fileno())
+        os.chmod(tmp_path, 0o666 & ~_umask())
         os.replace(tmp_path, target)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
