@@ -186,20 +186,31 @@ def _raise(problems: list[str]) -> None:
     raise ModelError("\n".join(shown))
 
 
+def _uniquely_named(
+    doc: _Document, elements: list[ET.Element], tag: str, problems: list[str]
+) -> Iterator[tuple[str, ET.Element, str]]:
+    """(name, element, where) of each ``<tag>`` with a name not seen before; the others are
+    reported in ``problems`` (missing or repeated name) and skipped."""
+    seen: set[str] = set()
+    for element in elements:
+        where = doc.where(element)
+        name = element.get("name")
+        if not name:
+            problems.append(f"{where}: every <{tag}> needs a unique name=")
+            continue
+        if name in seen:
+            problems.append(f"{where}: a second {tag} named {name!r}; {tag} names must be unique")
+            continue
+        seen.add(name)
+        yield name, element, where
+
+
 def _check_links(
     doc: _Document, problems: list[str], bodies: dict[str, tuple[float, np.ndarray]]
 ) -> dict[str, ET.Element]:
     """Names, and the numbers of each ``<inertial>`` (parsed into ``bodies``)."""
     links: dict[str, ET.Element] = {}
-    for link in doc.root.findall("link"):
-        where = doc.where(link)
-        name = link.get("name")
-        if not name:
-            problems.append(f"{where}: every <link> needs a unique name=")
-            continue
-        if name in links:
-            problems.append(f"{where}: a second link named {name!r}; link names must be unique")
-            continue
+    for name, link, where in _uniquely_named(doc, doc.root.findall("link"), "link", problems):
         links[name] = link
         inertial = link.find("inertial")
         if inertial is not None:
@@ -331,15 +342,7 @@ def _check_joints(
     joints: dict[str, ET.Element] = {}
     elements = doc.root.findall("joint")
     names = {j.get("name") for j in elements}
-    for joint in elements:
-        where = doc.where(joint)
-        name = joint.get("name")
-        if not name:
-            problems.append(f"{where}: every <joint> needs a unique name=")
-            continue
-        if name in joints:
-            problems.append(f"{where}: a second joint named {name!r}; joint names must be unique")
-            continue
+    for name, joint, where in _uniquely_named(doc, elements, "joint", problems):
         joints[name] = joint
         jtype = joint.get("type")
         if jtype not in URDF_JOINT_TYPES:
