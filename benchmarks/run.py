@@ -99,7 +99,7 @@ def machine() -> dict[str, object]:
 
 
 def bench_reproduce(cfg: dict[str, object]) -> dict[str, object]:
-    from boundtrack import paper
+    from boundtrack.paper import study as paper
 
     robot = bt.load_robot("direct_drive_2dof")
 
@@ -138,7 +138,7 @@ def bench_reproduce(cfg: dict[str, object]) -> dict[str, object]:
 
 
 def bench_throughput(cfg: dict[str, object]) -> dict[str, object]:
-    from boundtrack import paper
+    from boundtrack.paper import study as paper
 
     robot = bt.load_robot("direct_drive_2dof")
     gains = paper.paper_gains(robot, "liu_zhu")
@@ -175,7 +175,7 @@ def bench_throughput(cfg: dict[str, object]) -> dict[str, object]:
         }
     }
     targets = []
-    from boundtrack.sampled import simulate_sampled
+    from boundtrack.sim.sampled import simulate_sampled
 
     out["sampled"] = {}
     for name in ("direct_drive_2dof", "ur5"):
@@ -229,8 +229,8 @@ def _fit_exponent(n: list[int], cost: list[float]) -> float:
 def bench_chains(cfg: dict[str, object]) -> dict[str, object]:
     import pinocchio as pin
 
-    from boundtrack.sampled import simulate_sampled
-    from boundtrack.simulate import ClosedLoop
+    from boundtrack.sim.continuous import ClosedLoop
+    from boundtrack.sim.sampled import simulate_sampled
 
     sizes = list(cfg["chain_sizes"])  # type: ignore[arg-type]
     rows = []
@@ -290,13 +290,13 @@ EXAMPLES = HERE.parent / "examples"
 
 def experiment(name: str):  # noqa: ANN201
     """(robot, controller, trajectory, q0, duration) of the paper's liu_zhu run or an example."""
-    from boundtrack import paper
+    from boundtrack.paper import study as paper
 
     if name == "direct_drive_2dof":
         robot = bt.load_robot(name)
         ctrl = bt.make_controller("liu_zhu", robot, paper.paper_gains(robot, "liu_zhu"))
         return robot, ctrl, bt.paper_trajectory(), np.zeros(2), paper.DURATION
-    from boundtrack.config import load_experiment
+    from boundtrack.experiment.config import load_experiment
 
     ex = load_experiment(EXAMPLES / f"{name}.toml")
     return ex.robot, ex.controller(), ex.trajectory, ex.initial_state()[0], ex.duration
@@ -324,9 +324,9 @@ class numpy_tick:  # noqa: N801 (a context manager read like a phrase)
 def bench_tick(cfg: dict[str, object]) -> dict[str, object]:
     import pinocchio as pin
 
-    from boundtrack import kernels
-    from boundtrack.sampled import SampledController
-    from boundtrack.simulate import ClosedLoop
+    from boundtrack.sim import kernels
+    from boundtrack.sim.continuous import ClosedLoop
+    from boundtrack.sim.sampled import SampledController
 
     out: dict[str, object] = {"compiled_kernel": kernels.enabled(), "arms": {}}
     targets = []
@@ -367,7 +367,7 @@ def bench_tick(cfg: dict[str, object]) -> dict[str, object]:
 def _batch_members(robot: bt.Robot, base: bt.Gains, B: int, q0: np.ndarray,
                    seed: int = 1) -> list:
     """B gain sets (K_p, K_d scaled by 0.5-1.5 per joint) and initial states q0 + (+-0.1 rad)."""
-    from boundtrack.batch import BatchMember
+    from boundtrack.sim.batch import BatchMember
 
     rng = np.random.default_rng(seed)
     out = []
@@ -380,8 +380,8 @@ def _batch_members(robot: bt.Robot, base: bt.Gains, B: int, q0: np.ndarray,
 
 
 def bench_batch(cfg: dict[str, object]) -> dict[str, object]:
-    from boundtrack.batch import simulate_batch
-    from boundtrack.sampled import simulate_sampled
+    from boundtrack.sim.batch import simulate_batch
+    from boundtrack.sim.sampled import simulate_sampled
 
     B = int(cfg["batch_size"])
     T = float(cfg["batch_duration"])
@@ -440,7 +440,7 @@ def bench_certify(cfg: dict[str, object]) -> dict[str, object]:
     import contextlib
     import io
 
-    from boundtrack import cli
+    from boundtrack.cli import main as cli
 
     exe = Path(sys.executable).with_name("boundtrack")
     out: dict[str, object] = {"arms": {}}

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 
 import boundtrack as bt
-from boundtrack import metrics
-from boundtrack.certify import certify
-from boundtrack.sampled import SampledController, simulate_sampled
-from boundtrack.trajectories import MinimumJerk, check_limits
+from boundtrack.analysis import metrics
+from boundtrack.analysis.certificate import certify
+from boundtrack.control.trajectories import MinimumJerk, check_limits
+from boundtrack.sim.sampled import SampledController, simulate_sampled
 
 robot = bt.load_robot("panda")  # example-robot-data's Panda, fingers locked
 home = robot.default_posture()  # the SRDF "default" posture [rad]

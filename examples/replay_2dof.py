@@ -21,7 +21,9 @@ from pathlib import Path
 import numpy as np
 
 import boundtrack as bt
-from boundtrack import metrics, paper, viewer
+from boundtrack import viewer
+from boundtrack.analysis import metrics
+from boundtrack.paper import study as paper
 
 
 def main() -> None:

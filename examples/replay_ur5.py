@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from boundtrack import viewer
-from boundtrack.config import load_experiment
+from boundtrack.experiment.config import load_experiment
 
 EXPERIMENT = Path(__file__).resolve().with_name("ur5.toml")
 

@@ -10,8 +10,9 @@ import pinocchio as pin
 import pytest
 
 import boundtrack as bt
-from boundtrack.cli import main
-from boundtrack.dynamics import coriolis_matrix, feedforward, gravity, mass_matrix
+from boundtrack.cli.main import main
+from boundtrack.model.catalog import ARMS
+from boundtrack.model.dynamics import coriolis_matrix, feedforward, gravity, mass_matrix
 
 
 @pytest.fixture(scope="module", params=["ur5", "panda"])
@@ -132,7 +133,7 @@ def test_track_reports_an_exceeded_limit(tmp_path: Path,
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(__import__("boundtrack.catalog").catalog.ARMS))
+@pytest.mark.parametrize("name", list(ARMS))
 def test_every_catalog_arm_tracks_its_default_experiment(name: str) -> None:
     ex = bt.default_experiment(name)
     cert = bt.certify(ex.controller(), ex.trajectory, ex.duration, margin=ex.margin)

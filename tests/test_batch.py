@@ -7,9 +7,9 @@ import pinocchio as pin
 import pytest
 
 import boundtrack as bt
-from boundtrack.batch import BatchMember, simulate_batch, with_friction
-from boundtrack.robot import robot_from_model
-from boundtrack.sampled import simulate_sampled
+from boundtrack.model.load import robot_from_model
+from boundtrack.sim.batch import BatchMember, simulate_batch, with_friction
+from boundtrack.sim.sampled import simulate_sampled
 
 KEYS = ("q", "v", "e", "xi", "tau", "q_des", "qd_des")
 
@@ -162,7 +162,7 @@ def test_continuous_joints_agree_to_1e9() -> None:
 
 
 def test_summaries_without_recording_and_threads_change_nothing(arm2, ctrl) -> None:
-    from boundtrack.batch import MIN_MEMBERS_PER_THREAD
+    from boundtrack.sim.batch import MIN_MEMBERS_PER_THREAD
 
     rng = np.random.default_rng(5)
     members = [BatchMember(gains=gain_set(arm2, i % 4), q0=rng.normal(size=2) * 0.2)

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import boundtrack as bt
-from boundtrack.catalog import ARMS, erd_robots_dir, list_arms, resolve
-from boundtrack.cli import main
+from boundtrack.cli.main import main
+from boundtrack.model.catalog import ARMS, erd_robots_dir, list_arms, resolve
 
 
 @pytest.mark.parametrize("name", list(ARMS))

@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 import boundtrack as bt
-from boundtrack.certify import (
+from boundtrack.analysis.certificate import (
     attained,
     certify,
     christoffel,
@@ -18,9 +18,9 @@ from boundtrack.certify import (
     model_bounds,
     proposition1,
 )
-from boundtrack.cli import main
-from boundtrack.config import load_experiment
-from boundtrack.sampled import simulate_sampled
+from boundtrack.cli.main import main
+from boundtrack.experiment.config import load_experiment
+from boundtrack.sim.sampled import simulate_sampled
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -166,7 +166,7 @@ def test_random_large_initial_errors_never_exceed_the_certified_bound(
 
 
 def test_ur5_default_setting_holds_its_bound_from_random_errors() -> None:
-    from boundtrack.config import default_experiment
+    from boundtrack.experiment.config import default_experiment
 
     ex = default_experiment("ur5", duration=1.0)
     ctrl = ex.controller()
@@ -181,7 +181,7 @@ def test_ur5_default_setting_holds_its_bound_from_random_errors() -> None:
 
 
 def test_feedforward_bound_covers_the_sampled_feedforward(arm2: bt.Robot) -> None:
-    from boundtrack.dynamics import feedforward
+    from boundtrack.model.dynamics import feedforward
 
     tr = bt.paper_trajectory()
     ff, _, _ = feedforward_bound(arm2, tr, 10.0)

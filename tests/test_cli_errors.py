@@ -1,6 +1,6 @@
 """The CLI under bad input: one line per problem on stderr, no traceback, documented exit statuses.
 
-Exit statuses (boundtrack.cli): 0 success, 1 a certificate or check did not hold, 2 bad input,
+Exit statuses (boundtrack.cli.main): 0 success, 1 a certificate or check did not hold, 2 bad input,
 3 a simulation or other run-time failure, 130 interrupted. ``--debug`` shows the traceback.
 """
 
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import boundtrack as bt
-from boundtrack import cli
+from boundtrack.cli import main as cli
 
 EXE = shutil.which("boundtrack") or str(Path(sys.executable).with_name("boundtrack"))
 
@@ -33,14 +33,14 @@ def boom(monkeypatch):
     """A throw-away subcommand ``boom`` whose action the test sets: the CLI's error mapping is
     checked for every error class without depending on any real command."""
     action: dict[str, object] = {}
-    module = types.ModuleType("boundtrack.commands.boom")
+    module = types.ModuleType("boundtrack.cli.boom")
 
     def register(sub):
         p = sub.add_parser("boom")
         p.set_defaults(func=lambda args: action["do"]())  # type: ignore[operator]
 
     module.register = register  # type: ignore[attr-defined]
-    monkeypatch.setitem(sys.modules, "boundtrack.commands.boom", module)
+    monkeypatch.setitem(sys.modules, "boundtrack.cli.boom", module)
     monkeypatch.setitem(cli.COMMANDS, "boom", "boom")
     return action
 

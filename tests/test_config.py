@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import boundtrack as bt
-from boundtrack.config import (
+from boundtrack.experiment.config import (
     SCHEMA,
     default_experiment,
     dumps,

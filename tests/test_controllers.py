@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import boundtrack as bt
-from boundtrack.dynamics import feedforward
+from boundtrack.model.dynamics import feedforward
 
 KP, KD, KE = np.array([4.5, 4.0]), np.array([1.5, 0.5]), np.array([3.0, 2.0])
 

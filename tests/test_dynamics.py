@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from boundtrack.dynamics import coriolis_matrix, feedforward, forward_dynamics, gravity, mass_matrix
+from boundtrack.model.dynamics import (
+    coriolis_matrix,
+    feedforward,
+    forward_dynamics,
+    gravity,
+    mass_matrix,
+)
 
 
 def paper_M(q: np.ndarray) -> np.ndarray:

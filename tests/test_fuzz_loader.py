@@ -28,7 +28,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import boundtrack as bt
-from boundtrack.dynamics import feedforward, forward_dynamics, mass_matrix
+from boundtrack.model.dynamics import feedforward, forward_dynamics, mass_matrix
 
 
 def _ur5_path() -> Path:

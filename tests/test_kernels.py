@@ -7,8 +7,8 @@ import pinocchio as pin
 import pytest
 
 import boundtrack as bt
-from boundtrack import kernels
-from boundtrack.sampled import SampledController, simulate_sampled
+from boundtrack.sim import kernels
+from boundtrack.sim.sampled import SampledController, simulate_sampled
 
 CASES = [("liu_zhu", False), ("loria_nijmeijer", True), ("loria_ortega", False), ("msc", True)]
 
@@ -103,7 +103,7 @@ def test_user_saturations_are_not_mistaken_for_built_ins() -> None:
 @pytest.mark.parametrize("name,clip", CASES)
 def test_rhs_kernel_source_equals_the_numpy_right_hand_side(arm2, monkeypatch, name,
                                                               clip) -> None:
-    from boundtrack.simulate import ClosedLoop
+    from boundtrack.sim.continuous import ClosedLoop
 
     c = controller(arm2, name)
     tr = bt.paper_trajectory()
@@ -132,7 +132,7 @@ def test_rhs_kernel_source_equals_the_numpy_right_hand_side(arm2, monkeypatch, n
 
 def test_compiled_continuous_runs_agree(arm2, monkeypatch) -> None:
     pytest.importorskip("numba")
-    from boundtrack.simulate import ClosedLoop
+    from boundtrack.sim.continuous import ClosedLoop
 
     c = controller(arm2, "liu_zhu")
     tr = bt.paper_trajectory()

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from boundtrack import metrics
-from boundtrack.run import Run
+from boundtrack.analysis import metrics
+from boundtrack.sim.run import Run
 
 
 def _run(t, e, tau=None):

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 import boundtrack as bt
-from boundtrack import cli, paper
-from boundtrack.paper import PAPER_TABLE2
+from boundtrack.cli import main as cli
+from boundtrack.paper import study as paper
+from boundtrack.paper.study import PAPER_TABLE2
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,8 @@ xi (up to +-1e300 and +-inf), each joint's torque obeys the strict bound of prop
 
 up to floating-point rounding (``ROUNDING``, 8 ulp of the bound). Hypothesis draws batches of
 states (its seed, the error magnitudes and the gains); each batch is evaluated vectorized with the
-controller's own ``feedback`` and ``boundtrack.dynamics.feedforward``, and a few states of every
+controller's own ``feedback`` and ``boundtrack.model.dynamics.feedforward``, and a few states
+of every
 batch are checked against ``TrackingController.torque`` itself. The slow suite (``pytest -m
 slow``) tries at least 100,000 states per robot and controller; the default run a fast subset.
 Both report their figures (states tried, violations found) at the end of the pytest output.
@@ -33,8 +34,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import boundtrack as bt
-from boundtrack.controllers import TrackingController
-from boundtrack.dynamics import coriolis_matrix, feedforward, gravity, mass_matrix
+from boundtrack.control.law import TrackingController
+from boundtrack.model.dynamics import coriolis_matrix, feedforward, gravity, mass_matrix
 
 BOUNDED = ("liu_zhu", "msc", "loria_nijmeijer", "moreno_valenzuela")
 ROBOTS = ("direct_drive_2dof", "ur5", "panda")
@@ -227,11 +228,11 @@ def test_the_check_catches_a_leaky_saturation(robots):
 @st.composite
 def _certified_settings(draw: st.DrawFn, robot: bt.Robot, controller: str) -> dict[str, object]:
     """A trajectory inside the arm's position and velocity limits, and gains designed and
-    certified for it (boundtrack.certify.design_gains, then certify)."""
+    certified for it (boundtrack.analysis.certificate.design_gains, then certify)."""
     from hypothesis import assume
 
-    from boundtrack.certify import certify, design_gains, feedforward_bound
-    from boundtrack.trajectories import Sinusoid, check_limits
+    from boundtrack.analysis.certificate import certify, design_gains, feedforward_bound
+    from boundtrack.control.trajectories import Sinusoid, check_limits
 
     n = robot.nv
     unit = st.floats(0.0, 1.0)
@@ -340,7 +341,7 @@ def test_certified_gains_stay_below_tau_max_slow(robots, torque_tally, robot_nam
 def test_uncertified_gains_do_exceed_tau_max(robots, paper_gains):
     """The check above can fail: the paper's gains x10 are not certified, and a state with large
     errors drives joint 2 past tau_2M = 20 N.m."""
-    from boundtrack.certify import certify
+    from boundtrack.analysis.certificate import certify
 
     robot = robots["direct_drive_2dof"]
     ctrl = bt.make_controller("liu_zhu", robot, paper_gains.scaled(kp=10, kd=10))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import boundtrack as bt
-from boundtrack.sampled import SampledController, simulate_sampled
+from boundtrack.sim.sampled import SampledController, simulate_sampled
 
 
 @pytest.fixture

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import boundtrack as bt
-from boundtrack.saturation import SATURATIONS, Saturation
+from boundtrack.control.saturation import SATURATIONS, Saturation
 
 X = np.concatenate([np.linspace(-50, 50, 2000), [-1e9, -1e-9, 1e-9, 1e9]])  # no exact 0
 

@@ -17,11 +17,11 @@ import psutil
 import pytest
 
 import boundtrack as bt
-from boundtrack import paper
-from boundtrack.certify import certify
-from boundtrack.dynamics import gravity, mass_matrix
+from boundtrack.analysis.certificate import certify
 from boundtrack.errors import ConfigError, InputError, UnknownNameError
-from boundtrack.sampled import simulate_sampled
+from boundtrack.model.dynamics import gravity, mass_matrix
+from boundtrack.paper import study as paper
+from boundtrack.sim.sampled import simulate_sampled
 from boundtrack.sweep import Encoder, load_sweep, member_factory, parse_sweep, run_sweep
 from boundtrack.sweep.evaluate import certificate, context, evaluate_member
 from boundtrack.sweep.perturb import perturbed_robot
@@ -435,7 +435,7 @@ def test_a_folder_of_another_sweep_or_a_live_lock_is_refused(tmp_path):
 
 
 def _cli(*args: str, **kw) -> subprocess.Popen:  # type: ignore[no-untyped-def]
-    return subprocess.Popen([sys.executable, "-m", "boundtrack.cli", *args],
+    return subprocess.Popen([sys.executable, "-m", "boundtrack.cli.main", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 

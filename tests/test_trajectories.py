@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import boundtrack as bt
-from boundtrack.trajectories import (
+from boundtrack.control.trajectories import (
     MinimumJerk,
     RampedSinusoid,
     Sinusoid,

@@ -16,8 +16,8 @@ import pinocchio as pin
 import pytest
 
 import boundtrack as bt
-from boundtrack.robot import robot_from_model
-from boundtrack.validate import build_model, validate_model, validate_urdf_file
+from boundtrack.model.load import robot_from_model
+from boundtrack.model.validate import build_model, validate_model, validate_urdf_file
 
 SHIPPED = bt.model_path("direct_drive_2dof")
 
@@ -504,7 +504,7 @@ def test_robot_edited_after_loading_is_rechecked(arm2):
 
 
 # ----------------------------------------------------------------------------------------------
-# CSV trajectories (boundtrack.trajectories.spline_from_csv)
+# CSV trajectories (boundtrack.control.trajectories.spline_from_csv)
 
 _CSV_OK = "t,joint1,joint2\n0,0,0\n1,0.5,0.2\n2,0,0\n"
 
@@ -538,7 +538,7 @@ BAD_CSVS: dict[str, tuple[str | bytes, tuple[str, ...]]] = {
 
 @pytest.mark.parametrize("case", sorted(BAD_CSVS))
 def test_bad_csv_trajectory(tmp_path, case):
-    from boundtrack.trajectories import spline_from_csv
+    from boundtrack.control.trajectories import spline_from_csv
 
     text, expected = BAD_CSVS[case]
     path = tmp_path / "waypoints.csv"
@@ -552,7 +552,7 @@ def test_bad_csv_trajectory(tmp_path, case):
 
 
 def test_csv_units_and_missing_file(tmp_path):
-    from boundtrack.trajectories import spline_from_csv
+    from boundtrack.control.trajectories import spline_from_csv
 
     path = tmp_path / "deg.csv"
     path.write_text("# comment line\nt,joint2 [deg],joint1\n0,0,0\n1,90,0.5\n2,0,0\n")
@@ -565,7 +565,7 @@ def test_csv_units_and_missing_file(tmp_path):
 
 
 def test_trajectory_outside_the_limits_names_joint_and_time(arm2):
-    from boundtrack.trajectories import check_limits
+    from boundtrack.control.trajectories import check_limits
 
     far = bt.RampedSinusoid(offset=[0.0, 7.0], ramp=0.0, amplitude=0.0, omega=1.0, rate=1.0)
     with pytest.raises(
@@ -596,7 +596,7 @@ def test_bad_trajectory_parameters(params, expected):
 
 
 def test_unknown_trajectory_type_and_parameter():
-    from boundtrack.trajectories import make_trajectory
+    from boundtrack.control.trajectories import make_trajectory
 
     with pytest.raises(bt.UnknownNameError, match="unknown trajectory type 'spiral'; known: "):
         make_trajectory("spiral")
@@ -649,7 +649,7 @@ def test_fixed_error_gain_controllers_refuse_other_gains(arm2):
 
 
 # ----------------------------------------------------------------------------------------------
-# Experiment files (boundtrack.config)
+# Experiment files (boundtrack.experiment.config)
 
 _PAPER_TOML = Path(__file__).resolve().parents[1] / "examples" / "paper_2dof.toml"
 
@@ -832,7 +832,7 @@ BAD_EXPERIMENTS = {
 def test_bad_experiment(tmp_path, case):
     import tomllib
 
-    from boundtrack.config import experiment_from_dict
+    from boundtrack.experiment.config import experiment_from_dict
 
     mutate, error, expected = BAD_EXPERIMENTS[case]
     data = tomllib.loads(_PAPER_TOML.read_text())
@@ -848,7 +848,7 @@ def test_bad_experiment(tmp_path, case):
 def test_inline_spline_in_degrees():
     import tomllib
 
-    from boundtrack.config import experiment_from_dict
+    from boundtrack.experiment.config import experiment_from_dict
 
     data = tomllib.loads(_PAPER_TOML.read_text())
     data["trajectory"] = {
@@ -871,7 +871,7 @@ def test_inline_spline_in_degrees():
     ids=["unclosed_table", "unit_after_number", "not_text"],
 )
 def test_broken_experiment_files(tmp_path, content, expected):
-    from boundtrack.config import load_experiment
+    from boundtrack.experiment.config import load_experiment
 
     path = tmp_path / "exp.toml"
     path.write_bytes(content if isinstance(content, bytes) else content.encode())

@@ -24,6 +24,7 @@ import umsgpack
 
 import boundtrack as bt
 from boundtrack import viewer
+from boundtrack.sim.run import RUN_ARRAYS
 
 meshcat, mg = viewer.meshcat, viewer.mg  # imported by boundtrack.viewer, quietly
 L1, L2 = 0.6006122448979592, 0.4  # [m] link lengths of models/direct_drive_2dof.urdf
@@ -305,7 +306,7 @@ def test_bad_options_are_named(run2: bt.Run, options: dict, needle: str) -> None
 
 
 def test_a_run_with_non_finite_angles_is_refused(run2: bt.Run) -> None:
-    bad = bt.Run(**{k: getattr(run2, k).copy() for k in bt.run.RUN_ARRAYS},
+    bad = bt.Run(**{k: getattr(run2, k).copy() for k in RUN_ARRAYS},
                  metadata=dict(run2.metadata))
     bad.q[100:, 1] = np.nan
     with pytest.raises(bt.InputError, match=r"not finite from t = 0.5 s"):
@@ -341,7 +342,7 @@ def test_missing_robot_names_the_fix(run2: bt.Run) -> None:
         viewer.robot_for_run(lost)
     assert viewer.robot_for_run(lost, "direct_drive_2dof").nv == 2
     with pytest.raises(bt.ModelError, match="no 'robot'"):
-        viewer.robot_for_run(bt.Run(**{k: getattr(lost, k) for k in bt.run.RUN_ARRAYS}))
+        viewer.robot_for_run(bt.Run(**{k: getattr(lost, k) for k in RUN_ARRAYS}))
 
 
 def test_joint_mismatch_is_reported() -> None:
@@ -524,7 +525,7 @@ def _session_members(sid: int) -> list[int]:
 
 @pytest.mark.parametrize("ending", ["serve-for", "SIGINT", "SIGTERM", "SIGKILL"])
 def test_view_command_serves_loopback_then_leaves_nothing(run_file: Path, ending: str) -> None:
-    cmd = [sys.executable, "-m", "boundtrack.cli", "view", str(run_file), "--port", "0"]
+    cmd = [sys.executable, "-m", "boundtrack.cli.main", "view", str(run_file), "--port", "0"]
     if ending == "serve-for":
         cmd += ["--serve-for", "2"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -556,7 +557,7 @@ def test_view_command_serves_loopback_then_leaves_nothing(run_file: Path, ending
 
 
 def test_view_html_command(run_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    from boundtrack.cli import main
+    from boundtrack.cli.main import main
 
     out = tmp_path / "share" / "replay.html"
     assert main(["view", str(run_file), "--html", str(out), "--speed", "0.5", "--no-paths"]) == 0
@@ -578,7 +579,7 @@ def test_view_command_errors(
     run_file: Path, args: list[str], needle: str, capsys: pytest.CaptureFixture,
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    from boundtrack.cli import main
+    from boundtrack.cli.main import main
 
     monkeypatch.chdir(tmp_path)
     assert main([a.format(run=run_file) for a in args]) == 2

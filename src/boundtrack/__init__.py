@@ -1,13 +1,27 @@
 """boundtrack: bounded-input trajectory tracking for robot arms (Liu & Zhu 2009, Eq. (14))."""
 
-__version__ = "0.1.0"
-
-from . import metrics  # noqa: E402
-from .batch import BatchMember, BatchRun, simulate_batch  # noqa: E402
-from .certify import Certificate, certify, design_gains  # noqa: E402
-from .config import Experiment, default_experiment, load_experiment  # noqa: E402
-from .controllers import CONTROLLERS, Gains, TrackingController, make_controller  # noqa: E402
-from .errors import (  # noqa: E402
+from ._version import __version__
+from .analysis import metrics  # noqa: E402
+from .analysis.certificate import Certificate, certify, design_gains  # noqa: E402
+from .control.filter import LinearFilter  # noqa: E402
+from .control.law import CONTROLLERS, Gains, TrackingController, make_controller  # noqa: E402
+from .control.saturation import (
+    SATURATIONS,
+    Saturation,
+    get_saturation,
+    register_saturation,
+)
+from .control.trajectories import (
+    MinimumJerk,
+    RampedSinusoid,
+    Sinusoid,
+    SplineTrajectory,
+    Trajectory,
+    check_limits,
+    paper_trajectory,
+    spline_from_csv,
+)
+from .errors import (
     BoundtrackError,
     CheckFailed,
     ConfigError,
@@ -18,22 +32,14 @@ from .errors import (  # noqa: E402
     TrajectoryError,
     UnknownNameError,
 )
-from .filters import LinearFilter  # noqa: E402
-from .robot import Robot, load_robot, load_urdf, model_path  # noqa: E402
-from .run import Run, load_run  # noqa: E402
-from .sampled import SampledController, simulate_sampled  # noqa: E402
-from .saturation import SATURATIONS, Saturation, get_saturation, register_saturation  # noqa: E402
-from .simulate import Tolerances, simulate  # noqa: E402
-from .trajectories import (  # noqa: E402
-    MinimumJerk,
-    RampedSinusoid,
-    Sinusoid,
-    SplineTrajectory,
-    Trajectory,
-    check_limits,
-    paper_trajectory,
-    spline_from_csv,
-)
+from .experiment.config import Experiment, default_experiment, load_experiment  # noqa: E402
+from .model.catalog import load_robot
+from .model.load import load_urdf
+from .model.robot import Robot, model_path  # noqa: E402
+from .sim.batch import BatchMember, BatchRun, simulate_batch  # noqa: E402
+from .sim.continuous import Tolerances, simulate  # noqa: E402
+from .sim.run import Run, load_run  # noqa: E402
+from .sim.sampled import SampledController, simulate_sampled  # noqa: E402
 
 __all__ = [
     "Certificate",

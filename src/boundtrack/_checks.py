@@ -9,8 +9,8 @@ import numpy as np
 from .errors import InputError
 
 if TYPE_CHECKING:
-    from .robot import Robot
-    from .trajectories import Trajectory
+    from .control.trajectories import Trajectory
+    from .model.robot import Robot
 
 
 def check_duration(duration: float) -> None:

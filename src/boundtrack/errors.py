@@ -63,7 +63,7 @@ class ConfigError(InputError):
 class SimulationError(BoundtrackError):
     """The closed loop could not be simulated (divergence, non-finite state, integrator failure).
 
-    ``run`` holds the :class:`~boundtrack.run.Run` up to the failure when one is available, and
+    ``run`` holds the :class:`~boundtrack.sim.run.Run` up to the failure when one is available, and
     ``time`` the simulated time [s] at which it happened.
     """
 

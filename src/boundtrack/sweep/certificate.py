@@ -1,10 +1,11 @@
-"""Eq. (16) per sweep member, from :mod:`boundtrack.certify`.
+"""Eq. (16) per sweep member, from :mod:`boundtrack.analysis.certificate`.
 
 The certified bound of joint i is B_i = F_i + (k_pi + k_di) p (Eq. (15) maximized over every
 configuration and t in [0, T]): F_i, the feedforward part, depends only on the model the
-controller believes and the trajectory, so :func:`~boundtrack.certify.feedforward_bound` runs
-once per believed model and each member adds its gains' share. A member is certified when every
-B_i is finite and below tau_iM, the rule of :func:`boundtrack.certify.certify` with no margin
+controller believes and the trajectory, so
+:func:`~boundtrack.analysis.certificate.feedforward_bound` runs once per believed model and each
+member adds its gains' share. A member is certified when every B_i is finite and below tau_iM,
+the rule of :func:`~boundtrack.analysis.certificate.certify` with no margin
 (``tests/test_sweep.py`` checks the two agree).
 """
 
@@ -12,10 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..certify import feedforward_bound
-from ..controllers import TrackingController
-from ..robot import Robot
-from ..trajectories import Trajectory
+from ..analysis.certificate import feedforward_bound
+from ..control.law import TrackingController
+from ..control.trajectories import Trajectory
+from ..model.robot import Robot
 
 
 def feedforward_part(robot: Robot, trajectory: Trajectory, duration: float) -> np.ndarray:

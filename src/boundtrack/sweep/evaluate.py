@@ -7,7 +7,7 @@ scores (:func:`score`):
 - ``ok`` / ``message``: whether the run reached the end (a diverging run stops with its reason);
 - ``rms.<joint>``, ``rms_norm`` [rad] (Eqs. (41)-(42)), ``adjust.<joint>`` [s] (settling into
   ``[setup] band``), ``overshoot.<joint>``, ``final_e.<joint>`` [rad], ``peak_tau.<joint>`` [N.m]:
-  :mod:`boundtrack.metrics` on the true tracking error q_d - q (not the encoder's reading);
+  :mod:`boundtrack.analysis.metrics` on the true tracking error q_d - q (not the encoder's reading);
 - ``peak_ratio``: max_i peak |tau_i| / tau_iM; ``limit_hit``: some joint's torque reached its
   limit tau_iM (with ``clip = false``, the default, this is a violation the actuator would have
   cut off); ``limit_joints``: how many joints did; ``limit_time`` [s]: how long some joint was at
@@ -15,7 +15,7 @@ scores (:func:`score`):
 - ``certified`` and ``bound.<joint>`` [N.m]: the a-priori bound of Eq. (16) for the model the
   controller believes, its gains and the trajectory, against tau_iM (see :mod:`.certificate`).
 
-:func:`evaluate_batch` runs the members it can in lockstep on :mod:`boundtrack.batch`;
+:func:`evaluate_batch` runs the members it can in lockstep on :mod:`boundtrack.sim.batch`;
 ``tests/test_sweep.py`` checks its rows equal the per-member ones.
 
 Workers keep one context per sweep (the nominal robot, the trajectory, perturbed models and
@@ -31,13 +31,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..controllers import Gains, TrackingController, get_controller_spec, make_controller
+from ..analysis.metrics import evaluate as evaluate_metrics
+from ..control.law import Gains, TrackingController, get_controller_spec, make_controller
+from ..control.trajectories import Trajectory, check_limits
 from ..errors import ConfigError, SimulationError, TrajectoryError
-from ..metrics import evaluate as evaluate_metrics
-from ..robot import Robot, load_robot
-from ..run import Run
-from ..sampled import simulate_sampled
-from ..trajectories import Trajectory, check_limits
+from ..model.catalog import load_robot
+from ..model.robot import Robot
+from ..sim.run import Run
+from ..sim.sampled import simulate_sampled
 from .certificate import feedforward_part, member_bound
 from .perturb import Encoder, moving_links, perturbed_robot
 from .spec import GAINS, Member, MemberFactory, SweepSpec, make_trajectory_table
@@ -146,7 +147,7 @@ def simulate_member(spec: SweepSpec, m: Member) -> Run:
     setup = spec.setup
     meta = {"sweep": spec.name, "member": m.index}
     if setup.simulation == "continuous":
-        from ..simulate import simulate
+        from ..sim.continuous import simulate
 
         return simulate(
             ctrl,
@@ -288,14 +289,14 @@ def evaluate_member(spec: SweepSpec, m: Member) -> dict[str, object]:
 
 
 def batchable(spec: SweepSpec, m: Member) -> bool:
-    """Whether :func:`boundtrack.batch.simulate_batch` can run member ``m`` (sampled-data
+    """Whether :func:`boundtrack.sim.batch.simulate_batch` can run member ``m`` (sampled-data
     control and an exact encoder: the batched loop reads q as it is)."""
     return spec.setup.simulation == "sampled" and m.encoder_counts == 0 and m.noise == 0.0
 
 
 def _evaluate_batched(ctx: Context, members: Sequence[Member]) -> list[dict[str, object]]:
     """Rows of members sharing a saturation and a rate, simulated in lockstep."""
-    from ..batch import BatchMember, simulate_batch
+    from ..sim.batch import BatchMember, simulate_batch
 
     setup = ctx.spec.setup
     batch, controllers = [], []
@@ -329,7 +330,8 @@ def evaluate_batch(spec: SweepSpec, members: Sequence[Member]) -> list[dict[str,
     """Rows of a batch of members (one worker task), in the members' order.
 
     Members that :func:`batchable` admits are grouped by saturation and control rate and each
-    group is simulated in lockstep by :func:`boundtrack.batch.simulate_batch`, which computes for
+    group is simulated in lockstep by :func:`boundtrack.sim.batch.simulate_batch`, which
+    computes for
     every member exactly what its single run computes; the others (continuous time, encoder
     effects) and lone members take the per-member path, :func:`evaluate_member`.
     """

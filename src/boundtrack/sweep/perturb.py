@@ -23,7 +23,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError
-from ..robot import Robot, robot_from_model
+from ..model.load import robot_from_model
+from ..model.robot import Robot
 
 #: Frames tried, in order, as the tool when [setup] payload_frame is not given.
 TOOL_FRAMES = ("tool0", "tool", "ee_link")

@@ -32,7 +32,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .. import __version__
+from .._version import __version__
 from ..errors import BoundtrackError, InputError, MissingDependencyError
 from .evaluate import context, evaluate_batch, member_factory
 from .spec import Member, SweepSpec

@@ -10,7 +10,7 @@ checked; an unknown one is rejected with the valid ones listed):
     ``robot`` (a name from ``boundtrack robots`` or a URDF path, relative to the sweep file),
     ``locked_joints``, ``effort_limit`` [N.m], ``friction`` [N.m.s/rad] (the nominal F_v),
     ``trajectory`` (a table as an experiment file's ``[trajectory]``: ``type`` from
-    :data:`boundtrack.trajectories.TRAJECTORIES`, default ``"paper"``, and that family's
+    :data:`boundtrack.control.trajectories.TRAJECTORIES`, default ``"paper"``, and that family's
     parameters in SI units; a spline may read ``csv = "file.csv"`` with ``unit``), ``duration`` [s],
     ``simulation`` (``"sampled"``, the default: the controller runs at ``rate`` with zero-order
     hold; or ``"continuous"``), ``filter_init`` (``"zero"`` or ``"steady"``), ``clip`` (clip the
@@ -73,12 +73,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import read_toml, trajectory_from_dict
-from ..controllers import CONTROLLERS, GAIN_UNITS, Gains, get_controller_spec
+from ..analysis.metrics import PAPER_BAND
+from ..control.filter import INITIAL_STATES
+from ..control.law import CONTROLLERS, GAIN_UNITS, Gains, get_controller_spec
+from ..control.trajectories import TRAJECTORIES
 from ..errors import ConfigError, GainError, InputError, UnknownNameError
-from ..filters import INITIAL_STATES
-from ..metrics import PAPER_BAND
-from ..trajectories import TRAJECTORIES
+from ..experiment.config import read_toml, trajectory_from_dict
 
 GAINS = tuple(GAIN_UNITS)  # kp, kd, ke, kxi, u
 
@@ -204,8 +204,8 @@ def _number(where: str, value: object, integer: bool = False) -> float:
 
 def make_trajectory_table(table: dict[str, object], robot: object, where: str):  # type: ignore[no-untyped-def]
     """The trajectory of a ``[setup] trajectory`` table, read as an experiment file's
-    ``[trajectory]`` (:mod:`boundtrack.config`: any family of
-    :data:`~boundtrack.trajectories.TRAJECTORIES`, a spline from ``csv`` with ``unit``)."""
+    ``[trajectory]`` (:mod:`boundtrack.experiment.config`: any family of
+    :data:`~boundtrack.control.trajectories.TRAJECTORIES`, a spline from ``csv`` with ``unit``)."""
     return trajectory_from_dict(dict(table), robot, f"{where} trajectory", Path("."))  # type: ignore[arg-type]
 
 
@@ -320,7 +320,7 @@ class SweepSpec:
 
     def fingerprint(self) -> str:
         """A hash of everything that decides the members and their results."""
-        from .. import __version__
+        from .._version import __version__
 
         text = json.dumps(
             {"spec": self.raw, "robot": self.setup.robot, "v": __version__},

@@ -8,7 +8,7 @@ from typing import Any
 
 from .._io import atomic_path
 from ..errors import MissingDependencyError, ViewerError
-from ..run import Run
+from ..sim.run import Run
 from .scene import Scene, as_scene, export_html
 
 #: Debian's Chromium (or $BOUNDTRACK_CHROMIUM), and the flags it needs headless: as root, WebGL

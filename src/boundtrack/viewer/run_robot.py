@@ -10,8 +10,10 @@ from typing import Any
 import pinocchio as pin
 
 from ..errors import BoundtrackError, ModelError
-from ..robot import Robot, load_robot, load_urdf
-from ..run import Run
+from ..model.catalog import load_robot
+from ..model.load import load_urdf
+from ..model.robot import Robot
+from ..sim.run import Run
 
 
 def robot_for_run(

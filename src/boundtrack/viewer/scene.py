@@ -20,8 +20,8 @@ from meshcat.animation import Animation
 
 from .._io import write_text_atomic
 from ..errors import InputError, ModelError
-from ..robot import Robot
-from ..run import Run, load_run
+from ..model.robot import Robot
+from ..sim.run import Run, load_run
 from .geometry import GHOST_COLOR, geometry_to_meshcat, materials
 from .page import render_page
 from .recorder import SceneRecorder

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from ..errors import InputError, ViewerError
-from ..run import Run
+from ..sim.run import Run
 from .page import VIEWER_JS, render_page
 from .scene import Scene, as_scene, export_html
 

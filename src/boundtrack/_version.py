@@ -1,0 +1,3 @@
+"""The version of boundtrack, read by the package, the CLI, run metadata and the build."""
+
+__version__ = "0.1.0"

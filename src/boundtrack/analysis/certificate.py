@@ -1,0 +1,645 @@
+"""The a-priori torque certificate (Eqs. (15)-(16)), gain design, and Proposition 1's estimate.
+
+By Eq. (14) and property iii), whatever e and xi are, each joint's torque obeys
+
+    |tau_i| <= |M_i(q) q̈d + C_i(q, q̇d) q̇d + G_i(q) + f_vi q̇di| + (k_pi + k_di) p.      (15)
+
+:func:`certify` bounds the feedforward part from above over **every configuration q** and every
+t in [0, T], so the bound holds on the whole run, from any initial error, whatever the arm does.
+
+Method (an analytic bound; guaranteed):
+
+1. *Configuration maxima, analytic.* For a kinematic tree of revolute and prismatic joints,
+   each term is a sum over the bodies b moved by a joint. With rho_kb >= |p_b - o_k| (COM of b to
+   the origin of joint k: the sum of the joint offsets along the chain plus b's COM lever, plus
+   the stroke of prismatic joints on the way), the triangle inequality gives, for all q,
+
+   - |M_ij(q)| <= Mbar_ij = sum_b m_b J_bi J_bj + lambda_max(I_b) (J_bi = rho_ib for revolute i,
+     1 for prismatic; the rotational term for revolute pairs only), plus the armature on i = j;
+   - |G_i(q)| <= Gbar_i = |g| s_i sum_b m_b J_bi, s_i = |g x a_i| / |g| when a_i's direction in
+     the world is fixed by the structure (every revolute ancestor parallel to it), else 1;
+   - |dM_ij/dq_k| <= D_ijk from how joint k moves the points, axes and inertias below it
+     (zero when k is an ancestor of i and j, which turn together), and the Christoffel symbols
+     Gamma_ijk = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2 obey |Gamma_ijk| <= Gbar_ijk =
+     (D_ijk + D_ikj + D_jki) / 2 (D_iik / 2 when j = i or k = i, where two terms cancel).
+     Since (C(q, v) v)_i = v^T Gamma_i(q) v, |C_i(q, v) v| <= |v|^T Gbar_i |v| <= k_ci ||v||^2
+     with k_ci = ||Gbar_i||_2 >= max_q ||Gamma_i(q)||_2.
+
+   These hold for every angle of the revolute joints (not only inside the limits), so they cover
+   any configuration reached; a prismatic joint enters through its stroke, max(|lower|, |upper|).
+2. *Time maxima, guaranteed.* The trajectory is sampled on a grid of spacing h (<= 1 ms), and
+   each maximum is raised by h/2 times a bound of its time derivative built from the trajectory's
+   analytic jerk bound (:meth:`~boundtrack.control.trajectories.Trajectory.bounds`).
+3. *The certified bound* of joint i is B_i = max_t [sum_j Mbar_ij |q̈dj| + |q̇d|^T Gbar_i |q̇d|
+   + f_vi |q̇di|] + Gbar_i + (k_pi + k_di) p, an upper bound of the right-hand side of Eq. (15).
+   The printed right-hand side of Eq. (16), ||M_i|| ||q̈d|| + ||C_di|| ||q̇d|| + |G_i| + f_vi |q̇di|
+   + (k_pi + k_di) p with ||M_i||max <= ||Mbar_i||, ||C_di||max <= k_ci ||q̇d||max, is reported
+   too; it is never smaller than B_i (it maximizes each term separately).
+   Joint i is certified when B_i <= (1 - margin) tau_iM, and strictly below tau_iM.
+
+For the paper's own setting Eq. (16) with exact maxima gives 123.8 N.m > tau_1M = 120 N.m on
+joint 1 (3.547 x 15.11 + 0.194 x 5.03^2 + 49.98 + 2.5 x 2.37 + 6 x pi/2), so the printed
+inequality does not hold there; the bound B_1 of the same Eq. (15), maximized jointly over time,
+is about 108 N.m and certifies it.
+
+How tight: the largest values found by sampling configurations inside the joint limits plus a
+local maximization (:attr:`Certificate.attained`) are lower bounds of the true maxima, reported
+beside the analytic bounds.
+
+Proposition 1's condition Eq. (26), k_dm a1/k_xiM + f_vm (a1/k_xiM)^2 - k_c ||q̇d||M (a2/k_xim)^2
+> 0, is reported as an *estimate* (:func:`proposition1`): k_c is the largest ||C(q, x)|| / ||x||
+found over sampled q and directions x, and a2 depends on the radius eta of the initial states.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .._checks import check_dof
+from ..control.law import Gains, TrackingController
+from ..control.saturation import Saturation
+from ..control.trajectories import Trajectory, TrajectoryBounds, time_grid
+from ..errors import CheckFailed, InputError
+from ..model.dynamics import coriolis_matrix, gravity, mass_matrix
+from ..model.robot import Robot
+
+METHOD = (
+    "analytic bound, valid for every configuration (chain lengths, masses and inertias by the "
+    "triangle inequality) and guaranteed in time (grid maxima plus spacing/2 x an analytic "
+    "derivative bound)"
+)
+
+
+# --------------------------------------------------------------------------------------------
+# configuration maxima: analytic bounds of M, G and the Christoffel symbols
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ModelBounds:
+    """Upper bounds over all configurations: |M_ij| <= ``M``, |G_i| <= ``G``, |Gamma_ijk| <=
+    ``Gamma`` (SI: kg.m^2, N.m, kg.m^2)."""
+
+    M: np.ndarray
+    G: np.ndarray
+    Gamma: np.ndarray
+
+    @property
+    def m_row(self) -> np.ndarray:
+        """||M_i||max bounds: Euclidean norm of each row of ``M`` [kg.m^2]."""
+        return np.linalg.norm(self.M, axis=1)
+
+    @property
+    def k_c(self) -> np.ndarray:
+        """k_ci = ||Gbar_i||_2 [kg.m^2]: ||C_i(q, v)|| <= k_ci ||v|| for the Christoffel C."""
+        return np.array([np.max(np.abs(np.linalg.eigvalsh(g))) for g in self.Gamma])
+
+
+def _axes(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint id: the axis in its own frame (3,) and whether it is revolute."""
+    q0 = pin.neutral(model)
+    axes = np.zeros((model.njoints, 3))
+    revolute = np.zeros(model.njoints, dtype=bool)
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        jd = jm.createData()
+        jm.calc(jd, q0)
+        S = np.array(jd.S).reshape(6)
+        ang, lin = S[3:], S[:3]
+        if np.linalg.norm(ang) > 1e-12:
+            axes[j], revolute[j] = ang / np.linalg.norm(ang), True
+        else:
+            axes[j] = lin / np.linalg.norm(lin)
+    return axes, revolute
+
+
+def _parallel(u: np.ndarray, v: np.ndarray) -> bool:
+    return bool(np.linalg.norm(np.cross(u, v)) < 1e-12)
+
+
+def _direction_in(model: pin.Model, axes: np.ndarray, revolute: np.ndarray, i: int,
+                  up_to: int) -> np.ndarray | None:
+    """a_i expressed in the moving frame of ancestor ``up_to`` (0: the world) if that is the
+    same in every configuration, else None."""
+    v = axes[i].copy()
+    c = i
+    while c != up_to:
+        if c != i and revolute[c] and not _parallel(v, axes[c]):
+            return None
+        v = model.jointPlacements[c].rotation @ v
+        c = model.parents[c]
+    return v
+
+
+def _ancestors(model: pin.Model, j: int) -> list[int]:
+    out = []
+    while j != 0:
+        out.append(j)
+        j = model.parents[j]
+    return out  # j, parent, ..., root
+
+
+def model_bounds(robot: Robot) -> ModelBounds:
+    """Analytic upper bounds of |M_ij(q)|, |G_i(q)|, |Gamma_ijk(q)| over all q (module doc)."""
+    model = robot.model
+    nj = model.njoints
+    axes, rev = _axes(model)
+    idx = {j: model.joints[j].idx_v for j in range(1, nj)}
+    anc = {j: set(_ancestors(model, j)) for j in range(1, nj)}  # includes j itself
+    sub = {j: [b for b in range(1, nj) if j in anc[b]] for j in range(1, nj)}
+    stroke = np.zeros(nj)
+    for j in range(1, nj):
+        if not rev[j]:
+            i = idx[j]
+            lo, hi = robot.lower[i], robot.upper[i]
+            stroke[j] = max(abs(lo), abs(hi))
+    mass = np.array([float(model.inertias[b].mass) for b in range(nj)])
+    lever = np.array([float(np.linalg.norm(model.inertias[b].lever)) for b in range(nj)])
+    lam = np.zeros((nj, 2))
+    for b in range(1, nj):
+        ev = np.linalg.eigvalsh(np.asarray(model.inertias[b].inertia))
+        lam[b] = ev[0], ev[-1]
+    offset = np.array([float(np.linalg.norm(model.jointPlacements[j].translation))
+                       for j in range(nj)])
+
+    def rho(k: int, b: int) -> float:
+        """>= |p_b - o_k| for b in the subtree of k."""
+        total = lever[b] + (stroke[b] if not rev[b] else 0.0)
+        c = b
+        while c != k:
+            total += offset[c] + (stroke[model.parents[c]] if not rev[model.parents[c]]
+                                  and model.parents[c] != k else 0.0)
+            c = model.parents[c]
+        return total + (stroke[k] if not rev[k] else 0.0)
+
+    R = {(k, b): rho(k, b) for k in range(1, nj) for b in sub[k]}
+
+    def jbar(i: int, b: int) -> float:
+        return R[(i, b)] if rev[i] else 1.0
+
+    def s_ax(i: int, k: int) -> float:
+        """>= |a_i x a_k| for i an ancestor of k (0 when structurally parallel)."""
+        if not (rev[i] and rev[k]):
+            return 1.0
+        d = _direction_in(model, axes, rev, k, i)
+        return 0.0 if d is not None and _parallel(d, axes[i]) else 1.0
+
+    n = robot.nv
+    Mb = np.zeros((n, n))
+    for i in range(1, nj):
+        for j in range(1, nj):
+            if i in anc[j]:
+                lo_joint = j
+            elif j in anc[i]:
+                lo_joint = i
+            else:
+                continue
+            total = 0.0
+            for b in sub[lo_joint]:
+                total += mass[b] * jbar(i, b) * jbar(j, b)
+                if rev[i] and rev[j]:
+                    total += lam[b, 1]
+            Mb[idx[i], idx[j]] = total
+    Mb[np.diag_indices(n)] += np.asarray(model.armature, dtype=float)
+
+    g = np.asarray(model.gravity.linear, dtype=float)
+    gnorm = float(np.linalg.norm(g))
+    Gb = np.zeros(n)
+    for i in range(1, nj):
+        d = _direction_in(model, axes, rev, i, 0)
+        if d is None or gnorm == 0.0:
+            s = 1.0
+        elif rev[i]:
+            s = float(np.linalg.norm(np.cross(g, d))) / gnorm
+        else:
+            s = abs(float(g @ d)) / gnorm
+        Gb[idx[i]] = gnorm * s * sum(mass[b] * jbar(i, b) for b in sub[i])
+
+    # D[i, j, k] >= |dM_ij / dq_k|
+    D = np.zeros((n, n, n))
+    for i in range(1, nj):
+        for j in range(1, nj):
+            if j in anc[i] and j != i:
+                continue  # filled by symmetry from (j, i)
+            if i not in anc[j]:
+                continue  # not on one chain: M_ij = 0
+            # here i is an ancestor of j (or i == j)
+            for k in range(1, nj):
+                if k in anc[i]:
+                    continue  # turns or slides i, j and every body below them together
+                if j not in anc[k] and k not in anc[j]:
+                    continue  # on another branch: moves none of the bodies below j
+                total = 0.0
+                between = k in anc[j]  # i < k <= j on the chain
+                bodies = sub[j] if between else sub[k]
+                for b in bodies:
+                    ji, jj = jbar(i, b), jbar(j, b)
+                    if rev[k]:
+                        rk = R[(k, b)]
+                        if between:
+                            dui = rk if rev[i] else 0.0
+                            duj = jj
+                            total += mass[b] * (dui * jj + ji * duj)
+                            if rev[i] and rev[j]:
+                                total += s_ax(i, k) * lam[b, 1]
+                        else:
+                            dui = rk if rev[i] else 0.0
+                            duj = rk if rev[j] else 0.0
+                            total += mass[b] * (dui * jj + ji * duj)
+                            if rev[i] and rev[j]:
+                                total += (lam[b, 1] - lam[b, 0]) * (s_ax(i, k) + s_ax(j, k))
+                    else:
+                        dui = 1.0 if rev[i] else 0.0
+                        duj = (1.0 if rev[j] else 0.0) if not between else 0.0
+                        total += mass[b] * (dui * jj + ji * duj)
+                D[idx[i], idx[j], idx[k]] = total
+                D[idx[j], idx[i], idx[k]] = total
+    Gam = 0.5 * (D + np.transpose(D, (0, 2, 1)) + np.transpose(D, (2, 0, 1)))
+    # Gam[i, j, k] = (D_ijk + D_ikj + D_jki) / 2; with j = i (or k = i) two terms cancel exactly:
+    # Gamma_iik = Gamma_iki = dM_ii/dq_k / 2
+    for i in range(n):
+        Gam[i, i, :] = 0.5 * D[i, i, :]
+        Gam[i, :, i] = 0.5 * D[i, i, :]
+    return ModelBounds(M=Mb, G=Gb, Gamma=Gam)
+
+
+# --------------------------------------------------------------------------------------------
+# attained values (lower bounds of the maxima) by sampling + local maximization
+# --------------------------------------------------------------------------------------------
+
+
+def christoffel(robot: Robot, q: np.ndarray, pool: pin.ModelPool | None = None) -> np.ndarray:
+    """Gamma_i(q) (n, n, n), symmetric in the last two indices: (C(q, v) v)_i = v^T Gamma_i v.
+
+    By polarization of c(v) = rnea(q, v, 0) - G(q): Gamma_jk = (c(e_j + e_k) - c(e_j - e_k)) / 4
+    (exact, no finite differences). ``q`` is Pinocchio's configuration. The 1 + n^2 RNEA calls
+    go in one ``rneaInParallel`` call (pass a ``pool`` of the robot's model when calling often).
+    """
+    n = robot.nv
+    v, zero, j, k = _polarization(n)
+    qs = np.repeat(np.asarray(q, dtype=float)[None, :], v.shape[0], axis=0)
+    pool = pool if pool is not None else pin.ModelPool(robot.model, 1)
+    c = pin.rneaInParallel(1, pool, qs.T, v.T, zero.T).T  # row m: rnea(q, v_m, 0)
+    out = np.zeros((n, n, n))
+    diag = np.arange(n)
+    out[:, diag, diag] = (c[1 : n + 1] - c[0]).T
+    m = j.size
+    half = 0.25 * (c[n + 1 : n + 1 + m] - c[n + 1 + m :])
+    out[:, j, k] = half.T
+    out[:, k, j] = half.T
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _polarization(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Velocities 0, e_j, then e_j + e_k and e_j - e_k for j < k (rows), zero accelerations,
+    and the (j, k) pairs, for :func:`christoffel` on n joints."""
+    eye = np.eye(n)
+    j, k = np.triu_indices(n, 1)
+    v = np.vstack((np.zeros(n), eye, eye[j] + eye[k], eye[j] - eye[k]))
+    for arr in (v, j, k):
+        arr.setflags(write=False)
+    zero = np.zeros_like(v)
+    zero.setflags(write=False)
+    return v, zero, j, k
+
+
+def _box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.where(robot.full_circle | ~np.isfinite(robot.lower), -np.pi, robot.lower)
+    hi = np.where(robot.full_circle | ~np.isfinite(robot.upper), np.pi, robot.upper)
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class Attained:
+    """Largest values found inside the joint limits (lower bounds of the true maxima):
+    ||M_i||, |G_i|, ||Gamma_i||_2 per joint, and k_c = max ||C(q, x)|| / ||x|| (Eq. (7))."""
+
+    m_row: np.ndarray
+    G: np.ndarray
+    k_c_row: np.ndarray
+    k_c: float
+    samples: int
+
+
+def attained(robot: Robot, samples: int = 200, seed: int = 0, polish: int = 1) -> Attained:
+    """Sample configurations uniformly in the joint limits (a whole turn for full-circle joints),
+    then locally maximize each quantity from the best sample (L-BFGS-B, ``polish`` starts)."""
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(seed)
+    lo, hi = _box(robot)
+    n = robot.nv
+    cfg = robot.configuration
+    pool = pin.ModelPool(robot.model, 1)
+
+    def quantities(theta: np.ndarray) -> np.ndarray:
+        q = cfg(theta)
+        M = mass_matrix(robot, q)
+        G = gravity(robot, q)
+        Gam = christoffel(robot, q, pool)
+        kc = np.max(np.abs(np.linalg.eigvalsh(Gam)), axis=1)  # all n symmetric Gamma_i at once
+        return np.concatenate((np.linalg.norm(M, axis=1), np.abs(G), kc))
+
+    thetas = rng.uniform(lo, hi, size=(samples, n))
+    vals = np.array([quantities(th) for th in thetas])
+    best = vals.max(axis=0)
+    for col in range(3 * n):
+        order = np.argsort(vals[:, col])[::-1][:polish]
+        for s in order:
+            res = minimize(lambda th, c=col: -quantities(th)[c], thetas[s], method="L-BFGS-B",
+                           bounds=list(zip(lo, hi)), options={"maxiter": 25})
+            best[col] = max(best[col], -float(res.fun))
+    # k_c of Property 4: ||C(q, x)||_2 / ||x|| over sampled q and directions
+    kc = 0.0
+    for th in thetas[: max(20, samples // 5)]:
+        q = cfg(th)
+        for x in np.vstack((np.eye(n), rng.normal(size=(n, n)))):
+            C = coriolis_matrix(robot, q, x)
+            kc = max(kc, float(np.linalg.norm(C, 2) / np.linalg.norm(x)))
+    return Attained(m_row=best[:n], G=best[n : 2 * n], k_c_row=best[2 * n :], k_c=kc,
+                    samples=samples)
+
+
+# --------------------------------------------------------------------------------------------
+# the certificate
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class JointCertificate:
+    """One joint's terms [N.m] (Eq. (16) and the certified bound) against its limit tau_M."""
+
+    joint: str
+    tau_max: float
+    inertia_term: float
+    coriolis_term: float
+    gravity_term: float
+    friction_term: float
+    feedback_term: float
+    eq16: float
+    feedforward: float
+    bound: float
+    certified: bool
+    eq16_holds: bool
+
+    @property
+    def slack(self) -> float:
+        """tau_M - bound [N.m] (negative: not certified)."""
+        return self.tau_max - self.bound
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The certificate of one setting: per joint bound vs tau_M, and how it was obtained."""
+
+    robot: str
+    joints: list[JointCertificate]
+    margin: float
+    trajectory_bounds: TrajectoryBounds
+    model_bounds: ModelBounds
+    saturation: str
+    p: float
+    method: str = METHOD
+    attained: Attained | None = None
+    time_guaranteed: bool = True
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def certified(self) -> bool:
+        return all(j.certified for j in self.joints)
+
+    @property
+    def failing(self) -> list[str]:
+        return [j.joint for j in self.joints if not j.certified]
+
+    def table(self) -> str:
+        """The per-joint report in N.m."""
+        w = max(8, *(len(j.joint) for j in self.joints)) + 2
+        head = (f"{'joint':<{w}}{'M q̈d':>9}{'C q̇d':>8}{'G':>9}{'F_v q̇d':>9}{'(kp+kd)p':>10}"
+                f"{'Eq.(16)':>10}{'bound':>10}{'tau_M':>9}{'slack':>10}  status")
+        rows = [head]
+        for j in self.joints:
+            status = "certified" if j.certified else "NOT certified"
+            if j.certified and not j.eq16_holds:
+                status += " (Eq. (16) as printed does not hold)"
+            pct = 100.0 * j.slack / j.tau_max
+            rows.append(
+                f"{j.joint:<{w}}{j.inertia_term:>9.3f}{j.coriolis_term:>8.3f}"
+                f"{j.gravity_term:>9.3f}{j.friction_term:>9.3f}{j.feedback_term:>10.3f}"
+                f"{j.eq16:>10.3f}{j.bound:>10.3f}{j.tau_max:>9.4g}{j.slack:>8.2f} "
+                f"({pct:+.1f}%)  {status}"
+            )
+        return "\n".join(rows)
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "robot": self.robot,
+            "certified": self.certified,
+            "margin": self.margin,
+            "method": self.method,
+            "time_guaranteed": self.time_guaranteed,
+            "joints": [j.__dict__ | {"slack": j.slack} for j in self.joints],
+            "trajectory_bounds": self.trajectory_bounds.to_dict(),
+        }
+
+
+def feedforward_bound(
+    robot: Robot,
+    trajectory: Trajectory,
+    duration: float,
+    mb: ModelBounds | None = None,
+    tb: TrajectoryBounds | None = None,
+    spacing: float | None = None,
+) -> tuple[np.ndarray, ModelBounds, TrajectoryBounds]:
+    """Per joint, a guaranteed bound of |M_i q̈d + C_i(q, q̇d) q̇d + G_i + f_vi q̇di| over all q and
+    t in [0, duration] [N.m] (step 3 of the module docstring, without the feedback term)."""
+    check_dof(trajectory, robot)
+    mb = mb or model_bounds(robot)
+    tb = tb or trajectory.bounds(duration, spacing)
+    t = time_grid(duration, spacing)
+    _, v, a = trajectory.evaluate_many(t)
+    av, aa = np.abs(v), np.abs(a)
+    fv = robot.friction
+    F = aa @ mb.M.T + np.einsum("tj,ijk,tk->ti", av, mb.Gamma, av) + av * fv
+    h = float(t[1] - t[0])
+    L = mb.M @ tb.jerk + 2.0 * np.einsum("ijk,j,k->i", mb.Gamma, tb.qdd_abs, tb.qd_abs) \
+        + fv * tb.qdd_abs
+    return F.max(axis=0) + 0.5 * h * L + mb.G, mb, tb
+
+
+def certify(
+    controller: TrackingController,
+    trajectory: Trajectory,
+    duration: float,
+    *,
+    margin: float = 0.0,
+    spacing: float | None = None,
+    with_attained: bool = False,
+) -> Certificate:
+    """Certify that Eq. (14) keeps |tau_i| below tau_iM on [0, ``duration``] [s] (module doc).
+
+    ``margin`` in [0, 1): joint i is certified when its bound is <= (1 - margin) tau_iM (and
+    strictly below tau_iM). ``with_attained`` also samples the configuration maxima to show how
+    tight the analytic bounds are.
+    """
+    if not (0.0 <= margin < 1.0):
+        raise InputError(f"margin must be a fraction in [0, 1), got {margin!r}")
+    robot = controller.robot
+    ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing)
+    p = float(controller.saturation.p)
+    fb = (controller.gains.kp + controller.gains.kd) * p
+    m_row, kc = mb.m_row, mb.k_c
+    joints = []
+    for i, name in enumerate(robot.joint_names):
+        terms = dict(
+            inertia_term=float(m_row[i] * tb.qdd_norm),
+            coriolis_term=float(kc[i] * tb.qd_norm**2),
+            gravity_term=float(mb.G[i]),
+            friction_term=float(robot.friction[i] * tb.qd_abs[i]),
+            feedback_term=float(fb[i]),
+        )
+        eq16 = float(sum(terms.values()))
+        bound = float(ff[i] + fb[i])
+        tau_m = float(robot.effort_limit[i])
+        ok = bool(np.isfinite(bound) and bound < tau_m and bound <= (1.0 - margin) * tau_m)
+        joints.append(JointCertificate(
+            joint=name, tau_max=tau_m, eq16=eq16, feedforward=float(ff[i]), bound=bound,
+            certified=ok, eq16_holds=bool(eq16 < tau_m), **terms,
+        ))
+    return Certificate(
+        robot=robot.name, joints=joints, margin=margin, trajectory_bounds=tb, model_bounds=mb,
+        saturation=controller.saturation.name, p=p,
+        attained=attained(robot) if with_attained else None,
+        time_guaranteed=tb.jerk_guaranteed,
+    )
+
+
+def design_gains(
+    controller: TrackingController,
+    trajectory: Trajectory,
+    duration: float,
+    *,
+    margin: float = 0.05,
+    per_joint: bool = True,
+    spacing: float | None = None,
+    against: str = "bound",
+) -> Gains:
+    """The largest gains keeping the certified bound <= (1 - margin) tau_iM on every joint.
+
+    K_p and K_d of each joint are scaled by one factor, which keeps the user's ratio
+    k_pi / k_di (and K_e, K_xi, U unchanged): s_i = ((1 - margin) tau_iM - feedforward_i) /
+    ((k_pi + k_di) p). ``per_joint=False`` uses the smallest s_i on every joint (keeping the ratios
+    between joints too). ``against="eq16"`` designs against the printed right-hand side of
+    Eq. (16) (its four feedforward terms maximized separately, never smaller than the certified
+    bound) instead of the certified bound (``"bound"``). Raises :class:`CheckFailed` naming the
+    joints whose feedforward alone leaves no room.
+    """
+    if against not in ("bound", "eq16"):
+        raise InputError(f"against must be 'bound' or 'eq16', got {against!r}")
+    if not (0.0 <= margin < 1.0):
+        raise InputError(f"margin must be a fraction in [0, 1), got {margin!r}")
+    robot = controller.robot
+    p = float(controller.saturation.p)
+    if not np.isfinite(p):
+        raise InputError(
+            f"controller {controller.name!r} uses an unbounded saturation "
+            f"({controller.saturation.name}): no gain keeps Eq. (16); use a bounded one"
+        )
+    ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing)
+    if against == "eq16":
+        ff = (mb.m_row * tb.qdd_norm + mb.k_c * tb.qd_norm**2 + mb.G
+              + robot.friction * tb.qd_abs)
+    # aim 1e-9 (relative) below the target: certify's test is strict (bound < tau_M) and the
+    # products below round, so exactly-on-target gains would fail their own certificate
+    room = (1.0 - margin) * (1.0 - 1e-9) * robot.effort_limit - ff
+    bad = [f"{j} (feedforward bound {ff[i]:.4g} N.m of tau_M = {robot.effort_limit[i]:g} N.m)"
+           for i, j in enumerate(robot.joint_names) if room[i] <= 0]
+    if bad:
+        raise CheckFailed(
+            "no gains can keep Eq. (16) with a margin of "
+            f"{100 * margin:g} %: the feedforward alone needs too much torque on joint(s) "
+            + "; ".join(bad) + ". Slow the trajectory down or reduce the margin"
+        )
+    g = controller.gains
+    s = room / ((g.kp + g.kd) * p)
+    if not per_joint:
+        s = np.full_like(s, float(np.min(s)))
+    return Gains.for_robot(robot, kp=g.kp * s, kd=g.kd * s, ke=g.ke, kxi=g.kxi, u=g.u)
+
+
+# --------------------------------------------------------------------------------------------
+# Proposition 1 (Eq. (26)), an estimate
+# --------------------------------------------------------------------------------------------
+
+
+def _alphas(sat: Saturation, sigma_m: float, eta: float) -> tuple[float, float]:
+    """alpha_1 (property iv) and alpha_2(eta) (property vi) of a saturation, by their ratio
+    sigma_m x / sat(x, sigma_m): alpha_1 its infimum over x > 0, alpha_2 its maximum on (0, eta]."""
+    sig = np.array([sigma_m])
+    xs = np.geomspace(1e-9, max(eta, 1e-9), 4001)
+    ratio = sigma_m * xs / sat.func(xs, sig)
+    big = np.geomspace(1e-9, 1e9, 4001)
+    return float(np.min(sigma_m * big / sat.func(big, sig))), float(np.max(ratio))
+
+
+@dataclass(frozen=True)
+class Proposition1:
+    """Eq. (26) estimated: T1(eta) and the largest eta for which it is positive (or 0)."""
+
+    k_c: float
+    alpha1: float
+    alpha2: float
+    eta: float
+    t1: float
+    eta_max: float
+
+    @property
+    def holds(self) -> bool:
+        return self.t1 > 0
+
+    def describe(self) -> str:
+        verdict = "holds" if self.holds else "does not hold"
+        reach = (f"it holds for initial states with ||(e, ė)|| <= {self.eta_max:.4g}"
+                 if self.eta_max > 0 else "it holds for no eta > 0 (not even small errors)")
+        return (
+            f"Proposition 1, Eq. (26) (ESTIMATE: k_c = {self.k_c:.4g} sampled from ||C(q, x)||/"
+            f"||x||): T1 = {self.t1:.4g} at eta = {self.eta:.4g} (alpha1 = {self.alpha1:.4g}, "
+            f"alpha2 = {self.alpha2:.4g}) -> {verdict}; {reach}"
+        )
+
+
+def proposition1(
+    controller: TrackingController,
+    qd_norm_max: float,
+    eta: float,
+    k_c: float,
+) -> Proposition1:
+    """T1 = k_dm a1/k_xiM + f_vm (a1/k_xiM)^2 - k_c ||q̇d||M (a2(eta)/k_xim)^2 (Eq. (26))."""
+    g = controller.gains
+    sat = controller.saturation
+    kxm, kxM = float(np.min(g.kxi)), float(np.max(g.kxi))
+    kdm = float(np.min(g.kd))
+    fvm = float(np.min(controller.robot.friction))
+
+    def t1(e: float) -> tuple[float, float, float]:
+        a1, a2 = _alphas(sat, kxm, e)
+        return kdm * a1 / kxM + fvm * (a1 / kxM) ** 2 - k_c * qd_norm_max * (a2 / kxm) ** 2, a1, a2
+
+    val, a1, a2 = t1(eta)
+    lo_val = t1(1e-9)[0]
+    if lo_val <= 0:
+        eta_max = 0.0
+    elif t1(1e6)[0] > 0:
+        eta_max = float("inf")
+    else:
+        lo, hi = 1e-9, 1e6
+        for _ in range(80):
+            mid = np.sqrt(lo * hi)
+            lo, hi = (mid, hi) if t1(mid)[0] > 0 else (lo, mid)
+        eta_max = lo
+    return Proposition1(k_c=k_c, alpha1=a1, alpha2=a2, eta=eta, t1=val, eta_max=eta_max)

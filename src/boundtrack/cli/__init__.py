@@ -1,0 +1,1 @@
+"""The ``boundtrack`` command: parse arguments, call one library function, print."""

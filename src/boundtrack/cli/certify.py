@@ -1,0 +1,123 @@
+"""``boundtrack certify``: the a-priori torque certificate (Eqs. (15)-(16)) and gain design."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .experiment_args import add_experiment_arguments, load
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "certify",
+        help="certify that the torques stay inside the effort limits (Eq. (16))",
+        description="Bound each joint's torque from above before running (Eqs. (15)-(16)) and "
+        "compare it with tau_iM. Exit status 0 when every joint is certified, 1 when any is not. "
+        "--design proposes the largest gains that keep the bound with a margin, as TOML.",
+    )
+    add_experiment_arguments(p, "certify the default experiment of an arm (boundtrack robots)")
+    p.add_argument("--margin", type=float, default=None,
+                   help="required fraction of tau_M left free (default: the file's, else 0; "
+                   "0.05 with --design)")
+    p.add_argument("--design", action="store_true",
+                   help="write the largest gains that keep the bound with the margin")
+    p.add_argument("--uniform", action="store_true",
+                   help="with --design: one factor for all joints (default: per joint)")
+    p.add_argument("--eq16", action="store_true",
+                   help="with --design: keep the printed Eq. (16) (terms maximized separately) "
+                   "instead of the certified bound")
+    p.add_argument("--out", type=Path, default=None,
+                   help="with --design: TOML file to write (default: results/certify/"
+                   "<experiment>_designed.toml)")
+    p.add_argument("--attained", action="store_true",
+                   help="also sample configurations to show how tight the bounds are")
+    p.add_argument("--json", type=Path, default=None, help="also write the certificate as JSON")
+    p.set_defaults(func=run, duration=None)
+
+
+def _print_certificate(cert, ex) -> None:  # noqa: ANN001
+    tb = cert.trajectory_bounds
+    print(f"{cert.robot}: {len(cert.joints)} joints, saturation {cert.saturation} "
+          f"(p = {cert.p:.4g}), {ex.duration:g} s, margin {100 * cert.margin:g} %")
+    print(f"method: {cert.method}")
+    if not cert.time_guaranteed:
+        print("  note: this trajectory has no analytic jerk bound; its time maxima are estimates")
+    print(f"Eq. (9): ||q_d||max <= {tb.q_norm:.4g} rad, ||q̇d||max <= {tb.qd_norm:.4g} rad/s, "
+          f"||q̈d||max <= {tb.qdd_norm:.4g} rad/s^2")
+    print("Eq. (16) terms per joint [N.m]; 'bound' = max over t of the feedforward bound + "
+          "(kp+kd)p, the certified value (<= Eq. (16)):")
+    print(cert.table())
+    if cert.attained is not None:
+        a, mb = cert.attained, cert.model_bounds
+        print(f"tightness (sampled maxima inside the limits, {a.samples} samples + local search):")
+        for i, j in enumerate(ex.robot.joint_names):
+            print(f"  {j}: ||M_i|| {a.m_row[i]:.4g} of bound {mb.m_row[i]:.4g}; |G_i| "
+                  f"{a.G[i]:.4g} of {mb.G[i]:.4g}; ||Gamma_i|| {a.k_c_row[i]:.4g} of "
+                  f"{mb.k_c[i]:.4g}")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    from dataclasses import replace
+
+    import numpy as np
+
+    from .._io import write_text_atomic
+    from ..analysis.certificate import attained, certify, design_gains, proposition1
+    from ..errors import CheckFailed, InputError
+
+    ex = load(args)
+    margin = args.margin
+    if margin is None:
+        margin = ex.margin if (ex.margin or not args.design) else 0.05
+    if not (0.0 <= margin < 1.0):
+        raise InputError(f"--margin must be a fraction in [0, 1), got {margin}")
+    ctrl = ex.controller()
+    cert = certify(ctrl, ex.trajectory, ex.duration, margin=margin, with_attained=args.attained)
+    _print_certificate(cert, ex)
+    at = cert.attained or attained(ex.robot, samples=60, polish=0)
+    q0, v0 = ex.initial_state()
+    qd0, vd0, _ = ex.trajectory.evaluate(0.0)
+    eta = float(np.linalg.norm(np.concatenate((ex.robot.difference(q0, qd0), vd0 - v0))))
+    prop = proposition1(ctrl, cert.trajectory_bounds.qd_norm, max(eta, 1e-6), at.k_c)
+    print(prop.describe())
+    if args.json is not None:
+        doc = cert.to_dict() | {"proposition1_estimate": prop.__dict__}
+        write_text_atomic(args.json, json.dumps(doc, indent=2, default=float))
+    if args.design:
+        gains = design_gains(ctrl, ex.trajectory, ex.duration, margin=margin,
+                             per_joint=not args.uniform, against="eq16" if args.eq16 else "bound")
+        designed = replace(ex, gains=gains, margin=margin)
+        check = certify(designed.controller(), ex.trajectory, ex.duration, margin=margin)
+        out = args.out or Path("results/certify") / f"{ex.name}_designed.toml"
+        how = ("one factor for all joints" if args.uniform else "per joint") + (
+            ", against the printed Eq. (16)" if args.eq16 else "")
+        header = (f"gains designed by boundtrack certify --design ({how}, margin "
+                  f"{100 * margin:g} %) from {ex.source}\nlargest K_p, K_d keeping each joint's "
+                  + ("Eq. (16) right-hand side" if args.eq16 else "certified bound")
+                  + " <= (1 - margin) tau_M, k_p/k_d ratios kept")
+        write_text_atomic(out, designed.to_toml(header))
+        print(f"designed gains ({how}, margin {100 * margin:g} %):")
+        print(f"  K_p [N.m] = {np.array2string(gains.kp, precision=5)}")
+        print(f"  K_d [N.m] = {np.array2string(gains.kd, precision=5)}")
+        print(f"  certified: {check.certified} (largest bound / tau_M = "
+              f"{max(j.bound / j.tau_max for j in check.joints):.4f})")
+        print(f"written to {out}")
+        return 0
+    if not cert.certified and not np.isfinite(cert.p):
+        raise CheckFailed(
+            f"controller {ex.controller_name!r} has no torque bound (saturation "
+            f"{cert.saturation}, p = inf): no gains satisfy Eq. (16); use a bounded instance "
+            "(liu_zhu, msc, loria_nijmeijer, moreno_valenzuela)"
+        )
+    if not cert.certified:
+        raise CheckFailed("; ".join(
+            f"joint {j.joint!r} is not certified: bound {j.bound:.4g} N.m vs tau_M = "
+            f"{j.tau_max:g} N.m" + (f" less {100 * margin:g} %" if margin else "")
+            for j in cert.joints if not j.certified
+        ) + " (lower K_p, K_d; try boundtrack certify --design)")
+    with_margin = f" with a {100 * margin:g} % margin" if margin else ""
+    print(f"certified: every joint's torque stays below its limit{with_margin}, whatever the "
+          "initial error")
+    return 0

@@ -1,0 +1,86 @@
+"""``boundtrack reproduce``: the paper's 2-DOF study, Table 2 and Figs. 1-5."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper's 2-DOF study (Table 2, Figs. 1-5)",
+        description="Run the 2-DOF study of Liu & Zhu (2009) as printed and write table2.csv, "
+        "table2.md, fig1.png ... fig5.png and runs/<controller>.npz.",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/paper_2dof"),
+        help="output folder (default: results/paper_2dof)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated time T [s] (default: the paper's 10 s)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="open the proposed controller's run in the browser viewer when done",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ..errors import InputError
+    from ..paper import study as paper
+    from ..paper.figures import write_figures
+    from ..paper.table2 import side_by_side, write_tables
+
+    duration = paper.DURATION if args.duration is None else float(args.duration)
+    if not (duration > 0):
+        raise InputError(f"--duration must be a positive number of seconds, got {args.duration}")
+    n_runs = len(paper.CONTROLLERS) + sum(eg != paper.ERROR_GAINS for eg in paper.FIG2_ERROR_GAINS)
+    bar = tqdm(
+        total=round(n_runs * duration, 3),
+        unit="sim s",
+        disable=args.no_progress,
+        mininterval=0.25,
+        bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} simulated s [{elapsed}<{remaining}]",
+    )
+    state: dict[str, object] = {"label": None, "offset": -duration}
+
+    def progress(label: str, t: float) -> None:
+        if label != state["label"]:  # the next run starts
+            state["label"] = label
+            state["offset"] = float(state["offset"]) + duration  # type: ignore[arg-type]
+            bar.set_description(label, refresh=False)
+        # absolute position, clamped: summed increments could pass the total by rounding
+        bar.n = min(bar.total, float(state["offset"]) + t)  # type: ignore[arg-type]
+        bar.update(0)
+
+    try:
+        study = paper.run_study(duration=duration, progress=progress)
+    finally:
+        bar.close()
+    out: Path = args.out
+    rows = study.rows()
+    written = write_tables(rows, out, duration)
+    written += write_figures(study, out)
+    for name, r in study.runs.items():
+        written.append(r.save(out / "runs" / f"{name}.npz"))
+    print(side_by_side(rows))
+    print(
+        f"\nwrote {len(written)} files to {out}/: "
+        + ", ".join(str(p.relative_to(out)) for p in written)
+    )
+    if args.view:
+        from ..viewer import show_run
+
+        show_run(study.runs["liu_zhu"])
+    return 0

@@ -1,0 +1,95 @@
+"""``boundtrack track``: run an experiment file, or a default experiment for a named arm."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .experiment_args import add_experiment_arguments, load
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "track",
+        help="track a trajectory on any arm (TOML experiment or --robot NAME)",
+        description="Simulate Eq. (14) tracking a trajectory, print per-joint metrics and the "
+        "final error, and save the run (.npz, loadable with boundtrack.load_run). With --robot "
+        "NAME and no file, a default trajectory and gains derived from the arm's limits are used.",
+    )
+    add_experiment_arguments(p, "an arm name (boundtrack robots) for the default experiment")
+    p.add_argument("--out", type=Path, default=None,
+                   help="run file (default: results/track/<experiment>.npz)")
+    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    p.add_argument("--mode", choices=("sampled", "continuous"), default=None,
+                   help="override sampled-data / continuous-time simulation")
+    p.add_argument("--rate", type=float, default=None, help="override the control rate [Hz]")
+    p.add_argument("--write-config", type=Path, default=None,
+                   help="also write the experiment actually run as TOML")
+    p.add_argument("--view", action="store_true",
+                   help="replay the run in the browser viewer when done")
+    p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+    from tqdm import tqdm
+
+    from .._io import write_text_atomic
+    from ..analysis import metrics
+    from ..errors import SimulationError
+
+    ex = load(args)  # the trajectory is checked against the limits there
+    robot, g = ex.robot, ex.gains
+    print(f"{robot.name}: {robot.nv} DOF, {ex.controller_name} controller, {ex.mode} "
+          + (f"at {ex.rate:g} Hz" if ex.mode == "sampled" else "time (LSODA)")
+          + f", {ex.duration:g} s, trajectory {ex.trajectory.describe()['type']}")
+    print(f"  K_p [N.m]  = {np.array2string(g.kp, precision=4)}")
+    print(f"  K_d [N.m]  = {np.array2string(g.kd, precision=4)}")
+    print(f"  K_e, K_xi  = {np.array2string(g.ke, precision=3)}, "
+          f"{np.array2string(g.kxi, precision=3)};  U [1/s] = {np.array2string(g.u, precision=4)}")
+    if args.write_config is not None:
+        write_text_atomic(args.write_config, ex.to_toml(f"boundtrack experiment ({ex.source})"))
+        print(f"experiment written to {args.write_config}")
+    bar = tqdm(total=round(ex.duration, 3), unit="sim s", disable=args.no_progress,
+               mininterval=0.25, leave=False,
+               bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} simulated s [{elapsed}]")
+
+    def progress(t: float) -> None:
+        bar.update(round(t, 3) - bar.n)
+
+    out = args.out or Path("results/track") / f"{ex.name}.npz"
+    try:
+        result = ex.run(progress=progress)
+    except SimulationError as exc:
+        if exc.run is not None and len(exc.run.t):  # keep the data up to the failure
+            exc.run.save(out)
+            print(f"the run up to t = {exc.run.t[-1]:g} s (success = False) saved to {out}")
+        raise
+    finally:
+        bar.close()
+    m = metrics.evaluate(result)
+    print(m.table(result.joint_names))
+    final = result.e[-1]
+    print(f"final tracking error: max |e_i| = {np.max(np.abs(final)):.3e} rad "
+          f"({np.rad2deg(np.max(np.abs(final))):.4f} deg) at t = {result.t[-1]:g} s")
+    peak = m.peak_torque
+    over = [(j, peak[i], robot.effort_limit[i]) for i, j in enumerate(robot.joint_names)
+            if peak[i] > robot.effort_limit[i]]
+    ratio = np.max(peak / robot.effort_limit)
+    print(f"peak |tau_i| / tau_iM: max {ratio:.3f} "
+          + ("(every joint inside its effort limit)" if not over else "(LIMIT EXCEEDED)"))
+    result.save(out)
+    print(f"run saved to {out}")
+    if args.view:
+        from ..viewer import replay
+
+        replay(result)
+    if over:
+        from ..errors import CheckFailed
+
+        raise CheckFailed("; ".join(
+            f"joint {j!r}: peak |tau| {p:.4g} N.m exceeds its effort limit {lim:g} N.m"
+            for j, p, lim in over
+        ) + " (certify the setting first: boundtrack certify, or set clip = true)")
+    return 0

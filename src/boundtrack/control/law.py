@@ -1,0 +1,233 @@
+"""The generalized bounded-input tracking law, Eq. (14), and its named instances.
+
+    tau = M q̈d + C(q, q̇d) q̇d + G + F_v q̇d + K_p Sat(e, K_e) + K_d Sat(xi, K_xi)      (14)
+
+with xi from the linear filter (Eqs. (11)-(13)). By property iii) each joint's torque obeys the
+strict bound |tau_i| <= |feedforward_i| + (k_pi + k_di) p, whatever e and xi are (Eq. (15)).
+
+Named instances (:data:`CONTROLLERS`):
+
+========================  ==========  ==================  ===========================
+name                      sat         error gains         source
+========================  ==========  ==================  ===========================
+``liu_zhu``               atan        K_e, K_xi >= 1      Eq. (38)
+``msc``                   atan        K_e = K_xi = I      Eq. (40), Moreno-V. et al. 2008a
+``loria_ortega``          linear      (none)              Eq. (39), unbounded
+``loria_nijmeijer``       tanh        K_e = K_xi = I      Loria & Nijmeijer 1998
+``moreno_valenzuela``     tanh        K_e, K_xi >= 1      Moreno-V. et al. 2008b
+========================  ==========  ==================  ===========================
+
+Eq. (40) prints ``K_xi Atan(zeta, I)``; with K_xi = I fixed by the same equation this can only mean
+the derivative gain K_d, which is how it is read here (the paper compares "the same proportional
+and derivative gains").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import GainError, UnknownNameError
+from ..model.dynamics import feedforward, feedforward_many
+from ..model.robot import Robot
+from .filter import LinearFilter
+from .saturation import Saturation, get_saturation
+
+#: Gain name -> (meaning, unit) used in messages and metadata.
+GAIN_UNITS = {
+    "kp": ("proportional gain K_p", "N.m"),
+    "kd": ("derivative gain K_d", "N.m"),
+    "ke": ("error gain K_e", "1/rad"),
+    "kxi": ("error gain K_xi", "s/rad"),
+    "u": ("filter gain U", "1/s"),
+}
+
+
+def _joint_vector(name: str, value: object, joints: list[str]) -> np.ndarray:
+    n = len(joints)
+    if isinstance(value, dict):
+        unknown = sorted(set(value) - set(joints))
+        if unknown:
+            raise GainError(
+                name, f"unknown joint(s) {', '.join(unknown)}; joints: {', '.join(joints)}"
+            )
+        missing = [j for j in joints if j not in value]
+        if missing:
+            raise GainError(name, f"no value for joint(s) {', '.join(missing)}")
+        value = [value[j] for j in joints]
+    try:
+        arr = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise GainError(name, f"{value!r} is not a number or a list of numbers") from None
+    if arr.size == 1 and n != 1:
+        arr = np.full(n, float(arr[0]))
+    if arr.size != n:
+        raise GainError(
+            name, f"has {arr.size} values but the robot has {n} joints ({', '.join(joints)})"
+        )
+    return arr
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Per-joint gains of Eq. (14) and the filter: K_p, K_d [N.m], K_e, K_xi (>= 1), U [1/s]."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    ke: np.ndarray
+    kxi: np.ndarray
+    u: np.ndarray
+    joint_names: list[str] = field(default_factory=list)
+
+    @classmethod
+    def for_robot(
+        cls,
+        robot: Robot | list[str],
+        *,
+        kp: object,
+        kd: object,
+        ke: object = 1.0,
+        kxi: object = 1.0,
+        u: object = 500.0,
+    ) -> Gains:
+        """Validated gains: scalars broadcast, lists or {joint: value} maps, one value per joint."""
+        joints = robot.joint_names if isinstance(robot, Robot) else list(robot)
+        vals = {
+            k: _joint_vector(k, v, joints)
+            for k, v in dict(kp=kp, kd=kd, ke=ke, kxi=kxi, u=u).items()
+        }
+        for key, arr in vals.items():
+            meaning, unit = GAIN_UNITS[key]
+            lower, strict = (1.0, False) if key in ("ke", "kxi") else (0.0, True)
+            for j, x in zip(joints, arr):
+                if not np.isfinite(x):
+                    raise GainError(
+                        key, f"{meaning} is {x}; it must be a finite number [{unit}]", j
+                    )
+                if (x <= lower) if strict else (x < lower):
+                    need = (
+                        f"> {lower:g}"
+                        if strict
+                        else f">= {lower:g} (sigma >= 1, the paper's condition)"
+                    )
+                    raise GainError(key, f"{meaning} is {x:g} {unit}; it must be {need}", j)
+        return cls(joint_names=list(joints), **vals)
+
+    def scaled(self, **factors: float) -> Gains:
+        """A copy with some gains multiplied by factors, e.g. ``gains.scaled(kp=10, kd=10)``."""
+        vals = {k: getattr(self, k) * factors.get(k, 1.0) for k in GAIN_UNITS}
+        return Gains.for_robot(self.joint_names, **vals)
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {k: [float(x) for x in getattr(self, k)] for k in GAIN_UNITS}
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A named instance of Eq. (14): its saturation and whether it fixes the error gains."""
+
+    name: str
+    saturation: str
+    fixed_error_gain: bool
+    equation: str
+    description: str
+
+
+CONTROLLERS: dict[str, ControllerSpec] = {
+    s.name: s
+    for s in (
+        ControllerSpec("liu_zhu", "atan", False, "Eq. (38)", "arctan with error gains K_e, K_xi"),
+        ControllerSpec("msc", "atan", True, "Eq. (40)", "arctan, K_e = K_xi = I (M-S-C's)"),
+        ControllerSpec("loria_ortega", "linear", True, "Eq. (39)", "linear PD+, unbounded (L-O's)"),
+        ControllerSpec(
+            "loria_nijmeijer", "tanh", True, "Loria & Nijmeijer (1998)", "tanh, sigma = 1"
+        ),
+        ControllerSpec(
+            "moreno_valenzuela", "tanh", False, "Moreno-Valenzuela et al. (2008b)", "tanh(sigma x)"
+        ),
+    )
+}
+
+
+def get_controller_spec(name: str) -> ControllerSpec:
+    try:
+        return CONTROLLERS[name]
+    except KeyError:
+        raise UnknownNameError("controller", name, CONTROLLERS) from None
+
+
+class TrackingController:
+    """Eq. (14) for one robot: feedforward by RNEA plus saturated feedback on e and xi."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        gains: Gains,
+        saturation: str | Saturation = "atan",
+        name: str = "custom",
+    ) -> None:
+        if gains.joint_names and gains.joint_names != robot.joint_names:
+            raise GainError(
+                "joints",
+                f"gains are for joints {gains.joint_names}, the robot has {robot.joint_names}",
+            )
+        self.robot = robot
+        self.gains = gains
+        self.saturation = get_saturation(saturation)
+        self.name = name
+        self.filter = LinearFilter(gains.u)
+
+    def feedback(self, e: np.ndarray, xi: np.ndarray) -> np.ndarray:
+        """K_p Sat(e, K_e) + K_d Sat(xi, K_xi) [N.m]."""
+        g, sat = self.gains, self.saturation.func
+        return g.kp * sat(e, g.ke) + g.kd * sat(xi, g.kxi)
+
+    def torque(
+        self, q: np.ndarray, e: np.ndarray, xi: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray
+    ) -> np.ndarray:
+        """Eq. (14) at configuration ``q`` [N.m]."""
+        return feedforward(self.robot, q, qd_dot, qd_ddot) + self.feedback(e, xi)
+
+    def torque_many(
+        self, q: np.ndarray, e: np.ndarray, xi: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`torque` for each row of the arguments (one batched RNEA call) [N.m].
+
+        A subclass that changes :meth:`torque` changes this too, so recorded runs show the
+        torque that was applied.
+        """
+        return feedforward_many(self.robot, q, qd_dot, qd_ddot) + self.feedback(e, xi)
+
+    @property
+    def feedback_bound(self) -> np.ndarray:
+        """(k_pi + k_di) p [N.m]: the feedback's share of Eq. (15) (inf when unsaturated)."""
+        return (self.gains.kp + self.gains.kd) * self.saturation.p
+
+    def describe(self) -> dict[str, object]:
+        return {
+            "name": self.name,
+            "saturation": self.saturation.name,
+            "p": float(self.saturation.p),
+            "gains": self.gains.to_dict(),
+        }
+
+
+def make_controller(name: str, robot: Robot, gains: Gains) -> TrackingController:
+    """The named instance ``name`` of Eq. (14) (see :data:`CONTROLLERS`) with ``gains``.
+
+    Instances that fix K_e = K_xi = I reject other error gains rather than ignore them.
+    """
+    spec = get_controller_spec(name)
+    if spec.fixed_error_gain:
+        for key in ("ke", "kxi"):
+            arr = getattr(gains, key)
+            if not np.all(arr == 1.0):
+                j = robot.joint_names[int(np.argmax(arr != 1.0))]
+                raise GainError(
+                    key,
+                    f"{name} ({spec.equation}) fixes {GAIN_UNITS[key][0]} = 1; leave it out "
+                    "or use liu_zhu / moreno_valenzuela",
+                    j,
+                )
+    return TrackingController(robot, gains, spec.saturation, name)

@@ -1,0 +1,635 @@
+"""Desired trajectories q_d(t) with analytic first and second derivatives.
+
+Every trajectory returns ``(q_d, q̇d, q̈d)`` in joint angles [rad, rad/s, rad/s^2] (one per
+actuated joint) from :meth:`Trajectory.evaluate`, and knows an upper bound of its jerk
+:meth:`Trajectory.jerk_bound` [rad/s^3], from which :meth:`Trajectory.bounds` turns maxima on a
+time grid into guaranteed bounds (Eq. (9)).
+
+Families (:data:`TRAJECTORIES`, built by name with :func:`make_trajectory`):
+
+- ``ramped_sinusoid`` (:class:`RampedSinusoid`): the paper's q_d1, q_d2 generalized per joint;
+- ``sinusoid`` (:class:`Sinusoid`): c + A sin(w t + phi) per joint;
+- ``minimum_jerk`` (:class:`MinimumJerk`): rest-to-rest quintic moves through waypoints;
+- ``spline`` (:class:`SplineTrajectory`, :func:`spline_from_csv`): a quintic spline through
+  waypoints (for instance read from CSV) with zero velocity and acceleration at both ends.
+
+Before the first and after the last waypoint the waypoint families hold their end point.
+:func:`check_limits` rejects a trajectory that leaves a robot's position or velocity limits,
+naming the joint and the time.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import ConfigError, TrajectoryError, UnknownNameError
+
+if TYPE_CHECKING:
+    from ..model.robot import Robot
+
+
+@dataclass(frozen=True)
+class TrajectoryBounds:
+    """Upper bounds of a trajectory on [0, duration] (Eq. (9)) and its range per joint.
+
+    Norms are Euclidean over joints: ``q_norm`` >= ||q_d(t)||, ``qd_norm`` >= ||q̇d(t)||,
+    ``qdd_norm`` >= ||q̈d(t)|| for every t in [0, duration]; per joint ``qd_abs`` >= |q̇di(t)|,
+    ``qdd_abs`` >= |q̈di(t)|, and [``q_min``, ``q_max``] contains q_di(t). ``method`` says how they
+    were obtained: the maxima on a grid of spacing ``spacing`` [s] plus spacing/2 times a bound of
+    the next derivative (guaranteed when ``jerk_guaranteed``, the jerk bound being analytic).
+    """
+
+    duration: float
+    q_norm: float
+    qd_norm: float
+    qdd_norm: float
+    q_min: np.ndarray
+    q_max: np.ndarray
+    qd_abs: np.ndarray
+    qdd_abs: np.ndarray
+    jerk: np.ndarray
+    spacing: float
+    jerk_guaranteed: bool
+
+    @property
+    def method(self) -> str:
+        kind = "analytic jerk bound" if self.jerk_guaranteed else "jerk estimated from samples"
+        return f"grid maxima (spacing {self.spacing:.3g} s) + spacing/2 x derivative bound ({kind})"
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "duration": self.duration,
+            "q_norm": self.q_norm,
+            "qd_norm": self.qd_norm,
+            "qdd_norm": self.qdd_norm,
+            "q_min": self.q_min.tolist(),
+            "q_max": self.q_max.tolist(),
+            "qd_abs": self.qd_abs.tolist(),
+            "qdd_abs": self.qdd_abs.tolist(),
+            "jerk": self.jerk.tolist(),
+            "method": self.method,
+        }
+
+
+def time_grid(duration: float, spacing: float | None = None) -> np.ndarray:
+    """A uniform grid on [0, duration] with spacing at most ``spacing`` [s] (default 1 ms, and
+    at least 2001 points)."""
+    if not (np.isfinite(duration) and duration > 0):
+        raise TrajectoryError(f"duration must be a positive number of seconds, got {duration!r}")
+    h = 1e-3 if spacing is None else float(spacing)
+    n = max(2001, int(math.ceil(duration / h)) + 1)
+    return np.linspace(0.0, duration, n)
+
+
+class Trajectory(ABC):
+    """q_d(t), q̇d(t), q̈d(t) for ``dof`` joints."""
+
+    dof: int
+
+    @abstractmethod
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d [rad], q̇d [rad/s], q̈d [rad/s^2]) at time ``t`` [s]."""
+
+    def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows of (q_d, q̇d, q̈d) at each time in ``t``; shapes (len(t), dof)."""
+        out = [self.evaluate(float(ti)) for ti in np.asarray(t)]
+        return tuple(np.array([o[k] for o in out]) for k in range(3))  # type: ignore[return-value]
+
+    @abstractmethod
+    def describe(self) -> dict[str, object]:
+        """JSON-serializable description (type and parameters, SI units)."""
+
+    def jerk_bound(self) -> np.ndarray | None:
+        """Per joint, an upper bound of |d^3 q_di / dt^3| over all t [rad/s^3]; None if unknown."""
+        return None
+
+    def bounds(self, duration: float, spacing: float | None = None) -> TrajectoryBounds:
+        """Guaranteed bounds of Eq. (9) on [0, ``duration``] (see :class:`TrajectoryBounds`).
+
+        Grid maxima are raised by h/2 times a bound of the next derivative (|f(t) - f(t_k)| <=
+        |t - t_k| sup|f'| for the nearest grid time t_k), starting from :meth:`jerk_bound`. A
+        trajectory without an analytic jerk bound gets one from finite differences of q̈d on the
+        grid, doubled; the result is then an estimate (``jerk_guaranteed`` False).
+        """
+        t = time_grid(duration, spacing)
+        h = float(t[1] - t[0])
+        q, qd, qdd = self.evaluate_many(t)
+        jerk = self.jerk_bound()
+        guaranteed = jerk is not None
+        if jerk is None:
+            jerk = 2.0 * np.max(np.abs(np.diff(qdd, axis=0)), axis=0) / h
+        jerk = np.asarray(jerk, dtype=float)
+        half = 0.5 * h
+        qdd_abs = np.max(np.abs(qdd), axis=0) + half * jerk
+        qd_abs = np.max(np.abs(qd), axis=0) + half * qdd_abs
+        return TrajectoryBounds(
+            duration=float(duration),
+            q_norm=float(np.max(np.linalg.norm(q, axis=1)) + half * np.linalg.norm(qd_abs)),
+            qd_norm=float(np.max(np.linalg.norm(qd, axis=1)) + half * np.linalg.norm(qdd_abs)),
+            qdd_norm=float(np.max(np.linalg.norm(qdd, axis=1)) + half * np.linalg.norm(jerk)),
+            q_min=np.min(q, axis=0) - half * qd_abs,
+            q_max=np.max(q, axis=0) + half * qd_abs,
+            qd_abs=qd_abs,
+            qdd_abs=qdd_abs,
+            jerk=jerk,
+            spacing=h,
+            jerk_guaranteed=guaranteed,
+        )
+
+
+def _per_joint(name: str, fields: dict[str, object]) -> dict[str, np.ndarray]:
+    """Broadcast scalar fields to the common joint count; reject ragged or non-finite ones."""
+    arrays = {}
+    for key, value in fields.items():
+        try:
+            arr = np.atleast_1d(np.asarray(value, dtype=float)).reshape(-1)
+        except (TypeError, ValueError):
+            raise TrajectoryError(f"{name}: {key} = {value!r} is not a number or a list") from None
+        if not np.all(np.isfinite(arr)):
+            raise TrajectoryError(f"{name}: {key} has non-finite values")
+        arrays[key] = arr
+    sizes = [(k, a.size) for k, a in arrays.items() if a.size != 1]
+    n = sizes[0][1] if sizes else 1
+    for key, arr in arrays.items():
+        if arr.size == 1:
+            arrays[key] = np.full(n, arr[0])
+        elif arr.size != n:
+            raise TrajectoryError(
+                f"{name}: {key} has {arr.size} values, expected {n} like {sizes[0][0]} "
+                "(one per joint)"
+            )
+    return arrays
+
+
+def _ramp_constants() -> tuple[float, float, float]:
+    """sup over u >= 0 of |d^k/du^k exp(-u^3)|, k = 1, 2, 3 (scale-free; raised by 0.1 %)."""
+    u = np.linspace(0.0, 4.0, 400_001)  # beyond u = 4 every term is below 1e-20
+    ex = np.exp(-(u**3))
+    d1 = 3 * u**2 * ex
+    d2 = np.abs(9 * u**4 - 6 * u) * ex
+    d3 = np.abs(-27 * u**6 + 54 * u**3 - 6) * ex
+    return tuple(float(np.max(d)) * 1.001 for d in (d1, d2, d3))  # type: ignore[return-value]
+
+
+_PHI1, _PHI2, _PHI3 = _ramp_constants()
+
+#: Up to this many joints RampedSinusoid.evaluate works on Python floats (faster than numpy).
+_SCALAR_PATH_MAX_DOF = 12
+
+
+@dataclass(frozen=True)
+class RampedSinusoid(Trajectory):
+    """The paper's family: per joint, a ramped offset plus a ramped sinusoid.
+
+        q_di(t) = (A_i + B_i sin(w_i t)) (1 - exp(-a_i t^3)) + c_i
+
+    with A (``ramp``), B (``amplitude``), c (``offset``) [rad], w (``omega``) [rad/s], a
+    (``rate``) [1/s^3]. The paper's q_d1 is A = 60 deg, B = 20 deg, w = 6, a = 3, c = 5 deg; q_d2 is
+    A = 75 deg, B = 105 deg, w = 1.5, a = 2, c = 10 deg. It starts at c with zero velocity and
+    acceleration.
+    """
+
+    offset: np.ndarray
+    ramp: np.ndarray
+    amplitude: np.ndarray
+    omega: np.ndarray
+    rate: np.ndarray
+
+    def __post_init__(self) -> None:
+        keys = ("offset", "ramp", "amplitude", "omega", "rate")
+        arrays = _per_joint("ramped sinusoid", {k: getattr(self, k) for k in keys})
+        for key, arr in arrays.items():
+            object.__setattr__(self, key, arr)
+        if np.any(self.rate <= 0):
+            raise TrajectoryError("ramped sinusoid: rate a [1/s^3] must be > 0")
+        object.__setattr__(self, "dof", self.offset.size)
+        # per-joint constants as floats, for the scalar path of evaluate()
+        object.__setattr__(self, "_joints", tuple(zip(*(getattr(self, k).tolist() for k in keys))))
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self.dof > _SCALAR_PATH_MAX_DOF:
+            return self._at(t)
+        # The formulas of _at, joint by joint on Python floats: for a few joints this costs a
+        # fraction of ~25 numpy calls on tiny arrays (it runs in every right-hand side and tick).
+        t = float(t)
+        t2 = t * t
+        q, qd, qdd = [], [], []
+        for c, b, amp, w, a in self._joints:
+            ex = math.exp(-a * (t2 * t))
+            s = 1.0 - ex
+            s1 = 3.0 * a * t2 * ex
+            s2 = (6.0 * a * t - 9.0 * a**2 * (t2 * t2)) * ex
+            sn = math.sin(w * t)
+            cs = math.cos(w * t)
+            g = b + amp * sn
+            g1 = amp * w * cs
+            g2 = -amp * w**2 * sn
+            q.append(g * s + c)
+            qd.append(g1 * s + g * s1)
+            qdd.append(g2 * s + 2.0 * g1 * s1 + g * s2)
+        return np.array(q), np.array(qd), np.array(qdd)
+
+    def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self._at(np.asarray(t, dtype=float)[:, None])
+
+    def _at(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        a = self.rate
+        w = self.omega
+        ex = np.exp(-a * t**3)
+        s = 1.0 - ex
+        s1 = 3.0 * a * t**2 * ex
+        s2 = (6.0 * a * t - 9.0 * a**2 * t**4) * ex
+        sn = np.sin(w * t)
+        cs = np.cos(w * t)
+        g = self.ramp + self.amplitude * sn
+        g1 = self.amplitude * w * cs
+        g2 = -self.amplitude * w**2 * sn
+        return g * s + self.offset, g1 * s + g * s1, g2 * s + 2.0 * g1 * s1 + g * s2
+
+    def jerk_bound(self) -> np.ndarray:
+        """|q'''| <= |B| w^3 + 3 |B| w^2 |s'| + 3 |B| w |s''| + (|A| + |B|) |s'''| with
+        sup |s^(k)| = a^(k/3) sup_u |d^k/du^k exp(-u^3)| (0 <= s <= 1)."""
+        b, w, a = np.abs(self.amplitude), np.abs(self.omega), self.rate
+        return (b * w**3 + 3 * b * w**2 * a ** (1 / 3) * _PHI1 + 3 * b * w * a ** (2 / 3) * _PHI2
+                + (np.abs(self.ramp) + b) * a * _PHI3)
+
+    def describe(self) -> dict[str, object]:
+        return {
+            "type": "ramped_sinusoid",
+            "offset": self.offset.tolist(),
+            "ramp": self.ramp.tolist(),
+            "amplitude": self.amplitude.tolist(),
+            "omega": self.omega.tolist(),
+            "rate": self.rate.tolist(),
+            "units": {"offset": "rad", "ramp": "rad", "amplitude": "rad", "omega": "rad/s",
+                      "rate": "1/s^3"},
+        }
+
+
+def paper_trajectory() -> RampedSinusoid:
+    """q_d1, q_d2 of the paper's simulation study (section "Simulation example and comparisons")."""
+    d = np.deg2rad
+    return RampedSinusoid(
+        offset=d([5.0, 10.0]),
+        ramp=d([60.0, 75.0]),
+        amplitude=d([20.0, 105.0]),
+        omega=np.array([6.0, 1.5]),
+        rate=np.array([3.0, 2.0]),
+    )
+
+
+@dataclass(frozen=True)
+class Sinusoid(Trajectory):
+    """Per joint q_di(t) = c_i + A_i sin(w_i t + phi_i): ``center``, ``amplitude`` [rad],
+    ``omega`` [rad/s], ``phase`` [rad]."""
+
+    center: np.ndarray
+    amplitude: np.ndarray
+    omega: np.ndarray
+    phase: np.ndarray = 0.0  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        keys = ("center", "amplitude", "omega", "phase")
+        for key, arr in _per_joint("sinusoid", {k: getattr(self, k) for k in keys}).items():
+            object.__setattr__(self, key, arr)
+        object.__setattr__(self, "dof", self.center.size)
+
+    def _at(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        arg = self.omega * t + self.phase
+        sn, cs = np.sin(arg), np.cos(arg)
+        a, w = self.amplitude, self.omega
+        return self.center + a * sn, a * w * cs, -a * w**2 * sn
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self._at(t)
+
+    def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self._at(np.asarray(t, dtype=float)[:, None])
+
+    def jerk_bound(self) -> np.ndarray:
+        """|A| w^3 (exact)."""
+        return np.abs(self.amplitude) * np.abs(self.omega) ** 3
+
+    def describe(self) -> dict[str, object]:
+        return {
+            "type": "sinusoid",
+            "center": self.center.tolist(),
+            "amplitude": self.amplitude.tolist(),
+            "omega": self.omega.tolist(),
+            "phase": self.phase.tolist(),
+            "units": {"center": "rad", "amplitude": "rad", "omega": "rad/s", "phase": "rad"},
+        }
+
+
+def _waypoints(name: str, times: object, points: object) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        t = np.asarray(times, dtype=float).reshape(-1)
+        p = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise TrajectoryError(f"{name}: times and waypoints must be numbers") from None
+    if p.ndim == 1:
+        p = p[:, None]
+    if p.ndim != 2 or p.shape[0] != t.size:
+        raise TrajectoryError(
+            f"{name}: {t.size} times but {p.shape[0] if p.ndim else 0} waypoints; give one "
+            "waypoint (a list of joint values [rad]) per time [s]"
+        )
+    if t.size < 2:
+        raise TrajectoryError(f"{name}: at least two waypoints are needed, got {t.size}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(p))):
+        raise TrajectoryError(f"{name}: times and waypoints must be finite")
+    bad = np.flatnonzero(np.diff(t) <= 0)
+    if bad.size:
+        k = int(bad[0])
+        raise TrajectoryError(
+            f"{name}: times must increase strictly; waypoint {k + 2} (t = {t[k + 1]:g} s) does not "
+            f"come after waypoint {k + 1} (t = {t[k]:g} s)"
+        )
+    return t, p
+
+
+@dataclass(frozen=True)
+class MinimumJerk(Trajectory):
+    """Minimum-jerk point-to-point motion through waypoints: a rest-to-rest quintic per segment.
+
+    Between waypoints p_k at t_k and p_k+1 at t_k+1 (T = t_k+1 - t_k, tau = (t - t_k) / T),
+    q_d = p_k + (p_k+1 - p_k) (10 tau^3 - 15 tau^4 + 6 tau^5), which starts and stops with zero
+    velocity and acceleration. ``times`` [s] (K,), ``waypoints`` [rad] (K, dof).
+    """
+
+    times: np.ndarray
+    waypoints: np.ndarray
+
+    def __post_init__(self) -> None:
+        t, p = _waypoints("minimum-jerk", self.times, self.waypoints)
+        object.__setattr__(self, "times", t)
+        object.__setattr__(self, "waypoints", p)
+        object.__setattr__(self, "dof", p.shape[1])
+
+    def _at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        tk = self.times
+        tc = np.clip(t, tk[0], tk[-1])
+        k = np.clip(np.searchsorted(tk, tc, side="right") - 1, 0, tk.size - 2)
+        T = (tk[k + 1] - tk[k])[:, None]
+        tau = ((tc - tk[k])[:, None]) / T
+        d = self.waypoints[k + 1] - self.waypoints[k]
+        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        s1 = 30 * tau**2 * (1 - tau) ** 2 / T
+        s2 = 60 * tau * (1 - tau) * (1 - 2 * tau) / T**2
+        return self.waypoints[k] + d * s, d * s1, d * s2
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, v, a = self._at(np.array([float(t)]))
+        return q[0], v[0], a[0]
+
+    def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self._at(np.asarray(t, dtype=float).reshape(-1))
+
+    def jerk_bound(self) -> np.ndarray:
+        """max over segments of 60 |dp| / T^3 (s''' peaks at 60 at both ends; exact)."""
+        T = np.diff(self.times)[:, None]
+        return np.max(60.0 * np.abs(np.diff(self.waypoints, axis=0)) / T**3, axis=0)
+
+    def describe(self) -> dict[str, object]:
+        return {
+            "type": "minimum_jerk",
+            "times": self.times.tolist(),
+            "waypoints": self.waypoints.tolist(),
+            "units": {"times": "s", "waypoints": "rad"},
+        }
+
+
+class SplineTrajectory(Trajectory):
+    """A quintic spline through waypoints, twice continuously differentiable (C^4 inside).
+
+    It interpolates ``points`` [rad] (K, dof) at ``times`` [s] with zero velocity and
+    acceleration at the first and last time (SciPy ``make_interp_spline``, k = 5), and holds the
+    end points outside them, so q_d, q̇d and q̈d are continuous everywhere.
+    """
+
+    def __init__(self, times: object, points: object, *, source: str = "",
+                 joint_names: Sequence[str] | None = None) -> None:
+        from scipy.interpolate import make_interp_spline
+
+        t, p = _waypoints("spline", times, points)
+        self.times, self.points = t, p
+        self.dof = p.shape[1]
+        self.source = source
+        self.joint_names = list(joint_names) if joint_names is not None else None
+        zero = np.zeros(self.dof)
+        bc = ([(1, zero), (2, zero)], [(1, zero), (2, zero)])
+        self._spline = make_interp_spline(t, p, k=5, bc_type=bc)
+        self._d1 = self._spline.derivative(1)
+        self._d2 = self._spline.derivative(2)
+
+    def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        tt = np.asarray(t, dtype=float).reshape(-1)
+        inside = ((tt >= self.times[0]) & (tt <= self.times[-1]))[:, None]
+        tc = np.clip(tt, self.times[0], self.times[-1])
+        return (self._spline(tc), np.where(inside, self._d1(tc), 0.0),
+                np.where(inside, self._d2(tc), 0.0))
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, v, a = self.evaluate_many(np.array([float(t)]))
+        return q[0], v[0], a[0]
+
+    def jerk_bound(self) -> np.ndarray:
+        """Largest |B-spline coefficient| of the third derivative: a spline lies in the convex
+        hull of its coefficients, so this bounds |q'''| everywhere."""
+        return np.max(np.abs(self._spline.derivative(3).c), axis=0)
+
+    def describe(self) -> dict[str, object]:
+        return {
+            "type": "spline",
+            "source": self.source,
+            "times": self.times.tolist(),
+            "points": self.points.tolist(),
+            "joint_names": self.joint_names,
+            "units": {"times": "s", "points": "rad"},
+        }
+
+
+_TIME_HEADERS = {"t", "time", "t [s]", "time [s]"}
+
+
+def spline_from_csv(
+    path: str | os.PathLike[str],
+    joint_names: Sequence[str] | None = None,
+    unit: str = "rad",
+) -> SplineTrajectory:
+    """A :class:`SplineTrajectory` through the waypoints of a CSV file.
+
+    Format: a header ``t,<joint>,<joint>,...`` then one row per waypoint, time [s] first; lines
+    starting with ``#`` are comments. A column header may end with ``[rad]`` or ``[deg]``, which
+    overrides ``unit`` for that column. With ``joint_names`` (a robot's), the columns must be
+    exactly those joints, in any order; without, they are taken in order.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{p}: no such CSV file")
+    if unit not in ("rad", "deg"):
+        raise ConfigError(f"{p}: unit {unit!r} is unknown; use 'rad' or 'deg'")
+    header: list[str] | None = None
+    rows: list[list[float]] = []
+    lines: list[int] = []
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{p}: not UTF-8 text (byte {exc.start}); save the CSV file as UTF-8 text"
+        ) from None
+    # newline="": the csv module sees the line ends as written (as open(..., newline="") gives)
+    for lineno, row in enumerate(csv.reader(io.StringIO(text, newline="")), start=1):
+        if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
+            continue
+        cells = [c.strip() for c in row]
+        if header is None:
+            header = cells
+            if header[0].lower() not in _TIME_HEADERS:
+                raise ConfigError(
+                    f"{p}: line {lineno}: the first column must be the time 't' [s], "
+                    f"got {header[0]!r}"
+                )
+            continue
+        if len(cells) != len(header):
+            raise ConfigError(
+                f"{p}: line {lineno}: {len(cells)} values but the header has {len(header)} "
+                "columns"
+            )
+        vals = []
+        for col, c in zip(header, cells):
+            try:
+                x = float(c)
+            except ValueError:
+                raise ConfigError(
+                    f"{p}: line {lineno}, column {col!r}: {c!r} is not a number"
+                ) from None
+            if not math.isfinite(x):
+                raise ConfigError(f"{p}: line {lineno}, column {col!r}: {c!r} is not finite")
+            vals.append(x)
+        rows.append(vals)
+        lines.append(lineno)
+    if header is None or not rows:
+        raise ConfigError(f"{p}: no header and data rows; expected 't,<joint>,...' then numbers")
+    data = np.array(rows)
+    for k in np.flatnonzero(np.diff(data[:, 0]) <= 0):
+        raise ConfigError(
+            f"{p}: line {lines[k + 1]}: time {data[k + 1, 0]:g} s does not come after "
+            f"{data[k, 0]:g} s; times must increase"
+        )
+    names: list[str] = []
+    scale = []
+    for col in header[1:]:
+        base, col_unit = col, unit
+        for u in ("rad", "deg"):
+            if col.endswith(f"[{u}]"):
+                base, col_unit = col[: -len(u) - 2].strip(), u
+        if base == col and col.endswith("]") and "[" in col:
+            raise ConfigError(
+                f"{p}: column {col!r}: unit [{col[col.rindex('[') + 1 : -1]}] is unknown; "
+                "write [rad] or [deg], or no unit for SI values (rad, or m for a prismatic joint)"
+            )
+        names.append(base)
+        scale.append(np.pi / 180.0 if col_unit == "deg" else 1.0)
+    values = data[:, 1:] * np.array(scale)
+    if not names:
+        raise ConfigError(f"{p}: no joint columns after the time column; expected 't,<joint>,...'")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ConfigError(f"{p}: joint(s) {', '.join(dup)} appear in more than one column")
+    if joint_names is not None:
+        joints = list(joint_names)
+        unknown = [n for n in names if n not in joints]
+        if unknown:
+            raise ConfigError(
+                f"{p}: column(s) {', '.join(unknown)} are not joints of the robot; joints: "
+                f"{', '.join(joints)}"
+            )
+        missing = [j for j in joints if j not in names]
+        if missing:
+            raise ConfigError(f"{p}: no column for joint(s) {', '.join(missing)}")
+        values = values[:, [names.index(j) for j in joints]]
+        names = joints
+    if len(rows) < 2:
+        raise ConfigError(f"{p}: a spline needs at least two waypoints, got {len(rows)}")
+    return SplineTrajectory(data[:, 0], values, source=str(p), joint_names=names)
+
+
+def check_limits(
+    robot: Robot, trajectory: Trajectory, duration: float, spacing: float | None = None
+) -> None:
+    """Raise :class:`TrajectoryError` if q_d leaves the robot's position limits or |q̇d| its
+    velocity limits on [0, ``duration``] (checked on a grid of spacing <= 1 ms), naming the
+    joint, the first time it happens and by how much."""
+    if trajectory.dof != robot.nv:
+        raise TrajectoryError(
+            f"the trajectory has {trajectory.dof} joints, robot {robot.name} has {robot.nv} "
+            f"({', '.join(robot.joint_names)})"
+        )
+    t = time_grid(duration, spacing)
+    q, qd, _ = trajectory.evaluate_many(t)
+    problems = []
+    for i, j in enumerate(robot.joint_names):
+        lo, hi, vmax = robot.lower[i], robot.upper[i], robot.velocity_limit[i]
+        out = np.flatnonzero((q[:, i] < lo) | (q[:, i] > hi))
+        if out.size:
+            k = int(out[0])
+            problems.append(
+                f"joint {j!r} leaves its position limits [{lo:.4g}, {hi:.4g}] rad at t = "
+                f"{t[k]:.4g} s (q_d = {q[k, i]:.4g} rad)"
+            )
+        fast = np.flatnonzero(np.abs(qd[:, i]) > vmax)
+        if fast.size:
+            k = int(fast[0])
+            problems.append(
+                f"joint {j!r} exceeds its velocity limit {vmax:.4g} rad/s at t = {t[k]:.4g} s "
+                f"(|q̇d| = {abs(qd[k, i]):.4g} rad/s)"
+            )
+    if problems:
+        raise TrajectoryError(
+            "\n".join(problems) + "\nslow the trajectory down or move it inside the limits"
+        )
+
+
+def _ramped(**kw: object) -> RampedSinusoid:
+    """A :class:`RampedSinusoid` with offset and ramp 0 and rate 3 1/s^3 unless given."""
+    return RampedSinusoid(**{"offset": 0.0, "ramp": 0.0, "rate": 3.0, **kw})  # type: ignore[arg-type]
+
+
+#: Trajectory families by name: name -> (constructor, required keys, optional keys).
+TRAJECTORIES: dict[str, tuple[Callable[..., Trajectory], tuple[str, ...], tuple[str, ...]]] = {
+    "paper": (lambda **_: paper_trajectory(), (), ()),
+    "ramped_sinusoid": (
+        _ramped, ("amplitude", "omega"), ("offset", "ramp", "rate"),
+    ),
+    "sinusoid": (Sinusoid, ("center", "amplitude", "omega"), ("phase",)),
+    "minimum_jerk": (MinimumJerk, ("times", "waypoints"), ()),
+    "spline": (SplineTrajectory, ("times", "points"), ()),
+}
+
+
+def make_trajectory(kind: str, **params: object) -> Trajectory:
+    """A trajectory of family ``kind`` (see :data:`TRAJECTORIES`) from its parameters (SI)."""
+    if kind not in TRAJECTORIES:
+        raise UnknownNameError("trajectory type", kind, TRAJECTORIES)
+    ctor, required, optional = TRAJECTORIES[kind]
+    unknown = sorted(set(params) - set(required) - set(optional))
+    if unknown:
+        valid = ", ".join(required + optional) or "(none)"
+        raise TrajectoryError(
+            f"trajectory {kind!r}: unknown parameter(s) {', '.join(unknown)}; valid: {valid}"
+        )
+    missing = [k for k in required if k not in params]
+    if missing:
+        raise TrajectoryError(f"trajectory {kind!r}: missing parameter(s) {', '.join(missing)}")
+    return ctor(**params)

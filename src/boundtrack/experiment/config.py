@@ -1,0 +1,558 @@
+"""Experiment files in TOML: robot, trajectory, controller, gains, initial state, simulation.
+
+An experiment file (read with :mod:`tomllib`; every key is optional except those marked)::
+
+    duration = 10.0            # [s]
+    controller = "liu_zhu"     # a name of boundtrack.CONTROLLERS
+    clip = false               # saturate the applied torque at tau_M
+    mode = "sampled"           # "sampled" (fixed-rate control, ZOH) or "continuous" (LSODA)
+    output_rate = 1000.0       # [Hz] output grid of continuous-time runs
+
+    [robot]                    # name = "ur5" (boundtrack robots) or path = "arm.urdf"
+    name = "panda"
+    locked_joints = { panda_finger_joint1 = 0.0, panda_finger_joint2 = 0.0 }   # [rad or m]
+    # effort_limit, friction: override tau_M [N.m], F_v [N.m.s/rad]; package_dirs = [...]
+
+    [trajectory]               # type = paper | ramped_sinusoid | sinusoid | minimum_jerk | spline
+    type = "ramped_sinusoid"   # parameters in rad, rad/s, 1/s^3, s (see
+    boundtrack.control.trajectories)
+    offset = [0.0, -0.78, 0.0, -2.36, 0.0, 1.57, 0.78]
+    amplitude = 0.2
+    omega = 1.0
+    # type = "spline": csv = "waypoints.csv" (relative to this file), unit = "rad" | "deg"
+
+    [gains]                    # a number (all joints), a list, or { joint = value }
+    kp = 20.0                  # K_p [N.m]
+    kd = 5.0                   # K_d [N.m]
+    ke = 1.0                   # K_e >= 1 [1/rad]
+    kxi = 1.0                  # K_xi >= 1 [s/rad]
+    u = 200.0                  # U [1/s]
+
+    [initial]
+    q0 = "start"               # "start" (q_d(0)) or a list [rad]
+    offset = -0.1              # added to q0 [rad]
+    v0 = 0.0                   # [rad/s]
+    filter = "zero"            # r(0): "zero", "steady" or a list [rad/s]
+
+    [sampled]                  # used when mode = "sampled"
+    rate = 1000.0              # control rate [Hz]
+    substeps = 1               # RK4 steps per control period
+
+    [certify]
+    margin = 0.05              # certified when bound <= (1 - margin) tau_M
+
+Unknown keys are rejected with the list of valid ones; relative paths are read from the file's
+folder. :func:`default_experiment` builds a sensible experiment for any arm from its limits (used
+by ``boundtrack track --robot NAME``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..control.law import CONTROLLERS, Gains, TrackingController, make_controller
+from ..control.trajectories import (
+    TRAJECTORIES,
+    RampedSinusoid,
+    Trajectory,
+    check_limits,
+    make_trajectory,
+    spline_from_csv,
+)
+from ..errors import ConfigError, InputError
+from ..model.dynamics import mass_matrix
+from ..model.robot import Robot
+from ..sim.run import Run
+
+#: Valid keys per table ("" is the top level).
+SCHEMA: dict[str, tuple[str, ...]] = {
+    "": ("duration", "controller", "clip", "mode", "output_rate", "robot", "trajectory", "gains",
+         "initial", "sampled", "certify"),
+    "robot": ("name", "path", "locked_joints", "effort_limit", "friction", "package_dirs"),
+    "gains": ("kp", "kd", "ke", "kxi", "u"),
+    "initial": ("q0", "offset", "v0", "filter"),
+    "sampled": ("rate", "substeps"),
+    "certify": ("margin",),
+}
+MODES = ("sampled", "continuous")
+
+
+def _trajectory_keys(kind: str) -> tuple[str, ...]:
+    _, required, optional = TRAJECTORIES[kind]
+    extra = ("csv", "unit") if kind == "spline" else ()
+    return ("type",) + required + optional + extra
+
+
+def _check_keys(table: dict[str, Any], section: str, valid: tuple[str, ...], where: str) -> None:
+    unknown = sorted(set(table) - set(valid))
+    if unknown:
+        name = f"[{section}]" if section else "the top level"
+        raise ConfigError(
+            f"{where}: unknown key(s) {', '.join(unknown)} in {name}; valid keys: "
+            f"{', '.join(valid)}"
+        )
+
+
+def _number(value: Any, key: str, where: str, positive: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where}: {key} must be a number, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x) or (positive and x <= 0):
+        need = "a positive finite number" if positive else "a finite number"
+        raise ConfigError(f"{where}: {key} must be {need}, got {value!r}")
+    return x
+
+
+@dataclass
+class Experiment:
+    """One tracking experiment: everything ``boundtrack track`` and ``certify`` need."""
+
+    robot: Robot
+    trajectory: Trajectory
+    gains: Gains
+    controller_name: str = "liu_zhu"
+    duration: float = 10.0
+    q0: np.ndarray | None = None
+    v0: np.ndarray | None = None
+    filter_init: str | np.ndarray = "zero"
+    clip: bool = False
+    mode: str = "sampled"
+    rate: float = 1000.0
+    substeps: int = 1
+    output_rate: float = 1000.0
+    margin: float = 0.0
+    name: str = "experiment"
+    robot_spec: dict[str, Any] = field(default_factory=dict)
+    trajectory_spec: dict[str, Any] = field(default_factory=dict)
+    source: str = ""
+
+    def controller(self) -> TrackingController:
+        """The named instance of Eq. (14) with this experiment's gains."""
+        return make_controller(self.controller_name, self.robot, self.gains)
+
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q(0) [rad], q̇(0) [rad/s]); q(0) defaults to q_d(0)."""
+        q0 = self.trajectory.evaluate(0.0)[0] if self.q0 is None else np.asarray(self.q0, float)
+        v0 = np.zeros(self.robot.nv) if self.v0 is None else np.asarray(self.v0, float)
+        return q0, v0
+
+    def run(self, progress: Any = None) -> Run:
+        """Simulate the experiment (sampled-data or continuous time) and return the run."""
+        from ..sim.continuous import simulate
+        from ..sim.sampled import simulate_sampled
+
+        q0, v0 = self.initial_state()
+        meta = {"experiment": self.name, "experiment_source": self.source}
+        if self.mode == "sampled":
+            return simulate_sampled(
+                self.controller(), self.trajectory, self.duration, rate=self.rate,
+                substeps=self.substeps, q0=q0, v0=v0, filter_init=self.filter_init,
+                clip=self.clip, progress=progress, metadata=meta,
+            )
+        return simulate(
+            self.controller(), self.trajectory, self.duration, q0=q0, v0=v0,
+            filter_init=self.filter_init, clip=self.clip, rate=self.output_rate,
+            progress=progress, metadata=meta,
+        )
+
+    def with_gains(self, gains: Gains) -> Experiment:
+        """A copy with other gains."""
+        from dataclasses import replace
+
+        return replace(self, gains=gains)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The experiment as TOML-ready tables (lists of floats, SI units)."""
+        init: dict[str, Any] = {"q0": "start" if self.q0 is None else _floats(self.q0)}
+        if self.v0 is not None:
+            init["v0"] = _floats(self.v0)
+        init["filter"] = (self.filter_init if isinstance(self.filter_init, str)
+                          else _floats(self.filter_init))
+        out: dict[str, Any] = {
+            "duration": self.duration,
+            "controller": self.controller_name,
+            "clip": self.clip,
+            "mode": self.mode,
+        }
+        if self.mode == "continuous":
+            out["output_rate"] = self.output_rate
+        out["robot"] = dict(self.robot_spec) or {"path": self.robot.source}
+        out["trajectory"] = dict(self.trajectory_spec) or _trajectory_spec(self.trajectory)
+        out["gains"] = {k: _floats(v) for k, v in self.gains.to_dict().items()}
+        out["initial"] = init
+        out["sampled"] = {"rate": self.rate, "substeps": self.substeps}
+        out["certify"] = {"margin": self.margin}
+        return out
+
+    def to_toml(self, header: str = "") -> str:
+        """The experiment as a TOML file that :func:`load_experiment` reads back."""
+        lines = [f"# {ln}" if ln else "#" for ln in header.splitlines()]
+        return ("\n".join(lines) + "\n\n" if lines else "") + dumps(self.to_dict())
+
+
+def _floats(value: Any) -> list[float]:
+    return [float(x) for x in np.asarray(value, dtype=float).reshape(-1)]
+
+
+def _trajectory_spec(tr: Trajectory) -> dict[str, Any]:
+    d = dict(tr.describe())
+    d.pop("units", None)
+    d.pop("source", None)
+    d.pop("joint_names", None)
+    return {k: (v if not isinstance(v, np.ndarray) else v.tolist()) for k, v in d.items()}
+
+
+# --------------------------------------------------------------------------------------------
+# TOML writing (tomllib only reads)
+# --------------------------------------------------------------------------------------------
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        x = float(v)
+        if not math.isfinite(x):
+            raise ConfigError(f"cannot write the non-finite number {x} to TOML")
+        text = f"{x:.12g}"  # 12 significant digits: exact enough, and readable
+        return text if any(c in text for c in ".en") else text + ".0"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + " }"
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    raise ConfigError(f"cannot write {v!r} ({type(v).__name__}) to TOML")
+
+
+def _key(k: str) -> str:
+    return k if k.replace("_", "").replace("-", "").isalnum() else _value(k)
+
+
+def dumps(data: dict[str, Any]) -> str:
+    """TOML text of ``data``: scalars and arrays first, then one [table] per nested dict."""
+    head = [f"{_key(k)} = {_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    tables = []
+    for k, v in data.items():
+        if isinstance(v, dict):
+            body = "\n".join(f"{_key(kk)} = {_value(vv)}" for kk, vv in v.items())
+            tables.append(f"[{k}]\n{body}")
+    return "\n\n".join(["\n".join(head)] + tables) + "\n"
+
+
+# --------------------------------------------------------------------------------------------
+# reading
+# --------------------------------------------------------------------------------------------
+
+
+def _load_robot(spec: dict[str, Any], where: str, base: Path) -> Robot:
+    from ..model.catalog import resolve
+
+    _check_keys(spec, "robot", SCHEMA["robot"], where)
+    if ("name" in spec) == ("path" in spec):
+        raise ConfigError(
+            f"{where}: [robot] needs exactly one of name = \"ur5\" (see boundtrack robots) or "
+            "path = \"arm.urdf\""
+        )
+    kwargs: dict[str, Any] = {}
+    for key in ("locked_joints", "effort_limit", "friction"):
+        if key in spec:
+            kwargs[key] = spec[key]
+    if "locked_joints" in kwargs and not isinstance(kwargs["locked_joints"], dict):
+        raise ConfigError(
+            f"{where}: [robot] locked_joints must be a table {{ joint = value }} [rad or m]"
+        )
+    if "package_dirs" in spec:
+        dirs = spec["package_dirs"]
+        if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
+            raise ConfigError(f"{where}: [robot] package_dirs must be a list of folder names")
+        kwargs["package_dirs"] = [str((base / d).resolve()) for d in dirs]
+    target = spec.get("name") or str(base / spec["path"])
+    return resolve(target, **kwargs)
+
+
+def trajectory_from_dict(spec: dict[str, Any], robot: Robot, where: str, base: Path) -> Trajectory:
+    """The trajectory of a ``[trajectory]`` table for ``robot``; a ``csv`` is read from ``base``."""
+    kind = spec.get("type")
+    if kind is None:
+        raise ConfigError(
+            f"{where}: [trajectory] needs type = one of {', '.join(TRAJECTORIES)}"
+        )
+    if kind not in TRAJECTORIES:
+        raise ConfigError(
+            f"{where}: [trajectory] type {kind!r} is unknown; valid: {', '.join(TRAJECTORIES)}"
+        )
+    _check_keys(spec, "trajectory", _trajectory_keys(kind), where)
+    params = {k: v for k, v in spec.items() if k != "type"}
+    if kind == "spline" and "csv" in params:
+        if "times" in params or "points" in params:
+            raise ConfigError(f"{where}: [trajectory] give either csv = ... or times and points")
+        return spline_from_csv(base / params["csv"], robot.joint_names,
+                               unit=params.get("unit", "rad"))
+    if kind == "spline":
+        unit = params.pop("unit", "rad")  # inline points take the unit too, as a CSV does
+        if unit not in ("rad", "deg"):
+            raise ConfigError(f"{where}: [trajectory] unit {unit!r} is unknown; valid: rad, deg")
+        if unit == "deg" and "points" in params:
+            try:
+                params["points"] = np.deg2rad(np.asarray(params["points"], dtype=float)).tolist()
+            except (TypeError, ValueError):
+                pass  # not numbers: make_trajectory says so
+    return make_trajectory(kind, **params)
+
+
+def _vector(value: Any, robot: Robot, key: str, where: str, unit: str = "rad") -> np.ndarray:
+    """One value per joint [``unit``]: a number (all joints), a list or a { joint = value }."""
+    if isinstance(value, dict):
+        missing = [j for j in robot.joint_names if j not in value]
+        unknown = sorted(set(value) - set(robot.joint_names))
+        if unknown or missing:
+            what = f"unknown: {', '.join(unknown)}" if unknown else f"missing: {', '.join(missing)}"
+            raise ConfigError(
+                f"{where}: {key}: give every joint ({', '.join(robot.joint_names)}); {what}"
+            )
+        value = [value[j] for j in robot.joint_names]
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where}: {key} must be numbers [{unit}], got {value!r}") from None
+    if arr.size == 1:
+        arr = np.full(robot.nv, arr[0])
+    if arr.size != robot.nv or not np.all(np.isfinite(arr)):
+        raise ConfigError(
+            f"{where}: {key} must be {robot.nv} finite numbers [{unit}] (joints "
+            f"{', '.join(robot.joint_names)}), got {value!r}"
+        )
+    return arr
+
+
+def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
+                         base: str | os.PathLike[str] = ".", name: str = "experiment",
+                         check: bool = True) -> Experiment:
+    """An :class:`Experiment` from parsed TOML tables (see the module docstring)."""
+    base = Path(base)
+    _check_keys(data, "", SCHEMA[""], where)
+    for section in ("robot", "trajectory", "gains", "initial", "sampled", "certify"):
+        if section in data and not isinstance(data[section], dict):
+            raise ConfigError(f"{where}: {section} must be a table [{section}]")
+    if "robot" not in data:
+        raise ConfigError(f"{where}: a [robot] table is needed (name = \"ur5\" or path = ...)")
+    if "trajectory" not in data:
+        raise ConfigError(f"{where}: a [trajectory] table is needed (type = ...)")
+    robot = _load_robot(data["robot"], where, base)
+    trajectory = trajectory_from_dict(data["trajectory"], robot, where, base)
+    if trajectory.dof != robot.nv:
+        raise ConfigError(
+            f"{where}: the trajectory has {trajectory.dof} joints, robot {robot.name} has "
+            f"{robot.nv} ({', '.join(robot.joint_names)})"
+        )
+    gains_tab = data.get("gains", {})
+    _check_keys(gains_tab, "gains", SCHEMA["gains"], where)
+    if "kp" not in gains_tab or "kd" not in gains_tab:
+        raise ConfigError(f"{where}: [gains] needs kp and kd [N.m] (ke, kxi, u are optional)")
+    gains = Gains.for_robot(robot, **gains_tab)
+    controller = data.get("controller", "liu_zhu")
+    if controller not in CONTROLLERS:
+        raise ConfigError(
+            f"{where}: controller {controller!r} is unknown; valid: {', '.join(CONTROLLERS)}"
+        )
+    duration = _number(data.get("duration", 10.0), "duration [s]", where)
+    mode = data.get("mode", "sampled")
+    if mode not in MODES:
+        raise ConfigError(f"{where}: mode {mode!r} is unknown; valid: {', '.join(MODES)}")
+    clip = data.get("clip", False)
+    if not isinstance(clip, bool):
+        raise ConfigError(f"{where}: clip must be true or false, got {clip!r}")
+    output_rate = _number(data.get("output_rate", 1000.0), "output_rate [Hz]", where)
+    init = data.get("initial", {})
+    _check_keys(init, "initial", SCHEMA["initial"], where)
+    q0_spec = init.get("q0", "start")
+    if q0_spec == "start":
+        q0 = trajectory.evaluate(0.0)[0]
+    elif isinstance(q0_spec, str):
+        raise ConfigError(f"{where}: [initial] q0 must be \"start\" or a list [rad]")
+    else:
+        q0 = _vector(q0_spec, robot, "[initial] q0", where)
+    if "offset" in init:
+        q0 = q0 + _vector(init["offset"], robot, "[initial] offset", where)
+    for i, j in enumerate(robot.joint_names):
+        if not (robot.lower[i] <= q0[i] <= robot.upper[i]):
+            raise ConfigError(
+                f"{where}: [initial] q0 of joint {j!r} is {q0[i]:.4g} rad, outside its limits "
+                f"[{robot.lower[i]:.4g}, {robot.upper[i]:.4g}] rad"
+                + (" (angles here are radians, not degrees)" if abs(q0[i]) > 2 * np.pi else "")
+            )
+    v0 = _vector(init["v0"], robot, "[initial] v0", where, "rad/s") if "v0" in init else None
+    filt = init.get("filter", "zero")
+    if not isinstance(filt, str):
+        filt = _vector(filt, robot, "[initial] filter", where, "rad/s")
+    elif filt not in ("zero", "steady"):
+        raise ConfigError(f"{where}: [initial] filter {filt!r} is unknown; valid: zero, steady "
+                          "or a list r(0) [rad/s]")
+    samp = data.get("sampled", {})
+    _check_keys(samp, "sampled", SCHEMA["sampled"], where)
+    rate = _number(samp.get("rate", 1000.0), "[sampled] rate [Hz]", where)
+    substeps = samp.get("substeps", 1)
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise ConfigError(f"{where}: [sampled] substeps must be a whole number >= 1")
+    cert = data.get("certify", {})
+    _check_keys(cert, "certify", SCHEMA["certify"], where)
+    margin = _number(cert.get("margin", 0.0), "[certify] margin", where, positive=False)
+    if not (0.0 <= margin < 1.0):
+        raise ConfigError(f"{where}: [certify] margin must be a fraction in [0, 1), got {margin}")
+    if check:
+        check_limits(robot, trajectory, duration)
+    robot_spec = dict(data["robot"])
+    if "path" in robot_spec:
+        robot_spec["path"] = str((base / robot_spec["path"]).resolve())
+    traj_spec = dict(data["trajectory"])
+    if "csv" in traj_spec:
+        traj_spec["csv"] = str((base / traj_spec["csv"]).resolve())
+    return Experiment(
+        robot=robot, trajectory=trajectory, gains=gains, controller_name=controller,
+        duration=duration, q0=None if (q0_spec == "start" and "offset" not in init) else q0,
+        v0=v0, filter_init=filt, clip=clip, mode=mode, rate=rate, substeps=substeps,
+        output_rate=output_rate, margin=margin, name=name, robot_spec=robot_spec,
+        trajectory_spec=traj_spec, source=where,
+    )
+
+
+def read_toml(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
+    """The parsed TOML document of a ``kind`` file (experiment, sweep); a missing file, bad TOML
+    or a file that is not UTF-8 text raises ConfigError naming the file."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{p}: no such {kind} file")
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not a UTF-8 text file ({exc})") from exc
+
+
+def load_experiment(path: str | os.PathLike[str], *, check: bool = True) -> Experiment:
+    """Read an experiment TOML file (module docstring); errors name the key and the fix."""
+    p = Path(path)
+    data = read_toml(p, "experiment")
+    return experiment_from_dict(data, where=str(p), base=p.parent, name=p.stem, check=check)
+
+
+# --------------------------------------------------------------------------------------------
+# a default experiment from an arm's limits
+# --------------------------------------------------------------------------------------------
+
+#: Closed-loop design targets of :func:`default_experiment`.
+DEFAULT_DAMPING = 0.8  # damping ratio of each joint's error dynamics
+DEFAULT_MAX_OMEGA = 30.0  # [rad/s] natural frequency cap (0.03 rad per period at 1 kHz)
+DEFAULT_FEEDBACK_SHARE = 0.8  # share of the torque room left by the feedforward given to feedback
+DEFAULT_MARGIN = 0.1  # the default setting is certified with this margin
+
+
+def default_trajectory(robot: Robot, scale: float = 1.0) -> RampedSinusoid:
+    """A gentle ramped sinusoid about the arm's default posture, inside its limits.
+
+    Per joint: amplitude min(0.3, range to the nearer limit / 4) rad (0.3 rad for full-circle
+    joints), frequency 0.8, 1.2 or 1.6 rad/s (cycling over the joints), lowered so the peak speed
+    stays under a quarter of the velocity limit, and a ramp a = 2 1/s^3 so it starts at rest.
+    """
+    c = robot.default_posture()
+    room = np.minimum(c - robot.lower, robot.upper - c)
+    amp = np.where(robot.full_circle | ~np.isfinite(room), 0.3, np.minimum(0.3, 0.25 * room))
+    amp = np.maximum(amp, 0.0) * scale
+    omega = np.array([0.8 + 0.4 * (i % 3) for i in range(robot.nv)]) * scale
+    vmax = np.where(np.isfinite(robot.velocity_limit), robot.velocity_limit, np.inf)
+    peak = 1.5 * amp * omega  # ramp-in overshoot included
+    omega = np.where(peak > 0.25 * vmax, omega * 0.25 * vmax / np.maximum(peak, 1e-300), omega)
+    return RampedSinusoid(offset=c, ramp=0.0, amplitude=amp, omega=omega, rate=2.0)
+
+
+def default_gains(robot: Robot, trajectory: Trajectory, duration: float,
+                  saturation_p: float = math.pi / 2) -> Gains:
+    """Gains from the arm's limits: per joint the feedback gets 80 % of the torque the certified
+    feedforward bound leaves under (1 - 0.1) tau_M, shaped for a damping ratio 0.8 on the joint's
+    inertia M_ii at the default posture counting its friction f_vi (k_d = 2 0.8 sqrt(k_p M_ii) -
+    f_vi, at least 0.02 k_p), with k_p <= 30^2 M_ii + 30 f_vi and k_d <= (1000 M_ii + f_vi) / 2 so
+    that 1 kHz sampled control stays well damped; K_e = K_xi = 1 and U = 20 sqrt(k_p / M_ii)
+    clipped to [50, 300] 1/s."""
+    from ..analysis.certificate import feedforward_bound
+
+    ff, _, _ = feedforward_bound(robot, trajectory, duration)
+    room = (1.0 - DEFAULT_MARGIN) * robot.effort_limit - ff
+    bad = [f"{j} ({ff[i]:.4g} of {robot.effort_limit[i]:g} N.m)"
+           for i, j in enumerate(robot.joint_names) if room[i] <= 0]
+    if bad:
+        raise InputError(
+            "the default trajectory's feedforward bound leaves no torque for feedback on "
+            + ", ".join(bad)
+        )
+    S = DEFAULT_FEEDBACK_SHARE * room / saturation_p  # k_p + k_d [N.m]
+    m = np.diag(mass_matrix(robot, robot.configuration(robot.default_posture()))).copy()
+    fv, z, w_max = robot.friction, DEFAULT_DAMPING, DEFAULT_MAX_OMEGA
+
+    def kd_of(kp: np.ndarray) -> np.ndarray:
+        # damping 2 z sqrt(k_p M_ii), of which the joint's friction already gives f_v
+        return np.maximum(2 * z * np.sqrt(kp * m) - fv, 0.02 * kp)
+
+    lo, hi = np.zeros_like(S), S.copy()
+    for _ in range(60):  # largest k_p with k_p + k_d(k_p) <= S (monotone in k_p)
+        mid = 0.5 * (lo + hi)
+        ok = mid + kd_of(mid) <= S
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    kp = np.minimum(lo, m * w_max**2 + fv * w_max)  # slow enough for 1 kHz control
+    kd = np.minimum(kd_of(kp), 0.5 * (m * 1000.0 + fv))
+    omega = np.sqrt(kp / m)
+    u = np.clip(20.0 * omega, 50.0, 300.0)
+    return Gains.for_robot(robot, kp=kp, kd=kd, ke=1.0, kxi=1.0, u=u)
+
+
+def default_experiment(name_or_robot: str | Robot, duration: float = 10.0) -> Experiment:
+    """A sensible experiment for any arm, from its limits alone (``track --robot NAME``).
+
+    The trajectory is :func:`default_trajectory` (slowed down if the feedforward would leave no
+    room), gains :func:`default_gains` (certified with a 10 % margin), the arm starts 0.1 rad
+    from q_d(0) on every joint (toward the middle of its range), at rest, with the filter in
+    steady state; 1 kHz sampled-data control, with enough RK4 substeps for the friction of light
+    joints (f_v / M_ii dt <= 0.5).
+    """
+    from ..model.catalog import resolve
+
+    robot = resolve(name_or_robot) if isinstance(name_or_robot, str) else name_or_robot
+    scale = 1.0
+    for _ in range(6):
+        tr = default_trajectory(robot, scale)
+        try:
+            gains = default_gains(robot, tr, duration)
+            break
+        except InputError:
+            scale *= 0.5
+    else:
+        gains = default_gains(robot, tr, duration)  # raises, naming the joints
+    check_limits(robot, tr, duration)
+    qd0 = tr.evaluate(0.0)[0]
+    c = robot.default_posture()
+    step = np.where(qd0 + 0.1 <= robot.upper, 0.1, -0.1)
+    step = np.where((qd0 - 0.1 >= robot.lower) & (c <= qd0), -0.1, step)
+    q0 = np.clip(qd0 + step, robot.lower, robot.upper)
+    # RK4 on the plant is stable when each joint's friction pole f_vi / M_ii stays well inside
+    # its stability region: at most 0.5 per step
+    pole = float(np.max(robot.friction / np.diag(mass_matrix(robot, robot.configuration(c)))))
+    substeps = max(1, int(math.ceil(pole * 1e-3 / 0.5)))
+    spec = {"name": robot.name} if isinstance(name_or_robot, str) else {"path": robot.source}
+    if robot.locked_joints:
+        spec["locked_joints"] = dict(robot.locked_joints)
+    return Experiment(
+        robot=robot, trajectory=tr, gains=gains, duration=duration, q0=q0, v0=None,
+        filter_init="steady", clip=False, mode="sampled", rate=1000.0, substeps=substeps,
+        margin=DEFAULT_MARGIN, name=robot.name, robot_spec=spec,
+        trajectory_spec=_trajectory_spec(tr), source=f"default experiment for {robot.name}",
+    )

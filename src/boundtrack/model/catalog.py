@@ -1,0 +1,239 @@
+"""Robots by name: the arm boundtrack ships and the fixed-base arms of example-robot-data.
+
+:data:`ARMS` lists the arms known to work with boundtrack (each loads, validates, and tracks its
+default trajectory within its effort limits; ``tests/test_catalog.py`` and
+``tests/test_any_arm.py`` check it). Every arm is loaded by boundtrack's own
+:func:`~boundtrack.model.load.load_urdf`, so effort limits, friction and the physical checks
+apply the
+same way as for a user's URDF.
+
+example-robot-data's robot files are found through its Python loaders
+(``example-robot-data-loaders``, imported as ``example_robot_data``): ``getModelPath`` gives the
+folder holding ``<package>/<subpath>/<file>.urdf``, and the folder two levels up resolves the
+``package://example-robot-data/robots/...`` mesh paths. Other example-robot-data names load too when
+their model is a fixed-base one; names whose loader adds a floating base (legged robots, humanoids,
+drones) are rejected.
+
+Friction: the UR URDFs give ``<dynamics damping="0.0">`` and the Panda's is 0.003 N.m.s/rad, so
+F_v is (close to) 0 for them unless ``friction=...`` is passed.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ModelError, UnknownNameError
+from .load import load_urdf
+from .robot import SHIPPED_MODELS, Robot, model_path
+
+
+@dataclass(frozen=True)
+class ArmEntry:
+    """One arm known to work: where its URDF lives and how it is loaded by default.
+
+    ``urdf`` is a shipped model name (``source == "boundtrack"``) or a path inside
+    example-robot-data's ``robots`` folder. ``locked_joints`` are fixed by default through
+    Pinocchio's reduced model ({joint: value [rad or m]}); ``srdf`` and ``posture`` name a
+    reference posture used as the arm's home (the centre of its default trajectory).
+    """
+
+    name: str
+    description: str
+    source: str
+    urdf: str
+    locked_joints: dict[str, float] = field(default_factory=dict)
+    srdf: str | None = None
+    posture: str | None = None
+
+
+ARMS: dict[str, ArmEntry] = {
+    a.name: a
+    for a in (
+        ArmEntry(
+            "direct_drive_2dof", "the paper's 2-DOF direct-drive arm (Liu & Zhu 2009)",
+            "boundtrack", "direct_drive_2dof",
+        ),
+        ArmEntry("ur5", "Universal Robots UR5", "example-robot-data",
+                 "ur_description/urdf/ur5_robot.urdf"),
+        ArmEntry("ur5_limited", "UR5 with joint ranges of +-pi", "example-robot-data",
+                 "ur_description/urdf/ur5_joint_limited_robot.urdf"),
+        ArmEntry("ur10", "Universal Robots UR10", "example-robot-data",
+                 "ur_description/urdf/ur10_robot.urdf"),
+        ArmEntry(
+            "panda", "Franka Emika Panda, fingers locked closed", "example-robot-data",
+            "panda_description/urdf/panda.urdf",
+            locked_joints={"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0},
+            srdf="panda_description/srdf/panda.srdf", posture="default",
+        ),
+        ArmEntry(
+            "kinova", "Kinova Jaco2 (j2s6s200), three continuous joints", "example-robot-data",
+            "kinova_description/robots/kinova.urdf",
+            srdf="kinova_description/srdf/kinova.srdf", posture="arm_up",
+        ),
+        ArmEntry(
+            "xarm7", "UFACTORY xArm7", "example-robot-data", "xarm_description/urdf/xarm7.urdf",
+            srdf="xarm_description/srdf/xarm7.srdf", posture="home",
+        ),
+        ArmEntry(
+            "z1", "Unitree Z1, gripper locked", "example-robot-data",
+            "z1_description/urdf/z1.urdf", locked_joints={"jointGripper": 0.0},
+            srdf="z1_description/srdf/z1.srdf", posture="home",
+        ),
+    )
+}
+
+
+def _erd():
+    try:
+        import example_robot_data
+    except ImportError:  # pragma: no cover - a core dependency
+        from ..errors import MissingDependencyError
+
+        raise MissingDependencyError("example-robot-data-loaders", "core") from None
+    return example_robot_data
+
+
+def erd_robots_dir(subpath: str) -> Path:
+    """The example-robot-data ``robots`` folder that holds ``subpath``."""
+    try:
+        return Path(_erd().getModelPath(subpath))
+    except OSError as exc:
+        raise ModelError(
+            f"example-robot-data does not hold {subpath} ({exc}); reinstall "
+            "example-robot-data-loaders==5.0.0"
+        ) from exc
+
+
+def _erd_loader_urdf(name: str) -> tuple[str, bool]:
+    """(subpath of the URDF, floating base?) of an example-robot-data loader name."""
+    loaders = _erd().robots_loader.ROBOTS
+    if name not in loaders:
+        raise KeyError(name)
+    cls = loaders[name]
+    if not getattr(cls, "urdf_filename", ""):
+        raise ModelError(
+            f"example-robot-data's {name!r} is described by SDF, not URDF; boundtrack loads URDF"
+        )
+    sub = os.path.join(cls.path, cls.urdf_subpath, cls.urdf_filename)
+    return sub, bool(getattr(cls, "free_flyer", False))
+
+
+def _home(robot: Robot, srdf: Path, posture: str, full_urdf: Path) -> np.ndarray | None:
+    """The SRDF posture ``posture`` mapped to the (possibly reduced) robot's joint angles."""
+    import pinocchio as pin
+
+    full = pin.buildModelFromUrdf(str(full_urdf))
+    try:
+        pin.loadReferenceConfigurations(full, str(srdf), False)
+        q = np.array(full.referenceConfigurations[posture])
+    except Exception:  # a missing or unreadable SRDF posture: no home
+        return None
+    out = np.empty(robot.nv)
+    for i, jname in enumerate(robot.joint_names):
+        jm = full.joints[full.getJointId(jname)]
+        if jm.nq == 2:
+            out[i] = np.arctan2(q[jm.idx_q + 1], q[jm.idx_q])
+        else:
+            out[i] = q[jm.idx_q]
+    return out
+
+
+def known_names() -> list[str]:
+    """Names :func:`resolve` accepts besides paths: the catalog's arms."""
+    return sorted(set(ARMS) | set(SHIPPED_MODELS))
+
+
+def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:
+    """A :class:`Robot` from a URDF path, a catalog arm name, or an example-robot-data name.
+
+    Keyword arguments are those of :func:`~boundtrack.model.load.load_urdf`. For catalog arms,
+    ``locked_joints`` defaults to the arm's (e.g. the Panda's fingers); pass ``locked_joints={}``
+    to keep every joint. ``package_dirs`` defaults to example-robot-data's folders.
+    """
+    text = str(name_or_path)
+    entry = ARMS.get(text)
+    if entry is not None and entry.source == "boundtrack":
+        return load_urdf(model_path(entry.urdf), name=text, **kwargs)  # type: ignore[arg-type]
+    if text in SHIPPED_MODELS:
+        return load_urdf(model_path(text), name=text, **kwargs)  # type: ignore[arg-type]
+    p = Path(text)
+    if p.suffix.lower() == ".urdf" or p.exists() or os.sep in text or "/" in text:
+        return load_urdf(p, **kwargs)  # type: ignore[arg-type]
+    if entry is not None:
+        sub, floating = entry.urdf, False
+    else:
+        try:
+            sub, floating = _erd_loader_urdf(text)
+        except KeyError:
+            raise UnknownNameError(
+                "robot", text, known_names(),
+                "Give a path to a .urdf file, or one of these names (boundtrack robots lists them)",
+            ) from None
+        if floating:
+            raise ModelError(
+                f"example-robot-data's {text!r} has a floating base (a mobile, legged or flying "
+                f"robot); boundtrack controls fixed-base arms: known arms: "
+                f"{', '.join(known_names())}"
+            )
+    root = erd_robots_dir(sub)
+    urdf = root / sub
+    kw = dict(kwargs)
+    if entry is not None and kw.get("locked_joints") is None:
+        kw["locked_joints"] = dict(entry.locked_joints)
+    if kw.get("package_dirs") is None:
+        kw["package_dirs"] = [str(root.parent.parent), str(root)]
+    robot = load_urdf(urdf, name=text, **kw)  # type: ignore[arg-type]
+    if entry is not None and entry.srdf and entry.posture:
+        robot.home = _home(robot, root / entry.srdf, entry.posture, urdf)
+    return robot
+
+
+@dataclass(frozen=True)
+class ArmInfo:
+    """What ``boundtrack robots`` prints for one arm: DOF and per-joint limits (SI units)."""
+
+    name: str
+    description: str
+    dof: int
+    joint_names: list[str]
+    effort_limit: np.ndarray
+    velocity_limit: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    friction: np.ndarray
+    locked_joints: dict[str, float]
+    source: str
+
+
+def arm_info(name: str) -> ArmInfo:
+    """Load catalog arm ``name`` and summarize it."""
+    entry = ARMS.get(name)
+    if entry is None:
+        raise UnknownNameError("arm", name, ARMS)
+    r = resolve(name)
+    return ArmInfo(
+        name=name, description=entry.description, dof=r.nv, joint_names=list(r.joint_names),
+        effort_limit=r.effort_limit.copy(), velocity_limit=r.velocity_limit.copy(),
+        lower=r.lower.copy(), upper=r.upper.copy(), friction=r.friction.copy(),
+        locked_joints=dict(r.locked_joints), source=r.source,
+    )
+
+
+def list_arms() -> list[ArmInfo]:
+    """:func:`arm_info` for every arm of :data:`ARMS`, in catalog order."""
+    return [arm_info(n) for n in ARMS]
+
+
+def load_robot(
+    name_or_path: str | os.PathLike[str],
+    **kwargs: object,
+) -> Robot:
+    """Load a robot from a URDF path or a known name (``direct_drive_2dof``, ...).
+
+    Keyword arguments are those of :func:`load_urdf`.
+    """
+    return resolve(name_or_path, **kwargs)

@@ -1,0 +1,180 @@
+"""Loading a fixed-base arm from a URDF file (or a Pinocchio model) into a :class:`Robot`."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ModelError
+from .robot import Robot, as_joint_vector, joint_is_supported
+from .validate import build_model, validate_model, validate_urdf_file
+
+
+def load_urdf(
+    path: str | os.PathLike[str],
+    *,
+    effort_limit: object = None,
+    friction: object = None,
+    locked_joints: dict[str, float] | None = None,
+    package_dirs: list[str] | None = None,
+    load_visuals: bool = False,
+    name: str | None = None,
+) -> Robot:
+    """Load a fixed-base arm from a URDF file.
+
+    Parameters
+    ----------
+    effort_limit, friction:
+        Override tau_M [N.m] and F_v [N.m.s/rad]: a scalar, one value per actuated joint, or a
+        {joint: value} mapping. Defaults: the URDF's ``<limit effort>`` and ``<dynamics damping>``.
+    locked_joints:
+        {joint: value [rad or m]} fixed through Pinocchio's reduced model (e.g. gripper fingers).
+    package_dirs:
+        Folders searched for ``package://`` mesh paths (only used when ``load_visuals``).
+    """
+    p = Path(path)
+    validate_urdf_file(p)
+    model = build_model(p)  # Pinocchio's parser, its C++ messages turned into a ModelError
+    visual = None
+    dirs = [str(d) for d in (package_dirs or [])]
+    if load_visuals:
+        visual = _load_visuals(model, p, dirs)
+    locked = dict(locked_joints or {})
+    if locked:
+        model, visual = _lock(model, visual, locked, p)
+    return robot_from_model(
+        model,
+        name=name or model.name or p.stem,
+        source=str(p),
+        effort_limit=effort_limit,
+        friction=friction,
+        visual_model=visual,
+        package_dirs=dirs,
+        locked_joints=locked,
+        validate=validate_model,
+    )
+
+
+def _load_visuals(model: pin.Model, path: Path, dirs: list[str]) -> pin.GeometryModel:
+    search = list(dirs) + [str(path.parent), str(path.parent.parent)]
+    try:
+        return pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, package_dirs=search)
+    except Exception as exc:
+        raise ModelError(
+            f"{path}: visual meshes could not be loaded ({exc}); pass the folder that holds the "
+            "package:// paths with package_dirs=[...] (CLI: --package-dir)"
+        ) from exc
+
+
+def _lock(
+    model: pin.Model, visual: pin.GeometryModel | None, locked: dict[str, float], path: Path
+) -> tuple[pin.Model, pin.GeometryModel | None]:
+    q_ref = pin.neutral(model)
+    ids = []
+    for jname, value in locked.items():
+        if not model.existJointName(jname):
+            names = [n for n in model.names[1:]]
+            raise ModelError(
+                f"{path}: cannot lock joint {jname!r}: no such joint; joints: {', '.join(names)}"
+            )
+        jid = model.getJointId(jname)
+        jm = model.joints[jid]
+        if jm.nv != 1:
+            raise ModelError(
+                f"{path}: cannot lock joint {jname!r}: only 1-DOF joints can be locked"
+            )
+        if jm.nq == 2:
+            q_ref[jm.idx_q], q_ref[jm.idx_q + 1] = np.cos(value), np.sin(value)
+        else:
+            q_ref[jm.idx_q] = float(value)
+        ids.append(jid)
+    if visual is None:
+        return pin.buildReducedModel(model, ids, q_ref), None
+    reduced, reduced_visual = pin.buildReducedModel(model, visual, ids, q_ref)
+    return reduced, reduced_visual
+
+
+def robot_from_model(
+    model: pin.Model,
+    *,
+    name: str,
+    source: str,
+    effort_limit: object = None,
+    friction: object = None,
+    visual_model: pin.GeometryModel | None = None,
+    package_dirs: list[str] | None = None,
+    locked_joints: dict[str, float] | None = None,
+    validate: object = None,
+) -> Robot:
+    """Wrap a Pinocchio model as a :class:`Robot`, reading limits and friction from it."""
+    if model.nv == 0:
+        raise ModelError(f"{source}: the model has no actuated joint")
+    names: list[str] = []
+    continuous: list[bool] = []
+    lower: list[float] = []
+    upper: list[float] = []
+    for jid in range(1, model.njoints):
+        jm = model.joints[jid]
+        jname = model.names[jid]
+        ok, cont = joint_is_supported(jm)
+        if not ok:
+            kind = jm.shortname()
+            if "FreeFlyer" in kind:
+                raise ModelError(
+                    f"{source}: joint {jname!r} is a floating base ({kind}); boundtrack controls "
+                    "fixed-base arms only: load the URDF without a free-flyer root joint"
+                )
+            raise ModelError(
+                f"{source}: joint {jname!r} has {jm.nv} velocity coordinates ({kind}); "
+                "boundtrack supports 1-DOF joints (revolute, continuous, prismatic); lock it or "
+                "change its type"
+            )
+        names.append(jname)
+        continuous.append(cont)
+        iq = jm.idx_q
+        lower.append(-np.inf if cont else float(model.lowerPositionLimit[iq]))
+        upper.append(np.inf if cont else float(model.upperPositionLimit[iq]))
+    limits = model.upperEffortLimit if hasattr(model, "upperEffortLimit") else model.effortLimit
+    effort_urdf = np.array(limits, dtype=float)
+    if effort_limit is None:
+        ok = np.isfinite(effort_urdf) & (effort_urdf > 0)
+        bad = [names[i] for i in range(model.nv) if not ok[i]]
+        if bad:
+            raise ModelError(
+                f"{source}: joint(s) {', '.join(bad)} have no positive <limit effort> [N.m]; "
+                "add it to the URDF or pass effort_limit=... (TOML: robot.effort_limit)"
+            )
+        effort = effort_urdf.copy()
+    else:
+        effort = as_joint_vector(effort_limit, names, "effort limit tau_M", "N.m")
+    if friction is None:
+        fric = np.array(model.damping, dtype=float).copy()
+        as_joint_vector(fric, names, f"{source}: <dynamics damping> (viscous friction F_v)",
+                         "N.m.s/rad", positive=False)
+    else:
+        fric = as_joint_vector(
+            friction, names, "viscous friction F_v", "N.m.s/rad", positive=False
+        )
+    vel = np.array(model.velocityLimit, dtype=float).copy()
+    vel[~(vel > 0)] = np.inf  # a zero velocity limit in URDF means "not given"
+    robot = Robot(
+        model=model,
+        name=name,
+        source=source,
+        effort_limit=effort,
+        friction=fric,
+        joint_names=names,
+        lower=np.array(lower),
+        upper=np.array(upper),
+        velocity_limit=vel,
+        continuous=np.array(continuous, dtype=bool),
+        visual_model=visual_model,
+        package_dirs=list(package_dirs or []),
+        locked_joints=dict(locked_joints or {}),
+    )
+    if callable(validate):
+        validate(robot)
+    return robot

@@ -1,0 +1,213 @@
+"""Robots from URDF: a Pinocchio model plus the actuator limits and friction boundtrack uses.
+
+A :class:`Robot` holds Pinocchio's ``model``/``data`` and, per actuated joint (one per velocity
+coordinate), the torque limit tau_iM [N.m] (from ``<limit effort>``), the viscous friction f_vi
+[N.m.s/rad] (from ``<dynamics damping>``), position and velocity limits. Pinocchio parses damping
+but its algorithms ignore it; boundtrack applies F_v itself (see :mod:`boundtrack.model.dynamics`).
+
+Joint coordinates: boundtrack works with one angle (or displacement) per joint, ``theta`` in R^nv
+[rad or m]. Continuous joints are stored by Pinocchio as (cos, sin) pairs (nq = 2, nv = 1);
+:meth:`Robot.configuration` maps angles to Pinocchio's configuration and
+:meth:`Robot.difference` takes errors with Pinocchio's configuration-space difference (wrapped into
+(-pi, pi] for continuous joints), never plain subtraction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ModelError
+
+#: Shipped URDFs, by name (resolved in the installed package or the source tree).
+SHIPPED_MODELS = {"direct_drive_2dof": "direct_drive_2dof.urdf"}
+
+
+def models_dir() -> Path:
+    """The folder of the URDFs boundtrack ships (package data, or the source tree's ``models/``)."""
+    here = Path(__file__).resolve().parent.parent  # the boundtrack package folder
+    for candidate in (here / "models", here.parent.parent / "models"):
+        if (candidate / "direct_drive_2dof.urdf").is_file():
+            return candidate
+    raise ModelError(
+        f"boundtrack's models folder was not found next to {here}; reinstall boundtrack"
+    )
+
+
+def model_path(name: str) -> Path:
+    """Path of a shipped URDF by name, e.g. ``model_path("direct_drive_2dof")``."""
+    from ..errors import UnknownNameError
+
+    if name not in SHIPPED_MODELS:
+        raise UnknownNameError("shipped model", name, SHIPPED_MODELS)
+    return models_dir() / SHIPPED_MODELS[name]
+
+
+def as_joint_vector(
+    values: object, names: list[str], what: str, unit: str, positive: bool = True
+) -> np.ndarray:
+    """A per-joint vector from a scalar, a sequence or a {joint: value} mapping."""
+    n = len(names)
+    if isinstance(values, dict):
+        unknown = sorted(set(values) - set(names))
+        if unknown:
+            raise ModelError(
+                f"{what}: unknown joint(s) {', '.join(unknown)}; "
+                f"actuated joints: {', '.join(names)}"
+            )
+        missing = [j for j in names if j not in values]
+        if missing:
+            raise ModelError(f"{what}: no value for joint(s) {', '.join(missing)} [{unit}]")
+        values = [values[j] for j in names]
+    try:
+        arr = np.array(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ModelError(
+            f"{what}: {values!r} is not a number or a list of numbers [{unit}]"
+        ) from None
+    if arr.size == 1:
+        arr = np.full(n, float(arr[0]))
+    if arr.size != n:
+        raise ModelError(f"{what}: expected {n} values (joints {', '.join(names)}), got {arr.size}")
+    for j, x in zip(names, arr):
+        if not np.isfinite(x) or (x <= 0 if positive else x < 0):
+            need = "> 0" if positive else ">= 0"
+            raise ModelError(f"{what} of joint {j!r} is {x} {unit}; it must be finite and {need}")
+    return arr
+
+
+@dataclass
+class Robot:
+    """A fixed-base arm: Pinocchio model and data, limits and friction per actuated joint."""
+
+    model: pin.Model
+    name: str
+    source: str
+    effort_limit: np.ndarray
+    friction: np.ndarray
+    joint_names: list[str]
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity_limit: np.ndarray
+    continuous: np.ndarray
+    visual_model: pin.GeometryModel | None = None
+    package_dirs: list[str] = field(default_factory=list)
+    locked_joints: dict[str, float] = field(default_factory=dict)
+    #: A reference posture (joint angles [rad or m]), e.g. from the arm's SRDF; None if unknown.
+    home: np.ndarray | None = None
+    data: pin.Data = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.data = self.model.createData()
+        # where each joint's coordinates start in q; continuous joints hold (cos, sin) there
+        idx_q = np.array([self.model.joints[j].idx_q for j in self._joint_ids()], dtype=int)
+        #: Start in q of the continuous joints' (cos, sin) pairs, and of the other joints' angle.
+        self.iq_continuous, self.iq_other = idx_q[self.continuous], idx_q[~self.continuous]
+        #: True when Pinocchio's q is the joint angles themselves (no continuous joint).
+        self.identity_chart = self.model.nq == self.model.nv and not self.continuous.any()
+
+    def _joint_ids(self) -> list[int]:
+        return [self.model.getJointId(n) for n in self.joint_names]
+
+    @property
+    def nv(self) -> int:
+        """Number of actuated joints (velocity coordinates)."""
+        return int(self.model.nv)
+
+    @property
+    def has_continuous(self) -> bool:
+        return bool(self.continuous.any())
+
+    def configuration(self, theta: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration q (nq) of the joint angles ``theta`` (nv) [rad or m]."""
+        if self.identity_chart:
+            return np.asarray(theta, dtype=float)
+        theta = np.asarray(theta, dtype=float)
+        q = np.empty(self.model.nq)
+        q[self.iq_other] = theta[~self.continuous]
+        q[self.iq_continuous] = np.cos(theta[self.continuous])
+        q[self.iq_continuous + 1] = np.sin(theta[self.continuous])
+        return q
+
+    def angles(self, q: np.ndarray) -> np.ndarray:
+        """Joint angles (nv) of a Pinocchio configuration ``q`` (nq); inverse of configuration()."""
+        if self.identity_chart:
+            return np.asarray(q, dtype=float)
+        theta = np.empty(self.nv)
+        theta[~self.continuous] = q[self.iq_other]
+        theta[self.continuous] = np.arctan2(q[self.iq_continuous + 1], q[self.iq_continuous])
+        return theta
+
+    def difference(self, theta: np.ndarray, theta_d: np.ndarray) -> np.ndarray:
+        """Error e = q_d (-) q (Eq. (8)) by Pinocchio's configuration-space difference [rad]."""
+        if self.identity_chart:
+            return theta_d - theta
+        return pin.difference(
+            self.model, self.configuration(theta), self.configuration(theta_d)
+        )
+
+    @property
+    def full_circle(self) -> np.ndarray:
+        """Per joint: True when its range covers a whole turn (continuous, or revolute with
+        upper - lower >= 2 pi), so every orientation of the joint is reachable."""
+        out = np.array(self.continuous, dtype=bool).copy()
+        for i, jid in enumerate(self._joint_ids()):
+            if not out[i] and _is_revolute(self.model.joints[jid]):
+                out[i] = self.upper[i] - self.lower[i] >= 2.0 * np.pi - 1e-9
+        return out
+
+    @property
+    def revolute(self) -> np.ndarray:
+        """Per joint: True for revolute and continuous joints, False for prismatic ones."""
+        return np.array([_is_revolute(self.model.joints[j]) for j in self._joint_ids()], dtype=bool)
+
+    def default_posture(self) -> np.ndarray:
+        """A posture inside the joint limits [rad or m]: :attr:`home` where it is inside them
+        (a revolute joint's home angle shifted by whole turns if that brings it inside), else
+        the middle of the joint's range, and 0 for full-circle joints."""
+        finite = np.isfinite(self.lower) & np.isfinite(self.upper) & ~self.full_circle
+        out = np.zeros(self.nv)
+        out[finite] = 0.5 * (self.lower[finite] + self.upper[finite])
+        if self.home is None:
+            return out
+        home = np.asarray(self.home, dtype=float).copy()
+        if home.shape != out.shape:
+            return out
+        for i in np.flatnonzero(self.revolute):
+            if home[i] < self.lower[i] or home[i] > self.upper[i]:
+                turns = np.ceil((self.lower[i] - home[i]) / (2 * np.pi)) if np.isfinite(
+                    self.lower[i]) else 0.0
+                home[i] += 2 * np.pi * turns
+        inside = (home >= self.lower) & (home <= self.upper)
+        return np.where(inside, home, out)
+
+    def describe(self) -> str:
+        """One line per joint: name, effort limit, friction, position and velocity limits."""
+        rows = []
+        for i, j in enumerate(self.joint_names):
+            kind = (
+                "continuous"
+                if self.continuous[i]
+                else f"[{self.lower[i]:.3f}, {self.upper[i]:.3f}] rad"
+            )
+            rows.append(
+                f"  {j}: tau_M = {self.effort_limit[i]:g} N.m, "
+                f"f_v = {self.friction[i]:g} N.m.s/rad, "
+                f"{kind}, |qdot| <= {self.velocity_limit[i]:g} rad/s"
+            )
+        return f"{self.name} ({self.nv} DOF, from {self.source})\n" + "\n".join(rows)
+
+
+def _is_revolute(jmodel: pin.JointModel) -> bool:
+    """True for revolute / continuous joints (Pinocchio short names JointModelR*), not prismatic."""
+    return jmodel.shortname().startswith("JointModelR")
+
+
+def joint_is_supported(jmodel: pin.JointModel) -> tuple[bool, bool]:
+    """(supported, continuous) for a Pinocchio joint model: one velocity coordinate only."""
+    if jmodel.nv != 1:
+        return False, False
+    return True, jmodel.nq == 2

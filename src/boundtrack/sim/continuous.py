@@ -1,0 +1,259 @@
+"""Closed-loop simulation of Eq. (1) under Eq. (14) and the filter of Eqs. (11)-(12).
+
+The state is y = [q, q̇, rho] in joint coordinates ([rad], [rad/s], [rad]) with rho = U^-1 r, the
+filter state of Eq. (11) scaled to radians: then xi = U (e - rho) and rho' = xi. The scaling
+matters: r ~ U e is 500x larger than the angles, and an absolute tolerance on r would demand e to
+1e-3 of the tolerance on q. The filter pole at -mu_i (-500 1/s in the paper) makes the loop mildly
+stiff, so continuous time is integrated by LSODA (scipy; Adams/BDF with automatic stiffness
+switching, rtol 1e-9, atol 1e-11 by default) stepped one step at a time: a diverging run stops at
+once with the data up to there. Outputs are read from the integrator's dense output on a uniform
+grid (1 kHz default).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
+
+from .._checks import check_dof, check_duration, check_rate, initial_vector
+from .._version import __version__
+from ..control.law import TrackingController
+from ..control.trajectories import Trajectory
+from ..errors import InputError, SimulationError, TrajectoryError
+from . import kernels
+from .run import Run, filter_init_metadata, setting_metadata
+
+METHODS = {"LSODA": LSODA, "BDF": BDF, "Radau": Radau, "DOP853": DOP853, "RK45": RK45}
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Integrator tolerances (relative, absolute [rad, rad/s]) on the state [q, q̇, rho]."""
+
+    rtol: float = 1e-9
+    atol: float = 1e-11
+
+
+class ClosedLoop:
+    """The right-hand side f(t, y) of the closed loop, plus the signals read from a state."""
+
+    def __init__(
+        self, controller: TrackingController, trajectory: Trajectory, clip: bool = False
+    ) -> None:
+        robot = controller.robot
+        check_dof(trajectory, robot)
+        self.robot = robot
+        self.controller = controller
+        self.trajectory = trajectory
+        self.clip = clip
+        self.n = robot.nv
+        self.u = controller.filter.u
+        # bound once: the right-hand side runs thousands of times per run
+        self._model, self._data, self._friction = robot.model, robot.data, robot.friction
+        self._lim = robot.effort_limit
+        self._neg_lim = -robot.effort_limit
+        self._identity_chart = robot.identity_chart  # q is theta: no configuration map
+        # the optional compiled arithmetic of __call__ (boundtrack.sim.kernels), for Eq. (14) itself
+        self._kernel = None
+        code = kernels.saturation_code(controller.saturation)
+        if (self._identity_chart and code is not None and type(controller) is TrackingController
+                and kernels.enabled()):
+            g = controller.gains
+            self._kernel = kernels.compiled("rhs")
+            self._p = np.ascontiguousarray(
+                np.vstack([g.u, g.ke, g.kxi, g.kp, g.kd, robot.friction, robot.effort_limit]))
+            self._flags = kernels.flags(code, True, clip)
+
+    def signals(self, t: float, y: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(q_d, q̇d, e, xi, tau) at state ``y``."""
+        n = self.n
+        theta, rho = y[:n], y[2 * n :]
+        qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
+        robot = self.robot
+        e = robot.difference(theta, qd)
+        xi = self.u * (e - rho)
+        q = robot.configuration(theta)
+        tau = self.controller.torque(q, e, xi, qd_dot, qd_ddot)
+        if self.clip:
+            tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
+        return qd, qd_dot, e, xi, tau
+
+    def signals_many(self, t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`signals` at each time of ``t`` (states as rows of ``y``), vectorized."""
+        n, robot, ctrl = self.n, self.robot, self.controller
+        theta, rho = y[:, :n], y[:, 2 * n :]
+        qd, qd_dot, qd_ddot = self.trajectory.evaluate_many(t)
+        if self._identity_chart:
+            e, q = qd - theta, theta
+        else:
+            e = np.array([robot.difference(a, b) for a, b in zip(theta, qd)]).reshape(theta.shape)
+            q = np.array([robot.configuration(th) for th in theta]).reshape(len(t), -1)
+        xi = self.u * (e - rho)
+        tau = ctrl.torque_many(q, e, xi, qd_dot, qd_ddot)
+        if self.clip:
+            tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
+        return qd, qd_dot, e, xi, tau
+
+    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
+        """dy/dt = [q̇, q̈ (Eq. (1) by ABA), rho' = xi]: the signals of :meth:`signals`, inlined."""
+        n = self.n
+        theta, v = y[:n], y[n : 2 * n]
+        qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
+        if self._kernel is not None:  # the same operations, compiled
+            tau = pin.rnea(self._model, self._data, theta, qd_dot, qd_ddot)
+            out = np.empty(3 * n)
+            self._kernel(tau, y, qd, qd_dot, self._p, out, self._flags)
+            out[n : 2 * n] = pin.aba(self._model, self._data, theta, v, tau)
+            return out
+        if self._identity_chart:
+            e, q = qd - theta, theta
+        else:
+            e, q = self.robot.difference(theta, qd), self.robot.configuration(theta)
+        xi = self.u * (e - y[2 * n :])
+        tau = self.controller.torque(q, e, xi, qd_dot, qd_ddot)
+        if self.clip:
+            tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
+        a = pin.aba(self._model, self._data, q, v, tau - self._friction * v)
+        return np.concatenate((v, a, xi))
+
+
+def simulate(
+    controller: TrackingController,
+    trajectory: Trajectory,
+    duration: float,
+    *,
+    q0: object = None,
+    v0: object = None,
+    filter_init: str | np.ndarray = "zero",
+    clip: bool = False,
+    rate: float = 1000.0,
+    tolerances: Tolerances = Tolerances(),
+    method: str = "LSODA",
+    max_velocity: float = 1e3,
+    max_steps: int = 10_000_000,
+    progress: Callable[[float], None] | None = None,
+    metadata: dict[str, object] | None = None,
+) -> Run:
+    """Simulate the closed loop for ``duration`` [s] from q(0) = ``q0`` [rad], q̇(0) = ``v0``.
+
+    ``rate`` [Hz] is the output sampling rate. ``clip`` saturates the applied torque at the
+    robot's effort limits (off by default, as in the paper). A state that becomes non-finite or a
+    joint speed above ``max_velocity`` [rad/s] stops the run with :class:`SimulationError`, whose
+    ``run`` attribute holds the samples up to the last good step.
+    """
+    check_duration(duration)
+    check_rate(rate, "output")
+    if method not in METHODS:
+        raise InputError(f"integrator {method!r} is unknown; known: {', '.join(METHODS)}")
+    loop = ClosedLoop(controller, trajectory, clip)
+    robot, n = loop.robot, loop.n
+    theta0 = initial_vector(q0, n, "q0", "rad")
+    vel0 = initial_vector(v0, n, "v0", "rad/s")
+    start = trajectory.evaluate(0.0)
+    qd0 = start[0]
+    if not all(np.isfinite(x).all() for x in start):
+        raise TrajectoryError(
+            "the desired trajectory q_d, its velocity or acceleration is not finite at t = 0 s"
+        )
+    r0 = controller.filter.initial_state(robot.difference(theta0, qd0), filter_init)
+    y0 = np.concatenate((theta0, vel0, r0 / controller.filter.u))
+
+    n_out = int(np.floor(duration * rate + 1e-9)) + 1
+    t_out = np.arange(n_out) / rate
+    y_out = np.empty((n_out, 3 * n))
+    y_out[0] = y0
+    k = 1
+    solver = METHODS[method](loop, 0.0, y0, duration, rtol=tolerances.rtol, atol=tolerances.atol)
+    failure = ""
+    steps = 0
+    while solver.status == "running":
+        msg = solver.step()
+        steps += 1
+        y = solver.y
+        if solver.status == "failed":
+            failure = f"the integrator failed at t = {solver.t:.6g} s: {msg}"
+            break
+        if not np.isfinite(y).all():
+            failure = f"the state became non-finite at t = {solver.t:.6g} s"
+            if not all(np.isfinite(x).all() for x in trajectory.evaluate(solver.t)):
+                failure += " (the desired trajectory is not finite there)"
+            break
+        vmax = float(np.abs(y[n : 2 * n]).max())
+        if vmax > max_velocity:
+            failure = (
+                f"the run diverged at t = {solver.t:.6g} s: a joint speed reached {vmax:.6g} rad/s "
+                f"(> {max_velocity:g} rad/s)"
+            )
+            break
+        if steps >= max_steps:
+            failure = f"more than {max_steps} integrator steps before t = {solver.t:.6g} s"
+            break
+        j = int(np.searchsorted(t_out, solver.t, side="right"))
+        if j > k:
+            dense = solver.dense_output()
+            y_out[k:j] = dense(t_out[k:j]).T
+            k = j
+        if progress is not None:
+            progress(solver.t)
+    run = _collect(
+        loop,
+        t_out[:k],
+        y_out[:k],
+        metadata,
+        duration,
+        clip,
+        filter_init,
+        tolerances,
+        method,
+        theta0,
+        vel0,
+    )
+    if failure:
+        run.success, run.message = False, failure
+        raise SimulationError(failure, time=float(solver.t), run=run)
+    run.metadata["integrator_steps"] = steps
+    return run
+
+
+def _collect(
+    loop: ClosedLoop,
+    t: np.ndarray,
+    y: np.ndarray,
+    metadata: dict[str, object] | None,
+    duration: float,
+    clip: bool,
+    filter_init: object,
+    tol: Tolerances,
+    method: str,
+    q0: np.ndarray,
+    v0: np.ndarray,
+) -> Run:
+    n = loop.n
+    cols = loop.signals_many(t, y)
+    meta: dict[str, object] = {
+        **setting_metadata(loop.controller, loop.trajectory),
+        "duration": duration,
+        "q0": q0.tolist(),
+        "v0": v0.tolist(),
+        "filter_init": filter_init_metadata(filter_init),
+        "clip": clip,
+        "mode": "continuous",
+        "integrator": {"method": method, "rtol": tol.rtol, "atol": tol.atol},
+        "boundtrack_version": __version__,
+    }
+    meta.update(metadata or {})
+    return Run(
+        t=t,
+        q=y[:, :n],
+        v=y[:, n : 2 * n],
+        q_des=cols[0],
+        qd_des=cols[1],
+        e=cols[2],
+        xi=cols[3],
+        tau=cols[4],
+        metadata=meta,
+    )
