@@ -7,9 +7,11 @@ import os
 import stat
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from boundtrack._io import write_text_atomic
+from boundtrack.control.trajectories import spline_from_csv
 from boundtrack.errors import InputError
 
 # ----------------------------------------------------------------------------------------------
@@ -68,3 +70,24 @@ def test_atomic_write_destinations(tmp_path: Path) -> None:
         write_text_atomic(loop, "x")
     names = [p.name for p in tmp_path.iterdir()] + [p.name for p in real.parent.iterdir()]
     assert not [n for n in names if n.startswith(".")]  # no temporary file left anywhere
+
+
+# ----------------------------------------------------------------------------------------------
+# CSV trajectories saved by spreadsheets
+
+
+def test_csv_with_utf8_bom(tmp_path: Path) -> None:
+    """A byte-order mark before the header (Excel's "CSV UTF-8") is not part of the 't' column."""
+    body = "t,joint1,joint2 [deg]\n0,0,0\n1,0.5,90\n2,0,0\n"
+    plain, marked = tmp_path / "plain.csv", tmp_path / "marked.csv"
+    plain.write_text(body, encoding="utf-8")
+    marked.write_bytes(b"\xef\xbb\xbf" + body.encode())
+    commented = tmp_path / "commented.csv"
+    commented.write_text("# waypoints\n" + body, encoding="utf-8-sig")  # BOM before a comment
+    for path in (marked, commented):
+        traj = spline_from_csv(path, ["joint1", "joint2"])
+        for t, q in ((0.0, [0.0, 0.0]), (1.0, [0.5, np.pi / 2]), (2.0, [0.0, 0.0])):
+            np.testing.assert_allclose(traj.evaluate(t)[0], q, atol=1e-12)  # the waypoints
+        np.testing.assert_array_equal(
+            traj.evaluate(0.37)[0], spline_from_csv(plain, ["joint1", "joint2"]).evaluate(0.37)[0]
+        )

@@ -469,10 +469,11 @@ def spline_from_csv(
 ) -> SplineTrajectory:
     """A :class:`SplineTrajectory` through the waypoints of a CSV file.
 
-    Format: a header ``t,<joint>,<joint>,...`` then one row per waypoint, time [s] first; lines
-    starting with ``#`` are comments. A column header may end with ``[rad]`` or ``[deg]``, which
-    overrides ``unit`` for that column. With ``joint_names`` (a robot's), the columns must be
-    exactly those joints, in any order; without, they are taken in order.
+    Format: UTF-8 text (a leading byte-order mark is allowed), a header ``t,<joint>,<joint>,...``
+    then one row per waypoint, time [s] first; lines starting with ``#`` are comments. A column
+    header may end with ``[rad]`` or ``[deg]``, which overrides ``unit`` for that column. With
+    ``joint_names`` (a robot's), the columns must be exactly those joints, in any order; without,
+    they are taken in order.
     """
     p = Path(path)
     if not p.is_file():
@@ -482,8 +483,8 @@ def spline_from_csv(
     header: list[str] | None = None
     rows: list[list[float]] = []
     lines: list[int] = []
-    try:
-        text = p.read_bytes().decode("utf-8")
+    try:  # utf-8-sig: a byte-order mark (spreadsheets write one) is dropped, not read as text
+        text = p.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ConfigError(
             f"{p}: not UTF-8 text (byte {exc.start}); save the CSV file as UTF-8 text"
