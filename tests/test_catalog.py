@@ -28,15 +28,19 @@ def test_panda_fingers_locked_by_default_and_unlockable() -> None:
     r = bt.load_robot("panda")
     assert r.nv == 7 and not any("finger" in j for j in r.joint_names)
     assert set(r.locked_joints) == {"panda_finger_joint1", "panda_finger_joint2"}
-    full = bt.load_robot("panda", locked_joints={})
-    assert full.nv == 9
+    # finger2 mimics finger1: with no lock asked, the mimic group is still held, never actuated
+    held = bt.load_robot("panda", locked_joints={})
+    assert held.nv == 7 and held.locked_joints == r.locked_joints
+    opened = bt.load_robot("panda", locked_joints={"panda_finger_joint1": 0.03})
+    assert opened.locked_joints["panda_finger_joint2"] == 0.03
     # the reduced model is the full one with the fingers held: same gravity torque on the arm
     import pinocchio as pin
 
+    full = pin.buildModelFromUrdf(r.source)
+    assert full.nv == 9
     theta = r.default_posture()
     g7 = pin.computeGeneralizedGravity(r.model, r.data, r.configuration(theta))
-    g9 = pin.computeGeneralizedGravity(full.model, full.data,
-                                       full.configuration(np.r_[theta, 0.0, 0.0]))
+    g9 = pin.computeGeneralizedGravity(full, full.createData(), np.r_[theta, 0.0, 0.0])
     np.testing.assert_allclose(g7, g9[:7], atol=1e-12)
 
 

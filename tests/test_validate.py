@@ -389,8 +389,16 @@ def test_real_arms_pass_validation(arm, capfd):
 
 
 def test_panda_fingers_unlocked_also_load():
-    """Prismatic finger joints have a unit (linear) axis: no false zero-axis alarm."""
-    robot = bt.load_urdf(_erd("panda_description/urdf/panda.urdf"))
+    """Prismatic finger joints have a unit (linear) axis: no false zero-axis alarm. (load_urdf
+    holds the mimic fingers; the model with both fingers free is checked here.)"""
+    import pinocchio as pin
+
+    from boundtrack.model.load import robot_from_model
+    from boundtrack.model.validate import validate_model
+
+    path = _erd("panda_description/urdf/panda.urdf")
+    robot = robot_from_model(pin.buildModelFromUrdf(str(path)), name="panda", source=str(path),
+                             validate=validate_model)
     assert robot.nv == 9
 
 

@@ -1,4 +1,14 @@
-"""Loading a fixed-base arm from a URDF file (or a Pinocchio model) into a :class:`Robot`."""
+"""Loading a fixed-base arm from a URDF file (or a Pinocchio model) into a :class:`Robot`.
+
+Mimic joints: a URDF ``<mimic>`` joint (a gripper's second finger, say) moves as ``multiplier *
+leader + offset``. Pinocchio can build such a follower into the model (``mimic=True``), but its
+forward dynamics (ABA, which the simulators use) refuse mimic joints in pin 4.1, and without
+``mimic=True`` the follower is an independent joint that would get its own trajectory and torque.
+So :func:`load_urdf` holds each mimic group fixed: the leader at its value in ``locked_joints``
+(default: 0 clipped into its limits) and each follower at its mimic value, all listed in
+:attr:`Robot.locked_joints` (and the relations in :attr:`Robot.mimic`). That is exact for the
+held group; a follower is never actuated on its own.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +19,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
-from .robot import Robot, as_joint_vector, joint_is_supported
-from .validate import build_model, validate_model, validate_urdf_file
+from .robot import Robot, as_joint_vector, is_revolute_joint, joint_is_supported
+from .validate import Mimic, build_model, read_mimics, validate_model, validate_urdf_file
 
 
 def load_urdf(
@@ -28,21 +38,28 @@ def load_urdf(
     Parameters
     ----------
     effort_limit, friction:
-        Override tau_M [N.m] and F_v [N.m.s/rad]: a scalar, one value per actuated joint, or a
-        {joint: value} mapping. Defaults: the URDF's ``<limit effort>`` and ``<dynamics damping>``.
+        Override tau_M [N.m or N] and F_v [N.m.s/rad or N.s/m]: a scalar, one value per actuated
+        joint, or a {joint: value} mapping. Defaults: the URDF's ``<limit effort>`` and
+        ``<dynamics damping>``.
     locked_joints:
         {joint: value [rad or m]} fixed through Pinocchio's reduced model (e.g. gripper fingers).
+        Mimic groups are always held (module docstring): give a leader's value here to choose
+        where its group is held.
     package_dirs:
         Folders searched for ``package://`` mesh paths (only used when ``load_visuals``).
     """
     p = Path(path)
-    validate_urdf_file(p)
+    root = validate_urdf_file(p)
     model = build_model(p)  # Pinocchio's parser, its C++ messages turned into a ModelError
     visual = None
     dirs = [str(d) for d in (package_dirs or [])]
     if load_visuals:
         visual = _load_visuals(model, p, dirs)
+    mimics = read_mimics(root, p)
     locked = dict(locked_joints or {})
+    if mimics:
+        locked = hold_mimic_groups(model, mimics, locked, p)
+    units = _locked_units(model, locked)
     if locked:
         model, visual = _lock(model, visual, locked, p)
     return robot_from_model(
@@ -55,7 +72,68 @@ def load_urdf(
         package_dirs=dirs,
         locked_joints=locked,
         validate=validate_model,
+        mimic={f: (m.leader, m.multiplier, m.offset) for f, m in mimics.items()},
+        locked_units=units,
     )
+
+
+def _rest_value(model: pin.Model, joint: str) -> float:
+    """0 clipped into the joint's position limits [rad or m] (0 for continuous joints)."""
+    jm = model.joints[model.getJointId(joint)]
+    if jm.nq == 2:
+        return 0.0
+    lo, hi = float(model.lowerPositionLimit[jm.idx_q]), float(model.upperPositionLimit[jm.idx_q])
+    return float(min(max(0.0, lo), hi))
+
+
+def _unit_of(model: pin.Model, joint: str) -> str:
+    if not model.existJointName(joint):
+        return "rad or m"
+    return "rad" if is_revolute_joint(model.joints[model.getJointId(joint)]) else "m"
+
+
+def _locked_units(model: pin.Model, locked: dict[str, float]) -> dict[str, str]:
+    return {j: _unit_of(model, j) for j in locked}
+
+
+def hold_mimic_groups(
+    model: pin.Model, mimics: dict[str, Mimic], locked: dict[str, float], path: Path
+) -> dict[str, float]:
+    """``locked`` plus every mimic group held fixed: each group's leader at its value in
+    ``locked`` (default: :func:`_rest_value`), each follower at multiplier * leader + offset
+    [rad or m]. A follower given a different value in ``locked`` raises :class:`ModelError`."""
+
+    def held(joint: str) -> float:
+        if joint in mimics:
+            m = mimics[joint]
+            return m.multiplier * held(m.leader) + m.offset
+        if joint in locked:
+            return float(locked[joint])
+        if not model.existJointName(joint):
+            return 0.0  # a fixed leader stays at its origin
+        return _rest_value(model, joint)
+
+    out = dict(locked)
+    for follower in mimics:
+        top = follower
+        while top in mimics:
+            top = mimics[top].leader
+        if top not in out and model.existJointName(top):
+            out[top] = held(top)
+    for follower, m in mimics.items():
+        want = held(follower)
+        if follower in locked and abs(float(locked[follower]) - want) > 1e-9 * max(1.0, abs(want)):
+            unit = _unit_of(model, follower)
+            raise ModelError(
+                f"{path}: joint {follower!r} mimics {m.leader!r} ({follower} = {m.multiplier:g} x "
+                f"{m.leader} + {m.offset:g} {unit}), so it is held with its leader: with "
+                f"{m.leader!r} at {held(m.leader):g} {_unit_of(model, m.leader)} it sits at "
+                f"{want:g} {unit}, not at the {float(locked[follower]):g} {unit} asked in "
+                f"locked_joints; leave {follower!r} out of locked_joints and give {m.leader!r} "
+                "the value that puts it where you want"
+            )
+        out[follower] = want
+    return out
 
 
 def _load_visuals(model: pin.Model, path: Path, dirs: list[str]) -> pin.GeometryModel:
@@ -108,6 +186,8 @@ def robot_from_model(
     package_dirs: list[str] | None = None,
     locked_joints: dict[str, float] | None = None,
     validate: object = None,
+    mimic: dict[str, tuple[str, float, float]] | None = None,
+    locked_units: dict[str, str] | None = None,
 ) -> Robot:
     """Wrap a Pinocchio model as a :class:`Robot`, reading limits and friction from it."""
     if model.nv == 0:
@@ -122,6 +202,12 @@ def robot_from_model(
         ok, cont = joint_is_supported(jm)
         if not ok:
             kind = jm.shortname()
+            if "Mimic" in kind:
+                raise ModelError(
+                    f"{source}: joint {jname!r} is a Pinocchio mimic joint ({kind}); boundtrack's "
+                    "forward dynamics (ABA) do not support them: build the model without "
+                    "mimic=True and lock the mimic group, as load_urdf does"
+                )
             if "FreeFlyer" in kind:
                 raise ModelError(
                     f"{source}: joint {jname!r} is a floating base ({kind}); boundtrack controls "
@@ -174,6 +260,8 @@ def robot_from_model(
         visual_model=visual_model,
         package_dirs=list(package_dirs or []),
         locked_joints=dict(locked_joints or {}),
+        mimic=dict(mimic or {}),
+        locked_units=dict(locked_units or {}),
     )
     if callable(validate):
         validate(robot)

@@ -96,6 +96,10 @@ class Robot:
     visual_model: pin.GeometryModel | None = None
     package_dirs: list[str] = field(default_factory=list)
     locked_joints: dict[str, float] = field(default_factory=dict)
+    #: Mimic joints of the URDF, all held fixed: {follower: (leader, multiplier, offset)}.
+    mimic: dict[str, tuple[str, float, float]] = field(default_factory=dict)
+    #: Unit of each locked joint's value ("rad" or "m").
+    locked_units: dict[str, str] = field(default_factory=dict)
     #: A reference posture (joint angles [rad or m]), e.g. from the arm's SRDF; None if unknown.
     home: np.ndarray | None = None
     data: pin.Data = field(init=False, repr=False)
@@ -122,14 +126,17 @@ class Robot:
         return bool(self.continuous.any())
 
     def configuration(self, theta: np.ndarray) -> np.ndarray:
-        """Pinocchio configuration q (nq) of the joint angles ``theta`` (nv) [rad or m]."""
-        if self.identity_chart:
-            return np.asarray(theta, dtype=float)
+        """Pinocchio configuration q (..., nq) of the joint angles ``theta`` (..., nv) [rad or m].
+
+        One row or a batch of rows (B, nv): the same element-wise operations either way."""
         theta = np.asarray(theta, dtype=float)
-        q = np.empty(self.model.nq)
-        q[self.iq_other] = theta[~self.continuous]
-        q[self.iq_continuous] = np.cos(theta[self.continuous])
-        q[self.iq_continuous + 1] = np.sin(theta[self.continuous])
+        if self.identity_chart:
+            return theta
+        q = np.empty((*theta.shape[:-1], self.model.nq))
+        q[..., self.iq_other] = theta[..., ~self.continuous]
+        th = theta[..., self.continuous]
+        q[..., self.iq_continuous] = np.cos(th)
+        q[..., self.iq_continuous + 1] = np.sin(th)
         return q
 
     def angles(self, q: np.ndarray) -> np.ndarray:
@@ -142,12 +149,15 @@ class Robot:
         return theta
 
     def difference(self, theta: np.ndarray, theta_d: np.ndarray) -> np.ndarray:
-        """Error e = q_d (-) q (Eq. (8)) by Pinocchio's configuration-space difference [rad]."""
-        if self.identity_chart:
-            return theta_d - theta
-        return pin.difference(
-            self.model, self.configuration(theta), self.configuration(theta_d)
-        )
+        """Error e = q_d (-) q (Eq. (8)) [rad or m], on one row or a batch of rows (B, nv).
+
+        Plain subtraction, wrapped into [-pi, pi] on continuous joints: what Pinocchio's
+        configuration-space difference gives there (up to rounding)."""
+        e = np.subtract(theta_d, theta)
+        if not self.identity_chart:
+            d = e[..., self.continuous]
+            e[..., self.continuous] = np.arctan2(np.sin(d), np.cos(d))
+        return e
 
     @property
     def full_circle(self) -> np.ndarray:
@@ -155,14 +165,38 @@ class Robot:
         upper - lower >= 2 pi), so every orientation of the joint is reachable."""
         out = np.array(self.continuous, dtype=bool).copy()
         for i, jid in enumerate(self._joint_ids()):
-            if not out[i] and _is_revolute(self.model.joints[jid]):
+            if not out[i] and is_revolute_joint(self.model.joints[jid]):
                 out[i] = self.upper[i] - self.lower[i] >= 2.0 * np.pi - 1e-9
         return out
 
     @property
     def revolute(self) -> np.ndarray:
         """Per joint: True for revolute and continuous joints, False for prismatic ones."""
-        return np.array([_is_revolute(self.model.joints[j]) for j in self._joint_ids()], dtype=bool)
+        joints = self.model.joints
+        return np.array([is_revolute_joint(joints[j]) for j in self._joint_ids()], dtype=bool)
+
+    def _units(self, rotary: str, linear: str) -> list[str]:
+        return [rotary if r else linear for r in self.revolute]
+
+    @property
+    def position_units(self) -> list[str]:
+        """Per joint, the unit of its position: ``"rad"`` (revolute, continuous) or ``"m"``."""
+        return self._units("rad", "m")
+
+    @property
+    def velocity_units(self) -> list[str]:
+        """Per joint: ``"rad/s"`` or ``"m/s"`` (prismatic)."""
+        return self._units("rad/s", "m/s")
+
+    @property
+    def effort_units(self) -> list[str]:
+        """Per joint, the unit of its effort (torque or force): ``"N.m"`` or ``"N"``."""
+        return self._units("N.m", "N")
+
+    @property
+    def friction_units(self) -> list[str]:
+        """Per joint, the unit of its viscous friction: ``"N.m.s/rad"`` or ``"N.s/m"``."""
+        return self._units("N.m.s/rad", "N.s/m")
 
     def default_posture(self) -> np.ndarray:
         """A posture inside the joint limits [rad or m]: :attr:`home` where it is inside them
@@ -185,23 +219,42 @@ class Robot:
         return np.where(inside, home, out)
 
     def describe(self) -> str:
-        """One line per joint: name, effort limit, friction, position and velocity limits."""
+        """One line per joint: name, effort limit, friction, position and velocity limits, each
+        in the joint's unit; then the locked joints (mimic followers with their leader)."""
         rows = []
-        for i, j in enumerate(self.joint_names):
+        units = zip(self.position_units, self.velocity_units, self.effort_units,
+                    self.friction_units)
+        for i, (j, (pos, vel, eff, fric)) in enumerate(zip(self.joint_names, units)):
             kind = (
                 "continuous"
                 if self.continuous[i]
-                else f"[{self.lower[i]:.3f}, {self.upper[i]:.3f}] rad"
+                else f"[{self.lower[i]:.3f}, {self.upper[i]:.3f}] {pos}"
             )
             rows.append(
-                f"  {j}: tau_M = {self.effort_limit[i]:g} N.m, "
-                f"f_v = {self.friction[i]:g} N.m.s/rad, "
-                f"{kind}, |qdot| <= {self.velocity_limit[i]:g} rad/s"
+                f"  {j}: tau_M = {self.effort_limit[i]:g} {eff}, "
+                f"f_v = {self.friction[i]:g} {fric}, "
+                f"{kind}, |qdot| <= {self.velocity_limit[i]:g} {vel}"
             )
+        if self.locked_joints:
+            rows.append("  locked: " + ", ".join(self.locked_labels()))
         return f"{self.name} ({self.nv} DOF, from {self.source})\n" + "\n".join(rows)
 
+    def locked_labels(self) -> list[str]:
+        """``"finger2 = 0.01 m (mimics finger1)"`` for each locked joint."""
+        out = []
+        for j, value in self.locked_joints.items():
+            unit = self.locked_units.get(j, "rad or m")
+            label = f"{j} = {value:g} {unit}"
+            if j in self.mimic:
+                leader, mult, off = self.mimic[j]
+                label += f" (mimics {leader}: {mult:g} x {leader} + {off:g})"
+            elif any(m[0] == j for m in self.mimic.values()):
+                label += " (leads mimic joints, held with them)"
+            out.append(label)
+        return out
 
-def _is_revolute(jmodel: pin.JointModel) -> bool:
+
+def is_revolute_joint(jmodel: pin.JointModel) -> bool:
     """True for revolute / continuous joints (Pinocchio short names JointModelR*), not prismatic."""
     return jmodel.shortname().startswith("JointModelR")
 

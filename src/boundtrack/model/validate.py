@@ -30,6 +30,7 @@ import sys
 import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 from xml.parsers import expat
@@ -389,7 +390,52 @@ def _check_joints(
             leader = mimic.get("joint")
             if not leader or leader not in names:
                 problems.append(f"{where}: <mimic joint={leader!r}> names no joint of this file")
+            elif leader == name:
+                problems.append(f"{where}: <mimic joint={leader!r}> names the joint itself")
+            for key in ("multiplier", "offset"):
+                if mimic.get(key) is not None:
+                    why = _number_problem(mimic.get(key), f"<mimic {key}>",
+                                          "1" if key == "multiplier" else "rad or m")
+                    if why:
+                        problems.append(f"{where}: {why}")
     return joints
+
+
+@dataclass(frozen=True)
+class Mimic:
+    """A ``<mimic>`` joint: ``follower = multiplier * leader + offset`` [rad or m]."""
+
+    follower: str
+    leader: str
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
+def read_mimics(root: ET.Element, path: str | os.PathLike[str]) -> dict[str, Mimic]:
+    """The ``<mimic>`` relations of a URDF checked by :func:`validate_urdf_file`, by follower.
+
+    Fixed joints that carry a ``<mimic>`` are left out (they do not move). A loop of followers
+    (a mimics b, b mimics a) raises :class:`ModelError`.
+    """
+    out: dict[str, Mimic] = {}
+    for joint in root.findall("joint"):
+        mimic = joint.find("mimic")
+        if mimic is None or joint.get("type") not in _ONE_DOF:
+            continue
+        name = str(joint.get("name"))
+        out[name] = Mimic(name, str(mimic.get("joint")), float(mimic.get("multiplier", "1")),
+                          float(mimic.get("offset", "0")))
+    for start in out:
+        seen = [start]
+        while seen[-1] in out:
+            nxt = out[seen[-1]].leader
+            if nxt in seen:
+                raise ModelError(
+                    f"{path}: mimic joints {' -> '.join(seen + [nxt])} follow each other in a "
+                    "loop; give the group one leader without <mimic>"
+                )
+            seen.append(nxt)
+    return out
 
 
 def _check_axis(joint: ET.Element, where: str, problems: list[str]) -> None:
