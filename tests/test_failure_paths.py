@@ -3,16 +3,24 @@ leaves early, a scheduler address that is not a scheduler, two sweeps on one fol
 
 from __future__ import annotations
 
+import io
+import json
 import os
 import stat
+import struct
+import tracemalloc
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
+import numpy.lib.format as npformat
 import pytest
 
 from boundtrack._io import write_text_atomic
 from boundtrack.control.trajectories import spline_from_csv
 from boundtrack.errors import InputError
+from boundtrack.sim.run import RUN_ARRAYS, load_run
 
 # ----------------------------------------------------------------------------------------------
 # Atomic writes: where the destination is not a plain file
@@ -91,3 +99,178 @@ def test_csv_with_utf8_bom(tmp_path: Path) -> None:
         np.testing.assert_array_equal(
             traj.evaluate(0.37)[0], spline_from_csv(plain, ["joint1", "joint2"]).evaluate(0.37)[0]
         )
+
+
+# ----------------------------------------------------------------------------------------------
+# Run files from elsewhere: checked from the archive's headers before any array is read
+
+_N = 11  # samples of the small run below
+
+
+def _run_arrays() -> dict[str, np.ndarray]:
+    """The members of a small, valid run file of a 2-joint arm: t = 0, 0.1, ..., 1 s."""
+    t = np.linspace(0.0, 1.0, _N)
+    arrays = {k: np.outer(t, [1.0, -2.0]) for k in RUN_ARRAYS if k != "t"}
+    meta = {"joint_names": ["joint1", "joint2"], "locked_joints": {"joint3": 0.5}}
+    return dict(arrays, t=t, metadata=np.array(json.dumps(meta)))
+
+
+def _with(**changes: object) -> dict[str, np.ndarray]:
+    arrays = _run_arrays()
+    meta = json.loads(str(arrays["metadata"]))
+    for key, value in changes.items():
+        if key in arrays:
+            arrays[key] = value  # type: ignore[assignment]
+        else:
+            meta[key] = value
+    if not isinstance(arrays["metadata"], np.ndarray) or arrays["metadata"].dtype.kind != "U":
+        return arrays
+    arrays["metadata"] = np.array(json.dumps(meta))
+    return arrays
+
+
+def _with_meta_text(text: str) -> dict[str, np.ndarray]:
+    return dict(_run_arrays(), metadata=np.array(text))
+
+
+def _deflate(data: bytes, flush: int = zlib.Z_FINISH) -> bytes:
+    c = zlib.compressobj(9, zlib.DEFLATED, -15)  # raw deflate, as in a zip member
+    return c.compress(data) + c.flush(flush)
+
+
+def _write_zip(path: Path, members: list[tuple[str, bytes, int, int]]) -> None:
+    """A zip of already-deflated members (name, deflated data, CRC-32, inflated size), written
+    field by field so a member can declare any inflated size (ZIP64 from 4 GiB on)."""
+    local, central = bytearray(), bytearray()
+    for name, data, crc, size in members:
+        big = size >= 0xFFFFFFFF
+        extra = struct.pack("<HHQ", 1, 8, size) if big else b""
+        fields = struct.pack(
+            "<HHHHHIII", 45, 0, 8, 0, 0x21, crc, len(data), 0xFFFFFFFF if big else size
+        )
+        n = name.encode()
+        central += struct.pack("<IH", 0x02014B50, 45) + fields
+        central += struct.pack("<HHHHHII", len(n), len(extra), 0, 0, 0, 0, len(local)) + n + extra
+        local += struct.pack("<I", 0x04034B50) + fields + struct.pack("<HH", len(n), len(extra))
+        local += n + extra + data
+    count = len(members)
+    end = struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, count, count, len(central), len(local), 0)
+    path.write_bytes(bytes(local + central + end))
+
+
+def _npy(array: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, array)
+    return buf.getvalue()
+
+
+def _zip_bomb(path: Path) -> None:
+    """A run file of 8.5 MB whose tau.npy inflates to 8 GiB of zeros, shape (2**29, 2).
+
+    1 MiB of zeros deflates to ~1 kB; the same flushed block repeated 8192 times is a valid
+    deflate stream. Its CRC is not that of the 8 GiB (computing it takes seconds): a reader
+    that inflates the whole member only finds out after filling the array."""
+    members = [(f"{k}.npy", _npy(a)) for k, a in _run_arrays().items() if k != "tau"]
+    rows = [(name, _deflate(raw), zlib.crc32(raw), len(raw)) for name, raw in members]
+    header = io.BytesIO()
+    npformat.write_array_header_1_0(
+        header, {"descr": "<f8", "fortran_order": False, "shape": (2**29, 2)}
+    )
+    head = header.getvalue()
+    zeros = _deflate(bytes(1 << 20), zlib.Z_FULL_FLUSH)
+    data = _deflate(head, zlib.Z_FULL_FLUSH) + zeros * 8192 + b"\x03\x00"
+    rows.append(("tau.npy", data, zlib.crc32(head), len(head) + (8 << 30)))
+    _write_zip(path, rows)
+
+
+def _array_twice(path: Path) -> None:
+    with zipfile.ZipFile(path, "w") as zf:
+        for k, a in _run_arrays().items():
+            zf.writestr(f"{k}.npy", _npy(a))
+        with pytest.warns(UserWarning, match="Duplicate name"):
+            zf.writestr("t.npy", _npy(np.linspace(5.0, 6.0, _N)))
+
+
+#: case -> (the file's arrays, or a function writing the file; what the InputError says)
+BAD_RUN_FILES: dict[str, tuple[object, tuple[str, ...]]] = {
+    "metadata_not_a_mapping": (_with_meta_text("[1, 2]"), ("metadata is a JSON list, not a",)),
+    "metadata_not_json": (_with_meta_text('{"robot": '), ("metadata is not valid JSON",)),
+    "metadata_nested_deep": (_with_meta_text("[" * 100_000), ("nested too deeply",)),
+    "metadata_not_a_string": (_with(metadata=np.zeros(3)), ("metadata must be one JSON string",)),
+    "object_array": (
+        _with(q=np.array([[0.0, "x"]] * _N, dtype=object)),
+        ("array 'q' holds Python objects (dtype object)", "not unpickled"),
+    ),
+    "integer_array": (
+        _with(tau=np.zeros((_N, 2), dtype=np.int64)),
+        ("array 'tau' is int64; a run's arrays are float64",),
+    ),
+    "t_two_dimensional": (
+        _with(t=np.linspace(0.0, 1.0, _N)[:, None]),
+        ("t must be a 1-D array of N >= 1 times [s], got shape (11, 1)",),
+    ),
+    "empty_run": (
+        _with(**{k: np.zeros((0, 2)) for k in RUN_ARRAYS if k != "t"}, t=np.zeros(0)),
+        ("t must be a 1-D array of N >= 1 times [s], got shape (0,)",),
+    ),
+    "t_and_q_lengths_differ": (
+        _with(q=np.zeros((_N - 1, 2))),
+        ("array 'q' has 10 samples, t has 11",),
+    ),
+    "joint_counts_differ": (_with(xi=np.zeros((_N, 3))), ("array 'xi' has 3 joints, q has 2",)),
+    "joint_names_mismatch": (
+        _with(joint_names=["a", "b", "c"]),
+        ("metadata joint_names must list the arrays' 2 joints",),
+    ),
+    "nan_time": (
+        _with(t=np.where(np.arange(_N) == 4, np.nan, np.linspace(0.0, 1.0, _N))),
+        ("t is not finite at sample 4",),
+    ),
+    "time_not_increasing": (
+        _with(t=np.array([0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.5, 0.7, 0.8, 0.9, 1.0])),
+        ("t does not increase at sample 6: t = 0.5 s after 0.5 s",),
+    ),
+    "locked_joints_not_a_mapping": (
+        _with(locked_joints=["joint3"]),
+        ("metadata locked_joints must be a mapping {joint: value [rad or m]}",),
+    ),
+    "locked_joint_not_a_number": (
+        _with(locked_joints={"joint3": "zero", "joint4": True}),
+        ("locked_joints['joint3'] = 'zero' is not a finite", "locked_joints['joint4'] = True"),
+    ),
+    "success_not_boolean": (_with(success="no"), ("metadata success must be true or false",)),
+    "array_twice": (_array_twice, ("the archive holds t.npy twice",)),
+    "zip_bomb": (
+        _zip_bomb,
+        ("array 'tau' declares shape (536870912, 2) of float64 (8 GiB)", "over the 2 GiB"),
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_RUN_FILES))
+def test_load_run_validates_untrusted_files(tmp_path: Path, case: str) -> None:
+    """Each bad run file is one InputError naming the file and the fault, found with no large
+    allocation (the 8 GiB member is refused from its header)."""
+    content, expected = BAD_RUN_FILES[case]
+    path = tmp_path / "run.npz"
+    if callable(content):
+        content(path)
+    else:
+        np.savez(path, **content)  # type: ignore[arg-type]
+    assert path.stat().st_size < 10_000_000
+    tracemalloc.start()
+    try:
+        with pytest.raises(InputError) as info:
+            load_run(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    msg = str(info.value)
+    assert msg.startswith(f"{path}: ")
+    for part in expected:
+        assert part in msg, f"{part!r} not in {msg!r}"
+    assert peak < 64 << 20, f"{peak / 2**20:.0f} MiB allocated to refuse the file"
+    np.savez(path, **_run_arrays())  # the same file, untampered, loads
+    run = load_run(path)
+    np.testing.assert_array_equal(run.q, np.outer(np.linspace(0.0, 1.0, _N), [1.0, -2.0]))
+    assert run.metadata["locked_joints"] == {"joint3": 0.5} and run.success is True

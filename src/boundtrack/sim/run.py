@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.lib.format as npformat
 
 from .._io import atomic_path
 from ..errors import InputError
@@ -84,6 +87,7 @@ def setting_metadata(controller: TrackingController, trajectory: Trajectory) -> 
         "robot": robot.name,
         "robot_source": robot.source,
         "joint_names": robot.joint_names,
+        "joint_units": robot.position_units,  # "rad" or "m" per joint: the unit of q, e
         "effort_limit": robot.effort_limit.tolist(),
         "friction": robot.friction.tolist(),
         "controller": controller.describe(),
@@ -96,28 +100,206 @@ def filter_init_metadata(filter_init: object) -> object:
     return filter_init if isinstance(filter_init, str) else np.asarray(filter_init).tolist()
 
 
-def load_run(path: str | os.PathLike[str]) -> Run:
-    """Load a run saved by :meth:`Run.save` (or ``boundtrack reproduce`` / ``track``)."""
+#: Arrays without which a file is not a run (``v`` and ``qd_des`` are absent from older runs).
+REQUIRED_ARRAYS = ("t", "q", "q_des", "e", "xi", "tau", "metadata")
+#: Largest total size [bytes] of a run's arrays, as the archive's headers declare them, that
+#: :func:`load_run` reads by default (an 8 MB archive can inflate to gigabytes).
+MAX_RUN_BYTES = 2 << 30
+
+
+def load_run(path: str | os.PathLike[str], *, max_bytes: int = MAX_RUN_BYTES) -> Run:
+    """Load a run saved by :meth:`Run.save` (or ``boundtrack reproduce`` / ``track``).
+
+    The file is not trusted. Before any array is read, the headers of the archive's members are
+    checked: every required array present once; ``t`` float64 of shape (N,), N >= 1; ``q``,
+    ``v``, ``q_des``, ``qd_des``, ``e``, ``xi``, ``tau`` float64 of shape (N, n) with the same N
+    and n; ``metadata`` one string; no Python objects (nothing is unpickled); and the arrays
+    declare at most ``max_bytes`` in all. Then ``t`` must be finite and strictly increasing [s],
+    and the metadata a JSON mapping whose ``joint_names`` (n names), ``locked_joints``
+    ({joint: finite value} [rad or m]), ``success`` and ``message`` have their types. Each
+    refusal is an :class:`InputError` naming the file and what is wrong.
+    """
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: no such run file")
     try:
-        with np.load(p, allow_pickle=False) as z:
-            missing = [k for k in ("t", "q", "q_des", "e", "xi", "tau", "metadata") if k not in z]
-            if missing:
-                raise InputError(
-                    f"{p}: not a boundtrack run (missing arrays: {', '.join(missing)})"
-                )
-            arrays = {k: np.array(z[k]) for k in RUN_ARRAYS if k in z}
-            meta = json.loads(str(z["metadata"]))
+        with zipfile.ZipFile(p) as zf:
+            members = _run_members(p, zf)
+            headers = _checked_headers(p, zf, members, max_bytes)
+            _check_layout(p, headers)
+            arrays = {k: _read_member(zf, info) for k, info in members.items()}
     except InputError:
         raise  # already says what is wrong (InputError is a ValueError too)
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, zlib.error) as exc:
         raise InputError(f"{p}: not a readable .npz run file ({exc})") from exc
+    except NotImplementedError as exc:  # a compression method zipfile cannot read
+        raise InputError(f"{p}: not a readable .npz run file ({exc})") from exc
+    _check_times(p, arrays["t"])
+    meta = _run_metadata(p, arrays.pop("metadata"), arrays["q"].shape[1])
     n = arrays["q"].shape
     for k in RUN_ARRAYS:
         arrays.setdefault(k, np.full(n, np.nan))
-    success = bool(meta.pop("success", True))
-    message = str(meta.pop("message", ""))
+    success = meta.pop("success", True)
+    message = meta.pop("message", "")
     meta.pop("units", None)
     return Run(metadata=meta, success=success, message=message, **arrays)
+
+
+def _run_members(p: Path, zf: zipfile.ZipFile) -> dict[str, zipfile.ZipInfo]:
+    """The archive's members that a run reads, by array name (each present once)."""
+    wanted = set(RUN_ARRAYS) | {"metadata"}
+    members: dict[str, zipfile.ZipInfo] = {}
+    for info in zf.infolist():
+        name = info.filename.removesuffix(".npy")
+        if name not in wanted or not info.filename.endswith(".npy"):
+            continue  # not read: other members cannot change the run
+        if name in members:
+            raise InputError(
+                f"{p}: the archive holds {info.filename} twice (a tampered or corrupt file: "
+                "which one is the run's is undefined)"
+            )
+        members[name] = info
+    missing = [k for k in REQUIRED_ARRAYS if k not in members]
+    if missing:
+        raise InputError(f"{p}: not a boundtrack run (missing arrays: {', '.join(missing)})")
+    return members
+
+
+def _checked_headers(
+    p: Path, zf: zipfile.ZipFile, members: dict[str, zipfile.ZipInfo], max_bytes: int
+) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Each member's (shape, dtype) from its .npy header, refusing objects and oversized runs."""
+    headers: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
+    total = 0
+    for name, info in members.items():
+        with zf.open(info) as fh:
+            version = npformat.read_magic(fh)
+            if version == (1, 0):
+                shape, _, dtype = npformat.read_array_header_1_0(fh)
+            elif version == (2, 0):
+                shape, _, dtype = npformat.read_array_header_2_0(fh)
+            else:
+                raise InputError(
+                    f"{p}: array {name!r} is in .npy format {version[0]}.{version[1]}, not one a "
+                    "run is saved in (1.0 or 2.0)"
+                )
+        if dtype.hasobject:
+            raise InputError(
+                f"{p}: array {name!r} holds Python objects (dtype {dtype}), which a run never "
+                "does; they are not unpickled (a file from an untrusted source?)"
+            )
+        if any(d < 0 for d in shape):
+            raise InputError(f"{p}: array {name!r} declares the impossible shape {shape}")
+        size = math.prod(shape) * dtype.itemsize
+        total += size
+        if total > max_bytes:
+            raise InputError(
+                f"{p}: array {name!r} declares shape {shape} of {dtype} ({_bytes(size)}), which "
+                f"brings the run to {_bytes(total)}, over the {_bytes(max_bytes)} load_run reads; "
+                "not read (if the file is genuine, pass load_run(..., max_bytes=) a larger limit)"
+            )
+        headers[name] = (tuple(shape), dtype)
+    return headers
+
+
+def _check_layout(p: Path, headers: dict[str, tuple[tuple[int, ...], np.dtype]]) -> None:
+    """Dtypes and shapes: t (N,), the others (N, n), float64; metadata one string."""
+    problems = []
+    meta_shape, meta_dtype = headers["metadata"]
+    if meta_dtype.kind != "U" or meta_shape != ():
+        problems.append(
+            f"{p}: metadata must be one JSON string, got shape {meta_shape} of {meta_dtype}"
+        )
+    for name, (_, dtype) in headers.items():
+        if name != "metadata" and (dtype.kind != "f" or dtype.itemsize != 8):
+            problems.append(f"{p}: array {name!r} is {dtype}; a run's arrays are float64")
+    t_shape = headers["t"][0]
+    if len(t_shape) != 1 or t_shape[0] < 1:
+        problems.append(f"{p}: t must be a 1-D array of N >= 1 times [s], got shape {t_shape}")
+    n = headers["q"][0][1:2]
+    for name in RUN_ARRAYS:
+        if name == "t" or name not in headers:
+            continue
+        shape = headers[name][0]
+        if len(shape) != 2 or shape[1] < 1:
+            problems.append(
+                f"{p}: array {name!r} must be (samples, joints) = (N, n), got shape {shape}"
+            )
+        elif len(t_shape) == 1 and shape[0] != t_shape[0]:
+            problems.append(f"{p}: array {name!r} has {shape[0]} samples, t has {t_shape[0]}")
+        elif n and shape[1] != n[0]:
+            problems.append(f"{p}: array {name!r} has {shape[1]} joints, q has {n[0]}")
+    if problems:
+        raise InputError("\n".join(problems))
+
+
+def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
+    with zf.open(info) as fh:
+        return npformat.read_array(fh, allow_pickle=False)
+
+
+def _check_times(p: Path, t: np.ndarray) -> None:
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise InputError(f"{p}: t is not finite at sample {bad[0]} (t = {t[bad[0]]}) [s]")
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise InputError(
+            f"{p}: t does not increase at sample {k}: t = {t[k]:.9g} s after {t[k - 1]:.9g} s; "
+            "the times of a run increase strictly"
+        )
+
+
+def _run_metadata(p: Path, raw: np.ndarray, n: int) -> dict[str, object]:
+    """The metadata mapping, its known keys checked (``n``: the arrays' joint count)."""
+    try:
+        meta = json.loads(str(raw[()]))
+    except RecursionError:
+        raise InputError(f"{p}: the metadata is nested too deeply to be a run's") from None
+    except ValueError as exc:
+        raise InputError(f"{p}: the metadata is not valid JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise InputError(
+            f"{p}: the metadata is a JSON {type(meta).__name__}, not a mapping {{key: value}}"
+        )
+    problems = []
+    names = meta.get("joint_names")
+    if names is not None and not (
+        isinstance(names, list) and len(names) == n and all(isinstance(x, str) for x in names)
+    ):
+        problems.append(
+            f"{p}: metadata joint_names must list the arrays' {n} joints, got {names!r}"
+        )
+    locked = meta.get("locked_joints")
+    if locked is not None and not isinstance(locked, dict):
+        problems.append(
+            f"{p}: metadata locked_joints must be a mapping {{joint: value [rad or m]}}, got "
+            f"{locked!r}"
+        )
+    for joint, value in locked.items() if isinstance(locked, dict) else ():
+        if not _is_finite_number(value):
+            problems.append(
+                f"{p}: metadata locked_joints[{joint!r}] = {value!r} is not a finite number "
+                "[rad or m]"
+            )
+    if not isinstance(meta.get("success", True), bool):
+        problems.append(f"{p}: metadata success must be true or false, got {meta['success']!r}")
+    if not isinstance(meta.get("message", ""), str):
+        problems.append(f"{p}: metadata message must be a string, got {meta['message']!r}")
+    if problems:
+        raise InputError("\n".join(problems))
+    return meta
+
+
+def _is_finite_number(x: object) -> bool:
+    """A JSON number that is finite (booleans are not numbers)."""
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _bytes(n: int) -> str:
+    """A size in bytes for messages: '8 GiB', '512 MiB', '3.1 kiB'."""
+    for unit, scale in (("GiB", 1 << 30), ("MiB", 1 << 20), ("kiB", 1 << 10)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n} bytes"
