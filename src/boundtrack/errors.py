@@ -7,6 +7,7 @@ exits 2, :class:`CheckFailed` (a certificate or check that did not hold) exits 1
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Iterable
 
 
@@ -22,14 +23,24 @@ class InputError(BoundtrackError, ValueError):
     exit_status = 2
 
 
+def closest(name: str, known: Iterable[str]) -> str | None:
+    """The known name closest to ``name`` (a likely typo), or None when none is close."""
+    by_lower = {str(k).lower(): str(k) for k in known}
+    match = difflib.get_close_matches(str(name).lower(), list(by_lower), n=1, cutoff=0.6)
+    return by_lower[match[0]] if match else None
+
+
 class UnknownNameError(InputError, KeyError):
-    """A name looked up in a registry does not exist; the message lists the known names."""
+    """A name looked up in a registry does not exist; the message lists the known names and
+    suggests the closest one ("did you mean 'liu_zhu'?")."""
 
     def __init__(self, kind: str, name: str, known: Iterable[str], hint: str = "") -> None:
         self.kind = kind
         self.name = name
         self.known = sorted(known)
-        msg = f"unknown {kind} {name!r}; known: {', '.join(self.known) or '(none)'}"
+        self.suggestion = closest(name, self.known)
+        guess = f"; did you mean {self.suggestion!r}? " if self.suggestion else "; "
+        msg = f"unknown {kind} {name!r}{guess}known: {', '.join(self.known) or '(none)'}"
         if hint:
             msg += f". {hint}"
         super().__init__(msg)

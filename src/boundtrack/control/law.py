@@ -28,9 +28,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import GainError, UnknownNameError
+from ..errors import GainError, InputError
 from ..model.dynamics import feedforward, feedforward_many
 from ..model.robot import Robot
+from ..registry import Registry
 from .filter import LinearFilter
 from .saturation import Saturation, get_saturation
 
@@ -134,27 +135,42 @@ class ControllerSpec:
     description: str
 
 
-CONTROLLERS: dict[str, ControllerSpec] = {
-    s.name: s
-    for s in (
-        ControllerSpec("liu_zhu", "atan", False, "Eq. (38)", "arctan with error gains K_e, K_xi"),
-        ControllerSpec("msc", "atan", True, "Eq. (40)", "arctan, K_e = K_xi = I (M-S-C's)"),
-        ControllerSpec("loria_ortega", "linear", True, "Eq. (39)", "linear PD+, unbounded (L-O's)"),
-        ControllerSpec(
-            "loria_nijmeijer", "tanh", True, "Loria & Nijmeijer (1998)", "tanh, sigma = 1"
-        ),
-        ControllerSpec(
-            "moreno_valenzuela", "tanh", False, "Moreno-Valenzuela et al. (2008b)", "tanh(sigma x)"
-        ),
-    )
-}
+def _check_controller(name: str, spec: ControllerSpec) -> None:
+    """A registered controller: a spec under its own name whose saturation is registered."""
+    if not isinstance(spec, ControllerSpec) or spec.name != name:
+        raise InputError(f"controller {name!r}: register a ControllerSpec whose name is {name!r}")
+    get_saturation(spec.saturation)  # an unknown saturation names the known ones
+
+
+#: The named instances of Eq. (14) (the table of the module docstring).
+CONTROLLERS: Registry[ControllerSpec] = Registry(
+    "controller",
+    (
+        (s.name, s)
+        for s in (
+            ControllerSpec(
+                "liu_zhu", "atan", False, "Eq. (38)", "arctan with error gains K_e, K_xi"
+            ),
+            ControllerSpec("msc", "atan", True, "Eq. (40)", "arctan, K_e = K_xi = I (M-S-C's)"),
+            ControllerSpec(
+                "loria_ortega", "linear", True, "Eq. (39)", "linear PD+, unbounded (L-O's)"
+            ),
+            ControllerSpec(
+                "loria_nijmeijer", "tanh", True, "Loria & Nijmeijer (1998)", "tanh, sigma = 1"
+            ),
+            ControllerSpec(
+                "moreno_valenzuela", "tanh", False, "Moreno-Valenzuela et al. (2008b)",
+                "tanh(sigma x)",
+            ),
+        )
+    ),
+    check=_check_controller,
+)
 
 
 def get_controller_spec(name: str) -> ControllerSpec:
-    try:
-        return CONTROLLERS[name]
-    except KeyError:
-        raise UnknownNameError("controller", name, CONTROLLERS) from None
+    """The spec of the named instance ``name`` of Eq. (14) (see :data:`CONTROLLERS`)."""
+    return CONTROLLERS.get(name)
 
 
 class TrackingController:

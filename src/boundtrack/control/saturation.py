@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError, UnknownNameError
+from ..errors import InputError
+from ..registry import Registry
 
 ArrayFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -60,33 +61,32 @@ def _linear_d(x: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.broadcast_to(s, np.shape(x)).astype(float)
 
 
-SATURATIONS: dict[str, Saturation] = {}
+def _check_saturation(name: str, sat: Saturation) -> None:
+    """A registered saturation: an identifier name equal to its own, and a bound p > 0."""
+    if not name.isidentifier():
+        raise InputError(f"saturation name {name!r} must be a Python identifier")
+    if not isinstance(sat, Saturation) or sat.name != name:
+        raise InputError(f"saturation {name!r}: register a Saturation whose name is {name!r}")
+    if not (sat.p > 0):
+        raise InputError(f"saturation {name!r}: its bound p = {sat.p} must be > 0 (or inf)")
+
+
+#: The saturations by name (see :func:`register_saturation`).
+SATURATIONS: Registry[Saturation] = Registry(
+    "saturation", hint="Add one with boundtrack.register_saturation()", check=_check_saturation
+)
 
 
 def register_saturation(sat: Saturation, *, replace: bool = False) -> Saturation:
     """Add a saturation to the registry under ``sat.name``; return it."""
-    if not sat.name or not sat.name.isidentifier():
-        raise InputError(f"saturation name {sat.name!r} must be a Python identifier")
-    if sat.name in SATURATIONS and not replace:
-        raise InputError(
-            f"saturation {sat.name!r} is already registered; pass replace=True to override it"
-        )
-    if not (sat.p > 0):
-        raise InputError(f"saturation {sat.name!r}: its bound p = {sat.p} must be > 0 (or inf)")
-    SATURATIONS[sat.name] = sat
-    return sat
+    return SATURATIONS.register(sat.name, sat, replace=replace)
 
 
 def get_saturation(name: str | Saturation) -> Saturation:
     """The registered saturation called ``name`` (a :class:`Saturation` passes through)."""
     if isinstance(name, Saturation):
         return name
-    try:
-        return SATURATIONS[name]
-    except KeyError:
-        raise UnknownNameError(
-            "saturation", name, SATURATIONS, "Add one with boundtrack.register_saturation()"
-        ) from None
+    return SATURATIONS.get(name)
 
 
 register_saturation(Saturation("atan", _atan, _atan_d, np.pi / 2, "arctan(sigma x), p = pi/2"))

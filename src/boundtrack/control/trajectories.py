@@ -28,11 +28,12 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from ..errors import ConfigError, TrajectoryError, UnknownNameError
+from ..errors import ConfigError, TrajectoryError
+from ..registry import Registry
 
 if TYPE_CHECKING:
     from ..model.robot import Robot
@@ -607,23 +608,41 @@ def _ramped(**kw: object) -> RampedSinusoid:
     return RampedSinusoid(**{"offset": 0.0, "ramp": 0.0, "rate": 3.0, **kw})  # type: ignore[arg-type]
 
 
-#: Trajectory families by name: name -> (constructor, required keys, optional keys).
-TRAJECTORIES: dict[str, tuple[Callable[..., Trajectory], tuple[str, ...], tuple[str, ...]]] = {
-    "paper": (lambda **_: paper_trajectory(), (), ()),
-    "ramped_sinusoid": (
-        _ramped, ("amplitude", "omega"), ("offset", "ramp", "rate"),
+class TrajectoryFamily(NamedTuple):
+    """How a family is built by name: its constructor and the parameters it takes (SI)."""
+
+    build: Callable[..., Trajectory]
+    required: tuple[str, ...]
+    optional: tuple[str, ...] = ()
+
+
+def _check_family(name: str, family: TrajectoryFamily) -> None:
+    if not (isinstance(family, TrajectoryFamily) and callable(family.build)):
+        raise TrajectoryError(
+            f"trajectory type {name!r}: register a TrajectoryFamily(build, required, optional)"
+        )
+
+
+#: Trajectory families by name (see :func:`make_trajectory`).
+TRAJECTORIES: Registry[TrajectoryFamily] = Registry(
+    "trajectory type",
+    (
+        ("paper", TrajectoryFamily(lambda **_: paper_trajectory(), ())),
+        (
+            "ramped_sinusoid",
+            TrajectoryFamily(_ramped, ("amplitude", "omega"), ("offset", "ramp", "rate")),
+        ),
+        ("sinusoid", TrajectoryFamily(Sinusoid, ("center", "amplitude", "omega"), ("phase",))),
+        ("minimum_jerk", TrajectoryFamily(MinimumJerk, ("times", "waypoints"))),
+        ("spline", TrajectoryFamily(SplineTrajectory, ("times", "points"))),
     ),
-    "sinusoid": (Sinusoid, ("center", "amplitude", "omega"), ("phase",)),
-    "minimum_jerk": (MinimumJerk, ("times", "waypoints"), ()),
-    "spline": (SplineTrajectory, ("times", "points"), ()),
-}
+    check=_check_family,
+)
 
 
 def make_trajectory(kind: str, **params: object) -> Trajectory:
     """A trajectory of family ``kind`` (see :data:`TRAJECTORIES`) from its parameters (SI)."""
-    if kind not in TRAJECTORIES:
-        raise UnknownNameError("trajectory type", kind, TRAJECTORIES)
-    ctor, required, optional = TRAJECTORIES[kind]
+    ctor, required, optional = TRAJECTORIES.get(kind)
     unknown = sorted(set(params) - set(required) - set(optional))
     if unknown:
         valid = ", ".join(required + optional) or "(none)"

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ModelError, UnknownNameError
+from ..registry import Registry
 from .load import load_urdf
 from .robot import SHIPPED_MODELS, Robot, model_path
 
@@ -50,9 +51,15 @@ class ArmEntry:
     posture: str | None = None
 
 
-ARMS: dict[str, ArmEntry] = {
-    a.name: a
-    for a in (
+def _check_arm(name: str, entry: ArmEntry) -> None:
+    if not isinstance(entry, ArmEntry) or entry.name != name:
+        raise ModelError(f"arm {name!r}: register an ArmEntry whose name is {name!r}")
+
+
+#: The arms known to work, by name (``boundtrack robots`` lists them).
+ARMS: Registry[ArmEntry] = Registry(
+    "arm",
+    ((a.name, a) for a in (
         ArmEntry(
             "direct_drive_2dof", "the paper's 2-DOF direct-drive arm (Liu & Zhu 2009)",
             "boundtrack", "direct_drive_2dof",
@@ -83,8 +90,9 @@ ARMS: dict[str, ArmEntry] = {
             "z1_description/urdf/z1.urdf", locked_joints={"jointGripper": 0.0},
             srdf="z1_description/srdf/z1.srdf", posture="home",
         ),
-    )
-}
+    )),
+    check=_check_arm,
+)
 
 
 def _erd():
@@ -155,7 +163,7 @@ def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:
     to keep every joint. ``package_dirs`` defaults to example-robot-data's folders.
     """
     text = str(name_or_path)
-    entry = ARMS.get(text)
+    entry = ARMS.get(text, None)
     if entry is not None and entry.source == "boundtrack":
         return load_urdf(model_path(entry.urdf), name=text, **kwargs)  # type: ignore[arg-type]
     if text in SHIPPED_MODELS:
@@ -212,8 +220,6 @@ class ArmInfo:
 def arm_info(name: str) -> ArmInfo:
     """Load catalog arm ``name`` and summarize it."""
     entry = ARMS.get(name)
-    if entry is None:
-        raise UnknownNameError("arm", name, ARMS)
     r = resolve(name)
     return ArmInfo(
         name=name, description=entry.description, dof=r.nv, joint_names=list(r.joint_names),

@@ -23,11 +23,16 @@ from .._checks import check_dof, check_duration, check_rate, initial_vector
 from .._version import __version__
 from ..control.law import TrackingController
 from ..control.trajectories import Trajectory
-from ..errors import InputError, SimulationError, TrajectoryError
+from ..errors import SimulationError, TrajectoryError
+from ..registry import Registry
 from . import kernels
 from .run import Run, filter_init_metadata, setting_metadata
 
-METHODS = {"LSODA": LSODA, "BDF": BDF, "Radau": Radau, "DOP853": DOP853, "RK45": RK45}
+#: scipy's integrators by name (``simulate(..., method=...)``).
+METHODS: Registry[type] = Registry(
+    "integrator",
+    (("LSODA", LSODA), ("BDF", BDF), ("Radau", Radau), ("DOP853", DOP853), ("RK45", RK45)),
+)
 
 
 @dataclass(frozen=True)
@@ -147,8 +152,7 @@ def simulate(
     """
     check_duration(duration)
     check_rate(rate, "output")
-    if method not in METHODS:
-        raise InputError(f"integrator {method!r} is unknown; known: {', '.join(METHODS)}")
+    integrator = METHODS.get(method)
     loop = ClosedLoop(controller, trajectory, clip)
     robot, n = loop.robot, loop.n
     theta0 = initial_vector(q0, n, "q0", "rad")
@@ -167,7 +171,7 @@ def simulate(
     y_out = np.empty((n_out, 3 * n))
     y_out[0] = y0
     k = 1
-    solver = METHODS[method](loop, 0.0, y0, duration, rtol=tolerances.rtol, atol=tolerances.atol)
+    solver = integrator(loop, 0.0, y0, duration, rtol=tolerances.rtol, atol=tolerances.atol)
     failure = ""
     steps = 0
     while solver.status == "running":
