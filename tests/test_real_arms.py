@@ -64,3 +64,50 @@ def test_mimic_follower_is_held_with_its_leader_never_actuated() -> None:
     # a Pinocchio mimic model (followers outside nv) is refused, not half-supported
     with pytest.raises(bt.ModelError, match="'finger2' is a Pinocchio mimic joint"):
         robot_from_model(pin.buildModelFromUrdf(str(path), mimic=True), name="m", source="m")
+
+
+# ----------------------------------------------------------------------------------------------
+# prismatic joints carry their own units
+
+
+def test_scara_quill_is_reported_in_metres_and_newtons(tmp_path: Path, capsys) -> None:
+    from boundtrack.analysis import metrics
+    from boundtrack.cli.main import main
+    from boundtrack.sim.run import Run
+
+    path = DATA / "scara.urdf"
+    r = bt.load_urdf(path)
+    assert r.position_units == ["rad", "rad", "m"]
+    assert r.velocity_units == ["rad/s", "rad/s", "m/s"]
+    assert r.effort_units == ["N.m", "N.m", "N"]
+    assert r.friction_units == ["N.m.s/rad", "N.m.s/rad", "N.s/m"]
+    text = r.describe()
+    assert "quill: tau_M = 100 N, f_v = 5 N.s/m, [0.000, 0.200] m, |qdot| <= 0.5 m/s" in text
+    assert "j1: tau_M = 40 N.m, f_v = 0.1 N.m.s/rad, [-2.500, 2.500] rad" in text
+    # joints about the vertical: gravity loads only the quill, with m g = 1.5 x 9.81 N
+    for q in ([0.3, -1.0, 0.05], [2.0, 1.0, 0.2]):
+        got = pin.computeGeneralizedGravity(r.model, r.data, np.array(q))
+        np.testing.assert_allclose(np.abs(got), [0.0, 0.0, 1.5 * G], atol=1e-12)
+
+    out = tmp_path / "scara.npz"
+    assert main(["track", "--robot", str(path), "--duration", "2", "--no-progress",
+                 "--out", str(out)]) == 0
+    lines = {ln.split()[0]: ln for ln in capsys.readouterr().out.splitlines() if ln.strip()}
+    quill, j1 = lines["quill"], lines["j1"]
+    assert quill.count(" m") == 3  # overshoot, RMS and final error in metres
+    assert " N " in quill and "deg" not in quill and "N.m" not in quill
+    assert j1.count("deg") == 3 and "N.m" in j1
+    assert "K_p [N.m, N.m, N]" in lines["K_p"]
+    assert bt.load_run(out).metadata["joint_units"] == ["rad", "rad", "m"]
+
+    # the settling band is per unit: e = exp(-t) leaves 0.02 deg at ln(1 / 0.02 deg) s and
+    # 1e-4 m at ln(1e4) s
+    t = np.linspace(0.0, 12.0, 120001)
+    e = np.stack([np.exp(-t), np.exp(-t)], axis=1)
+    z = np.zeros_like(e)
+    run = Run(t=t, q=z, v=z, q_des=e, qd_des=z, e=e, xi=z, tau=z,
+              metadata={"joint_units": ["rad", "m"]})
+    m = metrics.evaluate(run)
+    np.testing.assert_allclose(m.band, [np.deg2rad(0.02), 1e-4])
+    np.testing.assert_allclose(m.adjusting_time, [np.log(1 / np.deg2rad(0.02)), np.log(1e4)],
+                               atol=2e-4)

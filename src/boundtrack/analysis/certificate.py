@@ -386,6 +386,8 @@ class JointCertificate:
     bound: float
     certified: bool
     eq16_holds: bool
+    #: The unit of every term: "N.m" (revolute joint) or "N" (prismatic joint).
+    unit: str = "N.m"
 
     @property
     def slack(self) -> float:
@@ -418,10 +420,10 @@ class Certificate:
         return [j.joint for j in self.joints if not j.certified]
 
     def table(self) -> str:
-        """The per-joint report in N.m."""
+        """The per-joint report, each joint in its unit (N.m, or N for a prismatic joint)."""
         w = max(8, *(len(j.joint) for j in self.joints)) + 2
         head = (f"{'joint':<{w}}{'M q̈d':>9}{'C q̇d':>8}{'G':>9}{'F_v q̇d':>9}{'(kp+kd)p':>10}"
-                f"{'Eq.(16)':>10}{'bound':>10}{'tau_M':>9}{'slack':>10}  status")
+                f"{'Eq.(16)':>10}{'bound':>10}{'tau_M':>9}{'unit':>5}{'slack':>10}  status")
         rows = [head]
         for j in self.joints:
             status = "certified" if j.certified else "NOT certified"
@@ -431,7 +433,7 @@ class Certificate:
             rows.append(
                 f"{j.joint:<{w}}{j.inertia_term:>9.3f}{j.coriolis_term:>8.3f}"
                 f"{j.gravity_term:>9.3f}{j.friction_term:>9.3f}{j.feedback_term:>10.3f}"
-                f"{j.eq16:>10.3f}{j.bound:>10.3f}{j.tau_max:>9.4g}{j.slack:>8.2f} "
+                f"{j.eq16:>10.3f}{j.bound:>10.3f}{j.tau_max:>9.4g}{j.unit:>5}{j.slack:>8.2f} "
                 f"({pct:+.1f}%)  {status}"
             )
         return "\n".join(rows)
@@ -509,7 +511,7 @@ def certify(
         ok = bool(np.isfinite(bound) and bound < tau_m and bound <= (1.0 - margin) * tau_m)
         joints.append(JointCertificate(
             joint=name, tau_max=tau_m, eq16=eq16, feedforward=float(ff[i]), bound=bound,
-            certified=ok, eq16_holds=bool(eq16 < tau_m), **terms,
+            certified=ok, eq16_holds=bool(eq16 < tau_m), unit=robot.effort_units[i], **terms,
         ))
     return Certificate(
         robot=robot.name, joints=joints, margin=margin, trajectory_bounds=tb, model_bounds=mb,

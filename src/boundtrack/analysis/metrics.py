@@ -10,11 +10,16 @@ How each is read from the signals (the run's uniform output grid, 1 kHz by defau
   time after which |e_i| stays within the band until the end of the run [s]. (Reading "just falls
   into" as the first entry instead gives times near the first zero crossing, under 2 s for every
   controller, which does not match Table 2's 4.1-8.2 s.) ``nan`` when the error is outside the
-  band at the end.
+  band at the end. The band is per joint, in the joint's unit: +-0.02 deg (:data:`PAPER_BAND`)
+  for revolute joints, +-0.1 mm (:data:`PRISMATIC_BAND`) for prismatic ones, which the paper
+  does not cover (0.1 mm is a tenth of a typical 1 mm positioning tolerance).
 - ``overshoot(run)``: the largest error of the opposite sign to e_i(0) after e_i first crosses zero
   [rad], i.e. how far the joint passes beyond the desired trajectory after the initial offset is
   taken up. 0 when e_i never changes sign.
-- ``peak_torque(run)``: max_t |tau_i(t)| on the grid [N.m].
+- ``peak_torque(run)``: max_t |tau_i(t)| on the grid [N.m, or N for a prismatic joint].
+
+Errors are in each joint's unit: rad for revolute joints, m for prismatic ones (the run's
+``metadata["joint_units"]``; a run without it is taken as all revolute).
 """
 
 from __future__ import annotations
@@ -25,8 +30,24 @@ import numpy as np
 
 from ..sim.run import Run
 
-#: The paper's adjusting-time band: +-0.02 deg [rad].
+#: The paper's adjusting-time band, for revolute joints: +-0.02 deg [rad].
 PAPER_BAND = float(np.deg2rad(0.02))
+#: The adjusting-time band of prismatic joints: +-0.1 mm [m] (module docstring).
+PRISMATIC_BAND = 1e-4
+
+
+def joint_units(run: Run) -> list[str]:
+    """Each joint's position unit, ``"rad"`` or ``"m"``, as the run records it (default rad)."""
+    units = run.metadata.get("joint_units")
+    if isinstance(units, list) and len(units) == run.dof:
+        return [str(u) for u in units]
+    return ["rad"] * run.dof
+
+
+def settling_bands(units: list[str]) -> np.ndarray:
+    """Per joint, the adjusting-time band in its unit: :data:`PAPER_BAND` [rad] for ``"rad"``,
+    :data:`PRISMATIC_BAND` [m] for ``"m"``."""
+    return np.array([PRISMATIC_BAND if u == "m" else PAPER_BAND for u in units])
 
 
 def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -34,7 +55,7 @@ def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def rms(run: Run) -> np.ndarray:
-    """RMS of each joint's error over the run, Eq. (41) [rad]."""
+    """RMS of each joint's error over the run, Eq. (41) [rad or m]."""
     T = run.t[-1] - run.t[0]
     return np.sqrt(_trapz(run.e**2, run.t) / T)
 
@@ -45,10 +66,15 @@ def rms_norm(run: Run) -> float:
     return float(np.sqrt(_trapz(np.sum(run.e**2, axis=1), run.t) / T))
 
 
-def adjusting_time(run: Run, band: float = PAPER_BAND) -> np.ndarray:
-    """Per joint, the time after which |e_i| stays within ``band`` [rad] to the end [s]."""
+def adjusting_time(run: Run, band: float | np.ndarray | None = None) -> np.ndarray:
+    """Per joint, the time after which |e_i| stays within ``band`` to the end [s].
+
+    ``band``: one number or one per joint, in each joint's unit [rad or m]; default
+    :func:`settling_bands` of the run's joint units."""
     out = np.full(run.dof, np.nan)
-    inside = np.abs(run.e) <= band
+    if band is None:
+        band = settling_bands(joint_units(run))
+    inside = np.abs(run.e) <= np.broadcast_to(np.asarray(band, dtype=float), (run.dof,))
     for i in range(run.dof):
         outside = np.flatnonzero(~inside[:, i])
         if outside.size == 0:
@@ -59,7 +85,8 @@ def adjusting_time(run: Run, band: float = PAPER_BAND) -> np.ndarray:
 
 
 def overshoot(run: Run) -> np.ndarray:
-    """Per joint, the largest error of sign opposite to e_i(0) after it first crosses 0 [rad]."""
+    """Per joint, the largest error of sign opposite to e_i(0) after it first crosses 0
+    [rad or m]."""
     out = np.zeros(run.dof)
     for i in range(run.dof):
         e = run.e[:, i]
@@ -74,13 +101,13 @@ def overshoot(run: Run) -> np.ndarray:
 
 
 def peak_torque(run: Run) -> np.ndarray:
-    """Per joint, max |tau_i| over the run [N.m]."""
+    """Per joint, max |tau_i| over the run [N.m or N]."""
     return np.max(np.abs(run.tau), axis=0)
 
 
 @dataclass(frozen=True)
 class Metrics:
-    """All metrics of one run (radians, seconds, N.m)."""
+    """All metrics of one run (SI: rad or m per joint, seconds, N.m or N)."""
 
     adjusting_time: np.ndarray
     overshoot: np.ndarray
@@ -88,32 +115,55 @@ class Metrics:
     rms_norm: float
     peak_torque: np.ndarray
     final_error: np.ndarray
+    #: Each joint's position unit ("rad" or "m"); () means all revolute.
+    units: tuple[str, ...] = ()
+    #: The adjusting-time band of each joint [rad or m].
+    band: np.ndarray | None = None
 
     def table(self, joint_names: list[str]) -> str:
-        """Per-joint text table in the units users read (deg for angles)."""
+        """Per-joint text table in the units users read: deg for revolute joints, m for
+        prismatic ones, torques in N.m and forces in N."""
+        units = list(self.units) or ["rad"] * len(joint_names)
         w = max([5, *map(len, joint_names)]) + 2
         head = (
-            f"{'joint':<{w}}{'adjust [s]':>11}{'overshoot [deg]':>17}{'RMS [deg]':>11}"
-            f"{'peak |tau| [N.m]':>18}{'final e [deg]':>15}"
+            f"{'joint':<{w}}{'adjust [s]':>11}{'overshoot':>16}{'RMS':>16}{'peak |tau|':>16}"
+            f"{'final e':>17}"
         )
         rows = [head]
         for i, j in enumerate(joint_names):
+            metre = units[i] == "m"
+            pos = (lambda x: f"{x:.4g} m") if metre else (lambda x: f"{np.rad2deg(x):.4f} deg")
+            eff = "N" if metre else "N.m"
             rows.append(
-                f"{j:<{w}}{self.adjusting_time[i]:>11.3f}{np.rad2deg(self.overshoot[i]):>17.4f}"
-                f"{np.rad2deg(self.rms[i]):>11.4f}{self.peak_torque[i]:>18.3f}"
-                f"{np.rad2deg(self.final_error[i]):>15.5f}"
+                f"{j:<{w}}{self.adjusting_time[i]:>11.3f}{pos(self.overshoot[i]):>16}"
+                f"{pos(self.rms[i]):>16}{f'{self.peak_torque[i]:.3f} {eff}':>16}"
+                f"{pos(self.final_error[i]):>17}"
             )
-        rows.append(f"RMS of ||e||: {np.rad2deg(self.rms_norm):.4f} deg")
+        if self.band is not None and "m" in units:
+            bands = ", ".join(
+                f"{b:g} m" if u == "m" else f"{np.rad2deg(b):g} deg"
+                for u, b in sorted(set(zip(units, self.band.tolist())))
+            )
+            rows.append(f"adjust: time after which |e_i| stays within its band ({bands})")
+        if "m" in units:
+            rows.append(f"RMS of ||e||: {self.rms_norm:.4g} (rad and m together)")
+        else:
+            rows.append(f"RMS of ||e||: {np.rad2deg(self.rms_norm):.4f} deg")
         return "\n".join(rows)
 
 
-def evaluate(run: Run, band: float = PAPER_BAND) -> Metrics:
-    """Every metric of ``run``."""
+def evaluate(run: Run, band: float | np.ndarray | None = None) -> Metrics:
+    """Every metric of ``run``; ``band`` as in :func:`adjusting_time` (default per joint unit)."""
+    units = joint_units(run)
+    bands = settling_bands(units) if band is None else np.broadcast_to(
+        np.asarray(band, dtype=float), (run.dof,)).copy()
     return Metrics(
-        adjusting_time=adjusting_time(run, band),
+        adjusting_time=adjusting_time(run, bands),
         overshoot=overshoot(run),
         rms=rms(run),
         rms_norm=rms_norm(run),
         peak_torque=peak_torque(run),
         final_error=run.e[-1].copy(),
+        units=tuple(units),
+        band=bands,
     )

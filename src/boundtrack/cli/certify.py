@@ -43,10 +43,13 @@ def _print_certificate(cert, ex) -> None:  # noqa: ANN001
     print(f"method: {cert.method}")
     if not cert.time_guaranteed:
         print("  note: this trajectory has no analytic jerk bound; its time maxima are estimates")
-    print(f"Eq. (9): ||q_d||max <= {tb.q_norm:.4g} rad, ||q̇d||max <= {tb.qd_norm:.4g} rad/s, "
-          f"||q̈d||max <= {tb.qdd_norm:.4g} rad/s^2")
-    print("Eq. (16) terms per joint [N.m]; 'bound' = max over t of the feedforward bound + "
-          "(kp+kd)p, the certified value (<= Eq. (16)):")
+    mixed = not ex.robot.revolute.all()
+    u = ("[rad, m]", "[rad/s, m/s]", "[rad/s^2, m/s^2]") if mixed else ("rad", "rad/s", "rad/s^2")
+    print(f"Eq. (9): ||q_d||max <= {tb.q_norm:.4g} {u[0]}, ||q̇d||max <= {tb.qd_norm:.4g} "
+          f"{u[1]}, ||q̈d||max <= {tb.qdd_norm:.4g} {u[2]}")
+    print(f"Eq. (16) terms per joint [{'N.m, or N on prismatic joints' if mixed else 'N.m'}]; "
+          "'bound' = max over t of the feedforward bound + (kp+kd)p, the certified value "
+          "(<= Eq. (16)):")
     print(cert.table())
     if cert.attained is not None:
         a, mb = cert.attained, cert.model_bounds
@@ -99,8 +102,10 @@ def run(args: argparse.Namespace) -> int:
                   + " <= (1 - margin) tau_M, k_p/k_d ratios kept")
         write_text_atomic(out, designed.to_toml(header))
         print(f"designed gains ({how}, margin {100 * margin:g} %):")
-        print(f"  K_p [N.m] = {np.array2string(gains.kp, precision=5)}")
-        print(f"  K_d [N.m] = {np.array2string(gains.kd, precision=5)}")
+        eff = ex.robot.effort_units
+        eff_label = eff[0] if len(set(eff)) == 1 else ", ".join(eff)
+        print(f"  K_p [{eff_label}] = {np.array2string(gains.kp, precision=5)}")
+        print(f"  K_d [{eff_label}] = {np.array2string(gains.kd, precision=5)}")
         print(f"  certified: {check.certified} (largest bound / tau_M = "
               f"{max(j.bound / j.tau_max for j in check.joints):.4f})")
         print(f"written to {out}")
@@ -113,8 +118,8 @@ def run(args: argparse.Namespace) -> int:
         )
     if not cert.certified:
         raise CheckFailed("; ".join(
-            f"joint {j.joint!r} is not certified: bound {j.bound:.4g} N.m vs tau_M = "
-            f"{j.tau_max:g} N.m" + (f" less {100 * margin:g} %" if margin else "")
+            f"joint {j.joint!r} is not certified: bound {j.bound:.4g} {j.unit} vs tau_M = "
+            f"{j.tau_max:g} {j.unit}" + (f" less {100 * margin:g} %" if margin else "")
             for j in cert.joints if not j.certified
         ) + " (lower K_p, K_d; try boundtrack certify --design)")
     with_margin = f" with a {100 * margin:g} % margin" if margin else ""

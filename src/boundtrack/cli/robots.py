@@ -16,11 +16,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _fmt(values: object) -> str:
+def _fmt(values: object, units: list[str] | None = None, linear: str = "") -> str:
+    """Numbers joined by spaces; with ``units``, those of prismatic joints ("m") get ``linear``
+    (their own unit, the header's being the revolute one)."""
     import numpy as np
 
     arr = np.asarray(values, dtype=float)
-    return " ".join("inf" if not np.isfinite(x) else f"{x:.4g}" for x in arr)
+    units = units or ["rad"] * arr.size
+    return " ".join(("inf" if not np.isfinite(x) else f"{x:.4g}")
+                    + (linear if u == "m" else "") for x, u in zip(arr, units))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -32,26 +36,28 @@ def run(args: argparse.Namespace) -> int:
         info = arm_info(args.name)
         print(f"{info.name}: {info.description} ({info.dof} DOF)")
         print(f"  URDF: {info.source}")
-        if info.locked_joints:
-            locked = ", ".join(f"{k} = {v:g}" for k, v in info.locked_joints.items())
-            print(f"  locked joints: {locked}")
-        print(f"  {'joint':<22}{'tau_M [N.m]':>12}{'|qdot| <= [rad/s]':>19}{'range [rad]':>26}"
-              f"{'f_v [N.m.s/rad]':>17}")
+        if info.locked:
+            print(f"  locked joints: {', '.join(info.locked)}")
+        print(f"  {'joint':<22}{'tau_M':>14}{'|qdot| <=':>14}{'range':>26}{'f_v':>18}")
         for i, j in enumerate(info.joint_names):
             lo, hi = info.lower[i], info.upper[i]
+            pos, vel, eff, fric = (("m", "m/s", "N", "N.s/m") if info.units[i] == "m"
+                                   else ("rad", "rad/s", "N.m", "N.m.s/rad"))
             limited = np.isfinite(lo) and np.isfinite(hi)
-            rng = f"[{lo:.4g}, {hi:.4g}]" if limited else "continuous"
-            print(f"  {j:<22}{info.effort_limit[i]:>12g}{info.velocity_limit[i]:>19g}{rng:>26}"
-                  f"{info.friction[i]:>17g}")
+            rng = f"[{lo:.4g}, {hi:.4g}] {pos}" if limited else "continuous"
+            print(f"  {j:<22}{f'{info.effort_limit[i]:g} {eff}':>14}"
+                  f"{f'{info.velocity_limit[i]:g} {vel}':>14}{rng:>26}"
+                  f"{f'{info.friction[i]:g} {fric}':>18}")
         return 0
     infos = list_arms()
-    w_tau = max(len("tau_M [N.m]"), *(len(_fmt(i.effort_limit)) for i in infos)) + 2
-    w_vel = max(len("|qdot| max [rad/s]"), *(len(_fmt(i.velocity_limit)) for i in infos)) + 2
+    taus = [_fmt(i.effort_limit, i.units, "N") for i in infos]
+    vels = [_fmt(i.velocity_limit, i.units, "m/s") for i in infos]
+    w_tau = max(len("tau_M [N.m]"), *map(len, taus)) + 2
+    w_vel = max(len("|qdot| max [rad/s]"), *map(len, vels)) + 2
     print(f"{'name':<19}{'DOF':>4}  {'tau_M [N.m]':<{w_tau}}{'|qdot| max [rad/s]':<{w_vel}}"
           "description")
-    for info in infos:
-        print(f"{info.name:<19}{info.dof:>4}  {_fmt(info.effort_limit):<{w_tau}}"
-              f"{_fmt(info.velocity_limit):<{w_vel}}{info.description}")
+    for info, tau, vel in zip(infos, taus, vels):
+        print(f"{info.name:<19}{info.dof:>4}  {tau:<{w_tau}}{vel:<{w_vel}}{info.description}")
     print(f"\n{len(ARMS)} arms. 'boundtrack robots NAME' shows one arm's joints; any fixed-base "
           "URDF loads by path.")
     return 0

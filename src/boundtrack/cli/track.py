@@ -44,8 +44,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"{robot.name}: {robot.nv} DOF, {ex.controller_name} controller, {ex.mode} "
           + (f"at {ex.rate:g} Hz" if ex.mode == "sampled" else "time (LSODA)")
           + f", {ex.duration:g} s, trajectory {ex.trajectory.describe()['type']}")
-    print(f"  K_p [N.m]  = {np.array2string(g.kp, precision=4)}")
-    print(f"  K_d [N.m]  = {np.array2string(g.kd, precision=4)}")
+    eff = robot.effort_units
+    eff_label = eff[0] if len(set(eff)) == 1 else ", ".join(eff)
+    print(f"  K_p [{eff_label}]  = {np.array2string(g.kp, precision=4)}")
+    print(f"  K_d [{eff_label}]  = {np.array2string(g.kd, precision=4)}")
     print(f"  K_e, K_xi  = {np.array2string(g.ke, precision=3)}, "
           f"{np.array2string(g.kxi, precision=3)};  U [1/s] = {np.array2string(g.u, precision=4)}")
     if args.write_config is not None:
@@ -70,11 +72,9 @@ def run(args: argparse.Namespace) -> int:
         bar.close()
     m = metrics.evaluate(result)
     print(m.table(result.joint_names))
-    final = result.e[-1]
-    print(f"final tracking error: max |e_i| = {np.max(np.abs(final)):.3e} rad "
-          f"({np.rad2deg(np.max(np.abs(final))):.4f} deg) at t = {result.t[-1]:g} s")
+    print(_final_error_line(result.e[-1], robot.revolute, result.t[-1]))
     peak = m.peak_torque
-    over = [(j, peak[i], robot.effort_limit[i]) for i, j in enumerate(robot.joint_names)
+    over = [(j, peak[i], robot.effort_limit[i], eff[i]) for i, j in enumerate(robot.joint_names)
             if peak[i] > robot.effort_limit[i]]
     ratio = np.max(peak / robot.effort_limit)
     print(f"peak |tau_i| / tau_iM: max {ratio:.3f} "
@@ -89,7 +89,22 @@ def run(args: argparse.Namespace) -> int:
         from ..errors import CheckFailed
 
         raise CheckFailed("; ".join(
-            f"joint {j!r}: peak |tau| {p:.4g} N.m exceeds its effort limit {lim:g} N.m"
-            for j, p, lim in over
+            f"joint {j!r}: peak |tau| {p:.4g} {u} exceeds its effort limit {lim:g} {u}"
+            for j, p, lim, u in over
         ) + " (certify the setting first: boundtrack certify, or set clip = true)")
     return 0
+
+
+def _final_error_line(final, revolute, t_end: float) -> str:  # noqa: ANN001
+    """``final tracking error: max |e_i| = ...`` in rad (and deg) over the revolute joints and
+    in m over the prismatic ones."""
+    import numpy as np
+
+    parts = []
+    if revolute.any():
+        top = float(np.max(np.abs(final[revolute])))
+        parts.append(f"{top:.3e} rad ({np.rad2deg(top):.4f} deg)")
+    if (~revolute).any():
+        top = float(np.max(np.abs(final[~revolute])))
+        parts.append(f"{top:.3e} m" + (" on the prismatic joints" if revolute.any() else ""))
+    return f"final tracking error: max |e_i| = {', '.join(parts)} at t = {t_end:g} s"

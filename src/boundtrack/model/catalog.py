@@ -215,6 +215,10 @@ class ArmInfo:
     friction: np.ndarray
     locked_joints: dict[str, float]
     source: str
+    #: Each joint's position unit, "rad" or "m" (prismatic): its limits are in N or N.m to match.
+    units: list[str] = field(default_factory=list)
+    #: ``"joint = value unit (why)"`` per locked joint (mimic followers name their leader).
+    locked: list[str] = field(default_factory=list)
 
 
 def arm_info(name: str) -> ArmInfo:
@@ -225,7 +229,8 @@ def arm_info(name: str) -> ArmInfo:
         name=name, description=entry.description, dof=r.nv, joint_names=list(r.joint_names),
         effort_limit=r.effort_limit.copy(), velocity_limit=r.velocity_limit.copy(),
         lower=r.lower.copy(), upper=r.upper.copy(), friction=r.friction.copy(),
-        locked_joints=dict(r.locked_joints), source=r.source,
+        locked_joints=dict(r.locked_joints), source=r.source, units=r.position_units,
+        locked=r.locked_labels(),
     )
 
 
