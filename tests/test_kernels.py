@@ -36,25 +36,26 @@ def test_kernel_source_equals_the_numpy_tick(arm2, monkeypatch, name, clip) -> N
     numpy_path(monkeypatch)
     sc = SampledController(c, tr, rate=1000.0, clip=clip, horizon=0.05)
     n = arm2.nv
-    table = sc._table
-    p = kernels.parameters(c.gains.u, c.gains.ke, c.gains.kxi, c.gains.kp, c.gains.kd, sc._a,
-                           sc._b, arm2.effort_limit)
-    fl = kernels.flags(kernels.saturation_code(c.saturation), sc._has_friction, clip)
+    tick = sc.tick
+    table = tick.table
+    p = kernels.parameters(c.gains.u, c.gains.ke, c.gains.kxi, c.gains.kp, c.gains.kd, tick.a,
+                           tick.b, arm2.effort_limit)
+    fl = kernels.flags(kernels.saturation_code(c.saturation), sc.law.friction, clip)
     rng = np.random.default_rng(11)
-    w = np.zeros(3 * n)
+    w = np.zeros((3, n))
     for k in range(40):
         q = rng.normal(size=n) * (3.0 if k % 7 == 0 else 0.2)  # huge errors too
         tau = sc.compute(k / 1000.0, q).copy()
         if k == 0:
-            w[:n] = sc.r  # the first tick starts the filter (numpy path in both)
+            w[0] = sc.r  # the first tick starts the filter (numpy path in both)
             continue
         mine = pin.rnea(arm2.model, arm2.data, q, table[1][k], table[2][k])
-        kernels.tick_feedback(mine, q, table[0][k], table[3][k], w, p, fl)
+        kernels.tick_feedback(mine, q, table[0][k], table[1][k] * arm2.friction, w, p, fl)
         if c.saturation.name == "linear":
             np.testing.assert_array_equal(mine, tau)
         else:  # math.atan / math.tanh may round differently from numpy's in the last bit
             np.testing.assert_allclose(mine, tau, rtol=1e-14, atol=1e-14)
-        np.testing.assert_array_equal(w, sc._w)  # e, xi and the filter update: bit for bit
+        np.testing.assert_array_equal(w, tick.w)  # e, xi and the filter update: bit for bit
 
 
 @pytest.mark.parametrize("name,clip", CASES)
@@ -138,9 +139,14 @@ def test_compiled_continuous_runs_agree(arm2, monkeypatch) -> None:
     tr = bt.paper_trajectory()
     assert ClosedLoop(c, tr)._kernel is not None
 
-    class Mine(bt.TrackingController):  # a subclass may change Eq. (14): no kernel for it
+    class Same(bt.TrackingController):  # a subclass that keeps Eq. (14) keeps the kernel
         pass
 
+    class Mine(bt.TrackingController):  # a subclass that changes Eq. (14): no kernel for it
+        def feedback(self, e, xi):  # noqa: ANN001, ANN202
+            return 2.0 * super().feedback(e, xi)
+
+    assert ClosedLoop(Same(arm2, c.gains, "atan"), tr)._kernel is not None
     assert ClosedLoop(Mine(arm2, c.gains, "atan"), tr)._kernel is None
     fast = bt.simulate(c, tr, 2.0, q0=[0.2, -0.3])
     numpy_path(monkeypatch)
@@ -164,7 +170,7 @@ def test_a_kernel_that_cannot_be_cached_or_compiled_leaves_the_numpy_path() -> N
 
     class FakeNumba:
         @staticmethod
-        def njit(cache: bool, nogil: bool):  # noqa: ANN205
+        def njit(cache: bool = False, nogil: bool = False, inline: str = "never"):  # noqa: ANN205
             return lambda fn: FakeDispatcher(fn, cache)
 
     fail_all = False

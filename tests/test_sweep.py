@@ -23,7 +23,7 @@ from boundtrack.model.dynamics import gravity, mass_matrix
 from boundtrack.paper import study as paper
 from boundtrack.sim.sampled import simulate_sampled
 from boundtrack.sweep import Encoder, load_sweep, member_factory, parse_sweep, run_sweep
-from boundtrack.sweep.evaluate import certificate, context, evaluate_member
+from boundtrack.sweep.evaluate import batchable, certificate, context, evaluate_member
 from boundtrack.sweep.perturb import perturbed_robot
 from boundtrack.sweep.store import SweepStore
 
@@ -342,21 +342,23 @@ def test_row_holds_every_input_and_score():
 
 
 def _same_row(a: dict, b: dict) -> bool:
-    """Equal rows; floats to 1e-9 relative (the batched simulator's contract)."""
+    """Equal rows, floats bit for bit (NaN equal to NaN): the batched simulator's contract."""
     return a.keys() == b.keys() and all(
-        bool(np.isclose(a[k], b[k], rtol=1e-9, atol=1e-12, equal_nan=True))
+        (a[k] == b[k] or (np.isnan(a[k]) and np.isnan(b[k])))
         if isinstance(a[k], float) else a[k] == b[k]
         for k in a
     )
 
 
 def test_batched_rows_equal_the_per_member_rows():
-    # two saturations (atan, linear), perturbed plants and friction, a payload, an encoder
-    # member (per-member path) and, at 20 Hz, members that diverge
+    # two saturations (atan, linear), perturbed plants and friction, a payload, encoder
+    # members (quantization and noise, batched too) and, at 20 Hz, members that diverge
     text = small(duration=2.0, grid="rate = [1000.0, 20.0]", base="payload = 0.3").replace(
         '"msc"]', '"msc", "loria_ortega"]').replace("samples = 3", "samples = 4").replace(
         "encoder_counts = { choice = [4096, 65536] }",
-        "encoder_counts = { choice = [0, 65536] }\nfriction_error = { uniform = [-0.2, 0.2] }")
+        "encoder_counts = { choice = [0, 65536] }\nfriction_error = { uniform = [-0.2, 0.2] }"
+        "\nnoise = { choice = [0.0, 1e-4] }")
+    assert all(batchable(spec_of(text), m) for m in member_factory(spec_of(text)).all())
     spec = spec_of(text)
     members = member_factory(spec).all()
     batched = bt.sweep.evaluate_batch(spec, members)

@@ -24,6 +24,7 @@ and derivative gains").
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -173,8 +174,34 @@ def get_controller_spec(name: str) -> ControllerSpec:
     return CONTROLLERS.get(name)
 
 
+def bounded_feedback(
+    sat: Saturation,
+    kp: np.ndarray,
+    kd: np.ndarray,
+    ke: np.ndarray,
+    kxi: np.ndarray,
+    e: np.ndarray,
+    xi: np.ndarray,
+) -> np.ndarray:
+    """K_p Sat(e, K_e) + K_d Sat(xi, K_xi) [N.m], element-wise on (n,) or (B, n) arrays.
+
+    The feedback of Eq. (14), written once: :meth:`TrackingController.feedback` and every
+    simulator's tick (:mod:`boundtrack.sim.tick`) evaluate it with these operations."""
+    return kp * sat.func(e, ke) + kd * sat.func(xi, kxi)
+
+
+#: The methods that define the law; a subclass overriding one is run through its own code.
+LAW_METHODS = ("torque", "torque_many", "feedback")
+
+
 class TrackingController:
-    """Eq. (14) for one robot: feedforward by RNEA plus saturated feedback on e and xi."""
+    """Eq. (14) for one robot: feedforward by RNEA plus saturated feedback on e and xi.
+
+    Subclass it to program your own law: override :meth:`torque` (one state) and/or
+    :meth:`torque_many` (rows of states) or :meth:`feedback`. Every simulator (continuous,
+    sampled, batched) detects the override when it is built and calls your method, so a run
+    records the torque your law applied.
+    """
 
     def __init__(
         self,
@@ -194,10 +221,31 @@ class TrackingController:
         self.name = name
         self.filter = LinearFilter(gains.u)
 
+    @property
+    def overrides_law(self) -> bool:
+        """True when this object's class changes :data:`LAW_METHODS` (a user's own law)."""
+        cls = type(self)
+        return any(getattr(cls, m) is not getattr(TrackingController, m) for m in LAW_METHODS)
+
+    def replaced(self, *, robot: Robot | None = None, gains: Gains | None = None
+                 ) -> TrackingController:
+        """A shallow copy with another believed model and/or other gains (same class and
+        saturation), e.g. one member of a batch."""
+        robot = self.robot if robot is None else robot
+        gains = self.gains if gains is None else gains
+        if gains.joint_names and gains.joint_names != robot.joint_names:
+            raise GainError(
+                "joints",
+                f"gains are for joints {gains.joint_names}, the robot has {robot.joint_names}",
+            )
+        other = copy.copy(self)
+        other.robot, other.gains, other.filter = robot, gains, LinearFilter(gains.u)
+        return other
+
     def feedback(self, e: np.ndarray, xi: np.ndarray) -> np.ndarray:
-        """K_p Sat(e, K_e) + K_d Sat(xi, K_xi) [N.m]."""
-        g, sat = self.gains, self.saturation.func
-        return g.kp * sat(e, g.ke) + g.kd * sat(xi, g.kxi)
+        """K_p Sat(e, K_e) + K_d Sat(xi, K_xi) [N.m] (:func:`bounded_feedback`)."""
+        g = self.gains
+        return bounded_feedback(self.saturation, g.kp, g.kd, g.ke, g.kxi, e, xi)
 
     def torque(
         self, q: np.ndarray, e: np.ndarray, xi: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray
@@ -210,9 +258,13 @@ class TrackingController:
     ) -> np.ndarray:
         """:meth:`torque` for each row of the arguments (one batched RNEA call) [N.m].
 
-        A subclass that changes :meth:`torque` changes this too, so recorded runs show the
-        torque that was applied.
+        A subclass that overrides only :meth:`torque` gets it called row by row here (one that
+        overrides both and calls this through ``super()`` gets the library's law).
         """
+        cls = type(self)
+        if cls.torque is not TrackingController.torque and (
+                cls.torque_many is TrackingController.torque_many):
+            return np.array([self.torque(*row) for row in zip(q, e, xi, qd_dot, qd_ddot)])
         return feedforward_many(self.robot, q, qd_dot, qd_ddot) + self.feedback(e, xi)
 
     @property
@@ -221,12 +273,15 @@ class TrackingController:
         return (self.gains.kp + self.gains.kd) * self.saturation.p
 
     def describe(self) -> dict[str, object]:
-        return {
+        out: dict[str, object] = {
             "name": self.name,
             "saturation": self.saturation.name,
             "p": float(self.saturation.p),
             "gains": self.gains.to_dict(),
         }
+        if self.overrides_law:  # a user's own law: the run says which class computed it
+            out["class"] = f"{type(self).__module__}.{type(self).__qualname__}"
+        return out
 
 
 def make_controller(name: str, robot: Robot, gains: Gains) -> TrackingController:

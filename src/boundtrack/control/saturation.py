@@ -36,7 +36,7 @@ class Saturation:
         return bool(np.isfinite(self.p))
 
 
-def _atan(x: np.ndarray, s: np.ndarray) -> np.ndarray:
+def atan_function(x: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.arctan(s * x)
 
 
@@ -44,7 +44,7 @@ def _atan_d(x: np.ndarray, s: np.ndarray) -> np.ndarray:
     return s / (1.0 + (s * x) ** 2)
 
 
-def _tanh(x: np.ndarray, s: np.ndarray) -> np.ndarray:
+def tanh_function(x: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.tanh(s * x)
 
 
@@ -53,7 +53,7 @@ def _tanh_d(x: np.ndarray, s: np.ndarray) -> np.ndarray:
     return 4.0 * s * w / (1.0 + w) ** 2
 
 
-def _linear(x: np.ndarray, s: np.ndarray) -> np.ndarray:
+def linear_function(x: np.ndarray, s: np.ndarray) -> np.ndarray:
     return s * x
 
 
@@ -89,8 +89,10 @@ def get_saturation(name: str | Saturation) -> Saturation:
     return SATURATIONS.get(name)
 
 
-register_saturation(Saturation("atan", _atan, _atan_d, np.pi / 2, "arctan(sigma x), p = pi/2"))
-register_saturation(Saturation("tanh", _tanh, _tanh_d, 1.0, "tanh(sigma x), p = 1"))
 register_saturation(
-    Saturation("linear", _linear, _linear_d, np.inf, "sigma x: no saturation (p = inf)")
+    Saturation("atan", atan_function, _atan_d, np.pi / 2, "arctan(sigma x), p = pi/2")
+)
+register_saturation(Saturation("tanh", tanh_function, _tanh_d, 1.0, "tanh(sigma x), p = 1"))
+register_saturation(
+    Saturation("linear", linear_function, _linear_d, np.inf, "sigma x: no saturation (p = inf)")
 )

@@ -33,26 +33,21 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import pinocchio as pin
 
 from .._checks import check_dof, check_duration, check_rate, check_substeps, initial_vector
 from .._version import __version__
-from ..control.filter import LinearFilter
 from ..control.law import Gains, TrackingController
 from ..control.trajectories import Trajectory
 from ..errors import InputError
 from ..model.robot import Robot, as_joint_vector
+from .groups import MIN_MEMBERS_PER_THREAD  # noqa: F401 (documented here for batch users)
+from .measure import Readings
+from .plant import Plant
 from .run import Run, filter_init_metadata
-from .sampled import INPLACE_SATURATIONS
+from .tick import Law, Tick
 
 #: Largest recorded history (q, v, e, xi, tau of every member at every tick) [bytes].
 MAX_RECORD_BYTES = 4 * 2**30
-
-#: A group of members sharing a model is split over threads only from this many members per
-#: thread: below it the threads' start-up and barrier cost more than they save (and on a busy
-#: machine a descheduled thread stalls the whole call).
-MIN_MEMBERS_PER_THREAD = 128
-
 
 @dataclass(frozen=True)
 class BatchMember:
@@ -68,6 +63,9 @@ class BatchMember:
     filter_init: str | np.ndarray | None = None
     plant: Robot | None = None
     model: Robot | None = None
+    #: What the controller reads of q: None (exact), an :class:`~boundtrack.sim.measure.Encoder`
+    #: or a callable q -> reading [rad]; one per member (its noise generator is its own).
+    measure: Callable[[np.ndarray], np.ndarray] | None = None
 
 
 def with_friction(robot: Robot, friction: object) -> Robot:
@@ -148,62 +146,14 @@ class BatchRun:
         )
 
 
-class _Groups:
-    """Contiguous runs of members sharing one Pinocchio model, each with its ModelPool."""
+@dataclass
+class _Setting:
+    """The members sorted so that those sharing a Pinocchio model are contiguous."""
 
-    def __init__(self, robots: list[Robot], num_threads: int) -> None:
-        self.segments: list[tuple[int, int, int, pin.ModelPool]] = []
-        pools: dict[int, pin.ModelPool] = {}
-        start = 0
-        for i in range(1, len(robots) + 1):
-            if i == len(robots) or robots[i].model is not robots[start].model:
-                model = robots[start].model
-                pool = pools.get(id(model))
-                if pool is None:
-                    pool = pools[id(model)] = pin.ModelPool(model, num_threads)
-                threads = max(1, min(num_threads, (i - start) // MIN_MEMBERS_PER_THREAD))
-                self.segments.append((start, i, threads, pool))
-                start = i
-
-    def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: np.ndarray) -> None:
-        """out[i] = rnea(q[i], v[i], a[i]) for every member (arrays (B, nq) / (B, nv))."""
-        for s, e, nt, pool in self.segments:
-            pin.rneaInParallel(nt, pool, q[s:e].T, v[s:e].T, a[s:e].T, out[s:e].T)
-
-    def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> None:
-        """out[i] = aba(q[i], v[i], tau[i]) (Pinocchio's WORLD convention) for every member."""
-        for s, e, nt, pool in self.segments:
-            pin.abaInParallel(nt, pool, q[s:e].T, v[s:e].T, tau[s:e].T, out[s:e].T)
-
-
-class _Chart:
-    """Joint angles (B, n) -> Pinocchio configurations (B, nq), and errors q_d (-) q, batched."""
-
-    def __init__(self, robot: Robot) -> None:
-        # the chart Robot.configuration uses, built once in Robot.__post_init__
-        self.identity = robot.identity_chart
-        self.nq = robot.model.nq
-        self.plain = np.flatnonzero(~robot.continuous)
-        self.cont = np.flatnonzero(robot.continuous)
-        self.iq_plain, self.iq_cos = robot.iq_other, robot.iq_continuous
-
-    def configuration(self, theta: np.ndarray) -> np.ndarray:
-        if self.identity:
-            return theta
-        out = np.empty((theta.shape[0], self.nq))
-        out[:, self.iq_plain] = theta[:, self.plain]
-        th = theta[:, self.cont]
-        out[:, self.iq_cos] = np.cos(th)
-        out[:, self.iq_cos + 1] = np.sin(th)
-        return out
-
-    def difference(self, theta: np.ndarray, theta_d: np.ndarray, out: np.ndarray) -> None:
-        """out = theta_d (-) theta: plain subtraction, wrapped into (-pi, pi] on continuous
-        joints (what Pinocchio's difference gives for them)."""
-        np.subtract(theta_d, theta, out=out)
-        if self.cont.size:
-            d = out[:, self.cont]
-            out[:, self.cont] = np.arctan2(np.sin(d), np.cos(d))
+    order: list[int]
+    members: list[BatchMember]
+    controllers: list[TrackingController]
+    plants: list[Robot]
 
 
 def _check_robot(robot: Robot, base: Robot, what: str, i: int) -> None:
@@ -214,6 +164,108 @@ def _check_robot(robot: Robot, base: Robot, what: str, i: int) -> None:
             f"batch member {i}: the {what} has joints {robot.joint_names}, the controller's "
             f"robot {base.joint_names}; every plant and model of a batch needs the same joints"
         )
+
+
+def _sorted_setting(controller: TrackingController, members: list[BatchMember]) -> _Setting:
+    """Each member's controller (the base one with its gains and believed model) and plant,
+    sorted by (plant model, believed model) so that shared models make one batched call."""
+    base = controller.robot
+    plants, ctrls = [], []
+    for i, m in enumerate(members):
+        if not isinstance(m, BatchMember):
+            raise InputError(f"batch member {i} is a {type(m).__name__}, not a BatchMember")
+        plant = m.plant if m.plant is not None else base
+        model = m.model if m.model is not None else base
+        _check_robot(plant, base, "plant", i)
+        _check_robot(model, base, "believed model", i)
+        g = m.gains if m.gains is not None else controller.gains
+        if g.joint_names and g.joint_names != base.joint_names:
+            raise InputError(f"batch member {i}: gains are for joints {g.joint_names}")
+        same = m.gains is None and m.model is None
+        ctrls.append(controller if same else controller.replaced(robot=model, gains=g))
+        plants.append(plant)
+    first_seen: dict[int, int] = {}
+    for r in plants + [c.robot for c in ctrls]:
+        first_seen.setdefault(id(r.model), len(first_seen))
+    order = sorted(range(len(members)), key=lambda i: (
+        first_seen[id(plants[i].model)], first_seen[id(ctrls[i].robot.model)], i))
+    return _Setting(order, [members[i] for i in order], [ctrls[i] for i in order],
+                    [plants[i] for i in order])
+
+
+class _Summaries:
+    """What a batch keeps per member without its history: RMS error, peak torque, samples."""
+
+    def __init__(self, B: int, n: int, n_hist: int, record: bool) -> None:
+        self.hist = ({k: np.full((B, n_hist, n), np.nan) for k in ("q", "v", "e", "xi", "tau")}
+                     if record else None)
+        self.e2_sum, self.e2_first, self.e2_last, self.peak = (np.zeros((B, n)) for _ in range(4))
+        self.samples = np.zeros(B, dtype=int)
+        self.alive = np.ones(B, dtype=bool)
+        self.any_dead = False
+
+    def add(self, k: int, q: np.ndarray, v: np.ndarray, e: np.ndarray, xi: np.ndarray,
+            tau: np.ndarray) -> None:
+        alive = self.alive
+        if self.hist is not None:
+            rows = alive if self.any_dead else slice(None)
+            for key, val in (("q", q), ("v", v), ("e", e), ("xi", xi), ("tau", tau)):
+                self.hist[key][rows, k] = val[rows]
+        e2 = e * e
+        if self.any_dead:
+            self.e2_sum[alive] += e2[alive]
+            self.e2_last[alive] = e2[alive]
+            np.maximum(self.peak, np.where(alive[:, None], np.abs(tau), 0.0), out=self.peak)
+            self.samples[alive] += 1
+        else:
+            self.e2_sum += e2
+            self.e2_last[:] = e2
+            np.maximum(self.peak, np.abs(tau), out=self.peak)
+            self.samples += 1
+        if k == 0:
+            self.e2_first[:] = e2
+
+    def rms(self, h: float) -> np.ndarray:
+        """Eq. (41) [rad] by the trapezoidal rule over each member's ticks."""
+        T = (self.samples - 1) * h
+        with np.errstate(invalid="ignore", divide="ignore"):
+            integral = h * (self.e2_sum - 0.5 * (self.e2_first + self.e2_last))
+            return np.sqrt(integral / T[:, None])
+
+
+def _stopped(q: np.ndarray, v: np.ndarray, alive: np.ndarray, max_velocity: float,
+             t_next: float, messages: list[str]) -> np.ndarray | None:
+    """Members that diverged in the last period (messages filled in), or None."""
+    if np.isfinite(q).all() and np.isfinite(v).all() and np.abs(v).max() <= max_velocity:
+        return None  # whole-batch checks first (cheap); per member only when something is wrong
+    bad = ~(np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1))
+    fast = np.abs(v).max(axis=1) > max_velocity
+    stop = (bad | fast) & alive
+    for i in np.flatnonzero(stop):
+        messages[i] = (
+            f"the state became non-finite at t = {t_next:.6g} s" if bad[i] else
+            f"the run diverged at t = {t_next:.6g} s: a joint speed reached "
+            f"{np.max(np.abs(v[i])):.3g} rad/s (> {max_velocity:g} rad/s)"
+        )
+    return stop
+
+
+def _check_arguments(members: Sequence[BatchMember] | int, duration: float, rate: float,
+                     substeps: int, num_threads: int | None) -> tuple[list[BatchMember], int, int]:
+    if isinstance(members, int):
+        if members < 1:
+            raise InputError(f"a batch needs at least one member, got {members}")
+        members = [BatchMember()] * members
+    members = list(members)
+    if not members:
+        raise InputError("a batch needs at least one member, got an empty list")
+    check_duration(duration)
+    check_rate(rate)
+    substeps = check_substeps(substeps)
+    nt = 1 if num_threads is None else int(num_threads)
+    if nt < 1:
+        raise InputError(f"num_threads must be >= 1, got {num_threads!r}")
+    return members, substeps, nt
 
 
 def simulate_batch(
@@ -234,37 +286,23 @@ def simulate_batch(
 ) -> BatchRun:
     """Simulate B sampled-data closed loops in lockstep (see the module docstring).
 
-    ``controller`` gives the saturation and, for members without their own, the gains and robot.
-    ``members`` is a list of :class:`BatchMember` (or B, for B copies of the base setting).
-    ``rate`` [Hz], ``substeps``, ``clip``, ``max_velocity`` [rad/s] are those of
-    :func:`~boundtrack.sim.sampled.simulate_sampled`; ``duration`` [s] is rounded to whole periods.
-    A member that diverges stops there (``success`` False, its message says when and why) while
-    the others go on. ``record`` keeps every member's history (needed by :meth:`BatchRun.run`);
-    without it only the summaries are kept. ``num_threads`` for Pinocchio's parallel calls
-    (default 1; a group of members sharing a model uses at most one thread per
-    :data:`MIN_MEMBERS_PER_THREAD` members). More threads pay only on cores nobody else uses:
-    Pinocchio's OpenMP threads wait for each other at every call, so one descheduled thread
-    stalls the batch (on a shared 2-core machine 2 threads ran 2-7x slower than 1).
+    ``controller`` gives the law (its class, so a subclass's own law runs for every member) and
+    saturation and, for members without their own, the gains and robot. ``members`` is a list
+    of :class:`BatchMember` (or B, for B copies of the base setting). ``rate`` [Hz],
+    ``substeps``, ``clip``, ``max_velocity`` [rad/s] are those of
+    :func:`~boundtrack.sim.sampled.simulate_sampled`; ``duration`` [s] is rounded to whole
+    periods. A member that diverges stops there (``success`` False, its message says when and
+    why) while the others go on. ``record`` keeps every member's history (needed by
+    :meth:`BatchRun.run`); without it only the summaries are kept. ``num_threads`` for
+    Pinocchio's parallel calls (default 1; a group of members sharing a model uses at most one
+    thread per :data:`~boundtrack.sim.groups.MIN_MEMBERS_PER_THREAD` members). More threads pay
+    only on cores nobody else uses: Pinocchio's OpenMP threads wait for each other at every
+    call, so one descheduled thread stalls the batch.
     """
-    if isinstance(members, int):
-        if members < 1:
-            raise InputError(f"a batch needs at least one member, got {members}")
-        members = [BatchMember()] * members
-    members = list(members)
-    if not members:
-        raise InputError("a batch needs at least one member, got an empty list")
-    check_duration(duration)
-    check_rate(rate)
-    substeps = check_substeps(substeps)
-    nt = 1 if num_threads is None else int(num_threads)
-    if nt < 1:
-        raise InputError(f"num_threads must be >= 1, got {num_threads!r}")
+    members, substeps, nt = _check_arguments(members, duration, rate, substeps, num_threads)
     base = controller.robot
-    n = base.nv
+    n, B, rate = base.nv, len(members), float(rate)
     check_dof(trajectory, base)
-    B = len(members)
-    rate = float(rate)
-    h = 1.0 / rate
     n_ticks = max(1, int(round(duration * rate)))
     n_hist = n_ticks + 1
     if record and 5 * B * n_hist * n * 8 > MAX_RECORD_BYTES:
@@ -273,240 +311,105 @@ def simulate_batch(
             f"{5 * B * n_hist * n * 8 / 2**30:.1f} GiB; pass record=False to keep only the "
             "summaries (final state, RMS, peak torque), or split the batch"
         )
-
-    # Members are simulated sorted by (plant, believed model) so that members sharing a
-    # Pinocchio model are contiguous; results are put back in the caller's order at the end.
-    plants, models, gains = [], [], []
-    for i, m in enumerate(members):
-        if not isinstance(m, BatchMember):
-            raise InputError(f"batch member {i} is a {type(m).__name__}, not a BatchMember")
-        plant = m.plant if m.plant is not None else base
-        model = m.model if m.model is not None else base
-        _check_robot(plant, base, "plant", i)
-        _check_robot(model, base, "believed model", i)
-        g = m.gains if m.gains is not None else controller.gains
-        if g.joint_names and g.joint_names != base.joint_names:
-            raise InputError(f"batch member {i}: gains are for joints {g.joint_names}")
-        plants.append(plant)
-        models.append(model)
-        gains.append(g)
-    first_seen: dict[int, int] = {}
-    for r in plants + models:
-        first_seen.setdefault(id(r.model), len(first_seen))
-    order = sorted(range(B), key=lambda i: (first_seen[id(plants[i].model)],
-                                            first_seen[id(models[i].model)], i))
-    plants = [plants[i] for i in order]
-    models = [models[i] for i in order]
-    gains = [gains[i] for i in order]
-    sorted_members = [members[i] for i in order]
-    plant_groups = _Groups(plants, nt)
-    model_groups = _Groups(models, nt)
-    plant_chart, model_chart = _Chart(plants[0]), _Chart(models[0])  # same joints in all
-
-    def stack(values: list[np.ndarray]) -> np.ndarray:
-        return np.ascontiguousarray(np.array(values, dtype=float).reshape(B, -1))
-
-    u = stack([g.u for g in gains])
-    # a = exp(-U h), b = (1 - a) U per member with the single run's own (n,)-vector operations
-    a_f = stack([np.exp(-g.u * h) for g in gains])
-    b_f = stack([(1.0 - np.exp(-g.u * h)) * g.u for g in gains])
-    ab = np.concatenate((a_f, b_f), axis=1)
-    sig2 = np.concatenate((stack([g.ke for g in gains]), stack([g.kxi for g in gains])), axis=1)
-    k2 = np.concatenate((stack([g.kp for g in gains]), stack([g.kd for g in gains])), axis=1)
-    fv_ctrl = stack([r.friction for r in models])
-    ctrl_friction = bool(np.any(fv_ctrl != 0.0))
-    fv_plant = stack([r.friction for r in plants])
-    lim = stack([r.effort_limit for r in models])
-    neg_lim = -lim
-    sat = controller.saturation
-    inplace = INPLACE_SATURATIONS.get(sat.name)
-
-    # the reference, tabulated exactly as SampledController.tabulate does for this horizon
-    n_table = int(np.ceil(duration * rate - 1e-9)) + 1
-    t_table = np.arange(n_table) / rate
-    tq, tv, ta = (np.ascontiguousarray(x, dtype=float)
-                  for x in trajectory.evaluate_many(t_table))
-    if n_table < n_hist:  # the rounded horizon reaches past the table: evaluate the rest
-        extra = [trajectory.evaluate(float(t)) for t in np.arange(n_table, n_hist) / rate]
-        tq, tv, ta = (np.vstack([x] + [e[j] for e in extra]) for j, x in enumerate((tq, tv, ta)))
-    t_out = np.arange(n_hist) / rate
-
-    q = stack([initial_vector(m.q0, n, "q0", "rad") for m in sorted_members])
-    v = stack([initial_vector(m.v0, n, "v0", "rad/s") for m in sorted_members])
+    s = _sorted_setting(controller, members)
+    modes = [m.filter_init if m.filter_init is not None else filter_init for m in s.members]
+    tick = Tick(Law(s.controllers, clip=clip, num_threads=nt), trajectory, rate,
+                filter_init=modes if B > 1 else modes[0], horizon=duration)
+    plant = Plant(s.plants, tick.period, substeps, num_threads=nt)
+    read = Readings([m.measure for m in s.members])
+    q = _initial(s.members, "q0", "rad", n, B)
+    v = _initial(s.members, "v0", "rad/s", n, B)
     q_init, v_init = q.copy(), v.copy()
-
-    w = np.zeros((B, 3 * n))  # [r | e | xi] per member, as in SampledController
-    r_, e_, xi_ = w[:, :n], w[:, n : 2 * n], w[:, 2 * n :]
-    z, re = w[:, n:], w[:, : 2 * n]
-    s = np.empty((B, 2 * n))
-    t2 = np.empty((B, 2 * n))
-    fb = np.empty((B, n))
-    tau = np.empty((B, n))
-    vd_b = np.empty((B, n))
-    ad_b = np.empty((B, n))
-
-    hist = None
-    if record:
-        hist = {k: np.full((B, n_hist, n), np.nan) for k in ("q", "v", "e", "xi", "tau")}
-    e2_sum = np.zeros((B, n))
-    e2_first = np.zeros((B, n))
-    e2_last = np.zeros((B, n))
-    peak = np.zeros((B, n))
-    samples = np.zeros(B, dtype=int)
-    alive = np.ones(B, dtype=bool)
+    t_out = np.arange(n_hist) / rate
+    q_des, qd_des = np.empty((n_hist, n)), np.empty((n_hist, n))
+    out = _Summaries(B, n, n_hist, record)
     messages = [""] * B
-    any_dead = False
     q_keep, v_keep = q.copy(), v.copy()
-
-    half, sixth = 0.5 * (h / substeps), (h / substeps) / 6.0
-    dt = h / substeps
-
-    def f(qs: np.ndarray, vs: np.ndarray) -> np.ndarray:
-        out = np.empty((B, n))
-        plant_groups.aba(plant_chart.configuration(qs), vs, tau - fv_plant * vs, out)
-        return out
-
+    one = B == 1
     for k in range(n_hist):
-        # --- the controller's tick (steps 1-6 of boundtrack.sim.sampled) ---
-        qd, vd, ad = tq[k], tv[k], ta[k]
-        model_chart.difference(q, qd, e_)
-        if k == 0:
-            for i, m in enumerate(sorted_members):
-                mode = m.filter_init if m.filter_init is not None else filter_init
-                r_[i] = LinearFilter(gains[i].u).initial_state(e_[i].copy(), mode)
-        np.multiply(u, e_, out=xi_)
-        np.subtract(xi_, r_, out=xi_)
-        vd_b[:] = vd
-        ad_b[:] = ad
-        model_groups.rnea(model_chart.configuration(q), vd_b, ad_b, tau)
-        if ctrl_friction:
-            np.add(tau, vd * fv_ctrl, out=tau)
-        if inplace is not None:
-            np.multiply(sig2, z, out=s)
-            inplace(s, out=s)
-        else:
-            s[:] = sat.func(z, sig2)
-        np.multiply(k2, s, out=s)
-        np.add(s[:, :n], s[:, n:], out=fb)
-        np.add(tau, fb, out=tau)
-        if clip:
-            np.maximum(tau, neg_lim, out=tau)
-            np.minimum(tau, lim, out=tau)
-        # --- record, summaries ---
-        if hist is not None:
-            rows = alive if any_dead else slice(None)
-            for key, val in (("q", q), ("v", v), ("e", e_), ("xi", xi_), ("tau", tau)):
-                hist[key][rows, k] = val[rows]
-        e2 = e_ * e_
-        if any_dead:
-            e2_sum[alive] += e2[alive]
-            e2_last[alive] = e2[alive]
-            np.maximum(peak, np.where(alive[:, None], np.abs(tau), 0.0), out=peak)
-            samples[alive] += 1
-        else:
-            e2_sum += e2
-            e2_last[:] = e2
-            np.maximum(peak, np.abs(tau), out=peak)
-            samples += 1
-        if k == 0:
-            e2_first[:] = e2
-        np.multiply(ab, re, out=t2)
-        np.add(t2[:, :n], t2[:, n:], out=r_)
+        tau = tick.compute(float(t_out[k]), read(q)[0] if one else read(q))
+        q_des[k], qd_des[k] = tick.q_des, tick.qd_des
+        e = tick.e if read.exact else base.difference(q, tick.q_des)  # the true error
+        out.add(k, q, v, e.reshape(B, n), tick.xi.reshape(B, n), tau.reshape(B, n))
         if k == n_ticks:
             break
-        # --- the plant over one period, torque held: substeps of classical RK4 ---
-        for _ in range(substeps):
-            a1 = f(q, v)
-            q2 = q + half * v
-            v2 = v + half * a1
-            a2 = f(q2, v2)
-            q3 = q + half * v2
-            v3 = v + half * a2
-            a3 = f(q3, v3)
-            q4 = q + dt * v3
-            v4 = v + dt * a3
-            a4 = f(q4, v4)
-            q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        # whole-batch checks first (cheap); per member only when something is wrong
-        if np.isfinite(q).all() and np.isfinite(v).all() and np.abs(v).max() <= max_velocity:
-            stop = None
+        if one:
+            q1, v1 = plant.step(q[0], v[0], tau)
+            q, v = q1[None], v1[None]
         else:
-            bad = ~(np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1))
-            fast = np.abs(v).max(axis=1) > max_velocity
-            stop = (bad | fast) & alive
+            q, v = plant.step(q, v, tau)
+        stop = _stopped(q, v, out.alive, max_velocity, t_out[k + 1], messages)
         if stop is not None and stop.any():
-            t_next = t_out[k + 1]
-            for i in np.flatnonzero(stop):
-                messages[i] = (
-                    f"the state became non-finite at t = {t_next:.6g} s" if bad[i] else
-                    f"the run diverged at t = {t_next:.6g} s: a joint speed reached "
-                    f"{np.max(np.abs(v[i])):.3g} rad/s (> {max_velocity:g} rad/s)"
-                )
-            alive &= ~stop
-            any_dead = True
-        if any_dead:  # stopped members stay at their last good state
+            out.alive &= ~stop
+            out.any_dead = True
+        if out.any_dead:  # stopped members stay at their last good state
+            alive = out.alive
             q[~alive], v[~alive] = q_keep[~alive], v_keep[~alive]
             q_keep[alive], v_keep[alive] = q[alive], v[alive]
             if not alive.any():
                 break
         if progress is not None and k % 1000 == 0:
             progress(float(t_out[k]))
-    # --- summaries, back in the caller's order ---
+    final_q = np.where(out.alive[:, None], q, q_keep)
+    final_v = np.where(out.alive[:, None], v, v_keep)
+    return _result(s, controller, trajectory, tick, plant, out, messages, t_out, q_des, qd_des,
+                   final_q, final_v, q_init, v_init, filter_init, clip, metadata)
+
+
+def _initial(members: list[BatchMember], key: str, unit: str, n: int, B: int) -> np.ndarray:
+    values = [initial_vector(getattr(m, key), n, key, unit) for m in members]
+    return np.ascontiguousarray(np.array(values, dtype=float).reshape(B, n))
+
+
+def _result(s: _Setting, controller: TrackingController, trajectory: Trajectory, tick: Tick,
+            plant: Plant, out: _Summaries, messages: list[str], t_out: np.ndarray,
+            q_des: np.ndarray, qd_des: np.ndarray, final_q: np.ndarray, final_v: np.ndarray,
+            q_init: np.ndarray, v_init: np.ndarray, filter_init: object, clip: bool,
+            metadata: dict[str, object] | None) -> BatchRun:
+    """The batch's results back in the caller's order, with its metadata."""
+    B = len(s.order)
     inv = np.empty(B, dtype=int)
-    inv[np.array(order)] = np.arange(B)
-    T = (samples - 1) * h
-    with np.errstate(invalid="ignore", divide="ignore"):
-        integral = h * (e2_sum - 0.5 * (e2_first + e2_last))
-        rms = np.sqrt(integral / T[:, None])
-    final_q = np.where(alive[:, None], q, q_keep)
-    final_v = np.where(alive[:, None], v, v_keep)
+    inv[np.array(s.order)] = np.arange(B)
+    base = controller.robot
     meta: dict[str, object] = {
         "robot": base.name,
         "robot_source": base.source,
         "joint_names": base.joint_names,
         "controller": controller.describe(),
         "trajectory": trajectory.describe(),
-        "duration": float(t_out[n_ticks]),
+        "duration": float(t_out[-1]),
         "clip": bool(clip),
         "mode": "sampled",
-        "rate": rate,
-        "substeps": substeps,
-        "integrator": {"method": "RK4", "step": dt, "substeps": substeps},
-        "batch": {"size": B, "num_threads": nt,
-                  "plant_calls_per_stage": len(plant_groups.segments),
-                  "feedforward_calls_per_tick": len(model_groups.segments)},
+        "rate": tick.rate,
+        "substeps": plant.substeps,
+        "integrator": {"method": "RK4", "step": plant.dt, "substeps": plant.substeps},
+        "batch": {"size": B, "num_threads": plant.num_threads,
+                  "law": tick.law.kind + (" (compiled)" if tick.law.compiled else ""),
+                  "plant_calls_per_stage": 1 if B == 1 else len(plant.groups.segments),
+                  "feedforward_calls_per_tick": tick.law.feedforward_calls},
         "boundtrack_version": __version__,
     }
     meta.update(metadata or {})
     member_meta = []
     for j in inv:
-        mm = sorted_members[j]
+        mm, ctrl = s.members[j], s.controllers[j]
         fi = mm.filter_init if mm.filter_init is not None else filter_init
         member_meta.append({
-            "effort_limit": models[j].effort_limit.tolist(),
-            "friction": models[j].friction.tolist(),
-            "plant_friction": plants[j].friction.tolist(),
-            "controller": dict(controller.describe(), gains=gains[j].to_dict()),
+            "effort_limit": ctrl.robot.effort_limit.tolist(),
+            "friction": ctrl.robot.friction.tolist(),
+            "plant_friction": s.plants[j].friction.tolist(),
+            "controller": ctrl.describe(),
             "q0": q_init[j].tolist(),
             "v0": v_init[j].tolist(),
             "filter_init": filter_init_metadata(fi),
         })
-    out = BatchRun(
-        t=t_out,
-        q_des=tq[:n_hist],
-        qd_des=tv[:n_hist],
-        q_final=final_q[inv],
-        v_final=final_v[inv],
-        rms=rms[inv],
-        peak_torque=peak[inv],
-        samples=samples[inv],
-        success=alive[inv].copy(),
-        messages=[messages[j] for j in inv],
-        metadata=meta,
+    result = BatchRun(
+        t=t_out, q_des=q_des, qd_des=qd_des, q_final=final_q[inv], v_final=final_v[inv],
+        rms=out.rms(tick.period)[inv], peak_torque=out.peak[inv], samples=out.samples[inv],
+        success=out.alive[inv].copy(), messages=[messages[j] for j in inv], metadata=meta,
         member_metadata=member_meta,
     )
-    if hist is not None:
-        for key, val in hist.items():
-            setattr(out, key, val[inv])
-    return out
+    if out.hist is not None:
+        for key, val in out.hist.items():
+            setattr(result, key, val[inv])
+    return result

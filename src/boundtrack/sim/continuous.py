@@ -27,6 +27,7 @@ from ..errors import SimulationError, TrajectoryError
 from ..registry import Registry
 from . import kernels
 from .run import Run, filter_init_metadata, setting_metadata
+from .tick import Law
 
 #: scipy's integrators by name (``simulate(..., method=...)``).
 METHODS: Registry[type] = Registry(
@@ -44,67 +45,58 @@ class Tolerances:
 
 
 class ClosedLoop:
-    """The right-hand side f(t, y) of the closed loop, plus the signals read from a state."""
+    """The right-hand side f(t, y) of the closed loop, plus the signals read from a state.
+
+    The torque is the one :class:`~boundtrack.sim.tick.Law` of every simulator (so a subclass's
+    own law and any saturation are honoured); its compiled path, where the Law takes it, runs
+    the same operations in :func:`~boundtrack.sim.kernels.rhs_feedback`.
+    """
 
     def __init__(
         self, controller: TrackingController, trajectory: Trajectory, clip: bool = False
     ) -> None:
         robot = controller.robot
         check_dof(trajectory, robot)
-        self.robot = robot
-        self.controller = controller
-        self.trajectory = trajectory
-        self.clip = clip
-        self.n = robot.nv
-        self.u = controller.filter.u
+        self.robot, self.controller, self.trajectory = robot, controller, trajectory
+        self.clip, self.n, self.u = clip, robot.nv, controller.filter.u
+        self.law = Law([controller], clip=clip)
         # bound once: the right-hand side runs thousands of times per run
         self._model, self._data, self._friction = robot.model, robot.data, robot.friction
-        self._lim = robot.effort_limit
-        self._neg_lim = -robot.effort_limit
         self._identity_chart = robot.identity_chart  # q is theta: no configuration map
-        # the optional compiled arithmetic of __call__ (boundtrack.sim.kernels), for Eq. (14) itself
         self._kernel = None
-        code = kernels.saturation_code(controller.saturation)
-        if (self._identity_chart and code is not None and type(controller) is TrackingController
-                and kernels.enabled()):
+        if self.law.compiled:
             g = controller.gains
             self._kernel = kernels.compiled("rhs")
             self._p = np.ascontiguousarray(
                 np.vstack([g.u, g.ke, g.kxi, g.kp, g.kd, robot.friction, robot.effort_limit]))
-            self._flags = kernels.flags(code, True, clip)
+            self._flags = kernels.flags(self.law.code, True, clip)
 
     def signals(self, t: float, y: np.ndarray) -> tuple[np.ndarray, ...]:
         """(q_d, q̇d, e, xi, tau) at state ``y``."""
         n = self.n
         theta, rho = y[:n], y[2 * n :]
         qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
-        robot = self.robot
-        e = robot.difference(theta, qd)
+        e = self.robot.difference(theta, qd)
         xi = self.u * (e - rho)
-        q = robot.configuration(theta)
-        tau = self.controller.torque(q, e, xi, qd_dot, qd_ddot)
-        if self.clip:
-            tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
+        tau = self.law.torque(self.robot.configuration(theta), e, xi, qd_dot, qd_ddot)
         return qd, qd_dot, e, xi, tau
 
     def signals_many(self, t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, ...]:
         """:meth:`signals` at each time of ``t`` (states as rows of ``y``), vectorized."""
-        n, robot, ctrl = self.n, self.robot, self.controller
+        n, robot = self.n, self.robot
         theta, rho = y[:, :n], y[:, 2 * n :]
         qd, qd_dot, qd_ddot = self.trajectory.evaluate_many(t)
-        if self._identity_chart:
-            e, q = qd - theta, theta
-        else:
-            e = np.array([robot.difference(a, b) for a, b in zip(theta, qd)]).reshape(theta.shape)
-            q = np.array([robot.configuration(th) for th in theta]).reshape(len(t), -1)
+        e = robot.difference(theta, qd)
         xi = self.u * (e - rho)
-        tau = ctrl.torque_many(q, e, xi, qd_dot, qd_ddot)
+        q = robot.configuration(theta)
+        # rows that each carry their own q̇d, q̈d: the law's batched form (a subclass's own)
+        tau = np.asarray(self.controller.torque_many(q, e, xi, qd_dot, qd_ddot), dtype=float)
         if self.clip:
-            tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
+            tau = np.minimum(np.maximum(tau, self.law.neg_lim), self.law.lim)
         return qd, qd_dot, e, xi, tau
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
-        """dy/dt = [q̇, q̈ (Eq. (1) by ABA), rho' = xi]: the signals of :meth:`signals`, inlined."""
+        """dy/dt = [q̇, q̈ (Eq. (1) by ABA), rho' = xi] with the torque of :meth:`signals`."""
         n = self.n
         theta, v = y[:n], y[n : 2 * n]
         qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
@@ -119,9 +111,7 @@ class ClosedLoop:
         else:
             e, q = self.robot.difference(theta, qd), self.robot.configuration(theta)
         xi = self.u * (e - y[2 * n :])
-        tau = self.controller.torque(q, e, xi, qd_dot, qd_ddot)
-        if self.clip:
-            tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
+        tau = self.law.torque(q, e, xi, qd_dot, qd_ddot)
         a = pin.aba(self._model, self._data, q, v, tau - self._friction * v)
         return np.concatenate((v, a, xi))
 

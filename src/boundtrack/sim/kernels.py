@@ -1,117 +1,104 @@
-"""Optional compiled kernels for the hot paths' arithmetic outside Pinocchio.
+"""Optional compiled loops for the arithmetic around the Pinocchio calls (``boundtrack[fast]``).
 
-One sampled-data tick (:mod:`boundtrack.sim.sampled`, steps 2 and 4-6) and one continuous-time
-right-hand side (:class:`boundtrack.sim.continuous.ClosedLoop`) are a dozen element-wise
-operations on
-nv-vectors around the Pinocchio calls; numpy spends ~0.3 us of call overhead on each, several
-times the cost of the arithmetic for 2-7 joints. With numba installed
-(``pip install "boundtrack[fast]"``) they run as one compiled loop over the joints, doing the
-same IEEE operations in the same order (no fast-math, no fused multiply-add), so the results equal
-the numpy path's except where numba's arctan/tanh round differently from numpy's in the last bit
-(``tests/test_kernels.py`` checks both paths agree). The numpy path is always there and is used
-when numba is missing, for robots with continuous joints, for saturations other than the built-in
-``atan``, ``tanh`` and ``linear``, for subclasses of TrackingController (the right-hand side), and
-when the environment sets ``BOUNDTRACK_NUMBA=0``.
-
-Kernels are compiled on first use and cached on disk (numba's ``cache=True``).
+The sampled-data tick (:mod:`boundtrack.sim.tick`) and the continuous-time right-hand side
+(:mod:`boundtrack.sim.continuous`) are a dozen element-wise operations per joint around one RNEA
+call; numpy spends ~0.3 us of call overhead on each, more than the arithmetic for 2-7 joints.
+With numba these run as one compiled loop doing the same IEEE operations in the same order (no
+fast-math), so results equal the numpy path's except where numba's arctan/tanh round differently
+in the last bit. The feedback of Eq. (14) is written once here, :func:`feedback_entry`, for both
+kernels, and is checked against :func:`boundtrack.control.law.bounded_feedback` by the tests. When
+the kernels apply is decided by :class:`boundtrack.sim.tick.Law` (see docs/architecture.md).
 """
 
 from __future__ import annotations
 
 import math
 import os
+import types
 from collections.abc import Callable
 
 import numpy as np
 
-#: Built-in saturation -> code understood by the kernel (see :func:`saturation_code`).
-SATURATION_CODES = {"atan": 0, "tanh": 1, "linear": 2}
+from ..control import saturation as sat_module
 
-#: Rows of the parameter block handed to the kernel, in order.
+#: Rows of the tick's parameter block, in order (one column per member and joint).
 PARAMETER_ROWS = ("u", "ke", "kxi", "kp", "kd", "a", "b", "tau_max")
 
 
 def flags(sat: int, friction: bool, clip: bool) -> int:
-    """The kernel's ``flags``: saturation code (bits 0-1), add F_v q̇d (bit 2), clip (bit 3)."""
+    """The kernels' ``flags``: saturation code (bits 0-1), add F_v q̇d (bit 2), clip (bit 3)."""
     return int(sat) | (4 if friction else 0) | (8 if clip else 0)
 
 
-def tick_feedback(tau, q, qd, fvvd, w, p, flags):  # noqa: ANN001, ANN201
-    """Steps 2, 4, 5 (after the RNEA) and 6 of one tick, joint by joint, in place.
+def feedback_entry(e, xi, ke, kxi, kp, kd, sat):  # noqa: ANN001, ANN201
+    """k_p sat(e, k_e) + k_d sat(xi, k_xi) for one joint: Eq. (14)'s feedback, code ``sat``."""
+    x1 = ke * e
+    x2 = kxi * xi
+    if sat == 0:
+        s1 = math.atan(x1)
+        s2 = math.atan(x2)
+    elif sat == 1:
+        s1 = math.tanh(x1)
+        s2 = math.tanh(x2)
+    else:
+        s1 = x1
+        s2 = x2
+    return kp * s1 + kd * s2
 
-    ``tau`` holds rnea(q, q̇d, q̈d) on entry and tau_k on return; ``fvvd`` = F_v q̇d; ``w`` =
-    [r | e | xi] (3 nv) holds r_k on entry and [r_k+1 | e_k | xi_k] on return; ``p`` rows are
-    :data:`PARAMETER_ROWS`; ``flags`` from :func:`flags` (one argument: each one costs call time).
-    This is the kernel's source: compiled by numba, or run as plain Python in tests.
+
+def clip_entry(t, lim):  # noqa: ANN001, ANN201
+    """t clipped to [-lim, lim] (what np.minimum(np.maximum(t, -lim), lim) gives)."""
+    lo = -lim
+    if t < lo:
+        t = lo
+    if t > lim:
+        t = lim
+    return t
+
+
+def tick_feedback(tau, q, qd, fvvd, w, p, flags):  # noqa: ANN001, ANN201
+    """One sampled-data tick after the RNEA, for every (member, joint) entry, in place.
+
+    Entries are member-major (m = B n): ``tau`` (m,) holds rnea(q, q̇d, q̈d) on entry and tau_k
+    on return; ``q`` (m,) the joint angles; ``qd`` (n,) the shared q_d; ``fvvd`` (m,) F_v q̇d;
+    ``w`` (3, m) rows [r | e | xi], r_k on entry and [r_k+1 | e_k | xi_k] on return; ``p``
+    (8, m) rows :data:`PARAMETER_ROWS`; ``flags`` from :func:`flags`.
     """
-    n = q.shape[0]
+    m = q.shape[0]
+    n = qd.shape[0]
     sat = flags & 3
-    friction = flags & 4
-    clip = flags & 8
-    for i in range(n):
-        e = qd[i] - q[i]
-        xi = p[0, i] * e - w[i]
-        t = tau[i]
-        if friction:
-            t = t + fvvd[i]
-        x1 = p[1, i] * e
-        x2 = p[2, i] * xi
-        if sat == 0:
-            s1 = math.atan(x1)
-            s2 = math.atan(x2)
-        elif sat == 1:
-            s1 = math.tanh(x1)
-            s2 = math.tanh(x2)
-        else:
-            s1 = x1
-            s2 = x2
-        t = t + (p[3, i] * s1 + p[4, i] * s2)
-        if clip:
-            lo = -p[7, i]
-            if t < lo:
-                t = lo
-            if t > p[7, i]:
-                t = p[7, i]
-        tau[i] = t
-        w[n + i] = e
-        w[2 * n + i] = xi
-        w[i] = p[5, i] * w[i] + p[6, i] * e
+    for j in range(m):
+        e = qd[j % n] - q[j]
+        xi = p[0, j] * e - w[0, j]
+        t = tau[j]
+        if flags & 4:
+            t = t + fvvd[j]
+        t = t + feedback_entry(e, xi, p[1, j], p[2, j], p[3, j], p[4, j], sat)
+        if flags & 8:
+            t = clip_entry(t, p[7, j])
+        tau[j] = t
+        w[1, j] = e
+        w[2, j] = xi
+        w[0, j] = p[5, j] * w[0, j] + p[6, j] * e
 
 
 def rhs_feedback(tau, y, qd, vd, p, out, flags):  # noqa: ANN001, ANN201
     """The continuous-time right-hand side's arithmetic outside Pinocchio, in place.
 
-    :class:`boundtrack.sim.continuous.ClosedLoop` with y = [q | q̇ | rho]: e = q_d - q,
-    xi = U (e - rho), tau = (rnea + F_v q̇d) + (K_p sat(K_e e) + K_d sat(K_xi xi)), clipped when
-    asked, then the plant's net torque tau - F_v q̇ for ABA. ``tau`` holds rnea(q, q̇d, q̈d) on
-    entry and the net torque on return; ``out`` (3 nv) receives q̇ and xi in its first and last
-    thirds (ABA's accelerations go in the middle). ``p`` rows: u, ke, kxi, kp, kd, F_v, tau_max.
+    y = [q | q̇ | rho]: e = q_d - q, xi = U (e - rho), tau = (rnea + F_v q̇d) + feedback, clipped
+    when asked, then the plant's net torque tau - F_v q̇ for ABA. ``tau`` holds rnea(q, q̇d, q̈d)
+    on entry and the net torque on return; ``out`` (3 nv) receives q̇ and xi in its first and last
+    thirds. ``p`` rows: u, ke, kxi, kp, kd, F_v, tau_max.
     """
     n = qd.shape[0]
     sat = flags & 3
-    clip = flags & 8
     for i in range(n):
         e = qd[i] - y[i]
         xi = p[0, i] * (e - y[2 * n + i])
         t = tau[i] + p[5, i] * vd[i]
-        x1 = p[1, i] * e
-        x2 = p[2, i] * xi
-        if sat == 0:
-            s1 = math.atan(x1)
-            s2 = math.atan(x2)
-        elif sat == 1:
-            s1 = math.tanh(x1)
-            s2 = math.tanh(x2)
-        else:
-            s1 = x1
-            s2 = x2
-        t = t + (p[3, i] * s1 + p[4, i] * s2)
-        if clip:
-            lo = -p[6, i]
-            if t < lo:
-                t = lo
-            if t > p[6, i]:
-                t = p[6, i]
+        t = t + feedback_entry(e, xi, p[1, i], p[2, i], p[3, i], p[4, i], sat)
+        if flags & 8:
+            t = clip_entry(t, p[6, i])
         v = y[n + i]
         tau[i] = t - p[5, i] * v
         out[i] = v
@@ -122,9 +109,11 @@ def rhs_feedback(tau, y, qd, vd, p, out, flags):  # noqa: ANN001, ANN201
 KERNELS: dict[str, Callable[..., None]] = {"tick": tick_feedback, "rhs": rhs_feedback}
 #: The argument types the hot paths pass (compiled eagerly; other layouts compile on demand).
 SIGNATURES = {
-    "tick": "void(f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[:, ::1], i8)",
+    "tick": "void(f8[::1], f8[::1], f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], i8)",
     "rhs": "void(f8[::1], f8[::1], f8[::1], f8[::1], f8[:, ::1], f8[::1], i8)",
 }
+#: Helpers the kernels call, compiled first and handed to them.
+HELPERS = ("feedback_entry", "clip_entry")
 _COMPILED: dict[str, Callable[..., None] | None] = {}
 
 
@@ -147,15 +136,22 @@ def compiled(name: str = "tick") -> Callable[..., None] | None:
     return _COMPILED[name]
 
 
+def _with_compiled_helpers(numba: object, fn: Callable[..., None]) -> Callable[..., None]:
+    """``fn`` whose calls to :data:`HELPERS` go to their compiled versions."""
+    helpers = {h: numba.njit(inline="always")(globals()[h]) for h in HELPERS}  # type: ignore
+    return types.FunctionType(fn.__code__, {**fn.__globals__, **helpers}, fn.__name__,
+                              fn.__defaults__, fn.__closure__)
+
+
 def _compile(
     numba: object, fn: Callable[..., None], signature: str
 ) -> Callable[..., None] | None:
-    """Compile ``fn`` for ``signature`` with numba's disk cache; without it if the cache cannot
-    be written (a read-only install, no writable home); None if numba cannot compile at all,
-    so the numpy path is used."""
+    """Compile ``fn`` for ``signature``, with numba's disk cache where it can be written; None
+    if numba cannot compile at all, so the numpy path is used."""
     for cache in (True, False):
         try:
-            kernel = numba.njit(cache=cache, nogil=True)(fn)  # type: ignore[attr-defined]
+            kernel = numba.njit(cache=cache, nogil=True)(  # type: ignore[attr-defined]
+                _with_compiled_helpers(numba, fn))
             kernel.compile(signature)
             return kernel
         except Exception:  # noqa: BLE001 (any failure leaves the numpy path, never a crash)
@@ -163,15 +159,19 @@ def _compile(
     return None
 
 
-def saturation_code(sat: object) -> int | None:
-    """The kernel's code for a built-in saturation (by its function, so a user's replacement
-    registered under the same name is not mistaken for it), or None."""
-    from ..control import saturation as S
+#: Built-in saturation functions -> kernel code, by identity (a user's replacement registered
+#: under the same name is a different function and gets no code).
+SATURATION_CODES = {sat_module.atan_function: 0, sat_module.tanh_function: 1,
+                    sat_module.linear_function: 2}
 
-    codes = {S._atan: 0, S._tanh: 1, S._linear: 2}
-    return codes.get(getattr(sat, "func", None))
+
+def saturation_code(sat: object) -> int | None:
+    """The kernels' code for a built-in saturation (by its function), or None."""
+    return SATURATION_CODES.get(getattr(sat, "func", None))
 
 
 def parameters(u, ke, kxi, kp, kd, a, b, tau_max) -> np.ndarray:  # noqa: ANN001
-    """The (8, nv) parameter block of :func:`tick_feedback` (rows :data:`PARAMETER_ROWS`)."""
-    return np.ascontiguousarray(np.vstack([u, ke, kxi, kp, kd, a, b, tau_max]), dtype=float)
+    """The (8, m) parameter block of :func:`tick_feedback` (rows :data:`PARAMETER_ROWS`),
+    each argument (n,) or (B, n), flattened member-major."""
+    rows = [np.asarray(x, dtype=float).reshape(-1) for x in (u, ke, kxi, kp, kd, a, b, tau_max)]
+    return np.ascontiguousarray(np.vstack(rows))

@@ -289,9 +289,9 @@ def evaluate_member(spec: SweepSpec, m: Member) -> dict[str, object]:
 
 
 def batchable(spec: SweepSpec, m: Member) -> bool:
-    """Whether :func:`boundtrack.sim.batch.simulate_batch` can run member ``m`` (sampled-data
-    control and an exact encoder: the batched loop reads q as it is)."""
-    return spec.setup.simulation == "sampled" and m.encoder_counts == 0 and m.noise == 0.0
+    """Whether :func:`boundtrack.sim.batch.simulate_batch` can run member ``m``: every
+    sampled-data member can (its encoder reads the same values in a batch as alone)."""
+    return spec.setup.simulation == "sampled"
 
 
 def _evaluate_batched(ctx: Context, members: Sequence[Member]) -> list[dict[str, object]]:
@@ -304,7 +304,9 @@ def _evaluate_batched(ctx: Context, members: Sequence[Member]) -> list[dict[str,
         plant, believed = ctx.models(m)
         ctrl = ctx.controller(m, believed)
         controllers.append(ctrl)
-        batch.append(BatchMember(gains=ctrl.gains, q0=m.q0, plant=plant, model=believed))
+        encoder = Encoder(m.encoder_counts, m.noise, m.noise_seed)
+        batch.append(BatchMember(gains=ctrl.gains, q0=m.q0, plant=plant, model=believed,
+                                 measure=None if encoder.exact else encoder))
     rate = members[0].rate
     result = simulate_batch(
         controllers[0],
@@ -330,10 +332,10 @@ def evaluate_batch(spec: SweepSpec, members: Sequence[Member]) -> list[dict[str,
     """Rows of a batch of members (one worker task), in the members' order.
 
     Members that :func:`batchable` admits are grouped by saturation and control rate and each
-    group is simulated in lockstep by :func:`boundtrack.sim.batch.simulate_batch`, which
-    computes for
-    every member exactly what its single run computes; the others (continuous time, encoder
-    effects) and lone members take the per-member path, :func:`evaluate_member`.
+    group (encoder members included) is simulated in lockstep by
+    :func:`boundtrack.sim.batch.simulate_batch`, which computes for every member exactly what
+    its single run computes; the others (continuous time) and lone members take the
+    per-member path, :func:`evaluate_member`.
     """
     ctx = context(spec)
     rows: dict[int, dict[str, object]] = {}

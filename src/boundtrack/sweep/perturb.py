@@ -17,14 +17,13 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError
 from ..model.load import robot_from_model
 from ..model.robot import Robot
+from ..sim.measure import Encoder  # noqa: F401 (the sweep's encoder members)
 
 #: Frames tried, in order, as the tool when [setup] payload_frame is not given.
 TOOL_FRAMES = ("tool0", "tool", "ee_link")
@@ -127,30 +126,3 @@ def _factors(nominal: Robot, error: object, what: str, per_link: bool) -> np.nda
             "> -1 (-100 %)"
         )
     return 1.0 + err
-
-
-class Encoder:
-    """The controller's reading of q: Gaussian noise, then quantized to 2 pi / counts [rad]."""
-
-    def __init__(self, counts: int = 0, noise: float = 0.0, seed: tuple[int, ...] = (0,)) -> None:
-        self.step = 2.0 * math.pi / counts if counts > 0 else 0.0
-        self.noise = float(noise)
-        self.seed = tuple(seed)
-        self.rng = np.random.default_rng(list(self.seed))
-
-    @property
-    def exact(self) -> bool:
-        return self.step == 0.0 and self.noise == 0.0
-
-    def reset(self) -> None:
-        """Restart the noise sequence (the same member reads the same noise every run)."""
-        self.rng = np.random.default_rng(list(self.seed))
-
-    def __call__(self, q: np.ndarray) -> np.ndarray:
-        """Measured joint angles [rad] for the true ones ``q`` [rad]."""
-        y = q
-        if self.noise > 0.0:
-            y = y + self.rng.normal(0.0, self.noise, np.shape(q))
-        if self.step > 0.0:
-            y = np.round(y / self.step) * self.step
-        return y

@@ -1,0 +1,73 @@
+"""What the controller reads of q: an encoder's noise and quantization, for one or B members.
+
+:class:`Encoder` maps the true joint angles of one member to its reading; :class:`Readings` applies
+each member's measurement to the rows of a batch with the same operations, so a member read in a
+batch reads exactly what it reads alone.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+
+class Encoder:
+    """The controller's reading of q: Gaussian noise, then quantized to 2 pi / counts [rad]."""
+
+    def __init__(self, counts: int = 0, noise: float = 0.0, seed: tuple[int, ...] = (0,)) -> None:
+        self.step = 2.0 * math.pi / counts if counts > 0 else 0.0
+        self.noise = float(noise)
+        self.seed = tuple(seed)
+        self.rng = np.random.default_rng(list(self.seed))
+
+    @property
+    def exact(self) -> bool:
+        return self.step == 0.0 and self.noise == 0.0
+
+    def reset(self) -> None:
+        """Restart the noise sequence (the same member reads the same noise every run)."""
+        self.rng = np.random.default_rng(list(self.seed))
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        """Measured joint angles [rad] for the true ones ``q`` [rad]."""
+        y = q
+        if self.noise > 0.0:
+            y = y + self.rng.normal(0.0, self.noise, np.shape(q))
+        if self.step > 0.0:
+            y = np.round(y / self.step) * self.step
+        return y
+
+
+class Readings:
+    """The readings of B members' joint angles (B, n): each member's measurement on its row.
+
+    ``measures[i]`` is None (q read exactly), an :class:`Encoder` (noise drawn from its own
+    generator, then quantized, vectorized over the members that quantize) or any callable q -> y.
+    """
+
+    def __init__(self, measures: Sequence[Callable[[np.ndarray], np.ndarray] | None]) -> None:
+        self.measures = list(measures)
+        enc = [i for i, m in enumerate(self.measures) if isinstance(m, Encoder)]
+        self.noisy = [i for i in enc if self.measures[i].noise > 0.0]
+        self.quantized = np.array([i for i in enc if self.measures[i].step > 0.0], dtype=int)
+        self.step = np.array([[self.measures[i].step] for i in self.quantized], dtype=float)
+        self.other = [i for i, m in enumerate(self.measures)
+                      if m is not None and not isinstance(m, Encoder)]
+        self.exact = not (self.noisy or self.quantized.size or self.other)
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        """The readings [rad] of the true angles ``q`` (B, n) [rad] (``q`` itself when exact)."""
+        if self.exact:
+            return q
+        y = q.copy()
+        for i in self.noisy:
+            enc = self.measures[i]
+            y[i] = q[i] + enc.rng.normal(0.0, enc.noise, q.shape[1])
+        if self.quantized.size:
+            rows = self.quantized
+            y[rows] = np.round(y[rows] / self.step) * self.step
+        for i in self.other:
+            y[i] = self.measures[i](q[i])
+        return y

@@ -1,0 +1,88 @@
+"""The plant step: Eq. (1) integrated over one control period with the torque held.
+
+x = (q, q̇) of B >= 1 members ((n,) arrays for one, (B, n) for a batch) is advanced by
+``substeps`` classical Runge-Kutta steps dt = h / substeps of
+f(q, v) = (v, aba(q, v, tau - F_v v)) (Pinocchio's ABA in its WORLD convention, the one
+``abaInParallel`` computes, so one member alone and in a batch agree to the last bit):
+
+    a1 = f(q, v);  q2 = q + dt/2 v;   v2 = v + dt/2 a1;  a2 = f(q2, v2)
+    q3 = q + dt/2 v2;  v3 = v + dt/2 a2;  a3 = f(q3, v3)
+    q4 = q + dt v3;    v4 = v + dt a3;    a4 = f(q4, v4)
+    q <- q + dt/6 (v + 2 v2 + 2 v3 + v4);  v <- v + dt/6 (a1 + 2 a2 + 2 a3 + a4)
+
+Continuous joints are integrated in their angle; Pinocchio receives (cos, sin).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InputError
+from ..model.robot import Robot
+from .groups import ModelGroups
+
+
+class Plant:
+    """The plants of B members (their robots share joints), stepped by :meth:`step`."""
+
+    def __init__(self, robots: Sequence[Robot], period: float, substeps: int = 1, *,
+                 num_threads: int = 1) -> None:
+        robots = list(robots)
+        if not robots:
+            raise InputError("a plant needs at least one robot")
+        self.robots, self.size = robots, len(robots)
+        self.single = self.size == 1
+        self.substeps = int(substeps)
+        self.dt = float(period) / self.substeps
+        fv = [r.friction for r in robots]
+        self.friction_matrix = fv[0] if self.single else np.array(fv, dtype=float)
+        self.num_threads = int(num_threads)
+        self.groups: ModelGroups | None = None if self.single else ModelGroups(robots, num_threads)
+        self.acceleration = self._single() if self.single else self._batched()
+
+    def _single(self) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+        robot = self.robots[0]
+        model, data, fv = robot.model, robot.data, robot.friction
+        friction = bool(np.any(fv != 0.0))
+        cfg = (lambda x: x) if robot.identity_chart else robot.configuration
+        world, aba = pin.Convention.WORLD, pin.aba
+
+        def f(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+            return aba(model, data, cfg(q), v, tau - fv * v if friction else tau, world)
+
+        return f
+
+    def _batched(self) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+        groups = self.groups
+        chart, fv = self.robots[0], self.friction_matrix
+        friction = bool(np.any(fv != 0.0))
+
+        def f(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+            out = np.empty(q.shape)
+            groups.aba(chart.configuration(q), v, tau - fv * v if friction else tau, out)
+            return out
+
+        return f
+
+    def step(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """(q, q̇) one control period later [rad, rad/s], ``tau`` [N.m] held (module doc)."""
+        f, dt = self.acceleration, self.dt
+        half, sixth = 0.5 * dt, dt / 6.0
+        for _ in range(self.substeps):
+            a1 = f(q, v, tau)
+            q2 = q + half * v
+            v2 = v + half * a1
+            a2 = f(q2, v2, tau)
+            q3 = q + half * v2
+            v3 = v + half * a2
+            a3 = f(q3, v3, tau)
+            q4 = q + dt * v3
+            v4 = v + dt * a3
+            a4 = f(q4, v4, tau)
+            q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
+            v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return q, v

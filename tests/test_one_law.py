@@ -1,0 +1,186 @@
+"""Every simulator applies the law users program against: ``controller.torque``.
+
+Each case (every registered controller, user subclasses overriding ``torque``, ``torque_many`` or
+``feedback``, a user-registered saturation and a replaced built-in one) runs through every
+simulator (continuous; sampled, compiled and numpy; batched with B = 1 and B > 1, compiled and
+numpy), and the recorded torques must equal ``controller.torque`` evaluated at the recorded
+states (q, e, xi and the trajectory's q̇d, q̈d at the recorded times).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+
+import boundtrack as bt
+from boundtrack.control import saturation as saturation_module
+from boundtrack.sim import kernels
+from boundtrack.sim.sampled import simulate_sampled
+
+DURATION = 0.05  # [s]
+Q0 = (0.3, -0.4)  # [rad]
+
+
+class Zero(bt.TrackingController):
+    """A law that applies no torque at all (overrides torque only)."""
+
+    def torque(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+        return np.zeros(self.robot.nv)
+
+
+class Doubled(bt.TrackingController):
+    """Twice the library's feedback (overrides feedback only)."""
+
+    def feedback(self, e, xi):  # noqa: ANN001, ANN201
+        return 2.0 * super().feedback(e, xi)
+
+
+class Damped(bt.TrackingController):
+    """Feedforward and a plain linear term (overrides torque and torque_many)."""
+
+    def torque(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+        return self.torque_many(q[None], e[None], xi[None], qd_dot[None], qd_ddot[None])[0]
+
+    def torque_many(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+        ff = bt.TrackingController.torque_many(self, q, e, xi, qd_dot, qd_ddot)
+        return ff - self.feedback(e, xi) + 3.0 * e + 0.01 * xi
+
+
+def _gains(robot: bt.Robot, fixed: bool) -> bt.Gains:
+    if fixed:
+        return bt.Gains.for_robot(robot, kp=[30.0, 8.0], kd=[5.0, 2.0], u=400.0)
+    return bt.Gains.for_robot(robot, kp=[30.0, 8.0], kd=[5.0, 2.0], ke=[3.0, 2.0],
+                              kxi=[2.0, 1.5], u=400.0)
+
+
+def _named(name: str) -> Callable[[bt.Robot], bt.TrackingController]:
+    spec = bt.CONTROLLERS[name]
+    return lambda robot: bt.make_controller(name, robot, _gains(robot, spec.fixed_error_gain))
+
+
+def _subclass(cls: type) -> Callable[[bt.Robot], bt.TrackingController]:
+    return lambda robot: cls(robot, _gains(robot, False), "atan", cls.__name__)
+
+
+def _user_saturation(robot: bt.Robot) -> bt.TrackingController:
+    sat = bt.Saturation("half_atan", lambda x, s: 0.5 * np.arctan(s * x),
+                        lambda x, s: 0.5 * s / (1.0 + (s * x) ** 2), np.pi / 4)
+    return bt.TrackingController(robot, _gains(robot, False), sat, "half_atan")
+
+
+CASES: dict[str, Callable[[bt.Robot], bt.TrackingController]] = {
+    **{f"controller:{name}": _named(name) for name in bt.CONTROLLERS},
+    "subclass:torque": _subclass(Zero),
+    "subclass:feedback": _subclass(Doubled),
+    "subclass:torque_many": _subclass(Damped),
+    "saturation:user": _user_saturation,
+}
+
+
+@pytest.fixture
+def replaced_atan() -> Iterator[bt.Saturation]:
+    """``atan`` replaced in the registry by another function (restored afterwards)."""
+    original = bt.get_saturation("atan")
+    mine = bt.Saturation("atan", lambda x, s: np.arctan(2.0 * s * x), original.derivative,
+                         original.p)
+    bt.register_saturation(mine, replace=True)
+    yield mine
+    saturation_module.register_saturation(original, replace=True)
+
+
+def _expected(ctrl: bt.TrackingController, run: bt.Run) -> np.ndarray:
+    """controller.torque at every recorded state of ``run`` [N.m]."""
+    robot = ctrl.robot
+    _, vd, ad = ctrl_traj().evaluate_many(run.t)
+    return np.array([ctrl.torque(robot.configuration(run.q[k]), run.e[k], run.xi[k], vd[k],
+                                 ad[k]) for k in range(run.t.size)])
+
+
+def ctrl_traj() -> bt.Trajectory:
+    return bt.paper_trajectory()
+
+
+def _check(ctrl: bt.TrackingController, run: bt.Run, compiled: bool) -> None:
+    expected = _expected(ctrl, run)
+    # math.atan / math.tanh may round differently from numpy's in the last bit
+    tol = 1e-12 if compiled else 0.0
+    np.testing.assert_allclose(run.tau, expected, rtol=tol, atol=tol)
+
+
+def _simulators(ctrl: bt.TrackingController) -> dict[str, Callable[[], list[bt.Run]]]:
+    tr = ctrl_traj()
+    other = ctrl.gains.scaled(kp=0.5, kd=2.0)
+    return {
+        "continuous": lambda: [bt.simulate(ctrl, tr, DURATION, q0=Q0)],
+        "sampled": lambda: [simulate_sampled(ctrl, tr, DURATION, q0=Q0)],
+        "batch1": lambda: [bt.simulate_batch(ctrl, tr, DURATION, [bt.BatchMember(q0=Q0)]).run(0)],
+        "batch3": lambda: [bt.simulate_batch(ctrl, tr, DURATION, [
+            bt.BatchMember(q0=Q0), bt.BatchMember(q0=(0.1, 0.2), gains=other),
+            bt.BatchMember(q0=(-0.5, 0.0))]).run(i) for i in range(3)],
+    }
+
+
+def _member_controllers(ctrl: bt.TrackingController, sim: str) -> list[bt.TrackingController]:
+    if sim != "batch3":
+        return [ctrl]
+    return [ctrl, ctrl.replaced(gains=ctrl.gains.scaled(kp=0.5, kd=2.0)), ctrl]
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "numpy"])
+@pytest.mark.parametrize("sim", ["continuous", "sampled", "batch1", "batch3"])
+@pytest.mark.parametrize("case", list(CASES))
+def test_recorded_torque_is_the_controllers_torque(arm2, monkeypatch, case, sim,
+                                                   compiled) -> None:
+    if compiled:
+        pytest.importorskip("numba")
+    else:
+        monkeypatch.setenv("BOUNDTRACK_NUMBA", "0")
+    ctrl = CASES[case](arm2)
+    runs = _simulators(ctrl)[sim]()
+    for c, run in zip(_member_controllers(ctrl, sim), runs):
+        _check(c, run, compiled)
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "numpy"])
+@pytest.mark.parametrize("sim", ["continuous", "sampled", "batch1", "batch3"])
+def test_a_replaced_saturation_is_honoured(arm2, monkeypatch, replaced_atan, sim,
+                                           compiled) -> None:
+    if not compiled:
+        monkeypatch.setenv("BOUNDTRACK_NUMBA", "0")
+    ctrl = bt.make_controller("liu_zhu", arm2, _gains(arm2, False))
+    assert ctrl.saturation is replaced_atan
+    assert kernels.saturation_code(ctrl.saturation) is None  # never the built-in kernel
+    for c, run in zip(_member_controllers(ctrl, sim), _simulators(ctrl)[sim]()):
+        _check(c, run, False)
+
+
+@pytest.mark.parametrize("sim", ["continuous", "sampled", "batch1", "batch3"])
+def test_a_law_that_applies_nothing_applies_nothing(arm2, sim) -> None:
+    """The first reproduction: a subclass whose torque() is zero gives max |tau| = 0."""
+    ctrl = _subclass(Zero)(arm2)
+    for run in _simulators(ctrl)[sim]():
+        assert np.max(np.abs(run.tau)) == 0.0
+
+
+def test_the_sampled_tick_uses_the_replaced_atan(arm2, replaced_atan) -> None:
+    """The second reproduction: the tick and controller.torque agree after a replacement."""
+    ctrl = bt.make_controller("liu_zhu", arm2, _gains(arm2, False))
+    sc = bt.SampledController(ctrl, ctrl_traj(), horizon=0.01)
+    q = np.array([0.3, -0.4])
+    tau = sc.compute(0.0, q)
+    qd, vd, ad = ctrl_traj().evaluate(0.0)
+    np.testing.assert_array_equal(tau, ctrl.torque(q, sc.e, sc.xi, vd, ad))
+
+
+def test_each_simulator_reports_the_dispatch_it_chose(arm2, monkeypatch) -> None:
+    pytest.importorskip("numba")
+    tr = ctrl_traj()
+    plain = _named("liu_zhu")(arm2)
+    assert bt.simulate_batch(plain, tr, DURATION, 2).metadata["batch"]["law"] == "numpy (compiled)"
+    user = _user_saturation(arm2)
+    assert bt.simulate_batch(user, tr, DURATION, 2).metadata["batch"]["law"] == "numpy"
+    mine = _subclass(Doubled)(arm2)
+    assert bt.simulate_batch(mine, tr, DURATION, 2).metadata["batch"]["law"] == "custom"
+    assert bt.simulate(mine, tr, DURATION).metadata["controller"]["class"].endswith("Doubled")
