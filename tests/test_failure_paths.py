@@ -3,11 +3,17 @@ leaves early, a scheduler address that is not a scheduler, two sweeps on one fol
 
 from __future__ import annotations
 
+import asyncio
+import base64
+import gc
 import io
 import json
+import logging
 import os
+import socket
 import stat
 import struct
+import time
 import tracemalloc
 import zipfile
 import zlib
@@ -17,6 +23,7 @@ import numpy as np
 import numpy.lib.format as npformat
 import pytest
 
+import boundtrack as bt
 from boundtrack._io import write_text_atomic
 from boundtrack.control.trajectories import spline_from_csv
 from boundtrack.errors import InputError
@@ -274,3 +281,71 @@ def test_load_run_validates_untrusted_files(tmp_path: Path, case: str) -> None:
     run = load_run(path)
     np.testing.assert_array_equal(run.q, np.outer(np.linspace(0.0, 1.0, _N), [1.0, -2.0]))
     assert run.metadata["locked_joints"] == {"joint3": 0.5} and run.success is True
+
+
+# ----------------------------------------------------------------------------------------------
+# The live viewer when a page leaves during the first scene push
+
+
+def _abort_after_handshake(port: int) -> None:
+    """Open /ws by hand, then reset the connection (as a killed browser tab does)."""
+    key = base64.b64encode(os.urandom(16)).decode()
+    request = (
+        f"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nOrigin: http://127.0.0.1:{port}\r\n"
+        f"Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+        "Sec-WebSocket-Version: 13\r\n\r\n"
+    )
+    with socket.create_connection(("127.0.0.1", port), timeout=5.0) as sock:
+        sock.sendall(request.encode())
+        assert sock.recv(12) == b"HTTP/1.1 101"
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+
+
+def test_viewer_quiet_when_a_page_leaves_early(
+    arm2: bt.Robot, paper_gains: bt.Gains, caplog: pytest.LogCaptureFixture
+) -> None:
+    """20 pages closing at once and 20 connections reset mid-push log nothing; the server then
+    serves the whole scene to the next page."""
+    import tornado.httpclient
+    import tornado.websocket
+
+    from boundtrack import viewer
+
+    run = bt.simulate(
+        bt.make_controller("liu_zhu", arm2, paper_gains), bt.paper_trajectory(), 1.0, rate=200
+    )
+    scene = viewer.build_scene(run)
+    caplog.set_level(logging.INFO)
+    with viewer.ReplayServer(scene, port=0) as server:
+        origin = {"Origin": f"http://127.0.0.1:{server.port}"}
+        req = tornado.httpclient.HTTPRequest(f"ws://127.0.0.1:{server.port}/ws", headers=origin)
+
+        async def leave_at_once() -> None:
+            for _ in range(20):
+                conn = await tornado.websocket.websocket_connect(req)
+                conn.close()
+                await asyncio.sleep(0.01)
+
+        async def whole_scene() -> list[bytes]:
+            conn = await tornado.websocket.websocket_connect(req)
+            got = [await asyncio.wait_for(conn.read_message(), 5.0) for _ in scene.messages()]
+            conn.close()
+            return got  # type: ignore[return-value]
+
+        asyncio.run(leave_at_once())
+        for _ in range(20):
+            _abort_after_handshake(server.port)
+        time.sleep(0.5)  # the server thread finds the closed connections
+        assert asyncio.run(whole_scene()) == scene.messages()
+        deadline = time.monotonic() + 5.0
+        while server.clients and time.monotonic() < deadline:
+            time.sleep(0.05)
+        left = server.clients  # pages the server still counts as connected
+    gc.collect()  # asyncio reports a failed write nobody retrieved when its task is collected
+    noisy = [
+        f"{r.name}: {r.getMessage()}"
+        for r in caplog.records
+        if r.levelno >= logging.WARNING or r.exc_info
+    ]
+    assert noisy == []
+    assert left == 0

@@ -90,7 +90,18 @@ def _handlers() -> tuple[type, type, type]:
         def open(self, *args: str, **kwargs: str) -> None:
             self.server._clients.add(self)
             for message in self.server.scene.messages():
-                self.write_message(message, binary=True)
+                if not self.send(message):
+                    break  # the page left during the first scene push
+
+        def send(self, message: bytes) -> bool:
+            """Queue ``message``; False when the page has gone (a closed tab is no error)."""
+            try:
+                written = self.write_message(message, binary=True)
+            except tornado.websocket.WebSocketClosedError:
+                self.server._clients.discard(self)
+                return False
+            written.add_done_callback(_page_gone_is_quiet)
+            return True
 
         def on_message(self, message: str | bytes) -> None:
             pass  # the page only answers image captures, which a replay never asks for
@@ -99,6 +110,20 @@ def _handlers() -> tuple[type, type, type]:
             self.server._clients.discard(self)
 
     return Page, Script, SceneSocket
+
+
+def _page_gone_is_quiet(written: Any) -> None:
+    """Done-callback of a queued message: a page that closed mid-write is not an error (the
+    exception is retrieved, so asyncio logs nothing); any other failure is raised, and logged."""
+    import tornado.iostream
+    import tornado.websocket
+
+    if written.cancelled():
+        return
+    exc = written.exception()
+    gone = (tornado.websocket.WebSocketClosedError, tornado.iostream.StreamClosedError)
+    if exc is not None and not isinstance(exc, gone):
+        raise exc
 
 
 @contextlib.contextmanager
@@ -205,7 +230,7 @@ class ReplayServer:
 
     def _broadcast(self, message: bytes) -> None:
         for client in list(self._clients):
-            client.write_message(message, binary=True)
+            client.send(message)
 
     def _forward(self, message: bytes) -> None:
         try:
