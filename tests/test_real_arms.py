@@ -111,3 +111,56 @@ def test_scara_quill_is_reported_in_metres_and_newtons(tmp_path: Path, capsys) -
     np.testing.assert_allclose(m.band, [np.deg2rad(0.02), 1e-4])
     np.testing.assert_allclose(m.adjusting_time, [np.log(1 / np.deg2rad(0.02)), np.log(1e4)],
                                atol=2e-4)
+
+
+# ----------------------------------------------------------------------------------------------
+# names load the arm they name
+
+
+def _urdf_mass(path: str) -> float:
+    """Sum of the <mass value> of a URDF's links, read from the XML (not through Pinocchio)."""
+    import xml.etree.ElementTree as ET
+
+    return sum(float(m.get("value")) for m in ET.parse(path).getroot().iter("mass"))
+
+
+def _model_mass(robot: bt.Robot) -> float:
+    return float(sum(robot.model.inertias[j].mass for j in range(robot.model.njoints)))
+
+
+def test_names_resolve_to_their_own_arm(tmp_path: Path, monkeypatch, capsys) -> None:
+    from boundtrack.cli.main import main
+    from boundtrack.model import catalog
+
+    # ur3 is the UR3's own file, not the UR5 example-robot-data's loader gives that name
+    ur3, ur5 = bt.load_robot("ur3"), bt.load_robot("ur5")
+    assert Path(ur3.source).name == "ur3_robot.urdf"
+    assert _model_mass(ur3) == pytest.approx(_urdf_mass(ur3.source), abs=1e-9)
+    assert _urdf_mass(ur3.source) < _urdf_mass(ur5.source) - 5.0  # a lighter arm than the UR5
+    with pytest.raises(bt.ModelError, match="maps 'ur3' to the same loader as ur5"):
+        catalog._erd_loader_urdf("ur3")
+
+    # the SO-ARM desk arms: fixed-base from their URDF, gripper locked, listed
+    for name in ("so100", "so101"):
+        assert name in catalog.ARMS
+        r = bt.load_robot(name)
+        assert r.nv == 5 and "gripper" in r.locked_joints
+        assert r.model.joints[1].shortname().startswith("JointModelR")  # no free flyer at root
+        assert r.joint_names[0] == "shoulder_pan"
+
+    # a folder called ur5 in the working folder does not shadow the catalog's ur5
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "ur5").mkdir()
+    assert Path(bt.load_robot("ur5").source).name == "ur5_robot.urdf"
+    with pytest.raises(bt.ModelError, match="is a folder, not a URDF file"):
+        bt.load_robot("./ur5")
+
+    # a run of the SO-100 made from its URDF path views without --package-dir: package:// is
+    # resolved from the URDF's own tree
+    urdf = catalog.erd_robots_dir("so_arm_description/urdf/so100.urdf")
+    urdf = urdf / "so_arm_description/urdf/so100.urdf"
+    assert bt.load_urdf(urdf, load_visuals=True).visual_model.ngeoms > 0
+    assert main(["track", "--robot", str(urdf), "--duration", "0.1", "--no-progress",
+                 "--out", "so100.npz"]) == 0
+    assert main(["view", "so100.npz", "--html", "so100.html"]) == 0
+    assert (tmp_path / "so100.html").stat().st_size > 100_000

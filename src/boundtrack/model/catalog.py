@@ -70,6 +70,9 @@ ARMS: Registry[ArmEntry] = Registry(
                  "ur_description/urdf/ur5_joint_limited_robot.urdf"),
         ArmEntry("ur10", "Universal Robots UR10", "example-robot-data",
                  "ur_description/urdf/ur10_robot.urdf"),
+        # example-robot-data 5.0.0 maps the name "ur3" to its UR5 loader: the UR3's own file
+        ArmEntry("ur3", "Universal Robots UR3", "example-robot-data",
+                 "ur_description/urdf/ur3_robot.urdf"),
         ArmEntry(
             "panda", "Franka Emika Panda, fingers locked closed", "example-robot-data",
             "panda_description/urdf/panda.urdf",
@@ -89,6 +92,16 @@ ARMS: Registry[ArmEntry] = Registry(
             "z1", "Unitree Z1, gripper locked", "example-robot-data",
             "z1_description/urdf/z1.urdf", locked_joints={"jointGripper": 0.0},
             srdf="z1_description/srdf/z1.srdf", posture="home",
+        ),
+        # the SO-ARM desk arms: example-robot-data's loaders add a free flyer, their URDFs are
+        # fixed-base (the base link is the root)
+        ArmEntry(
+            "so100", "SO-ARM100 desk arm, gripper locked", "example-robot-data",
+            "so_arm_description/urdf/so100.urdf", locked_joints={"gripper": 0.0},
+        ),
+        ArmEntry(
+            "so101", "SO-ARM101 desk arm, gripper locked", "example-robot-data",
+            "so_arm_description/urdf/so101.urdf", locked_joints={"gripper": 0.0},
         ),
     )),
     check=_check_arm,
@@ -117,11 +130,23 @@ def erd_robots_dir(subpath: str) -> Path:
 
 
 def _erd_loader_urdf(name: str) -> tuple[str, bool]:
-    """(subpath of the URDF, floating base?) of an example-robot-data loader name."""
+    """(subpath of the URDF, floating base?) of an example-robot-data loader name.
+
+    A name whose loader is also another name's (example-robot-data 5.0.0 gives ``ur3`` the UR5
+    loader) is refused unless the loader's file carries the name, since which arm it means is
+    then unclear."""
     loaders = _erd().robots_loader.ROBOTS
     if name not in loaders:
         raise KeyError(name)
     cls = loaders[name]
+    twins = sorted(n for n, c in loaders.items() if c is cls and n != name)
+    filename = str(getattr(cls, "urdf_filename", ""))
+    if twins and not filename.startswith(name):
+        raise ModelError(
+            f"example-robot-data maps {name!r} to the same loader as {', '.join(twins)} (file "
+            f"{filename}), which is not the {name!r} arm; give the path of its .urdf file "
+            f"instead (known arms: {', '.join(known_names())})"
+        )
     if not getattr(cls, "urdf_filename", ""):
         raise ModelError(
             f"example-robot-data's {name!r} is described by SDF, not URDF; boundtrack loads URDF"
@@ -150,6 +175,15 @@ def _home(robot: Robot, srdf: Path, posture: str, full_urdf: Path) -> np.ndarray
     return out
 
 
+def _is_path(p: Path, text: str) -> bool:
+    """True when ``text`` names a URDF file rather than an arm: it ends in ``.urdf`` or holds a
+    folder separator. A bare name (``ur5``) is a catalog or example-robot-data name even if a
+    file or folder of that name is in the working folder (``./ur5`` names the folder)."""
+    if p.suffix.lower() == ".urdf":
+        return True
+    return os.sep in text or "/" in text
+
+
 def known_names() -> list[str]:
     """Names :func:`resolve` accepts besides paths: the catalog's arms."""
     return sorted(set(ARMS) | set(SHIPPED_MODELS))
@@ -169,7 +203,7 @@ def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:
     if text in SHIPPED_MODELS:
         return load_urdf(model_path(text), name=text, **kwargs)  # type: ignore[arg-type]
     p = Path(text)
-    if p.suffix.lower() == ".urdf" or p.exists() or os.sep in text or "/" in text:
+    if _is_path(p, text):
         return load_urdf(p, **kwargs)  # type: ignore[arg-type]
     if entry is not None:
         sub, floating = entry.urdf, False
@@ -177,6 +211,8 @@ def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:
         try:
             sub, floating = _erd_loader_urdf(text)
         except KeyError:
+            if p.exists():  # not a name: a file or folder without .urdf, say why it is refused
+                return load_urdf(p, **kwargs)  # type: ignore[arg-type]
             raise UnknownNameError(
                 "robot", text, known_names(),
                 "Give a path to a .urdf file, or one of these names (boundtrack robots lists them)",

@@ -13,6 +13,7 @@ held group; a follower is never actuated on its own.
 from __future__ import annotations
 
 import os
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -54,7 +55,7 @@ def load_urdf(
     visual = None
     dirs = [str(d) for d in (package_dirs or [])]
     if load_visuals:
-        visual = _load_visuals(model, p, dirs)
+        visual = _load_visuals(model, p, dirs + package_roots(p, root))
     mimics = read_mimics(root, p)
     locked = dict(locked_joints or {})
     if mimics:
@@ -136,6 +137,28 @@ def hold_mimic_groups(
     return out
 
 
+def package_roots(path: Path, root: ET.Element) -> list[str]:
+    """Folders of the URDF's own tree that resolve its ``package://NAME/...`` mesh paths: for
+    each package NAME, the parent of the nearest enclosing folder called NAME, or the nearest
+    enclosing folder that holds a NAME folder (so a URDF inside its package, as
+    example-robot-data installs them, shows its meshes without ``package_dirs``)."""
+    names = set()
+    for mesh in root.iter("mesh"):
+        uri = mesh.get("filename") or ""
+        if uri.startswith("package://"):
+            names.add(uri[len("package://"):].split("/", 1)[0])
+    out: list[str] = []
+    here = path.resolve().parent
+    for name in sorted(names):
+        for folder in (here, *here.parents):
+            if folder.name == name or (folder / name).is_dir():
+                found = str(folder.parent if folder.name == name else folder)
+                if found not in out:
+                    out.append(found)
+                break
+    return out
+
+
 def _load_visuals(model: pin.Model, path: Path, dirs: list[str]) -> pin.GeometryModel:
     search = list(dirs) + [str(path.parent), str(path.parent.parent)]
     try:
@@ -169,10 +192,28 @@ def _lock(
         else:
             q_ref[jm.idx_q] = float(value)
         ids.append(jid)
+    _rename_clashing_joints(model, ids)
     if visual is None:
         return pin.buildReducedModel(model, ids, q_ref), None
     reduced, reduced_visual = pin.buildReducedModel(model, visual, ids, q_ref)
     return reduced, reduced_visual
+
+
+def _rename_clashing_joints(model: pin.Model, ids: list[int]) -> None:
+    """Rename each joint of ``ids`` that shares its name with a link (the SO-100's "gripper"
+    joint and link) to "NAME (joint)": Pinocchio's reduced model looks the locked joint's frame
+    up by name and refuses the ambiguity. The joint is locked, so its name is not used again."""
+    for jid in ids:
+        name = model.names[jid]
+        frames = [i for i, f in enumerate(model.frames) if f.name == name]
+        if len(frames) < 2:
+            continue
+        for i in frames:
+            frame = model.frames[i]
+            if frame.type == pin.FrameType.JOINT:
+                frame.name = f"{name} (joint)"
+                model.frames[i] = frame
+        model.names[jid] = f"{name} (joint)"
 
 
 def robot_from_model(

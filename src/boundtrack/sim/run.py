@@ -88,6 +88,7 @@ def setting_metadata(controller: TrackingController, trajectory: Trajectory) -> 
         "robot_source": robot.source,
         "joint_names": robot.joint_names,
         "joint_units": robot.position_units,  # "rad" or "m" per joint: the unit of q, e
+        **({"locked_joints": dict(robot.locked_joints)} if robot.locked_joints else {}),
         "effort_limit": robot.effort_limit.tolist(),
         "friction": robot.friction.tolist(),
         "controller": controller.describe(),
