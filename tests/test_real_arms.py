@@ -164,3 +164,51 @@ def test_names_resolve_to_their_own_arm(tmp_path: Path, monkeypatch, capsys) -> 
                  "--out", "so100.npz"]) == 0
     assert main(["view", "so100.npz", "--html", "so100.html"]) == 0
     assert (tmp_path / "so100.html").stat().st_size > 100_000
+
+
+# ----------------------------------------------------------------------------------------------
+# effort limits from the command line; a TOML file with only [robot]
+
+
+def test_effort_limit_option_and_robot_only_experiment(tmp_path: Path, capsys) -> None:
+    import re
+
+    from boundtrack.cli.main import main
+    from boundtrack.experiment.config import default_experiment, load_experiment
+
+    text = Path(bt.model_path("direct_drive_2dof")).read_text()
+    bare = tmp_path / "no_effort.urdf"
+    bare.write_text(re.sub(r' effort="[^"]*"', ' effort="0"', text))
+    out = tmp_path / "run.npz"
+    args = ["track", "--robot", str(bare), "--duration", "0.5", "--no-progress", "--out", str(out)]
+    assert main(args) == 2  # no effort limit: refused, naming the option
+    assert "effort_limit" in capsys.readouterr().err
+    assert main(args + ["--effort-limit", "joint1=150,joint2=15"]) == 0
+    assert bt.load_run(out).metadata["effort_limit"] == [150.0, 15.0]
+    assert main(args + ["--effort-limit", "90"]) == 0
+    assert bt.load_run(out).metadata["effort_limit"] == [90.0, 90.0]
+    # a table that leaves a joint out keeps that joint's URDF limit (joint1: 120 N.m)
+    named = ["track", "--robot", "direct_drive_2dof", "--duration", "0.5", "--no-progress",
+             "--out", str(out), "--effort-limit", "joint2=12.5"]
+    assert main(named) == 0
+    assert bt.load_run(out).metadata["effort_limit"] == [120.0, 12.5]
+    capsys.readouterr()
+    assert main(["certify", "--robot", "direct_drive_2dof", "--effort-limit", "200,30"]) == 0
+    table = capsys.readouterr().out
+    assert re.search(r"^joint1 .* 200 +N\.m", table, re.M) and re.search(r"^joint2 .* 30 +N\.m",
+                                                                            table, re.M)
+    with pytest.raises(SystemExit) as bad:  # argparse names the option and the forms
+        main(["track", "--robot", "direct_drive_2dof", "--effort-limit", "a=b=c"])
+    assert bad.value.code == 2 and "joint=value pairs" in capsys.readouterr().err
+
+    # a file with only [robot] is the arm's default experiment
+    toml = tmp_path / "only_robot.toml"
+    toml.write_text('[robot]\nname = "direct_drive_2dof"\n')
+    ex, ref = load_experiment(toml), default_experiment("direct_drive_2dof")
+    assert ex.trajectory.describe() == ref.trajectory.describe()
+    for key in ("kp", "kd", "ke", "kxi", "u"):
+        np.testing.assert_array_equal(getattr(ex.gains, key), getattr(ref.gains, key))
+    np.testing.assert_array_equal(ex.q0, ref.q0)
+    assert (ex.filter_init, ex.margin) == (ref.filter_init, ref.margin)
+    assert main(["track", str(toml), "--duration", "0.5", "--no-progress", "--out",
+                 str(out)]) == 0

@@ -10,6 +10,31 @@ def add_experiment_arguments(p: argparse.ArgumentParser, robot_help: str) -> Non
     """The positional experiment file and ``--robot NAME`` (give one of the two)."""
     p.add_argument("config", nargs="?", type=Path, help="experiment file (.toml)")
     p.add_argument("--robot", help=robot_help)
+    p.add_argument("--effort-limit", type=joint_values, default=None, metavar="TAU",
+                   help="override the effort limits tau_M [N.m, N for prismatic joints]: one "
+                   "number for every joint, a list 50,50,20, or joint=value pairs "
+                   "shoulder=50,elbow=20 (joints left out keep their URDF limit)")
+
+
+def joint_values(text: str) -> float | list[float] | dict[str, float]:
+    """``--effort-limit`` text: ``50``, ``50,50,20`` or ``shoulder=50,elbow=20``."""
+    parts = [x.strip() for x in text.split(",") if x.strip()]
+    if not parts:
+        raise argparse.ArgumentTypeError("give a number, a list 50,20 or joint=value pairs")
+    named = ["=" in x for x in parts]
+    try:
+        if all(named):
+            pairs = [x.split("=", 1) for x in parts]
+            return {k.strip(): float(v) for k, v in pairs}
+        if not any(named):
+            values = [float(x) for x in parts]
+            return values[0] if len(values) == 1 else values
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(
+        f"{text!r} is not a number, a list of numbers (50,20) or joint=value pairs "
+        "(shoulder=50,elbow=20) [N.m or N]"
+    )
 
 
 def load(args: argparse.Namespace):  # noqa: ANN201
@@ -19,21 +44,35 @@ def load(args: argparse.Namespace):  # noqa: ANN201
 
     from ..control.trajectories import check_limits
     from ..errors import InputError
-    from ..experiment.config import default_experiment, load_experiment
+    from ..experiment.config import (
+        default_experiment,
+        experiment_from_dict,
+        load_experiment,
+        read_toml,
+    )
 
     if (args.config is None) == (args.robot is None):
         raise InputError("give an experiment file (CONFIG.toml) or --robot NAME, not both")
     duration = getattr(args, "duration", None)
     if duration is not None and not (duration > 0):
         raise InputError(f"--duration must be a positive number of seconds, got {duration}")
+    effort = getattr(args, "effort_limit", None)
     if args.config is not None:
         # checked at the file's duration unless --duration replaces it
-        ex = load_experiment(args.config, check=duration is None)
+        if effort is None:
+            ex = load_experiment(args.config, check=duration is None)
+        else:  # as if the file's [robot] table said effort_limit = ...
+            p = Path(args.config)
+            data = read_toml(p, "experiment")
+            if isinstance(data.get("robot"), dict):
+                data["robot"] = dict(data["robot"], effort_limit=effort)
+            ex = experiment_from_dict(data, where=str(p), base=p.parent, name=p.stem,
+                                      check=duration is None)
         if duration is not None:
             ex = replace(ex, duration=float(duration))
             check_limits(ex.robot, ex.trajectory, ex.duration)
-    else:
-        ex = default_experiment(args.robot, duration=float(duration or 10.0))  # checks the limits
+    else:  # checks the limits
+        ex = default_experiment(args.robot, duration=float(duration or 10.0), effort_limit=effort)
     if getattr(args, "mode", None):
         ex = replace(ex, mode=args.mode)
     rate = getattr(args, "rate", None)

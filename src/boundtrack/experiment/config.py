@@ -8,7 +8,7 @@ An experiment file (read with :mod:`tomllib`; every key is optional except those
     mode = "sampled"           # "sampled" (fixed-rate control, ZOH) or "continuous" (LSODA)
     output_rate = 1000.0       # [Hz] output grid of continuous-time runs
 
-    [robot]                    # name = "ur5" (boundtrack robots) or path = "arm.urdf"
+    [robot]                    # (needed) name = "ur5" (boundtrack robots) or path = "arm.urdf"
     name = "panda"
     locked_joints = { panda_finger_joint1 = 0.0, panda_finger_joint2 = 0.0 }   # [rad or m]
     # effort_limit, friction: override tau_M [N.m], F_v [N.m.s/rad]; package_dirs = [...]
@@ -43,7 +43,10 @@ An experiment file (read with :mod:`tomllib`; every key is optional except those
 
 Unknown keys are rejected with the list of valid ones; relative paths are read from the file's
 folder. :func:`default_experiment` builds a sensible experiment for any arm from its limits (used
-by ``boundtrack track --robot NAME``).
+by ``boundtrack track --robot NAME``). A file without [trajectory] takes the default experiment's
+trajectory, gains, [initial], [sampled] and [certify] where it gives none (so a file with only
+[robot] is ``track --robot NAME`` for that arm); a file without [gains] takes the default gains
+for its trajectory.
 """
 
 from __future__ import annotations
@@ -346,9 +349,9 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
             raise ConfigError(f"{where}: {section} must be a table [{section}]")
     if "robot" not in data:
         raise ConfigError(f"{where}: a [robot] table is needed (name = \"ur5\" or path = ...)")
-    if "trajectory" not in data:
-        raise ConfigError(f"{where}: a [trajectory] table is needed (type = ...)")
     robot = _load_robot(data["robot"], where, base)
+    if "trajectory" not in data or "gains" not in data:
+        data = _with_defaults(data, robot, where, base)
     trajectory = trajectory_from_dict(data["trajectory"], robot, where, base)
     if trajectory.dof != robot.nv:
         raise ConfigError(
@@ -424,6 +427,24 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
         output_rate=output_rate, margin=margin, name=name, robot_spec=robot_spec,
         trajectory_spec=traj_spec, source=where,
     )
+
+
+def _with_defaults(data: dict[str, Any], robot: Robot, where: str, base: Path) -> dict[str, Any]:
+    """``data`` with what it leaves out taken from the arm's defaults: without [gains], the
+    gains :func:`default_gains` gives its trajectory; without [trajectory], the tables of
+    :func:`default_experiment` it does not give (trajectory, gains, initial, sampled, certify)."""
+    duration = _number(data.get("duration", 10.0), "duration [s]", where)
+    out = dict(data)
+    if "trajectory" in data:
+        trajectory = trajectory_from_dict(data["trajectory"], robot, where, base)
+        if trajectory.dof == robot.nv:  # else the caller names the mismatch
+            gains = default_gains(robot, trajectory, duration)
+            out["gains"] = {k: _floats(v) for k, v in gains.to_dict().items()}
+        return out
+    defaults = default_experiment(robot, duration).to_dict()
+    for key in ("trajectory", "gains", "initial", "sampled", "certify"):
+        out.setdefault(key, defaults[key])
+    return out
 
 
 def read_toml(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
@@ -515,8 +536,13 @@ def default_gains(robot: Robot, trajectory: Trajectory, duration: float,
     return Gains.for_robot(robot, kp=kp, kd=kd, ke=1.0, kxi=1.0, u=u)
 
 
-def default_experiment(name_or_robot: str | Robot, duration: float = 10.0) -> Experiment:
+def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
+                       effort_limit: object = None) -> Experiment:
     """A sensible experiment for any arm, from its limits alone (``track --robot NAME``).
+
+    ``effort_limit`` (with a name) overrides tau_M as in :func:`~boundtrack.model.load.load_urdf`
+    [N.m or N]: a number, one per joint or a {joint: value} table (joints left out keep their
+    URDF limit); it is kept in the experiment's [robot] table.
 
     The trajectory is :func:`default_trajectory` (slowed down if the feedforward would leave no
     room), gains :func:`default_gains` (certified with a 10 % margin), the arm starts 0.1 rad
@@ -526,7 +552,10 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0) -> Ex
     """
     from ..model.catalog import resolve
 
-    robot = resolve(name_or_robot) if isinstance(name_or_robot, str) else name_or_robot
+    override = {} if effort_limit is None else {"effort_limit": effort_limit}
+    if override and not isinstance(name_or_robot, str):
+        raise InputError("effort_limit= goes with an arm's name; a Robot has its limits already")
+    robot = resolve(name_or_robot, **override) if isinstance(name_or_robot, str) else name_or_robot
     scale = 1.0
     for _ in range(6):
         tr = default_trajectory(robot, scale)
@@ -550,6 +579,7 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0) -> Ex
     spec = {"name": robot.name} if isinstance(name_or_robot, str) else {"path": robot.source}
     if robot.locked_joints:
         spec["locked_joints"] = dict(robot.locked_joints)
+    spec.update(override)
     return Experiment(
         robot=robot, trajectory=tr, gains=gains, duration=duration, q0=q0, v0=None,
         filter_init="steady", clip=False, mode="sampled", rate=1000.0, substeps=substeps,

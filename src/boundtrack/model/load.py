@@ -41,7 +41,7 @@ def load_urdf(
     effort_limit, friction:
         Override tau_M [N.m or N] and F_v [N.m.s/rad or N.s/m]: a scalar, one value per actuated
         joint, or a {joint: value} mapping. Defaults: the URDF's ``<limit effort>`` and
-        ``<dynamics damping>``.
+        ``<dynamics damping>`` (also for joints an ``effort_limit`` mapping leaves out).
     locked_joints:
         {joint: value [rad or m]} fixed through Pinocchio's reduced model (e.g. gripper fingers).
         Mimic groups are always held (module docstring): give a leader's value here to choose
@@ -276,7 +276,10 @@ def robot_from_model(
             )
         effort = effort_urdf.copy()
     else:
-        effort = as_joint_vector(effort_limit, names, "effort limit tau_M", "N.m")
+        if isinstance(effort_limit, dict):  # joints left out keep a valid URDF limit
+            urdf = {j: float(x) for j, x in zip(names, effort_urdf) if np.isfinite(x) and x > 0}
+            effort_limit = urdf | dict(effort_limit)
+        effort = as_joint_vector(effort_limit, names, "effort limit tau_M", "N.m or N")
     if friction is None:
         fric = np.array(model.damping, dtype=float).copy()
         as_joint_vector(fric, names, f"{source}: <dynamics damping> (viscous friction F_v)",
