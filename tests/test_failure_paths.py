@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import base64
 import gc
+import http.server
 import io
 import json
 import logging
@@ -13,6 +14,7 @@ import os
 import socket
 import stat
 import struct
+import threading
 import time
 import tracemalloc
 import zipfile
@@ -349,3 +351,86 @@ def test_viewer_quiet_when_a_page_leaves_early(
     ]
     assert noisy == []
     assert left == 0
+
+
+# ----------------------------------------------------------------------------------------------
+# --scheduler: an address where no Dask scheduler answers
+
+_SWEEP = """
+[sweep]
+name = "probe"
+samples = 1
+seed = 1
+batch_size = 1
+
+[setup]
+robot = "direct_drive_2dof"
+duration = 0.1
+
+[base]
+kp = [4.5, 4.0]
+kd = [1.5, 0.5]
+ke = [3.0, 2.0]
+kxi = "ke"
+"""
+
+
+class _Dashboard(http.server.BaseHTTPRequestHandler):
+    """An HTTP server where a scheduler was expected (its dashboard port, say)."""
+
+    def do_GET(self) -> None:
+        self.send_response(200)
+        self.end_headers()
+        self.wfile.write(b"dashboard")
+
+    def log_message(self, format: str, *args: object) -> None:  # noqa: A002
+        pass
+
+
+def test_scheduler_that_is_not_a_dask_scheduler(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """A bad URL exits 2; a peer that accepts and never answers, and an HTTP server, exit 3
+    naming the address and what answered, within the connect timeout; no folder is made."""
+    from boundtrack.cli.main import main
+    from boundtrack.sweep import runner
+
+    timeout = 2.0  # [s]
+    monkeypatch.setattr(runner, "CONNECT_TIMEOUT", timeout)
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(_SWEEP)
+    silent = socket.socket()  # accepts (the kernel completes the handshake) and never answers
+    silent.bind(("127.0.0.1", 0))
+    silent.listen(8)
+    web = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _Dashboard)
+    threading.Thread(target=web.serve_forever, daemon=True).start()
+    quiet, http_port = silent.getsockname()[1], web.server_address[1]
+    cases = [
+        ("not a url", 2, "--scheduler 'not a url': not an address"),
+        (f"tcp://127.0.0.1:{quiet}", 3, f"127.0.0.1:{quiet} accepted the connection but never "),
+        (
+            f"tcp://127.0.0.1:{http_port}",
+            3,
+            f"an HTTP server answered at 127.0.0.1:{http_port} ('HTTP/1.0 200 OK')",
+        ),
+    ]
+    try:
+        for i, (address, status, needle) in enumerate(cases):
+            out = tmp_path / f"out{i}"
+            argv = ["sweep", str(sweep), "--out", str(out), "--scheduler", address, "--no-progress"]
+            code: list[int] = []
+            start = time.monotonic()
+            cli = threading.Thread(target=lambda a=argv, c=code: c.append(main(a)), daemon=True)
+            cli.start()
+            cli.join(timeout + 3.0)
+            elapsed = time.monotonic() - start
+            assert not cli.is_alive(), f"--scheduler {address}: still waiting after {elapsed:.0f} s"
+            err = capsys.readouterr().err
+            assert code == [status], err
+            assert err.startswith("boundtrack sweep: error: ") and needle in err, err
+            assert len(err.splitlines()) == 1 and "Traceback" not in err
+            assert not out.exists()  # refused before the sweep's folder is made
+    finally:
+        silent.close()
+        web.shutdown()
+        web.server_close()

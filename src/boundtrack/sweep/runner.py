@@ -10,7 +10,9 @@ sends each batch to one call of :func:`~boundtrack.sweep.evaluate.evaluate_batch
   included);
 - ``scheduler = ADDRESS``: tasks on the Dask distributed cluster whose scheduler listens at
   ADDRESS (``tcp://host:8786``); its workers must have boundtrack installed and reach the robot's
-  URDF under the same path.
+  URDF under the same path. The address is probed first (TCP, then Dask's handshake and an
+  identity request, within :data:`CONNECT_TIMEOUT`), so a peer that is not a Dask scheduler is
+  named instead of waited for.
 
 Each finished batch is written at once, atomically, so an interrupted sweep (Ctrl-C, SIGTERM,
 SIGKILL, a lost node) loses at most the batches in flight; running the same command again
@@ -20,9 +22,12 @@ because every member is a deterministic function of the sweep file (its noise in
 
 from __future__ import annotations
 
+import asyncio
 import multiprocessing as mp
 import os
+import re
 import signal
+import socket
 import sys
 import threading
 import time
@@ -38,8 +43,12 @@ from .evaluate import context, evaluate_batch, member_factory
 from .spec import Member, SweepSpec
 from .store import SweepStore
 
-#: Seconds to wait for a Dask scheduler to answer.
+#: Seconds to wait for a Dask scheduler to answer: the TCP connection, then Dask's handshake and
+#: an identity request (three quarters of it), then a look at what else answered (the rest).
 CONNECT_TIMEOUT = 10.0
+#: The port a Dask scheduler listens on unless started with --port (its dashboard is on 8787).
+DASK_PORT = 8786
+_HOST = re.compile(r"[\w.:%-]+")
 
 
 @dataclass
@@ -131,6 +140,136 @@ def _run_local(
 # -- Dask ----------------------------------------------------------------------------------------
 
 
+def _scheduler_endpoint(address: str) -> tuple[str, str, int | None]:
+    """(scheme, host, port) of a ``--scheduler`` address (port None for schemes other than
+    tcp:// and tls://); an :class:`InputError` when it is not an address."""
+    try:
+        from distributed.comm.addressing import parse_address, parse_host_port
+        from distributed.comm.registry import backends
+    except ImportError:
+        raise MissingDependencyError("distributed", "sweep") from None
+    hint = f"give tcp://HOST:PORT (a Dask scheduler listens on port {DASK_PORT} by default)"
+    text = str(address)
+    if not text or any(c.isspace() for c in text):
+        raise InputError(f"--scheduler {address!r}: not an address (empty or with spaces); {hint}")
+    try:
+        scheme, loc = parse_address(text)
+    except ValueError as exc:
+        raise InputError(f"--scheduler {address!r}: not an address ({exc}); {hint}") from None
+    if scheme not in backends:
+        raise InputError(
+            f"--scheduler {address!r}: {scheme}:// is not a Dask protocol (known: "
+            f"{', '.join(sorted(backends))}); {hint}"
+        )
+    if scheme not in ("tcp", "tls"):
+        return scheme, loc, None
+    try:
+        host, port = parse_host_port(loc, DASK_PORT)
+    except ValueError as exc:
+        raise InputError(f"--scheduler {address!r}: not HOST:PORT ({exc}); {hint}") from None
+    if not host or not _HOST.fullmatch(host):
+        raise InputError(f"--scheduler {address!r}: no valid host name in it; {hint}")
+    if not 0 < int(port) < 65536:
+        raise InputError(f"--scheduler {address!r}: port {port} is not in 1..65535; {hint}")
+    return scheme, host, int(port)
+
+
+async def _ask_identity(address: str, timeout: float) -> object:
+    from distributed.comm import connect
+
+    comm = await connect(address, timeout=timeout)
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
+
+
+def _dask_identity(address: str, timeout: float) -> str | None:
+    """The type a Dask server at ``address`` says it is ("Scheduler", "Worker", ...), or None
+    when the peer does not complete Dask's handshake and identity request in ``timeout`` [s].
+
+    Asked from a thread of its own, with its own event loop and a hard deadline: a peer speaking
+    another protocol can leave Dask's reader waiting for a message length read from its bytes.
+    """
+    answer: list[object] = []
+
+    def ask() -> None:
+        try:
+            answer.append(asyncio.run(asyncio.wait_for(_ask_identity(address, timeout), timeout)))
+        except Exception as exc:  # any failure means: not a Dask server that answers
+            answer.append(exc)
+
+    thread = threading.Thread(target=ask, name="boundtrack-dask-probe", daemon=True)
+    thread.start()
+    thread.join(timeout + 1.0)
+    reply = answer[0] if answer else None
+    if isinstance(reply, dict) and isinstance(reply.get("type"), str):
+        return reply["type"]
+    return None
+
+
+def _what_answered(host: str, port: int, timeout: float) -> str:
+    """What listens at ``host:port`` when Dask's handshake got no answer: HTTP, other bytes, or
+    nothing (an HTTP request is sent, since an HTTP server waits for one before it speaks)."""
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            sock.sendall(f"GET / HTTP/1.0\r\nHost: {host}:{port}\r\n\r\n".encode())
+            first = sock.recv(256)
+    except TimeoutError:
+        first = None
+    except OSError as exc:
+        return f"{host}:{port} accepted the connection, then failed ({exc.strerror or exc})"
+    if first is None:
+        return (
+            f"{host}:{port} accepted the connection but never answered Dask's handshake (nor "
+            "an HTTP request)"
+        )
+    if not first:
+        return f"{host}:{port} accepted the connection and closed it without answering"
+    if first.startswith(b"HTTP/"):
+        status = first.split(b"\r\n", 1)[0].decode("latin-1")
+        return (
+            f"an HTTP server answered at {host}:{port} ({status!r}), not a Dask scheduler (a "
+            f"scheduler's dashboard is HTTP, usually on port 8787; the scheduler on {DASK_PORT})"
+        )
+    return f"{host}:{port} answered {first[:32]!r}, which is not Dask's protocol"
+
+
+def _probe_scheduler(address: str) -> None:
+    """Check that a Dask scheduler answers at ``address``, in about :data:`CONNECT_TIMEOUT` [s].
+
+    A malformed address, or nothing listening there, is an :class:`InputError` (exit 2); a peer
+    that accepts and is not a Dask scheduler (silent, HTTP, a worker) a :class:`BoundtrackError`
+    (exit 3) naming the address and what answered.
+    """
+    scheme, host, port = _scheduler_endpoint(address)
+    if port is not None:
+        try:
+            socket.create_connection((host, port), timeout=CONNECT_TIMEOUT).close()
+        except OSError as exc:
+            raise InputError(
+                f"--scheduler {address}: no Dask scheduler answered within "
+                f"{CONNECT_TIMEOUT:g} s ({exc.strerror or exc}); start one with `dask "
+                f"scheduler` and workers with `dask worker {address}`, or check the address"
+            ) from None
+    if scheme == "tls":
+        return  # its handshake needs the cluster's certificates, which Client is given
+    kind = _dask_identity(address, 0.75 * CONNECT_TIMEOUT)
+    if kind == "Scheduler":
+        return
+    if kind is not None:
+        what = f"a Dask {kind} answered, not the scheduler"
+    elif port is not None:
+        what = _what_answered(host, port, 0.25 * CONNECT_TIMEOUT)
+    else:
+        what = f"nothing answered Dask's handshake within {0.75 * CONNECT_TIMEOUT:g} s"
+    raise BoundtrackError(
+        f"--scheduler {address}: {what}; give the address of a Dask scheduler (tcp://HOST:PORT, "
+        f"port {DASK_PORT} unless it was started with --port)"
+    )
+
+
 def _run_dask(
     spec: SweepSpec, batches: list[list[Member]], address: str
 ) -> Iterator[list[dict[str, object]]]:
@@ -139,7 +278,7 @@ def _run_dask(
         from distributed import as_completed as dask_completed
     except ImportError:
         raise MissingDependencyError("distributed", "sweep") from None
-    try:
+    try:  # the address was probed (_probe_scheduler): a Dask scheduler answered there
         client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError) as exc:
         raise InputError(
@@ -215,6 +354,8 @@ def run_sweep(
         workers = os.cpu_count() or 1
     if workers < 0:
         raise InputError(f"--workers must be >= 0 (0: run in this process), got {workers}")
+    if scheduler is not None:
+        _probe_scheduler(scheduler)  # before the folder is touched
     factory = member_factory(spec)
     members = factory.all()
     store = SweepStore(out, spec.fingerprint(), spec.name, len(members))
@@ -236,7 +377,9 @@ def run_sweep(
         computed = 0
         restore = _sigterm_as_interrupt()
         source = (
-            _run_dask(spec, batches, scheduler) if scheduler else _run_local(spec, batches, workers)
+            _run_dask(spec, batches, scheduler)
+            if scheduler is not None
+            else _run_local(spec, batches, workers)
         )
         try:
             for rows in source:
