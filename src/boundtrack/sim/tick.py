@@ -200,19 +200,27 @@ class Tick:
     def reference(self) -> Callable[[float], tuple[np.ndarray, ...]]:
         """t [s] -> (q_d, q̇d, q̈d, F_v q̇d or None): a table row on the tick grid, else evaluated."""
         rate, n_table, evaluate = self.rate, self._n_table, self.trajectory.evaluate
-        tq, tv, ta = self._table if self._table is not None else ((), (), ())
-        fv = self.law.fv if self.law.friction else None
-        tf = tv * fv if (fv is not None and self.single and self._table is not None) else None
+        tq, tv, ta, tf = self._rows()
 
         def at(t: float) -> tuple[np.ndarray, ...]:
             x = t * rate
             k = int(x + 0.5)
             if k < n_table and abs(x - k) < 1e-6 and k >= 0:
-                return tq[k], tv[k], ta[k], (tf[k] if tf is not None else None)
+                return tq[k], tv[k], ta[k], tf[k]
             qd, vd, ad = evaluate(t)
             return qd, vd, ad, None
 
         return at
+
+    def _rows(self) -> tuple[list, list, list, list]:
+        """The table as lists of row arrays (a list index is cheaper than a row view), with
+        F_v q̇d per row for one member with friction (None entries otherwise)."""
+        if self._table is None:
+            return [], [], [], []
+        tq, tv, ta = (list(x) for x in self._table)
+        fv = self.law.fv
+        tf = list(self._table[1] * fv) if (self.single and self.law.friction) else [None] * len(tv)
+        return tq, tv, ta, tf
 
     def _build(self) -> Callable[[float, np.ndarray], np.ndarray]:
         """The tick as a closure over its arrays (no attribute look-ups on the hot path)."""
@@ -250,39 +258,66 @@ class Tick:
 
     def _build_compiled(self) -> Callable[[float, np.ndarray], np.ndarray]:
         """The same tick with the element-wise steps in :func:`kernels.tick_feedback`."""
+        if self.single:
+            return self._build_compiled_single()
         law, ref, tick, w = self.law, self.reference(), self, self.w
         kernel = kernels.compiled("tick")
         p = kernels.parameters(law.u, law.ke, law.kxi, law.kp, law.kd, self.a, self.b, law.lim)
         fl = kernels.flags(law.code, law.friction, law.clip)
-        fv, single, shape = law.fv, self.single, ((self.n,) if self.single else
-                                                   (self.size, self.n))
+        fv, shape = law.fv, (self.size, self.n)
         buf = np.empty(shape)
-        flat = buf.reshape(-1)
-        e = self.e
-        ndarray, f64 = np.ndarray, np.dtype(np.float64)
+        flat, e = buf.reshape(-1), self.e
         zeros = np.zeros(self.size * self.n)
-        rnea, (model, data) = pin.rnea, law._single_model if single else (None, None)
 
         def compute_compiled(t: float, q: np.ndarray) -> np.ndarray:
-            if type(q) is not ndarray or q.dtype is not f64 or not q.flags.c_contiguous:
-                q = np.ascontiguousarray(q, dtype=float)
+            q = np.ascontiguousarray(q, dtype=float)
             if q.shape != shape:
                 raise InputError(f"the tick reads joint angles of shape {shape}, got {q.shape}")
-            qd, vd, ad, fvvd = ref(t)
+            qd, vd, ad, _ = ref(t)
             tick.q_des, tick.qd_des = qd, vd
             if not tick.started:
                 np.subtract(qd, q, out=e)
                 tick._start()
-            if single:
-                tau = rnea(model, data, q, vd, ad)  # checks the size of q
-                if fvvd is None:
-                    fvvd = fv * vd if law.friction else zeros
-                kernel(tau, q, qd, fvvd, w, p, fl)
-                return tau
             law.feedforward(q, vd, ad, out=buf)
-            kernel(flat, q.reshape(-1), qd, (fv * vd).reshape(-1) if law.friction else zeros,
-                   w, p, fl)
+            fvvd = (fv * vd).reshape(-1) if law.friction else zeros
+            kernel(flat, q.reshape(-1), qd, fvvd, w, p, fl)
             return buf
 
         compute_compiled.__doc__ = "tau_k [N.m] from ``q`` [rad] at ``t`` [s] (compiled path)."
+        return compute_compiled
+
+    def _build_compiled_single(self) -> Callable[[float, np.ndarray], np.ndarray]:
+        """One member: the table lookup inlined, no attribute look-up on the hot path."""
+        law, tick, w = self.law, self, self.w
+        kernel = kernels.compiled("tick")
+        p = kernels.parameters(law.u, law.ke, law.kxi, law.kp, law.kd, self.a, self.b, law.lim)
+        fl = kernels.flags(law.code, law.friction, law.clip)
+        rate, n_table, evaluate = self.rate, self._n_table, self.trajectory.evaluate
+        tq, tv, ta, tf = self._rows()
+        fv, friction, e = law.fv, law.friction, self.e
+        zeros = np.zeros(self.n)
+        rnea, (model, data) = pin.rnea, law._single_model
+        ndarray, asarray, f64 = np.ndarray, np.asarray, np.dtype(np.float64)
+
+        def compute_compiled(t: float, q: np.ndarray) -> np.ndarray:
+            """tau_k [N.m] from the joint angles ``q`` [rad] at ``t`` [s] (compiled path)."""
+            if q.__class__ is not ndarray or q.dtype is not f64:
+                q = asarray(q, dtype=float)  # a list or another dtype from the caller
+            x = t * rate
+            k = int(x + 0.5)
+            if k < n_table and abs(x - k) < 1e-6 and k >= 0:
+                qd, vd, ad, fvvd = tq[k], tv[k], ta[k], tf[k]
+            else:
+                qd, vd, ad = evaluate(t)
+                fvvd = None
+            tick.q_des, tick.qd_des = qd, vd
+            if not tick.started:
+                np.subtract(qd, q, out=e)
+                tick._start()
+            tau = rnea(model, data, q, vd, ad)  # checks the size of q
+            if fvvd is None:
+                fvvd = fv * vd if friction else zeros
+            kernel(tau, q, qd, fvvd, w, p, fl)
+            return tau
+
         return compute_compiled
