@@ -11,9 +11,12 @@ import io
 import json
 import logging
 import os
+import re
 import socket
 import stat
 import struct
+import subprocess
+import sys
 import threading
 import time
 import tracemalloc
@@ -434,3 +437,78 @@ def test_scheduler_that_is_not_a_dask_scheduler(
         silent.close()
         web.shutdown()
         web.server_close()
+
+
+# ----------------------------------------------------------------------------------------------
+# Two sweeps on one folder
+
+#: A sweep's lock held by another process until it is killed.
+_HOLD_SWEEP_LOCK = """
+import sys, time
+from boundtrack.sweep.store import SweepStore
+with SweepStore(sys.argv[1], "fingerprint", "probe", 1).locked():
+    print("holding", flush=True)
+    time.sleep(120)
+"""
+#: A process that has locked .lock and not written its PID (yet): the file is empty.
+_HOLD_EMPTY_LOCK = """
+import fcntl, os, sys, time
+fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT)
+fcntl.flock(fd, fcntl.LOCK_EX)
+print("holding", flush=True)
+time.sleep(120)
+"""
+
+
+def _hold(code: str, arg: Path) -> subprocess.Popen:
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, str(arg)], stdout=subprocess.PIPE, text=True
+    )
+    assert proc.stdout is not None and proc.stdout.readline().strip() == "holding"
+    return proc
+
+
+def test_sweep_folder_lock_is_an_os_lock(tmp_path: Path) -> None:
+    """The lock is held while its holder lives, whatever .lock contains, and released by the
+    kernel when the holder is killed; a PID left in the file holds nothing."""
+    from boundtrack.errors import ConfigError
+    from boundtrack.sweep.store import SweepStore
+
+    out = tmp_path / "sweep"
+    lock = out / ".lock"
+    refused = rf"^{re.escape(str(out))}: another sweep is writing this folder \({{}} holds its lock"
+    procs: list[subprocess.Popen] = []
+    try:
+        holder = _hold(_HOLD_SWEEP_LOCK, out)
+        procs.append(holder)
+        with pytest.raises(ConfigError, match=refused.format(f"process {holder.pid}")):
+            with SweepStore(out, "fingerprint", "probe", 1).locked():
+                pass
+        holder.kill()  # SIGKILL: no clean-up runs, the kernel drops the lock
+        holder.wait(30)
+        with SweepStore(out, "fingerprint", "probe", 1).locked():
+            assert lock.read_text() == f"{os.getpid()}\n"
+        assert lock.read_text() == ""  # released: no PID left for anyone to misread
+
+        bystander = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
+        procs.append(bystander)
+        lock.write_text(str(bystander.pid))  # a live process that holds no lock
+        with SweepStore(out, "fingerprint", "probe", 1).locked():
+            pass
+
+        lock.write_text("")
+        early = _hold(_HOLD_EMPTY_LOCK, lock)  # locked, its PID not written yet
+        procs.append(early)
+        with pytest.raises(ConfigError, match=refused.format("a process")):
+            with SweepStore(out, "fingerprint", "probe", 1).locked():
+                pass
+        early.kill()
+        early.wait(30)
+        assert lock.read_text() == ""
+        with SweepStore(out, "fingerprint", "probe", 1).locked():  # empty and unheld: free
+            pass
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()

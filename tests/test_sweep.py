@@ -423,17 +423,24 @@ def test_a_folder_of_another_sweep_or_a_live_lock_is_refused(tmp_path):
     other = spec_of(small(duration=0.3))
     with pytest.raises(ConfigError, match="holds the results of another sweep"):
         run_sweep(other, tmp_path / "out", workers=0, progress=False)
-    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    hold = (
+        "import fcntl, os, sys, time\n"
+        "fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT)\n"
+        "fcntl.flock(fd, fcntl.LOCK_EX); os.write(fd, str(os.getpid()).encode())\n"
+        "print('holding', flush=True); time.sleep(30)\n"
+    )
+    holder = subprocess.Popen([sys.executable, "-c", hold, str(tmp_path / "out" / ".lock")],
+                              stdout=subprocess.PIPE, text=True)
     try:
-        (tmp_path / "out" / ".lock").write_text(str(holder.pid))
-        with pytest.raises(ConfigError, match=f"process {holder.pid}"):
+        assert holder.stdout.readline().strip() == "holding"  # type: ignore[union-attr]
+        with pytest.raises(ConfigError, match=f"process {holder.pid} holds its lock"):
             run_sweep(spec, tmp_path / "out", workers=0, progress=False)
     finally:
         holder.kill()
         holder.wait()
-    # the holder is gone: its stale lock is taken over
+    # the holder is gone: the kernel released its lock
     run_sweep(spec, tmp_path / "out", workers=0, progress=False, report=False)
-    assert not (tmp_path / "out" / ".lock").exists()
+    assert (tmp_path / "out" / ".lock").read_text() == ""  # left in place, held by no one
 
 
 def _cli(*args: str, **kw) -> subprocess.Popen:  # type: ignore[no-untyped-def]

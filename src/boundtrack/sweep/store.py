@@ -8,13 +8,16 @@ Layout of ``DIR``:
   file and renamed (an interrupted write leaves no part). The members done are the union of the
   parts' ``member`` columns, so a resumed sweep computes exactly the members that are missing.
 - ``results.parquet``: every part joined and sorted by member, written when all are done.
-- ``.lock``: the process id of the sweep writing the folder; a lock whose process is gone (a
-  sweep killed with SIGKILL) is taken over.
+- ``.lock``: locked with ``flock`` by the sweep writing the folder, for the sweep's whole life;
+  the kernel releases it when that process ends, however it ends (SIGKILL included), so there is
+  no stale lock to judge. While held it holds the holder's process id, for messages only; it is
+  left in place, empty, when the sweep is done (removing it would let two sweeps lock two files).
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import json
 import os
 from collections.abc import Iterator, Sequence
@@ -46,33 +49,30 @@ class SweepStore:
     # -- lock -----------------------------------------------------------------------------------
     @contextlib.contextmanager
     def locked(self) -> Iterator[None]:
-        """Hold ``DIR/.lock`` while the sweep writes; refuse when a live process holds it."""
+        """Hold an exclusive OS lock on ``DIR/.lock`` while the sweep writes; refuse the folder
+        when another process holds it (the kernel drops a lock when its holder dies)."""
         self.out.mkdir(parents=True, exist_ok=True)
         lock = self.out / ".lock"
-        for _ in range(2):
-            try:
-                fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                pid = _read_pid(lock)
-                if pid is not None and pid != os.getpid() and _alive(pid):
-                    raise ConfigError(
-                        f"{self.out}: another sweep (process {pid}) is writing this folder; wait "
-                        "for it or choose another --out"
-                    ) from None
-                with contextlib.suppress(FileNotFoundError):
-                    lock.unlink()  # a stale lock: its sweep was killed
-                continue
-            with os.fdopen(fd, "w") as fh:
-                fh.write(str(os.getpid()))
-            break
-        else:  # pragma: no cover - another process raced us twice
-            raise ConfigError(f"{self.out}: could not take the folder's lock {lock}")
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
         try:
-            yield
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                pid = _holder_pid(fd)
+                who = f"process {pid} holds" if pid is not None else "a process holds"
+                raise ConfigError(
+                    f"{self.out}: another sweep is writing this folder ({who} its lock {lock}); "
+                    "wait for it to finish or choose another --out"
+                ) from None
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+            try:
+                yield
+            finally:
+                with contextlib.suppress(OSError):
+                    os.ftruncate(fd, 0)  # still locked: nobody reads a PID that has gone
         finally:
-            with contextlib.suppress(FileNotFoundError):
-                if _read_pid(lock) == os.getpid():
-                    lock.unlink()
+            os.close(fd)  # releases the lock
 
     # -- state ----------------------------------------------------------------------------------
     def open(self) -> None:
@@ -145,22 +145,10 @@ class SweepStore:
         return path
 
 
-def _read_pid(path: Path) -> int | None:
+def _holder_pid(fd: int) -> int | None:
+    """The process id the lock's holder wrote in the file (for the message), if any."""
     try:
-        return int(path.read_text().strip() or "0") or None
-    except (OSError, ValueError):
+        text = os.pread(fd, 32, 0).decode("ascii").strip()
+        return int(text) if text.isdigit() else None
+    except (OSError, UnicodeDecodeError):
         return None
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    try:  # a zombie (killed, not yet reaped by its parent) holds nothing
-        stat = Path(f"/proc/{pid}/stat").read_text()
-        return stat.rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return True
