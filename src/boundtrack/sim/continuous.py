@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
+from scipy.integrate import BDF, DOP853, LSODA, RK45, OdeSolver, Radau
 
 from .._checks import check_dof, check_duration, check_rate, initial_vector
 from .._version import __version__
@@ -158,41 +158,9 @@ def simulate(
 
     n_out = int(np.floor(duration * rate + 1e-9)) + 1
     t_out = np.arange(n_out) / rate
-    y_out = np.empty((n_out, 3 * n))
-    y_out[0] = y0
-    k = 1
     solver = integrator(loop, 0.0, y0, duration, rtol=tolerances.rtol, atol=tolerances.atol)
-    failure = ""
-    steps = 0
-    while solver.status == "running":
-        msg = solver.step()
-        steps += 1
-        y = solver.y
-        if solver.status == "failed":
-            failure = f"the integrator failed at t = {solver.t:.6g} s: {msg}"
-            break
-        if not np.isfinite(y).all():
-            failure = f"the state became non-finite at t = {solver.t:.6g} s"
-            if not all(np.isfinite(x).all() for x in trajectory.evaluate(solver.t)):
-                failure += " (the desired trajectory is not finite there)"
-            break
-        vmax = float(np.abs(y[n : 2 * n]).max())
-        if vmax > max_velocity:
-            failure = (
-                f"the run diverged at t = {solver.t:.6g} s: a joint speed reached {vmax:.6g} rad/s "
-                f"(> {max_velocity:g} rad/s)"
-            )
-            break
-        if steps >= max_steps:
-            failure = f"more than {max_steps} integrator steps before t = {solver.t:.6g} s"
-            break
-        j = int(np.searchsorted(t_out, solver.t, side="right"))
-        if j > k:
-            dense = solver.dense_output()
-            y_out[k:j] = dense(t_out[k:j]).T
-            k = j
-        if progress is not None:
-            progress(solver.t)
+    y_out, k, steps, failure = _integrate(solver, loop, t_out, y0, max_velocity, max_steps,
+                                          progress)
     run = _collect(
         loop,
         t_out[:k],
@@ -211,6 +179,49 @@ def simulate(
         raise SimulationError(failure, time=float(solver.t), run=run)
     run.metadata["integrator_steps"] = steps
     return run
+
+
+def _failure(solver: OdeSolver, y: np.ndarray, msg: object, loop: ClosedLoop, steps: int,
+             max_velocity: float, max_steps: int) -> str:
+    """Why the run must stop after this integrator step ("" to go on)."""
+    n, t = loop.n, solver.t
+    if solver.status == "failed":
+        return f"the integrator failed at t = {t:.6g} s: {msg}"
+    if not np.isfinite(y).all():
+        out = f"the state became non-finite at t = {t:.6g} s"
+        if not all(np.isfinite(x).all() for x in loop.trajectory.evaluate(t)):
+            out += " (the desired trajectory is not finite there)"
+        return out
+    vmax = float(np.abs(y[n : 2 * n]).max())
+    if vmax > max_velocity:
+        return (f"the run diverged at t = {t:.6g} s: a joint speed reached {vmax:.6g} rad/s "
+                f"(> {max_velocity:g} rad/s)")
+    if steps >= max_steps:
+        return f"more than {max_steps} integrator steps before t = {t:.6g} s"
+    return ""
+
+
+def _integrate(solver: OdeSolver, loop: ClosedLoop, t_out: np.ndarray, y0: np.ndarray,
+               max_velocity: float, max_steps: int,
+               progress: Callable[[float], None] | None) -> tuple[np.ndarray, int, int, str]:
+    """Step ``solver`` to the end (or a failure), reading the states at ``t_out`` from its dense
+    output: (states, samples filled, integrator steps, failure message or "")."""
+    y_out = np.empty((t_out.size, y0.size))
+    y_out[0] = y0
+    k, steps, failure = 1, 0, ""
+    while solver.status == "running":
+        msg = solver.step()
+        steps += 1
+        failure = _failure(solver, solver.y, msg, loop, steps, max_velocity, max_steps)
+        if failure:
+            break
+        j = int(np.searchsorted(t_out, solver.t, side="right"))
+        if j > k:
+            y_out[k:j] = solver.dense_output()(t_out[k:j]).T
+            k = j
+        if progress is not None:
+            progress(solver.t)
+    return y_out, k, steps, failure
 
 
 def _collect(

@@ -145,20 +145,44 @@ def simulate_sampled(
     body = robot if plant is None else plant
     check_duration(duration)
     substeps = check_substeps(substeps)
-    n = robot.nv
     ctrl = SampledController(controller, trajectory, rate, filter_init=filter_init, clip=clip,
                              horizon=duration)
     n_ticks = max(1, int(round(duration * ctrl.rate)))
-    h = ctrl.period
-    dt = h / substeps
-    q = initial_vector(q0, n, "q0", "rad")
-    v = initial_vector(v0, n, "v0", "rad/s")
-    q_init, v_init = q.copy(), v.copy()
-    plant_step = Plant([body], h, substeps).step
-    cols = {k: np.empty((n_ticks + 1, n)) for k in ("q", "v", "q_des", "qd_des", "e", "xi", "tau")}
+    q = initial_vector(q0, robot.nv, "q0", "rad")
+    v = initial_vector(v0, robot.nv, "v0", "rad/s")
     t_out = np.arange(n_ticks + 1) / ctrl.rate
-    failure = ""
-    k = 0
+    plant_step = Plant([body], ctrl.period, substeps).step
+    cols, m, failure = _loop(ctrl, plant_step, body, t_out, q, v, measure, max_velocity, progress)
+    meta: dict[str, object] = {
+        **setting_metadata(controller, trajectory),
+        "duration": float(t_out[n_ticks]),
+        "q0": q.tolist(),
+        "v0": v.tolist(),
+        "filter_init": filter_init_metadata(filter_init),
+        "clip": bool(clip),
+        "mode": "sampled",
+        "rate": ctrl.rate,
+        "substeps": substeps,
+        "integrator": {"method": "RK4", "step": ctrl.period / substeps, "substeps": substeps},
+        "boundtrack_version": __version__,
+    }
+    if plant is not None:
+        meta["plant_friction"] = plant.friction.tolist()
+    meta.update(metadata or {})
+    run = Run(t=t_out[:m], metadata=meta, **{key: val[:m] for key, val in cols.items()})
+    if failure:
+        run.success, run.message = False, failure
+        raise SimulationError(failure, time=float(t_out[min(m, n_ticks)]), run=run)
+    return run
+
+
+def _loop(ctrl: SampledController, plant_step: Callable, body: Robot, t_out: np.ndarray,
+          q: np.ndarray, v: np.ndarray, measure: Callable[[np.ndarray], np.ndarray] | None,
+          max_velocity: float, progress: Callable[[float], None] | None
+          ) -> tuple[dict[str, np.ndarray], int, str]:
+    """Tick and plant step in turn over ``t_out``: (columns, samples kept, failure or "")."""
+    n, n_ticks = body.nv, t_out.size - 1
+    cols = {k: np.empty((n_ticks + 1, n)) for k in ("q", "v", "q_des", "qd_des", "e", "xi", "tau")}
     for k in range(n_ticks + 1):
         if measure is None:
             tau = ctrl.compute(float(t_out[k]), q)
@@ -172,6 +196,7 @@ def simulate_sampled(
         if k == n_ticks:
             break
         q, v = plant_step(q, v, tau)
+        failure = ""
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
             failure = f"the state became non-finite at t = {t_out[k + 1]:.6g} s"
         elif np.abs(v).max() > max_velocity:
@@ -180,29 +205,7 @@ def simulate_sampled(
                 f"{np.max(np.abs(v)):.3g} rad/s (> {max_velocity:g} rad/s)"
             )
         if failure:
-            k += 1
-            break
+            return cols, k + 1, failure
         if progress is not None and k % 1000 == 0:
             progress(float(t_out[k]))
-    m = k if failure else n_ticks + 1
-    meta: dict[str, object] = {
-        **setting_metadata(controller, trajectory),
-        "duration": float(t_out[n_ticks]),
-        "q0": q_init.tolist(),
-        "v0": v_init.tolist(),
-        "filter_init": filter_init_metadata(filter_init),
-        "clip": bool(clip),
-        "mode": "sampled",
-        "rate": ctrl.rate,
-        "substeps": substeps,
-        "integrator": {"method": "RK4", "step": dt, "substeps": substeps},
-        "boundtrack_version": __version__,
-    }
-    if plant is not None:
-        meta["plant_friction"] = plant.friction.tolist()
-    meta.update(metadata or {})
-    run = Run(t=t_out[:m], metadata=meta, **{key: val[:m] for key, val in cols.items()})
-    if failure:
-        run.success, run.message = False, failure
-        raise SimulationError(failure, time=float(t_out[min(k, n_ticks)]), run=run)
-    return run
+    return cols, n_ticks + 1, ""
