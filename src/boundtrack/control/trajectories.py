@@ -82,13 +82,24 @@ class TrajectoryBounds:
         }
 
 
+#: Most points of a checking grid (the limit check and the bounds of Eq. (9)): 1e7 points of
+#: 1 ms cover 10^4 s (2.8 h); a longer duration is refused rather than allocated.
+MAX_GRID_POINTS = 10_000_000
+
+
 def time_grid(duration: float, spacing: float | None = None) -> np.ndarray:
     """A uniform grid on [0, duration] with spacing at most ``spacing`` [s] (default 1 ms, and
-    at least 2001 points)."""
+    at least 2001 points, at most :data:`MAX_GRID_POINTS`)."""
     if not (np.isfinite(duration) and duration > 0):
         raise TrajectoryError(f"duration must be a positive number of seconds, got {duration!r}")
     h = 1e-3 if spacing is None else float(spacing)
-    n = max(2001, int(math.ceil(duration / h)) + 1)
+    n = max(2001, math.ceil(duration / h) + 1)
+    if n > MAX_GRID_POINTS:
+        raise TrajectoryError(
+            f"checking q_d over {duration:g} s on a {h:g} s grid needs {n:.3g} samples (at most "
+            f"{MAX_GRID_POINTS:.0e}): the longest duration checked is "
+            f"{(MAX_GRID_POINTS - 1) * h:g} s; shorten the duration"
+        )
     return np.linspace(0.0, duration, n)
 
 
@@ -570,36 +581,47 @@ def spline_from_csv(
 def check_limits(
     robot: Robot, trajectory: Trajectory, duration: float, spacing: float | None = None
 ) -> None:
-    """Raise :class:`TrajectoryError` if q_d leaves the robot's position limits or |q̇d| its
-    velocity limits on [0, ``duration``] (checked on a grid of spacing <= 1 ms), naming the
-    joint, the first time it happens and by how much."""
+    """Raise :class:`TrajectoryError` unless q_d stays inside the robot's position limits and
+    |q̇d| inside its velocity limits on [0, ``duration``], naming the joint and the fix.
+
+    The check is the trajectory's guaranteed bounds (:meth:`Trajectory.bounds`: grid maxima plus
+    spacing/2 times a bound of the next derivative), so a check that passes holds at every t,
+    not only on the grid: a 1 kHz sinusoid whose samples on a 1 ms grid look still is refused.
+    """
     if trajectory.dof != robot.nv:
         raise TrajectoryError(
             f"the trajectory has {trajectory.dof} joints, robot {robot.name} has {robot.nv} "
             f"({', '.join(robot.joint_names)})"
         )
+    b = trajectory.bounds(duration, spacing)
     t = time_grid(duration, spacing)
     q, qd, _ = trajectory.evaluate_many(t)
+    units = robot.position_units
     problems = []
     for i, j in enumerate(robot.joint_names):
-        lo, hi, vmax = robot.lower[i], robot.upper[i], robot.velocity_limit[i]
+        lo, hi, vmax, u = robot.lower[i], robot.upper[i], robot.velocity_limit[i], units[i]
         out = np.flatnonzero((q[:, i] < lo) | (q[:, i] > hi))
         if out.size:
             k = int(out[0])
+            problems.append(f"joint {j!r} leaves its position limits [{lo:.4g}, {hi:.4g}] {u} at "
+                            f"t = {t[k]:.4g} s (q_d = {q[k, i]:.4g} {u})")
+        elif b.q_min[i] < lo or b.q_max[i] > hi:
             problems.append(
-                f"joint {j!r} leaves its position limits [{lo:.4g}, {hi:.4g}] rad at t = "
-                f"{t[k]:.4g} s (q_d = {q[k, i]:.4g} rad)"
-            )
+                f"joint {j!r}: q_d may leave its position limits [{lo:.4g}, {hi:.4g}] {u} between "
+                f"grid times: its bound is [{b.q_min[i]:.4g}, {b.q_max[i]:.4g}] {u}")
         fast = np.flatnonzero(np.abs(qd[:, i]) > vmax)
         if fast.size:
             k = int(fast[0])
+            problems.append(f"joint {j!r} exceeds its velocity limit {vmax:.4g} {u}/s at t = "
+                            f"{t[k]:.4g} s (|q̇d| = {abs(qd[k, i]):.4g} {u}/s)")
+        elif b.qd_abs[i] > vmax:
             problems.append(
-                f"joint {j!r} exceeds its velocity limit {vmax:.4g} rad/s at t = {t[k]:.4g} s "
-                f"(|q̇d| = {abs(qd[k, i]):.4g} rad/s)"
-            )
+                f"joint {j!r}: |q̇d| may exceed its velocity limit {vmax:.4g} {u}/s between grid "
+                f"times: its bound is {b.qd_abs[i]:.4g} {u}/s")
     if problems:
+        how = "" if b.jerk_guaranteed else " (bounds estimated: this trajectory has no jerk bound)"
         raise TrajectoryError(
-            "\n".join(problems) + "\nslow the trajectory down or move it inside the limits"
+            "\n".join(problems) + f"\nslow the trajectory down or move it inside the limits{how}"
         )
 
 

@@ -40,6 +40,7 @@ from ..control.law import Gains, TrackingController
 from ..control.trajectories import Trajectory
 from ..errors import InputError
 from ..model.robot import Robot, as_joint_vector
+from .budget import check_samples
 from .groups import MIN_MEMBERS_PER_THREAD  # noqa: F401 (documented here for batch users)
 from .measure import Readings
 from .plant import Plant
@@ -303,6 +304,7 @@ def simulate_batch(
     base = controller.robot
     n, B, rate = base.nv, len(members), float(rate)
     check_dof(trajectory, base)
+    check_samples(duration, rate, n)  # the shared reference and summaries
     n_ticks = max(1, int(round(duration * rate)))
     n_hist = n_ticks + 1
     if record and 5 * B * n_hist * n * 8 > MAX_RECORD_BYTES:

@@ -26,6 +26,7 @@ from ..control.trajectories import Trajectory
 from ..errors import SimulationError, TrajectoryError
 from ..registry import Registry
 from . import kernels
+from .budget import check_samples
 from .run import Run, filter_init_metadata, setting_metadata
 from .tick import Law
 
@@ -142,6 +143,7 @@ def simulate(
     """
     check_duration(duration)
     check_rate(rate, "output")
+    check_samples(duration, rate, controller.robot.nv, what="output")
     integrator = METHODS.get(method)
     loop = ClosedLoop(controller, trajectory, clip)
     robot, n = loop.robot, loop.n

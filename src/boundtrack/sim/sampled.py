@@ -21,6 +21,7 @@ from ..control.law import TrackingController
 from ..control.trajectories import Trajectory
 from ..errors import InputError, SimulationError
 from ..model.robot import Robot
+from .budget import check_samples
 from .plant import Plant
 from .run import Run, filter_init_metadata, setting_metadata
 from .tick import Law, Tick
@@ -145,6 +146,8 @@ def simulate_sampled(
     body = robot if plant is None else plant
     check_duration(duration)
     substeps = check_substeps(substeps)
+    check_rate(rate)
+    check_samples(duration, rate, robot.nv)
     ctrl = SampledController(controller, trajectory, rate, filter_init=filter_init, clip=clip,
                              horizon=duration)
     n_ticks = max(1, int(round(duration * ctrl.rate)))

@@ -1,0 +1,77 @@
+"""Values that would be accepted but wrong, or would allocate without bound, are refused up front.
+
+Each test fails on a build that checks nothing before simulating: a run that asks for terabytes,
+a duration shorter than one period, an output rate that leaves one sample, a trajectory whose
+samples on the checking grid look fine while it leaves the limits between them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import boundtrack as bt
+from boundtrack.control.trajectories import MAX_GRID_POINTS, check_limits, time_grid
+from boundtrack.sim.budget import MAX_RUN_BYTES, check_samples, run_bytes
+from boundtrack.sim.sampled import simulate_sampled
+
+
+@pytest.fixture
+def liu_zhu(arm2: bt.Robot, paper_gains: bt.Gains) -> bt.TrackingController:
+    return bt.make_controller("liu_zhu", arm2, paper_gains)
+
+
+def test_a_run_that_would_not_fit_is_refused_before_allocating(liu_zhu) -> None:
+    tr = bt.paper_trajectory()
+    with pytest.raises(bt.InputError, match=r"largest duration that fits at this rate is"):
+        simulate_sampled(liu_zhu, tr, 10.0, rate=1e9)
+    with pytest.raises(bt.InputError, match=r"output rate of 1e\+09 Hz"):
+        bt.simulate(liu_zhu, tr, 10.0, rate=1e9)
+    with pytest.raises(bt.InputError, match=r"largest duration"):
+        bt.simulate_batch(liu_zhu, tr, 1e9, 2, record=False)
+
+
+def test_the_largest_duration_named_fits() -> None:
+    """The duration the message names is one that passes, and a little more does not."""
+    n, rate = 7, 1000.0
+    fits = (MAX_RUN_BYTES / run_bytes(1.0, n) - 1.0) / rate
+    assert check_samples(0.999 * fits, rate, n) > 0
+    with pytest.raises(bt.InputError):
+        check_samples(1.001 * fits, rate, n)
+    # 7 (samples, n) float64 arrays and the times: 8 bytes x (7 n + 1) per sample, by hand
+    assert run_bytes(1000.0, 2) == 1000.0 * 15 * 8
+
+
+@pytest.mark.parametrize("duration,rate", [(1e-300, 1000.0), (10.0, 1e-300), (0.0004, 1000.0)])
+def test_shorter_than_one_period_is_refused(liu_zhu, duration, rate) -> None:
+    with pytest.raises(bt.InputError, match="shorter than one period"):
+        simulate_sampled(liu_zhu, bt.paper_trajectory(), duration, rate=rate)
+
+
+def test_an_output_grid_of_one_sample_is_refused(liu_zhu) -> None:
+    """output_rate = 1e-9 used to return a one-sample run with NaN metrics."""
+    with pytest.raises(bt.InputError, match="shorter than one period"):
+        bt.simulate(liu_zhu, bt.paper_trajectory(), 0.1, rate=1e-9)
+
+
+def test_a_checking_grid_too_long_is_refused_not_allocated() -> None:
+    with pytest.raises(bt.TrajectoryError, match="longest duration checked"):
+        time_grid(1e9)
+    assert time_grid((MAX_GRID_POINTS - 1) * 1e-3).size == MAX_GRID_POINTS
+
+
+def test_a_fast_sinusoid_between_grid_samples_is_refused(arm2) -> None:
+    """A 1 kHz sinusoid, cos-phased so that every 1 ms sample has q̇d = 0: its speed
+    A w = 0.1 x 2 pi 1000 = 628 rad/s is above the limits, between the samples."""
+    w = 2 * np.pi * 1000.0
+    fast = bt.Sinusoid(center=[0.0, 0.0], amplitude=[0.1, 0.0], omega=[w, 1.0],
+                       phase=[np.pi / 2, 0.0])
+    _, qd, _ = fast.evaluate_many(time_grid(1.0))
+    assert np.max(np.abs(qd[:, 0])) < 1e-6 * 628  # the grid sees (almost) nothing
+    assert arm2.velocity_limit[0] < 628
+    with pytest.raises(bt.TrajectoryError, match=r"joint1.*may exceed its velocity limit"):
+        check_limits(arm2, fast, 1.0)
+
+
+def test_a_slow_trajectory_inside_the_limits_passes(arm2) -> None:
+    check_limits(arm2, bt.paper_trajectory(), 10.0)
