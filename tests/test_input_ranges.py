@@ -75,3 +75,50 @@ def test_a_fast_sinusoid_between_grid_samples_is_refused(arm2) -> None:
 
 def test_a_slow_trajectory_inside_the_limits_passes(arm2) -> None:
     check_limits(arm2, bt.paper_trajectory(), 10.0)
+
+
+# -- the CLI's one mapping of failures to statuses ------------------------------------------------
+
+
+def _cli(argv: list[str], capsys) -> tuple[int, str]:
+    from boundtrack.cli.main import main
+
+    status = main(argv)
+    return status, capsys.readouterr().err
+
+
+def test_a_toml_nested_too_deeply_is_bad_input(tmp_path, capsys) -> None:
+    path = tmp_path / "deep.toml"
+    path.write_text("[robot]\nname = 'direct_drive_2dof'\n[initial]\nq0 = " + "[" * 100_000
+                    + "]" * 100_000 + "\n")
+    status, err = _cli(["track", str(path)], capsys)
+    assert status == 2 and "nested too deeply" in err and str(path) in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("exc,status,text", [
+    (MemoryError("Unable to allocate 7 TiB"), 3, "out of memory"),
+    (PermissionError(13, "Permission denied", "/x/exp.toml"), 3, "/x/exp.toml: Permission denied"),
+    (IsADirectoryError(21, "Is a directory", "/x/out"), 3, "/x/out: Is a directory"),
+    (RecursionError("maximum recursion depth exceeded"), 2, "nested too deeply"),
+    (TypeError("unhashable type: 'list'"), 3, "unexpected TypeError: unhashable type"),
+    (ValueError("math domain error"), 3, "unexpected ValueError"),
+    (KeyboardInterrupt(), 130, "interrupted"),
+    (bt.CheckFailed("joint1: bound 130 N.m > 120 N.m"), 1, "bound 130"),
+])
+def test_every_failure_is_one_line_and_a_status(exc, status, text) -> None:
+    from boundtrack.cli.main import describe_failure
+
+    lines, code = describe_failure(exc)
+    assert code == status and len(lines) == 1 and text in lines[0]
+    if not isinstance(exc, bt.CheckFailed):
+        assert code != 1  # 1 means "a check did not hold", never "crashed"
+
+
+def test_run_repr_is_one_short_line(liu_zhu) -> None:
+    run = simulate_sampled(liu_zhu, bt.paper_trajectory(), 0.05)
+    text = repr(run)
+    assert "\n" not in text and len(text) < 200 and "array" not in text
+    assert "direct_drive_2dof" in text and "liu_zhu" in text and "1000 Hz" in text
+    worst = int(np.argmax(np.abs(run.e[-1])))
+    assert f"{abs(run.e[-1, worst]):.3g} rad" in text

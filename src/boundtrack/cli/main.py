@@ -56,18 +56,40 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         status = args.func(args)
-    except BoundtrackError as exc:
-        if args.debug:
+    except BaseException as exc:  # noqa: BLE001 (every failure ends here, as a status)
+        if args.debug or isinstance(exc, SystemExit):
             raise
-        for line in str(exc).splitlines() or [type(exc).__name__]:
-            print(f"boundtrack {args.command}: error: {line}", file=sys.stderr)
-        return int(getattr(exc, "exit_status", EXIT_RUNTIME))
-    except KeyboardInterrupt:
-        if args.debug:
-            raise
-        print(f"boundtrack {args.command}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        lines, code = describe_failure(exc)
+        for line in lines:
+            print(f"boundtrack {args.command}: {line}", file=sys.stderr)
+        return code
     return int(status or 0)
+
+
+def describe_failure(exc: BaseException) -> tuple[list[str], int]:
+    """The one place a failure becomes lines for the user and an exit status.
+
+    boundtrack's own errors carry their status (2 bad input, 3 run-time, 1 a check that did
+    not hold); Ctrl-C is 130; anything else is a run-time failure (3) described in one line,
+    with ``--debug`` for the traceback. Status 1 is never given to an unexpected failure, so a
+    script reading 1 as "certificate not held" is not misled.
+    """
+    if isinstance(exc, BoundtrackError):
+        lines = [f"error: {line}" for line in str(exc).splitlines()] or [type(exc).__name__]
+        return lines, int(getattr(exc, "exit_status", EXIT_RUNTIME))
+    if isinstance(exc, KeyboardInterrupt):
+        return ["interrupted"], EXIT_INTERRUPTED
+    if isinstance(exc, MemoryError):
+        return ["error: out of memory (a run, a sweep or a file larger than this machine "
+                "holds); shorten the duration, lower the rate or split the work"], EXIT_RUNTIME
+    if isinstance(exc, OSError):
+        where = f"{exc.filename}: " if exc.filename else ""
+        return [f"error: {where}{exc.strerror or exc}"], EXIT_RUNTIME
+    if isinstance(exc, RecursionError):
+        return ["error: an input nested too deeply to read"], EXIT_BAD_INPUT
+    first = (str(exc).splitlines() or [""])[0]
+    return [f"error: unexpected {type(exc).__name__}: {first} (rerun with --debug for the "
+            "traceback, and report it)"], EXIT_RUNTIME
 
 
 if __name__ == "__main__":  # pragma: no cover

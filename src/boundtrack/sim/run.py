@@ -34,7 +34,7 @@ RUN_ARRAYS = {
 }
 
 
-@dataclass
+@dataclass(repr=False)
 class Run:
     """Samples of one closed-loop run on a uniform time grid.
 
@@ -61,6 +61,26 @@ class Run:
     @property
     def dof(self) -> int:
         return int(self.q.shape[1])
+
+    def __repr__(self) -> str:
+        """One line: robot, controller, duration, rate, final error (not every array)."""
+        meta = self.metadata
+        ctrl = meta.get("controller")
+        name = ctrl.get("name", "?") if isinstance(ctrl, dict) else "?"
+        mode = meta.get("mode", "?")
+        rate = meta.get("rate")
+        if rate is None and self.t.size > 1:
+            rate = 1.0 / float(self.t[1] - self.t[0])
+        units = meta.get("joint_units") or ["rad"] * self.dof
+        final = "n/a"
+        if self.e.size:
+            worst = int(np.argmax(np.abs(self.e[-1])))
+            err = abs(float(self.e[-1, worst]))
+            final = f"{err:.3g} {units[worst]} ({self.joint_names[worst]})"
+        state = "" if self.success else f", stopped: {self.message}"
+        return (f"Run(robot={meta.get('robot', '?')!r}, controller={name!r}, {mode}, "
+                f"{self.duration:g} s, {self.t.size} samples at {rate or float('nan'):g} Hz, "
+                f"max |e(T)| = {final}{state})")
 
     @property
     def duration(self) -> float:
