@@ -209,6 +209,8 @@ class TrackingController:
         gains: Gains,
         saturation: str | Saturation = "atan",
         name: str = "custom",
+        *,
+        compensate_coulomb: bool = False,
     ) -> None:
         if gains.joint_names and gains.joint_names != robot.joint_names:
             raise GainError(
@@ -220,6 +222,9 @@ class TrackingController:
         self.saturation = get_saturation(saturation)
         self.name = name
         self.filter = LinearFilter(gains.u)
+        #: Add the believed dry friction F_c tanh(q̇d / v_s) to the feedforward (an extension of
+        #: Eq. (14)'s F_v q̇d for arms with ``<dynamics friction>``; off by default).
+        self.compensate_coulomb = bool(compensate_coulomb)
 
     @property
     def overrides_law(self) -> bool:
@@ -251,7 +256,8 @@ class TrackingController:
         self, q: np.ndarray, e: np.ndarray, xi: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray
     ) -> np.ndarray:
         """Eq. (14) at configuration ``q`` [N.m]."""
-        return feedforward(self.robot, q, qd_dot, qd_ddot) + self.feedback(e, xi)
+        return feedforward(self.robot, q, qd_dot, qd_ddot, coulomb=self.compensate_coulomb) + (
+            self.feedback(e, xi))
 
     def torque_many(
         self, q: np.ndarray, e: np.ndarray, xi: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray
@@ -265,7 +271,8 @@ class TrackingController:
         if cls.torque is not TrackingController.torque and (
                 cls.torque_many is TrackingController.torque_many):
             return np.array([self.torque(*row) for row in zip(q, e, xi, qd_dot, qd_ddot)])
-        return feedforward_many(self.robot, q, qd_dot, qd_ddot) + self.feedback(e, xi)
+        return feedforward_many(self.robot, q, qd_dot, qd_ddot,
+                                coulomb=self.compensate_coulomb) + self.feedback(e, xi)
 
     @property
     def feedback_bound(self) -> np.ndarray:

@@ -29,6 +29,7 @@ def load_urdf(
     *,
     effort_limit: object = None,
     friction: object = None,
+    coulomb: object = None,
     locked_joints: dict[str, float] | None = None,
     package_dirs: list[str] | None = None,
     load_visuals: bool = False,
@@ -42,6 +43,10 @@ def load_urdf(
         Override tau_M [N.m or N] and F_v [N.m.s/rad or N.s/m]: a scalar, one value per actuated
         joint, or a {joint: value} mapping. Defaults: the URDF's ``<limit effort>`` and
         ``<dynamics damping>`` (also for joints an ``effort_limit`` mapping leaves out).
+    coulomb:
+        Override the dry (Coulomb) friction F_c [N.m or N], given the same ways; default the
+        URDF's ``<dynamics friction>`` (Pinocchio reads it; its algorithms ignore it, the plant
+        of every simulation applies it, see :func:`boundtrack.model.dynamics.friction_torque`).
     locked_joints:
         {joint: value [rad or m]} fixed through Pinocchio's reduced model (e.g. gripper fingers).
         Mimic groups are always held (module docstring): give a leader's value here to choose
@@ -69,6 +74,7 @@ def load_urdf(
         source=str(p),
         effort_limit=effort_limit,
         friction=friction,
+        coulomb=coulomb,
         visual_model=visual,
         package_dirs=dirs,
         locked_joints=locked,
@@ -223,6 +229,7 @@ def robot_from_model(
     source: str,
     effort_limit: object = None,
     friction: object = None,
+    coulomb: object = None,
     visual_model: pin.GeometryModel | None = None,
     package_dirs: list[str] | None = None,
     locked_joints: dict[str, float] | None = None,
@@ -288,6 +295,13 @@ def robot_from_model(
         fric = as_joint_vector(
             friction, names, "viscous friction F_v", "N.m.s/rad", positive=False
         )
+    if coulomb is None:
+        dry = np.array(model.friction, dtype=float).copy()
+        as_joint_vector(dry, names, f"{source}: <dynamics friction> (dry friction F_c)",
+                        "N.m or N", positive=False)
+    else:
+        dry = as_joint_vector(coulomb, names, "dry (Coulomb) friction F_c", "N.m or N",
+                              positive=False)
     vel = np.array(model.velocityLimit, dtype=float).copy()
     vel[~(vel > 0)] = np.inf  # a zero velocity limit in URDF means "not given"
     robot = Robot(
@@ -296,6 +310,7 @@ def robot_from_model(
         source=source,
         effort_limit=effort,
         friction=fric,
+        coulomb=dry,
         joint_names=names,
         lower=np.array(lower),
         upper=np.array(upper),

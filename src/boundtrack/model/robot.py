@@ -102,10 +102,19 @@ class Robot:
     locked_units: dict[str, str] = field(default_factory=dict)
     #: A reference posture (joint angles [rad or m]), e.g. from the arm's SRDF; None if unknown.
     home: np.ndarray | None = None
+    #: Dry (Coulomb) friction F_c per joint [N.m or N] (``<dynamics friction>``); None: none.
+    coulomb: np.ndarray | None = None
+    #: v_s of the smooth Coulomb model F_c tanh(v / v_s) [rad/s or m/s] (see model.dynamics).
+    coulomb_velocity: float = 0.01
     data: pin.Data = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.data = self.model.createData()
+        self.coulomb = (np.zeros(self.model.nv) if self.coulomb is None
+                        else np.asarray(self.coulomb, dtype=float))
+        if not (np.isfinite(self.coulomb_velocity) and self.coulomb_velocity > 0):
+            raise ModelError(f"{self.name}: the Coulomb smoothing velocity v_s must be a "
+                             f"positive number [rad/s], got {self.coulomb_velocity!r}")
         # where each joint's coordinates start in q; continuous joints hold (cos, sin) there
         idx_q = np.array([self.model.joints[j].idx_q for j in self._joint_ids()], dtype=int)
         #: Start in q of the continuous joints' (cos, sin) pairs, and of the other joints' angle.
@@ -115,6 +124,11 @@ class Robot:
 
     def _joint_ids(self) -> list[int]:
         return [self.model.getJointId(n) for n in self.joint_names]
+
+    @property
+    def has_coulomb(self) -> bool:
+        """True when some joint has dry friction."""
+        return bool(np.any(self.coulomb != 0.0))
 
     @property
     def nv(self) -> int:
@@ -230,9 +244,10 @@ class Robot:
                 if self.continuous[i]
                 else f"[{self.lower[i]:.3f}, {self.upper[i]:.3f}] {pos}"
             )
+            dry = f"f_c = {self.coulomb[i]:g} {eff}, " if self.coulomb[i] else ""
             rows.append(
                 f"  {j}: tau_M = {self.effort_limit[i]:g} {eff}, "
-                f"f_v = {self.friction[i]:g} {fric}, "
+                f"f_v = {self.friction[i]:g} {fric}, {dry}"
                 f"{kind}, |qdot| <= {self.velocity_limit[i]:g} {vel}"
             )
         if self.locked_joints:

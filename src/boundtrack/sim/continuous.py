@@ -24,6 +24,7 @@ from .._version import __version__
 from ..control.law import TrackingController
 from ..control.trajectories import Trajectory
 from ..errors import SimulationError, TrajectoryError
+from ..model.dynamics import plant_friction
 from ..registry import Registry
 from . import kernels
 from .budget import check_samples
@@ -65,7 +66,7 @@ class ClosedLoop:
         self._model, self._data, self._friction = robot.model, robot.data, robot.friction
         self._identity_chart = robot.identity_chart  # q is theta: no configuration map
         self._kernel = None
-        if self.law.compiled:
+        if self.law.compiled and not robot.has_coulomb and self.law.fc is None:
             g = controller.gains
             self._kernel = kernels.compiled("rhs")
             self._p = np.ascontiguousarray(
@@ -113,7 +114,7 @@ class ClosedLoop:
             e, q = self.robot.difference(theta, qd), self.robot.configuration(theta)
         xi = self.u * (e - y[2 * n :])
         tau = self.law.torque(q, e, xi, qd_dot, qd_ddot)
-        a = pin.aba(self._model, self._data, q, v, tau - self._friction * v)
+        a = pin.aba(self._model, self._data, q, v, tau - plant_friction(self.robot, v))
         return np.concatenate((v, a, xi))
 
 

@@ -2,7 +2,9 @@
 
 x = (q, q̇) of B >= 1 members ((n,) arrays for one, (B, n) for a batch) is advanced by
 ``substeps`` classical Runge-Kutta steps dt = h / substeps of
-f(q, v) = (v, aba(q, v, tau - F_v v)) (Pinocchio's ABA in its WORLD convention, the one
+f(q, v) = (v, aba(q, v, tau - F_v v - F_c tanh(v / v_s))) (the dry term only for arms with
+``<dynamics friction>``, see :mod:`boundtrack.model.dynamics`; Pinocchio's ABA in its WORLD
+convention, the one
 ``abaInParallel`` computes, so one member alone and in a batch agree to the last bit):
 
     a1 = f(q, v);  q2 = q + dt/2 v;   v2 = v + dt/2 a1;  a2 = f(q2, v2)
@@ -21,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
+from ..model.dynamics import friction_torque
 from ..model.robot import Robot
 from .groups import ModelGroups
 
@@ -46,23 +49,30 @@ class Plant:
     def _single(self) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
         robot = self.robots[0]
         model, data, fv = robot.model, robot.data, robot.friction
-        friction = bool(np.any(fv != 0.0))
+        friction = bool(np.any(fv != 0.0)) or robot.has_coulomb
         cfg = (lambda x: x) if robot.identity_chart else robot.configuration
         world, aba = pin.Convention.WORLD, pin.aba
+        fc = robot.coulomb if robot.has_coulomb else None
+        vs = robot.coulomb_velocity
 
         def f(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-            return aba(model, data, cfg(q), v, tau - fv * v if friction else tau, world)
+            net = tau - friction_torque(fv, fc, vs, v) if friction else tau
+            return aba(model, data, cfg(q), v, net, world)
 
         return f
 
     def _batched(self) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
         groups = self.groups
         chart, fv = self.robots[0], self.friction_matrix
-        friction = bool(np.any(fv != 0.0))
+        dry = any(r.has_coulomb for r in self.robots)
+        fc = np.array([r.coulomb for r in self.robots], dtype=float) if dry else None
+        vs = np.array([[r.coulomb_velocity] for r in self.robots], dtype=float)
+        friction = bool(np.any(fv != 0.0)) or dry
 
         def f(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
             out = np.empty(q.shape)
-            groups.aba(chart.configuration(q), v, tau - fv * v if friction else tau, out)
+            net = tau - friction_torque(fv, fc, vs, v) if friction else tau
+            groups.aba(chart.configuration(q), v, net, out)
             return out
 
         return f

@@ -26,6 +26,7 @@ import pinocchio as pin
 from ..control.law import TrackingController, bounded_feedback
 from ..control.trajectories import Trajectory
 from ..errors import InputError
+from ..model.dynamics import friction_torque
 from ..model.robot import Robot
 from . import kernels
 from .groups import ModelGroups
@@ -64,7 +65,13 @@ class Law:
         self.kp, self.kd, self.ke, self.kxi, self.u = (
             _stack([getattr(x, k) for x in g], self.single) for k in ("kp", "kd", "ke", "kxi", "u"))
         self.fv = _stack([r.friction for r in robots], self.single)
-        self.friction = bool(np.any(self.fv != 0.0))
+        dry = [c.compensate_coulomb and c.robot.has_coulomb for c in ctrls]
+        #: F_c of the members that compensate dry friction (0 for the others), or None.
+        self.fc = _stack([c.robot.coulomb * d for c, d in zip(ctrls, dry)], self.single) if any(
+            dry) else None
+        vs = [[c.robot.coulomb_velocity] for c in ctrls]
+        self.vs = vs[0][0] if self.single else np.array(vs, dtype=float)
+        self.friction = bool(np.any(self.fv != 0.0)) or self.fc is not None
         self.identity_chart = base.robot.identity_chart
         #: The compiled kernels' saturation code, None where they do not apply.
         self.code = None
@@ -72,6 +79,10 @@ class Law:
             self.code = kernels.saturation_code(self.saturation)
         self._single_model = (base.robot.model, base.robot.data)
         self._groups = None if self.single else ModelGroups(robots, num_threads)
+
+    def friction_feedforward(self, vd: np.ndarray) -> np.ndarray:
+        """F_v q̇d (+ F_c tanh(q̇d / v_s) for members compensating dry friction) [N.m]."""
+        return friction_torque(self.fv, self.fc, self.vs, vd)
 
     @property
     def feedforward_calls(self) -> int:
@@ -98,14 +109,15 @@ class Law:
                ad: np.ndarray, fvvd: np.ndarray | None = None) -> np.ndarray:
         """Eq. (14) at Pinocchio configurations ``config`` [N.m], clipped when asked.
 
-        ``vd``, ``ad`` (n,) are shared by the members; ``fvvd`` is F_v q̇d if already formed.
+        ``vd``, ``ad`` (n,) are shared by the members; ``fvvd`` is the friction feedforward
+        (:meth:`friction_feedforward`) if already formed.
         """
         if self.kind == "custom":
             tau = self._custom(config, e, xi, vd, ad)
         else:
             tau = self.feedforward(config, vd, ad)
             if self.friction:
-                tau = tau + (self.fv * vd if fvvd is None else fvvd)
+                tau = tau + (self.friction_feedforward(vd) if fvvd is None else fvvd)
             tau = tau + bounded_feedback(self.saturation, self.kp, self.kd, self.ke, self.kxi,
                                          e, xi)
         if self.clip:
@@ -218,8 +230,9 @@ class Tick:
         if self._table is None:
             return [], [], [], []
         tq, tv, ta = (list(x) for x in self._table)
-        fv = self.law.fv
-        tf = list(self._table[1] * fv) if (self.single and self.law.friction) else [None] * len(tv)
+        law = self.law
+        tf = (list(law.friction_feedforward(self._table[1])) if (self.single and law.friction)
+              else [None] * len(tv))
         return tq, tv, ta, tf
 
     def _build(self) -> Callable[[float, np.ndarray], np.ndarray]:
@@ -264,7 +277,7 @@ class Tick:
         kernel = kernels.compiled("tick")
         p = kernels.parameters(law.u, law.ke, law.kxi, law.kp, law.kd, self.a, self.b, law.lim)
         fl = kernels.flags(law.code, law.friction, law.clip)
-        fv, shape = law.fv, (self.size, self.n)
+        shape = (self.size, self.n)
         buf = np.empty(shape)
         flat, e = buf.reshape(-1), self.e
         zeros = np.zeros(self.size * self.n)
@@ -279,7 +292,7 @@ class Tick:
                 np.subtract(qd, q, out=e)
                 tick._start()
             law.feedforward(q, vd, ad, out=buf)
-            fvvd = (fv * vd).reshape(-1) if law.friction else zeros
+            fvvd = law.friction_feedforward(vd).reshape(-1) if law.friction else zeros
             kernel(flat, q.reshape(-1), qd, fvvd, w, p, fl)
             return buf
 
@@ -294,7 +307,7 @@ class Tick:
         fl = kernels.flags(law.code, law.friction, law.clip)
         rate, n_table, evaluate = self.rate, self._n_table, self.trajectory.evaluate
         tq, tv, ta, tf = self._rows()
-        fv, friction, e = law.fv, law.friction, self.e
+        friction, e = law.friction, self.e
         zeros = np.zeros(self.n)
         rnea, (model, data) = pin.rnea, law._single_model
         ndarray, asarray, f64 = np.ndarray, np.asarray, np.dtype(np.float64)
@@ -316,7 +329,7 @@ class Tick:
                 tick._start()
             tau = rnea(model, data, q, vd, ad)  # checks the size of q
             if fvvd is None:
-                fvvd = fv * vd if friction else zeros
+                fvvd = law.friction_feedforward(vd) if friction else zeros
             kernel(tau, q, qd, fvvd, w, p, fl)
             return tau
 

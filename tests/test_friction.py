@@ -1,0 +1,128 @@
+"""Dry (Coulomb) friction from ``<dynamics friction>``: read, applied by the plant, compensated.
+
+The independent plant model is a rotor about the vertical axis (no gravity torque) of inertia
+I = 0.5 kg.m^2 with ideal Coulomb friction F_c sign(v): under a constant torque tau > F_c from
+rest it accelerates at (tau - F_c) / I; coasting from v0 it stops at t* = I v0 / F_c after
+turning I v0^2 / (2 F_c). boundtrack's smooth model F_c tanh(v / v_s) must agree with it to
+within v_s-sized terms (derived in each test), and it creeps at v_s atanh(tau / F_c) where the
+ideal model sticks (its stated weakness, checked exactly).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import boundtrack as bt
+from boundtrack.model.dynamics import forward_dynamics, plant_friction
+from boundtrack.sim.sampled import simulate_sampled
+
+INERTIA = 0.5  # [kg.m^2] about the joint axis
+FC = 2.0  # [N.m]
+ROTOR = f"""<?xml version="1.0"?>
+<robot name="rotor">
+  <link name="base"/>
+  <link name="disc">
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="10.0"/>
+      <inertia ixx="0.3" ixy="0" ixz="0" iyy="0.3" iyz="0" izz="{INERTIA}"/>
+    </inertial>
+  </link>
+  <joint name="spin" type="revolute">
+    <parent link="base"/>
+    <child link="disc"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-1000" upper="1000" effort="50" velocity="100"/>
+    <dynamics damping="0.0" friction="{FC}"/>
+  </joint>
+</robot>
+"""
+
+
+class Constant(bt.TrackingController):
+    """Applies a constant torque (the plant is what is under test)."""
+
+    level = 0.0
+
+    def torque(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+        return np.full(self.robot.nv, self.level)
+
+
+@pytest.fixture
+def rotor(tmp_path) -> bt.Robot:
+    path = tmp_path / "rotor.urdf"
+    path.write_text(ROTOR)
+    return bt.load_urdf(path)
+
+
+def _push(robot: bt.Robot, level: float, duration: float, v0: float = 0.0) -> bt.Run:
+    ctrl = Constant(robot, bt.Gains.for_robot(robot, kp=1.0, kd=1.0), "atan")
+    ctrl.level = level
+    still = bt.Sinusoid(center=[0.0], amplitude=[0.0], omega=[1.0])
+    return simulate_sampled(ctrl, still, duration, rate=1000.0, substeps=4, v0=[v0])
+
+
+def test_the_urdf_friction_is_read_and_overridable(rotor, tmp_path) -> None:
+    np.testing.assert_array_equal(rotor.coulomb, [FC])
+    assert rotor.has_coulomb and "f_c = 2 N.m" in rotor.describe()
+    path = tmp_path / "rotor.urdf"
+    assert bt.load_urdf(path, coulomb=0.5).coulomb[0] == 0.5
+    assert bt.load_urdf(path, coulomb={"spin": 0.0}).has_coulomb is False
+    with pytest.raises(bt.ModelError, match="spin"):
+        bt.load_urdf(path, coulomb={"spin": float("nan")})
+
+
+def test_the_plant_friction_is_the_smooth_coulomb_law(rotor) -> None:
+    vs = rotor.coulomb_velocity
+    for v in (-3.0, -vs, 0.0, 0.3 * vs, 5.0):
+        expected = FC * np.tanh(v / vs)
+        assert plant_friction(rotor, np.array([v]))[0] == pytest.approx(expected, rel=1e-15)
+    # forward dynamics subtract it: (tau - F_c tanh(v / v_s)) / I
+    a = forward_dynamics(rotor, np.zeros(1), np.array([1.0]), np.array([5.0]))
+    assert a[0] == pytest.approx((5.0 - FC * np.tanh(1.0 / vs)) / INERTIA, rel=1e-12)
+
+
+def test_a_torque_above_friction_accelerates_at_the_ideal_rate(rotor) -> None:
+    tau = 3.0 * FC
+    run = _push(rotor, tau, 1.0)
+    t, v = run.t, run.v[:, 0]
+    ideal = (tau - FC) / INERTIA * t
+    # the smooth law lags the ideal one only while |v| ~ v_s: a velocity excess below v_s
+    assert np.max(np.abs(v - ideal)) < rotor.coulomb_velocity
+
+
+def test_coasting_stops_where_ideal_coulomb_friction_stops(rotor) -> None:
+    v0 = 2.0  # [rad/s]
+    run = _push(rotor, 0.0, 1.0, v0=v0)
+    t_stop = INERTIA * v0 / FC  # 0.5 s
+    angle = INERTIA * v0**2 / (2 * FC)  # 0.5 rad
+    k = int(np.searchsorted(run.t, t_stop + 0.05))
+    assert abs(run.v[k, 0]) < 1e-3 * v0
+    assert run.q[-1, 0] == pytest.approx(angle, abs=0.01 * angle)
+    before = int(np.searchsorted(run.t, 0.5 * t_stop))
+    assert run.v[before, 0] == pytest.approx(v0 - FC / INERTIA * run.t[before], abs=1e-6)
+
+
+def test_below_friction_the_smooth_model_creeps_at_its_stated_speed(rotor) -> None:
+    tau = 0.5 * FC
+    run = _push(rotor, tau, 0.5)
+    creep = rotor.coulomb_velocity * np.arctanh(tau / FC)
+    assert run.v[-1, 0] == pytest.approx(creep, rel=1e-6)
+
+
+def test_compensation_adds_the_believed_friction_to_the_feedforward(rotor) -> None:
+    g = bt.Gains.for_robot(rotor, kp=1.0, kd=1.0)
+    plain = bt.make_controller("msc", rotor, g)
+    comp = bt.TrackingController(rotor, g, "atan", "msc", compensate_coulomb=True)
+    q, e, xi = np.zeros(1), np.zeros(1), np.zeros(1)
+    vd, ad = np.array([0.7]), np.zeros(1)
+    extra = comp.torque(q, e, xi, vd, ad) - plain.torque(q, e, xi, vd, ad)
+    assert extra[0] == pytest.approx(FC * np.tanh(0.7 / rotor.coulomb_velocity), rel=1e-14)
+    # every simulator records it: the sampled tick against controller.torque
+    tr = bt.Sinusoid(center=[0.0], amplitude=[0.5], omega=[2.0])
+    run = simulate_sampled(comp, tr, 0.05)
+    _, vds, ads = tr.evaluate_many(run.t)
+    for k in range(run.t.size):
+        np.testing.assert_allclose(run.tau[k], comp.torque(run.q[k], run.e[k], run.xi[k],
+                                                           vds[k], ads[k]), rtol=1e-12)
