@@ -364,7 +364,7 @@ def test_track_bad_experiment_key(tmp_path, capsys):
     text = (_EXAMPLES / "paper_2dof.toml").read_text().replace("duration =", "durration =")
     assert cli.main(["track", str(_toml(tmp_path, text)), "--no-progress"]) == 2
     err = capsys.readouterr().err.splitlines()
-    assert len(err) == 1 and "unknown key(s) durration" in err[0] and "valid keys:" in err[0]
+    assert len(err) == 1 and "unknown key 'durration'" in err[0] and "valid keys:" in err[0]
 
 
 def test_track_divergence_exits_3_and_keeps_the_data(tmp_path, capsys):

@@ -49,9 +49,12 @@ def test_paper_example_is_the_papers_setting(arm2: bt.Robot, paper_gains: bt.Gai
 @pytest.mark.parametrize(
     "section, key, message",
     [
-        ("", "durations", "unknown key\\(s\\) durations in the top level; valid keys: duration,"),
-        ("gains", "kv", "unknown key\\(s\\) kv in \\[gains\\]; valid keys: kp, kd, ke, kxi, u"),
-        ("initial", "q_0", "in \\[initial\\]; valid keys: q0, offset, v0, filter"),
+        ("", "durations",
+         "unknown key 'durations' in the top level; did you mean 'duration'. "
+         "valid keys: duration,"),
+        ("gains", "kv", "unknown key 'kv' in \\[gains\\]; valid keys: kp, kd, ke, kxi, u"),
+        ("initial", "q_0",
+         "in \\[initial\\]; did you mean 'q0'. valid keys: q0, offset, v0, filter"),
         ("trajectory", "amplitude", "in \\[trajectory\\]; valid keys: type$"),
         ("robot", "urdf", "in \\[robot\\]; valid keys: name, path, locked_joints"),
     ],

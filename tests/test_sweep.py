@@ -604,7 +604,7 @@ def test_cli_reports_a_bad_sweep_file_in_one_line(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 2
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and "unknown key(s) 'durtion'" in lines[0] and "Traceback" not in err
+    assert len(lines) == 1 and "unknown key 'durtion'" in lines[0] and "Traceback" not in err
     proc = _cli("sweep", str(path).replace("sweep.toml", "missing.toml"))
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 2 and "no such sweep file" in err

@@ -165,7 +165,8 @@ def test_check_limits_rejects_wrong_joint_count(arm2: bt.Robot) -> None:
 def test_make_trajectory_validates_keys() -> None:
     tr = make_trajectory("sinusoid", center=0.0, amplitude=[0.1, 0.2], omega=1.0)
     assert tr.dof == 2
-    with pytest.raises(bt.TrajectoryError, match="unknown parameter\\(s\\) freq; valid: center"):
+    with pytest.raises(bt.TrajectoryError,
+                       match="unknown parameter 'freq'; valid parameters: center"):
         make_trajectory("sinusoid", center=0.0, amplitude=0.1, freq=1.0)
     with pytest.raises(bt.UnknownNameError, match="minimum_jerk"):
         make_trajectory("cubic")

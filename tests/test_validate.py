@@ -608,7 +608,8 @@ def test_unknown_trajectory_type_and_parameter():
 
     with pytest.raises(bt.UnknownNameError, match="unknown trajectory type 'spiral'; known: "):
         make_trajectory("spiral")
-    with pytest.raises(bt.TrajectoryError, match="unknown parameter.s. omgea; valid: "):
+    with pytest.raises(bt.TrajectoryError,
+                       match="unknown parameter 'omgea'; did you mean 'omega'. valid parameters: "):
         make_trajectory("sinusoid", center=0.0, amplitude=0.1, omgea=1.0, omega=1.0)
 
 
@@ -685,17 +686,17 @@ BAD_EXPERIMENTS = {
     "unknown_top_key": (
         _edit(durration=5),
         bt.ConfigError,
-        ("unknown key(s) durration", "valid keys: duration"),
+        ("unknown key 'durration'", "did you mean 'duration'?", "valid keys: duration"),
     ),
     "unknown_gain_key": (
         _edit(**{"gains.Kp": 1}),
         bt.ConfigError,
-        ("Kp in [gains]", "valid keys: kp, kd"),
+        ("'Kp' in [gains]; did you mean 'kp'?", "valid keys: kp, kd"),
     ),
     "unknown_trajectory_key": (
         _edit(**{"trajectory.omega": 1}),
         bt.ConfigError,
-        ("omega in [trajectory]", "valid keys: type"),
+        ("'omega' in [trajectory]", "valid keys: type"),
     ),
     "section_not_a_table": (_edit(gains=5), bt.ConfigError, ("gains must be a table",)),
     "robot_name_and_path": (
@@ -726,12 +727,12 @@ BAD_EXPERIMENTS = {
     "effort_negative": (
         _edit(**{"robot.effort_limit": [-1.0, 20.0]}),
         bt.ModelError,
-        ("joint 'joint1' is -1.0 N.m", "> 0"),
+        ("joint 'joint1' is -1 N.m", "> 0"),
     ),
     "friction_wrong_length": (
         _edit(**{"robot.friction": [1.0, 2.0, 3.0]}),
         bt.ModelError,
-        ("expected 2 values (joints joint1, joint2), got 3",),
+        ("viscous friction F_v: has 3 values but the robot has 2 joints (joint1, joint2)",),
     ),
     "unknown_trajectory_type": (
         _edit(**{"trajectory.type": "spiral"}),
@@ -788,14 +789,18 @@ BAD_EXPERIMENTS = {
     "q0_wrong_length": (
         _edit(**{"initial.q0": [0, 0, 0]}),
         bt.ConfigError,
-        ("q0 must be 2 finite numbers",),
+        ("[initial] q0: has 3 values but the robot has 2 joints (joint1, joint2)",),
     ),
     "q0_in_degrees": (
         _edit(**{"initial.q0": [90, 45]}),
         bt.ConfigError,
         ("q0 of joint 'joint1' is 90 rad", "radians, not degrees"),
     ),
-    "v0_nan": (_edit(**{"initial.v0": [NAN, 0]}), bt.ConfigError, ("v0 must be 2 finite",)),
+    "v0_nan": (
+        _edit(**{"initial.v0": [NAN, 0]}),
+        bt.ConfigError,
+        ("[initial] v0 of joint 'joint1' is nan rad/s", "finite"),
+    ),
     "unknown_filter_start": (
         _edit(**{"initial.filter": "warm"}),
         bt.ConfigError,

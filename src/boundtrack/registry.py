@@ -110,4 +110,3 @@ class Registry(Mapping[str, T], Generic[T]):
         if default is not _MISSING and name not in self:
             return default
         return self.unregister(name)
-

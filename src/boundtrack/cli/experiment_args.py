@@ -42,6 +42,7 @@ def load(args: argparse.Namespace):  # noqa: ANN201
     its trajectory is checked against the robot's limits over the duration that will run."""
     from dataclasses import replace
 
+    from .._checks import check_number
     from ..control.trajectories import check_limits
     from ..errors import InputError
     from ..experiment.config import (
@@ -54,8 +55,8 @@ def load(args: argparse.Namespace):  # noqa: ANN201
     if (args.config is None) == (args.robot is None):
         raise InputError("give an experiment file (CONFIG.toml) or --robot NAME, not both")
     duration = getattr(args, "duration", None)
-    if duration is not None and not (duration > 0):
-        raise InputError(f"--duration must be a positive number of seconds, got {duration}")
+    if duration is not None:
+        check_number(duration, "--duration", "s", lower=0.0, strict=True)
     effort = getattr(args, "effort_limit", None)
     if args.config is not None:
         # checked at the file's duration unless --duration replaces it
@@ -77,7 +78,6 @@ def load(args: argparse.Namespace):  # noqa: ANN201
         ex = replace(ex, mode=args.mode)
     rate = getattr(args, "rate", None)
     if rate is not None:
-        if not (rate > 0):
-            raise InputError(f"--rate must be a positive number [Hz], got {rate}")
+        check_number(rate, "--rate", "Hz", lower=0.0, strict=True)
         ex = replace(ex, rate=float(rate))
     return ex

@@ -37,14 +37,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ..errors import InputError
+    from .._checks import check_number
     from ..paper import study as paper
     from ..paper.figures import write_figures
     from ..paper.table2 import side_by_side, write_tables
 
     duration = paper.DURATION if args.duration is None else float(args.duration)
-    if not (duration > 0):
-        raise InputError(f"--duration must be a positive number of seconds, got {args.duration}")
+    check_number(duration, "--duration", "s", lower=0.0, strict=True)
     n_runs = len(paper.CONTROLLERS) + sum(eg != paper.ERROR_GAINS for eg in paper.FIG2_ERROR_GAINS)
     bar = tqdm(
         total=round(n_runs * duration, 3),

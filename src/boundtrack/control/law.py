@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._checks import joint_vector
 from ..errors import GainError, InputError
 from ..model.dynamics import feedforward, feedforward_many
 from ..model.robot import Robot
@@ -46,29 +47,14 @@ GAIN_UNITS = {
 }
 
 
-def _joint_vector(name: str, value: object, joints: list[str]) -> np.ndarray:
-    n = len(joints)
-    if isinstance(value, dict):
-        unknown = sorted(set(value) - set(joints))
-        if unknown:
-            raise GainError(
-                name, f"unknown joint(s) {', '.join(unknown)}; joints: {', '.join(joints)}"
-            )
-        missing = [j for j in joints if j not in value]
-        if missing:
-            raise GainError(name, f"no value for joint(s) {', '.join(missing)}")
-        value = [value[j] for j in joints]
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise GainError(name, f"{value!r} is not a number or a list of numbers") from None
-    if arr.size == 1 and n != 1:
-        arr = np.full(n, float(arr[0]))
-    if arr.size != n:
-        raise GainError(
-            name, f"has {arr.size} values but the robot has {n} joints ({', '.join(joints)})"
-        )
-    return arr
+def _gain_error(key: str):  # type: ignore[no-untyped-def]
+    """Errors of the per-joint reader for gain ``key``: ``gain kp (joint 'j'): <meaning> ...``."""
+    meaning = GAIN_UNITS[key][0]
+
+    def error(problem: str, joint: str | None) -> GainError:
+        return GainError(key, problem if joint is None else f"{meaning} {problem}", joint)
+
+    return error
 
 
 @dataclass(frozen=True)
@@ -95,25 +81,14 @@ class Gains:
     ) -> Gains:
         """Validated gains: scalars broadcast, lists or {joint: value} maps, one value per joint."""
         joints = robot.joint_names if isinstance(robot, Robot) else list(robot)
-        vals = {
-            k: _joint_vector(k, v, joints)
-            for k, v in dict(kp=kp, kd=kd, ke=ke, kxi=kxi, u=u).items()
-        }
-        for key, arr in vals.items():
-            meaning, unit = GAIN_UNITS[key]
-            lower, strict = (1.0, False) if key in ("ke", "kxi") else (0.0, True)
-            for j, x in zip(joints, arr):
-                if not np.isfinite(x):
-                    raise GainError(
-                        key, f"{meaning} is {x}; it must be a finite number [{unit}]", j
-                    )
-                if (x <= lower) if strict else (x < lower):
-                    need = (
-                        f"> {lower:g}"
-                        if strict
-                        else f">= {lower:g} (sigma >= 1, the paper's condition)"
-                    )
-                    raise GainError(key, f"{meaning} is {x:g} {unit}; it must be {need}", j)
+        vals = {}
+        for key, value in dict(kp=kp, kd=kd, ke=ke, kxi=kxi, u=u).items():
+            sigma = key in ("ke", "kxi")  # the error gains: sigma >= 1; the others > 0
+            vals[key] = joint_vector(
+                value, joints, f"gain {key}", GAIN_UNITS[key][1], lower=1.0 if sigma else 0.0,
+                strict=not sigma, error=_gain_error(key),
+                why=" (sigma >= 1, the paper's condition)" if sigma else "",
+            )
         return cls(joint_names=list(joints), **vals)
 
     def scaled(self, **factors: float) -> Gains:

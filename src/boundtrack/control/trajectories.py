@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from .._checks import check_keys, check_number
 from ..errors import ConfigError, TrajectoryError
 from ..registry import Registry
 
@@ -90,8 +91,7 @@ MAX_GRID_POINTS = 10_000_000
 def time_grid(duration: float, spacing: float | None = None) -> np.ndarray:
     """A uniform grid on [0, duration] with spacing at most ``spacing`` [s] (default 1 ms, and
     at least 2001 points, at most :data:`MAX_GRID_POINTS`)."""
-    if not (np.isfinite(duration) and duration > 0):
-        raise TrajectoryError(f"duration must be a positive number of seconds, got {duration!r}")
+    check_number(duration, "duration", "s", lower=0.0, strict=True, error=TrajectoryError)
     h = 1e-3 if spacing is None else float(spacing)
     n = max(2001, math.ceil(duration / h) + 1)
     if n > MAX_GRID_POINTS:
@@ -665,12 +665,8 @@ TRAJECTORIES: Registry[TrajectoryFamily] = Registry(
 def make_trajectory(kind: str, **params: object) -> Trajectory:
     """A trajectory of family ``kind`` (see :data:`TRAJECTORIES`) from its parameters (SI)."""
     ctor, required, optional = TRAJECTORIES.get(kind)
-    unknown = sorted(set(params) - set(required) - set(optional))
-    if unknown:
-        valid = ", ".join(required + optional) or "(none)"
-        raise TrajectoryError(
-            f"trajectory {kind!r}: unknown parameter(s) {', '.join(unknown)}; valid: {valid}"
-        )
+    check_keys(params, required + optional, f"trajectory {kind!r}", noun="parameter",
+               error=TrajectoryError)
     missing = [k for k in required if k not in params]
     if missing:
         raise TrajectoryError(f"trajectory {kind!r}: missing parameter(s) {', '.join(missing)}")

@@ -60,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from .._checks import check_keys, check_number, joint_vector
 from ..control.law import CONTROLLERS, Gains, TrackingController, make_controller
 from ..control.trajectories import (
     TRAJECTORIES,
@@ -93,24 +94,14 @@ def _trajectory_keys(kind: str) -> tuple[str, ...]:
     return ("type",) + required + optional + extra
 
 
-def _check_keys(table: dict[str, Any], section: str, valid: tuple[str, ...], where: str) -> None:
-    unknown = sorted(set(table) - set(valid))
-    if unknown:
-        name = f"[{section}]" if section else "the top level"
-        raise ConfigError(
-            f"{where}: unknown key(s) {', '.join(unknown)} in {name}; valid keys: "
-            f"{', '.join(valid)}"
-        )
+def _per_joint(value: Any, robot: Robot, what: str, unit: str) -> np.ndarray:
+    """One value per joint of ``robot`` [``unit``] (:func:`~boundtrack._checks.joint_vector`)."""
+    return joint_vector(value, robot.joint_names, what, unit, error=ConfigError)
 
 
-def _number(value: Any, key: str, where: str, positive: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{where}: {key} must be a number, got {value!r}")
-    x = float(value)
-    if not math.isfinite(x) or (positive and x <= 0):
-        need = "a positive finite number" if positive else "a finite number"
-        raise ConfigError(f"{where}: {key} must be {need}, got {value!r}")
-    return x
+def _positive(value: Any, what: str, unit: str) -> float:
+    """A positive finite number [``unit``] (:func:`~boundtrack._checks.check_number`)."""
+    return check_number(value, what, unit, lower=0.0, strict=True, error=ConfigError)
 
 
 @dataclass
@@ -260,7 +251,7 @@ def dumps(data: dict[str, Any]) -> str:
 def _load_robot(spec: dict[str, Any], where: str, base: Path) -> Robot:
     from ..model.catalog import resolve
 
-    _check_keys(spec, "robot", SCHEMA["robot"], where)
+    check_keys(spec, SCHEMA["robot"], where, section="robot", error=ConfigError)
     if ("name" in spec) == ("path" in spec):
         raise ConfigError(
             f"{where}: [robot] needs exactly one of name = \"ur5\" (see boundtrack robots) or "
@@ -294,7 +285,7 @@ def trajectory_from_dict(spec: dict[str, Any], robot: Robot, where: str, base: P
         raise ConfigError(
             f"{where}: [trajectory] type {kind!r} is unknown; valid: {', '.join(TRAJECTORIES)}"
         )
-    _check_keys(spec, "trajectory", _trajectory_keys(kind), where)
+    check_keys(spec, _trajectory_keys(kind), where, section="trajectory", error=ConfigError)
     params = {k: v for k, v in spec.items() if k != "type"}
     if kind == "spline" and "csv" in params:
         if "times" in params or "points" in params:
@@ -313,37 +304,12 @@ def trajectory_from_dict(spec: dict[str, Any], robot: Robot, where: str, base: P
     return make_trajectory(kind, **params)
 
 
-def _vector(value: Any, robot: Robot, key: str, where: str, unit: str = "rad") -> np.ndarray:
-    """One value per joint [``unit``]: a number (all joints), a list or a { joint = value }."""
-    if isinstance(value, dict):
-        missing = [j for j in robot.joint_names if j not in value]
-        unknown = sorted(set(value) - set(robot.joint_names))
-        if unknown or missing:
-            what = f"unknown: {', '.join(unknown)}" if unknown else f"missing: {', '.join(missing)}"
-            raise ConfigError(
-                f"{where}: {key}: give every joint ({', '.join(robot.joint_names)}); {what}"
-            )
-        value = [value[j] for j in robot.joint_names]
-    try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{where}: {key} must be numbers [{unit}], got {value!r}") from None
-    if arr.size == 1:
-        arr = np.full(robot.nv, arr[0])
-    if arr.size != robot.nv or not np.all(np.isfinite(arr)):
-        raise ConfigError(
-            f"{where}: {key} must be {robot.nv} finite numbers [{unit}] (joints "
-            f"{', '.join(robot.joint_names)}), got {value!r}"
-        )
-    return arr
-
-
 def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
                          base: str | os.PathLike[str] = ".", name: str = "experiment",
                          check: bool = True) -> Experiment:
     """An :class:`Experiment` from parsed TOML tables (see the module docstring)."""
     base = Path(base)
-    _check_keys(data, "", SCHEMA[""], where)
+    check_keys(data, SCHEMA[""], where, section="", error=ConfigError)
     for section in ("robot", "trajectory", "gains", "initial", "sampled", "certify"):
         if section in data and not isinstance(data[section], dict):
             raise ConfigError(f"{where}: {section} must be a table [{section}]")
@@ -359,7 +325,7 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
             f"{robot.nv} ({', '.join(robot.joint_names)})"
         )
     gains_tab = data.get("gains", {})
-    _check_keys(gains_tab, "gains", SCHEMA["gains"], where)
+    check_keys(gains_tab, SCHEMA["gains"], where, section="gains", error=ConfigError)
     if "kp" not in gains_tab or "kd" not in gains_tab:
         raise ConfigError(f"{where}: [gains] needs kp and kd [N.m] (ke, kxi, u are optional)")
     gains = Gains.for_robot(robot, **gains_tab)
@@ -368,25 +334,25 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
         raise ConfigError(
             f"{where}: controller {controller!r} is unknown; valid: {', '.join(CONTROLLERS)}"
         )
-    duration = _number(data.get("duration", 10.0), "duration [s]", where)
+    duration = _positive(data.get("duration", 10.0), f"{where}: duration", "s")
     mode = data.get("mode", "sampled")
     if mode not in MODES:
         raise ConfigError(f"{where}: mode {mode!r} is unknown; valid: {', '.join(MODES)}")
     clip = data.get("clip", False)
     if not isinstance(clip, bool):
         raise ConfigError(f"{where}: clip must be true or false, got {clip!r}")
-    output_rate = _number(data.get("output_rate", 1000.0), "output_rate [Hz]", where)
+    output_rate = _positive(data.get("output_rate", 1000.0), f"{where}: output_rate", "Hz")
     init = data.get("initial", {})
-    _check_keys(init, "initial", SCHEMA["initial"], where)
+    check_keys(init, SCHEMA["initial"], where, section="initial", error=ConfigError)
     q0_spec = init.get("q0", "start")
     if q0_spec == "start":
         q0 = trajectory.evaluate(0.0)[0]
     elif isinstance(q0_spec, str):
         raise ConfigError(f"{where}: [initial] q0 must be \"start\" or a list [rad]")
     else:
-        q0 = _vector(q0_spec, robot, "[initial] q0", where)
+        q0 = _per_joint(q0_spec, robot, f"{where}: [initial] q0", "rad")
     if "offset" in init:
-        q0 = q0 + _vector(init["offset"], robot, "[initial] offset", where)
+        q0 = q0 + _per_joint(init["offset"], robot, f"{where}: [initial] offset", "rad")
     for i, j in enumerate(robot.joint_names):
         if not (robot.lower[i] <= q0[i] <= robot.upper[i]):
             raise ConfigError(
@@ -394,22 +360,21 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
                 f"[{robot.lower[i]:.4g}, {robot.upper[i]:.4g}] rad"
                 + (" (angles here are radians, not degrees)" if abs(q0[i]) > 2 * np.pi else "")
             )
-    v0 = _vector(init["v0"], robot, "[initial] v0", where, "rad/s") if "v0" in init else None
+    v0 = _per_joint(init["v0"], robot, f"{where}: [initial] v0", "rad/s") if "v0" in init else None
     filt = init.get("filter", "zero")
     if not isinstance(filt, str):
-        filt = _vector(filt, robot, "[initial] filter", where, "rad/s")
+        filt = _per_joint(filt, robot, f"{where}: [initial] filter", "rad/s")
     elif filt not in ("zero", "steady"):
         raise ConfigError(f"{where}: [initial] filter {filt!r} is unknown; valid: zero, steady "
                           "or a list r(0) [rad/s]")
     samp = data.get("sampled", {})
-    _check_keys(samp, "sampled", SCHEMA["sampled"], where)
-    rate = _number(samp.get("rate", 1000.0), "[sampled] rate [Hz]", where)
-    substeps = samp.get("substeps", 1)
-    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-        raise ConfigError(f"{where}: [sampled] substeps must be a whole number >= 1")
+    check_keys(samp, SCHEMA["sampled"], where, section="sampled", error=ConfigError)
+    rate = _positive(samp.get("rate", 1000.0), f"{where}: [sampled] rate", "Hz")
+    substeps = int(check_number(samp.get("substeps", 1), f"{where}: [sampled] substeps",
+                                lower=1.0, integer=True, error=ConfigError))
     cert = data.get("certify", {})
-    _check_keys(cert, "certify", SCHEMA["certify"], where)
-    margin = _number(cert.get("margin", 0.0), "[certify] margin", where, positive=False)
+    check_keys(cert, SCHEMA["certify"], where, section="certify", error=ConfigError)
+    margin = check_number(cert.get("margin", 0.0), f"{where}: [certify] margin", error=ConfigError)
     if not (0.0 <= margin < 1.0):
         raise ConfigError(f"{where}: [certify] margin must be a fraction in [0, 1), got {margin}")
     if check:
@@ -433,7 +398,7 @@ def _with_defaults(data: dict[str, Any], robot: Robot, where: str, base: Path) -
     """``data`` with what it leaves out taken from the arm's defaults: without [gains], the
     gains :func:`default_gains` gives its trajectory; without [trajectory], the tables of
     :func:`default_experiment` it does not give (trajectory, gains, initial, sampled, certify)."""
-    duration = _number(data.get("duration", 10.0), "duration [s]", where)
+    duration = _positive(data.get("duration", 10.0), f"{where}: duration", "s")
     out = dict(data)
     if "trajectory" in data:
         trajectory = trajectory_from_dict(data["trajectory"], robot, where, base)

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .._checks import joint_vector
 from ..errors import ModelError
 
 #: Shipped URDFs, by name (resolved in the installed package or the source tree).
@@ -49,34 +50,9 @@ def model_path(name: str) -> Path:
 def as_joint_vector(
     values: object, names: list[str], what: str, unit: str, positive: bool = True
 ) -> np.ndarray:
-    """A per-joint vector from a scalar, a sequence or a {joint: value} mapping."""
-    n = len(names)
-    if isinstance(values, dict):
-        unknown = sorted(set(values) - set(names))
-        if unknown:
-            raise ModelError(
-                f"{what}: unknown joint(s) {', '.join(unknown)}; "
-                f"actuated joints: {', '.join(names)}"
-            )
-        missing = [j for j in names if j not in values]
-        if missing:
-            raise ModelError(f"{what}: no value for joint(s) {', '.join(missing)} [{unit}]")
-        values = [values[j] for j in names]
-    try:
-        arr = np.array(values, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ModelError(
-            f"{what}: {values!r} is not a number or a list of numbers [{unit}]"
-        ) from None
-    if arr.size == 1:
-        arr = np.full(n, float(arr[0]))
-    if arr.size != n:
-        raise ModelError(f"{what}: expected {n} values (joints {', '.join(names)}), got {arr.size}")
-    for j, x in zip(names, arr):
-        if not np.isfinite(x) or (x <= 0 if positive else x < 0):
-            need = "> 0" if positive else ">= 0"
-            raise ModelError(f"{what} of joint {j!r} is {x} {unit}; it must be finite and {need}")
-    return arr
+    """A per-joint vector [``unit``] from a scalar, a sequence or a {joint: value} mapping, each
+    value finite and > 0 (``positive``) or >= 0; problems raise :class:`ModelError`."""
+    return joint_vector(values, names, what, unit, lower=0.0, strict=positive, error=ModelError)
 
 
 @dataclass

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .._checks import joint_vector
 from ..errors import ConfigError
 from ..model.load import robot_from_model
 from ..model.robot import Robot
@@ -108,21 +109,9 @@ def perturbed_robot(
 
 def _factors(nominal: Robot, error: object, what: str, per_link: bool) -> np.ndarray:
     """1 + ``error`` per moving link (or per joint), each relative error checked > -1."""
-    n = nominal.model.njoints - 1 if per_link else nominal.nv
-    try:
-        err = np.broadcast_to(np.asarray(error, dtype=float), (n,))
-    except ValueError:
-        names = moving_links(nominal) if per_link else nominal.joint_names
-        raise ConfigError(
-            f"{what}: expected one relative error or {n} (one per "
-            f"{'moving link' if per_link else 'joint'}: {', '.join(names)}), got {error!r}"
-        ) from None
-    bad = np.flatnonzero(~((err > -1.0) & np.isfinite(err)))
-    if bad.size:
-        names = moving_links(nominal) if per_link else nominal.joint_names
-        i = int(bad[0])
-        raise ConfigError(
-            f"{what} of {names[i]} is {err[i]:g}; a relative error must be a finite number "
-            "> -1 (-100 %)"
-        )
+    names = moving_links(nominal) if per_link else nominal.joint_names
+    err = joint_vector(
+        error, names, what, "", lower=-1.0, strict=True, error=ConfigError,
+        noun="moving link" if per_link else "joint", why=" (-100 %): it is a relative error",
+    )
     return 1.0 + err

@@ -66,13 +66,14 @@ import hashlib
 import json
 import math
 import zlib
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from itertools import product
 from pathlib import Path
 
 import numpy as np
 
+from .._checks import check_keys, check_number, joint_vector
 from ..analysis.metrics import PAPER_BAND
 from ..control.filter import INITIAL_STATES
 from ..control.law import CONTROLLERS, GAIN_UNITS, Gains, get_controller_spec
@@ -184,22 +185,9 @@ SIMULATIONS = ("sampled", "continuous")
 MODEL_ERROR_SIDES = ("plant", "controller")
 
 
-def _unknown(where: str, keys: Mapping[str, object], valid: tuple[str, ...] | list[str]) -> None:
-    bad = [k for k in keys if k not in valid]
-    if bad:
-        raise ConfigError(
-            f"{where}: unknown key(s) {', '.join(repr(k) for k in bad)}; valid keys: "
-            f"{', '.join(valid)}"
-        )
-
-
 def _number(where: str, value: object, integer: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        kind = "an integer" if integer else "a number"
-        raise ConfigError(f"{where}: expected {kind}, got {value!r}")
-    if integer and not float(value).is_integer():
-        raise ConfigError(f"{where}: expected an integer, got {value!r}")
-    return float(value)
+    """A finite number (a whole one when ``integer``) set at ``where``."""
+    return check_number(value, where, integer=integer, error=ConfigError)
 
 
 def make_trajectory_table(table: dict[str, object], robot: object, where: str):  # type: ignore[no-untyped-def]
@@ -346,7 +334,7 @@ def parse_sweep(
 ) -> SweepSpec:
     """A :class:`SweepSpec` from a parsed TOML document; relative paths start at ``base_dir``."""
     where = path
-    _unknown(where, raw, SECTIONS)
+    check_keys(raw, SECTIONS, where, error=ConfigError)
     tables = {}
     for sec in SECTIONS:
         t = raw.get(sec, {})
@@ -354,7 +342,7 @@ def parse_sweep(
             raise ConfigError(f"{where}: [{sec}] must be a table, got {t!r}")
         tables[sec] = t
     sw = tables["sweep"]
-    _unknown(f"{where} [sweep]", sw, SWEEP_KEYS)
+    check_keys(sw, SWEEP_KEYS, f"{where} [sweep]", error=ConfigError)
     name = str(sw.get("name", Path(path).stem))
     samples = int(_number(f"{where} [sweep] samples", sw.get("samples", 1), integer=True))
     seed = int(_number(f"{where} [sweep] seed", sw.get("seed", 0), integer=True))
@@ -396,7 +384,7 @@ def parse_sweep(
             "the same; add a [random] table or measurement noise, or set samples = 1"
         )
     rep = tables["report"]
-    _unknown(f"{where} [report]", rep, REPORT_KEYS)
+    check_keys(rep, REPORT_KEYS, f"{where} [report]", error=ConfigError)
     heat = rep.get("heatmap")
     heatmap = None
     if heat is not None:
@@ -444,7 +432,7 @@ def _noisy(
 
 def _parse_setup(t: dict[str, object], base_dir: Path, where: str) -> Setup:
     w = f"{where} [setup]"
-    _unknown(w, t, SETUP_KEYS)
+    check_keys(t, SETUP_KEYS, w, error=ConfigError)
     robot = t.get("robot")
     if not isinstance(robot, str) or not robot:
         raise ConfigError(f"{w}: robot is required: a name from `boundtrack robots` or a URDF path")
@@ -546,7 +534,7 @@ def _parse_base(
     t: dict[str, object], where: str
 ) -> tuple[dict[str, object], dict[str, dict[str, object]]]:
     valid = list(PARAMETERS) + list(CONTROLLERS)
-    _unknown(f"{where} [base]", t, valid)
+    check_keys(t, valid, f"{where} [base]", error=ConfigError)
     base: dict[str, object] = {}
     per: dict[str, dict[str, object]] = {}
     for key, value in t.items():
@@ -554,7 +542,7 @@ def _parse_base(
             if not isinstance(value, dict):
                 raise ConfigError(f"{where} [base.{key}] must be a table of parameters")
             sub_valid = [k for k in PARAMETERS if k != "controller"]
-            _unknown(f"{where} [base.{key}]", value, sub_valid)
+            check_keys(value, sub_valid, f"{where} [base.{key}]", error=ConfigError)
             per[key] = {
                 k: _parse_value(PARAMETERS[k], v, f"{where} [base.{key}] {k}")
                 for k, v in value.items()
@@ -604,7 +592,7 @@ def _parse_law(param: Parameter, value: object, where: str) -> tuple[str, tuple[
 
 def _parse_axes(t: dict[str, object], where: str, random: bool) -> Iterator[Axis]:
     sec = "random" if random else "grid"
-    _unknown(f"{where} [{sec}]", t, list(PARAMETERS))
+    check_keys(t, list(PARAMETERS), f"{where} [{sec}]", error=ConfigError)
     for key, value in t.items():
         param = PARAMETERS[key]
         w = f"{where} [{sec}] {key}"
@@ -657,28 +645,6 @@ def _check_axis_against(
 def _stream(seed: int, sample: int, name: str) -> np.random.Generator:
     """The random stream of one axis at one sample: independent of every other axis."""
     return np.random.default_rng([seed, sample, zlib.crc32(name.encode())])
-
-
-def _vector(value: object, names: list[str], what: str, where: str) -> np.ndarray:
-    n = len(names)
-    if isinstance(value, dict):
-        unknown = sorted(set(value) - set(names))
-        if unknown:
-            raise ConfigError(
-                f"{where}: {what}: unknown name(s) {', '.join(unknown)}; known: {', '.join(names)}"
-            )
-        missing = [j for j in names if j not in value]
-        if missing:
-            raise ConfigError(f"{where}: {what}: no value for {', '.join(missing)}")
-        return np.array([float(value[j]) for j in names])  # type: ignore[index]
-    arr = np.array(value, dtype=float).reshape(-1)
-    if arr.size == 1:
-        return np.full(n, float(arr[0]))
-    if arr.size != n:
-        raise ConfigError(
-            f"{where}: {what} has {arr.size} values; expected {n} ({', '.join(names)})"
-        )
-    return arr
 
 
 def iter_grid(spec: SweepSpec) -> Iterator[tuple[int, dict[str, object]]]:
@@ -751,7 +717,9 @@ class MemberFactory:
                 return value  # type: ignore[return-value]
             if p.kind in ("joint", "link"):
                 names = self.names_for(param)
-                vec = _vector(value, names, param, where).copy()
+                noun = "joint" if p.kind == "joint" else "moving link"
+                vec = joint_vector(value, names, f"{where}: {param}", p.unit, error=ConfigError,
+                                   noun=noun).copy()
                 for prm, comp, v in parts:
                     if prm == param:
                         vec[names.index(comp)] = float(v)  # type: ignore[arg-type]

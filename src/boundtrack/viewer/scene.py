@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 from meshcat.animation import Animation
 
+from .._checks import check_number
 from .._io import write_text_atomic
 from ..errors import InputError, ModelError
 from ..model.robot import Robot
@@ -93,13 +94,6 @@ class Scene:
         }
 
 
-def _positive(value: float, what: str, unit: str) -> float:
-    x = float(value)
-    if not (np.isfinite(x) and x > 0):
-        raise InputError(f"{what} must be a positive number {unit}, got {value!r}")
-    return x
-
-
 def _playback_times(run: Run, speed: float, fps: float) -> tuple[np.ndarray, np.ndarray]:
     """(key frame numbers, run times [s]) of the animation: frame k plays at k / fps seconds."""
     play = run.duration / speed
@@ -171,8 +165,8 @@ def build_scene(
     """
     if not isinstance(run, Run):
         run = load_run(run)
-    speed = _positive(speed, "speed", "(run seconds per playback second)")
-    fps = _positive(fps, "fps", "[frames/s]")
+    speed = check_number(speed, "speed", "run s per playback s", lower=0.0, strict=True)
+    fps = check_number(fps, "fps", "frames/s", lower=0.0, strict=True)
     if run.t.size < 2 or not run.duration > 0:
         raise InputError("the run has fewer than two samples in time; there is nothing to replay")
     bad = ~np.all(np.isfinite(run.q), axis=1)
