@@ -9,6 +9,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +38,7 @@ seed = 11
 batch_size = 2
 
 [setup]
-robot = "direct_drive_2dof"
+robot = {{ name = "direct_drive_2dof" }}
 duration = {duration}
 
 [base]
@@ -114,7 +115,7 @@ def test_unknown_section_and_report_key():
         (small(random='payload = { uniform = [2, 1] }'), "needs lo < hi"),
         (small(random='inertia_error = { uniform = [-1.5, 0.2] }'), "must be > -1"),
         (small(grid='"kp_scale" = []'), "non-empty list"),
-        (small(setup='simulation = "continuous"'), "needs \\[setup\\] simulation = \"sampled\""),
+        (small(setup='mode = "continuous"'), "needs \\[setup\\] mode = \"sampled\""),
         (small(setup='trajectory = { type = "spiral" }'), "unknown trajectory type 'spiral'"),
         (small(setup='model_error = "both"'), "unknown model_error side 'both'"),
         (small().replace("samples = 3", "samples = 2").split("[random]")[0], "nothing is random"),
@@ -145,6 +146,121 @@ def test_gain_errors_name_the_member_the_joint_and_the_fix():
 def test_unknown_controller_lists_the_known_ones():
     with pytest.raises(UnknownNameError, match="unknown controller 'pid'; known: .*liu_zhu"):
         spec_of(small().replace('"msc"]', '"pid"]'))
+
+
+# -- the keys sweep files share with experiment files ---------------------------------------------
+
+NEW_ROBOT = 'robot = { name = "direct_drive_2dof" }'
+KEYS_SWEEP = """
+[sweep]
+name = "keys"
+
+[setup]
+SETUP
+duration = 0.2
+
+[base]
+kp = [4.5, 4.0]
+kd = [1.5, 0.5]
+"""
+
+
+def keys_sweep(*lines: str) -> str:
+    """KEYS_SWEEP with these [setup] lines, and the robot table unless a line gives the robot."""
+    if not any(line.startswith("robot") for line in lines):
+        lines = (NEW_ROBOT, *lines)
+    return KEYS_SWEEP.replace("SETUP", "\n".join(lines))
+
+
+@pytest.mark.parametrize(
+    "old, new, named",
+    [
+        ('robot = "direct_drive_2dof"', NEW_ROBOT, "[setup.robot] name = 'direct_drive_2dof'"),
+        ('simulation = "continuous"', 'mode = "continuous"', "mode"),
+        ('filter_init = "steady"', 'initial = { filter = "steady" }', "[setup.initial] filter"),
+        ("effort_limit = [100.0, 10.0]",
+         'robot = { name = "direct_drive_2dof", effort_limit = [100.0, 10.0] }',
+         "[setup.robot] effort_limit"),
+        ("friction = 0.5", 'robot = { name = "direct_drive_2dof", friction = 0.5 }',
+         "[setup.robot] friction"),
+        ("locked_joints = {}", 'robot = { name = "direct_drive_2dof", locked_joints = {} }',
+         "[setup.robot] locked_joints"),
+    ],
+)
+def test_old_setup_keys_are_read_as_the_new_ones_with_a_warning(old, new, named):
+    with pytest.warns(FutureWarning) as caught:
+        old_spec = spec_of(keys_sweep(old))
+    msgs = [str(w.message) for w in caught]
+    assert len(msgs) == 1 and msgs[0].startswith("test.toml [setup]: ") and named in msgs[0]
+    assert f"write {named}" in msgs[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the new spelling warns about nothing
+        new_spec = spec_of(keys_sweep(new))
+    assert old_spec.setup == new_spec.setup
+
+
+def test_old_effort_limit_reaches_the_loaded_robot():
+    with pytest.warns(FutureWarning, match="effort_limit"):
+        spec = spec_of(keys_sweep("effort_limit = [100.0, 10.0]"), path="effort.toml")
+    np.testing.assert_array_equal(context(spec).robot.effort_limit, [100.0, 10.0])
+
+
+def test_setup_keys_read_as_an_experiment_file_reads_them():
+    spec = spec_of(keys_sweep('mode = "continuous"', 'initial = { filter = "steady" }',
+                              "clip = true"))
+    s = spec.setup
+    assert (s.robot, s.robot_options, s.mode, s.filter_init, s.clip, s.duration) == (
+        "direct_drive_2dof", {}, "continuous", "steady", True, 0.2)
+    (m,) = member_factory(spec).all()
+    run = bt.sweep.simulate_member(spec, m)
+    # e(0) = q_d(0) - 0 = (5, 10) deg; the steady start r(0) = U e(0) makes xi(0) = 0 (Eq. (13)),
+    # where the zero start would give xi(0) = U e(0) = 500 e(0)
+    assert np.all(np.abs(m.e0) > 0.08)
+    np.testing.assert_allclose(run.xi[0], [0.0, 0.0], atol=1e-9)
+    assert run.metadata["clip"] is True
+
+
+def test_a_urdf_path_in_setup_robot_is_made_absolute(tmp_path):
+    urdf = tmp_path / "arms" / "two.urdf"
+    urdf.parent.mkdir()
+    urdf.write_text(bt.model_path("direct_drive_2dof").read_text())
+    text = small(0.2).replace(NEW_ROBOT, 'robot = { path = "arms/two.urdf" }')
+    spec = load_sweep(write(tmp_path, text))
+    assert spec.setup.robot == str(urdf.resolve())
+    with pytest.warns(FutureWarning, match=r"\[setup.robot\] path = 'arms/two.urdf'"):
+        old = load_sweep(write(tmp_path, small(0.2).replace(NEW_ROBOT, 'robot = "arms/two.urdf"'),
+                               "old.toml"))
+    assert old.setup.robot == spec.setup.robot
+
+
+@pytest.mark.parametrize(
+    "line, message",
+    [
+        ('mdoe = "sampled"', r"unknown key 'mdoe'; did you mean 'mode'\? valid keys: robot,"),
+        ('initial = { filtr = "zero" }',
+         r"unknown key 'filtr' in \[setup.initial\]; did you mean 'filter'\?"),
+        ('initial = { filter = [0.0, 0.0] }', r"\[setup.initial\] filter must be one of zero, "
+                                             "steady"),
+        ('mode = "fast"', r"mode 'fast' is unknown; valid: sampled, continuous"),
+        ('simulation = "sampled"\nmode = "sampled"', r"give mode only \(the old simulation"),
+    ],
+)
+def test_setup_keys_are_checked_with_the_fix(line, message):
+    with pytest.raises(ConfigError, match=message):
+        spec_of(small(setup=line))
+    with pytest.raises(ConfigError, match=r"^test.toml \[setup\] duration \[s\] must be a "
+                                          "positive finite number, got -1.0$"):
+        spec_of(small(duration=-1.0))
+
+
+def test_unknown_setup_robot_key_suggests_the_closest():
+    with pytest.raises(ConfigError, match=r"unknown key 'nmae' in \[setup.robot\]; did you mean "
+                                          "'name'"):
+        spec_of(small().replace(NEW_ROBOT, 'robot = { nmae = "ur5" }'))
+    with pytest.raises(ConfigError, match=r"\[setup.robot\] needs exactly one of name"):
+        spec_of(small().replace(NEW_ROBOT, "robot = { }"))
+    with pytest.raises(ConfigError, match=r"robot is required: \[setup.robot\] name"):
+        spec_of(small().replace(NEW_ROBOT, ""))
 
 
 # -- members -------------------------------------------------------------------------------------

@@ -61,6 +61,7 @@ from typing import Any
 import numpy as np
 
 from .._checks import check_keys, check_number, joint_vector
+from ..control.filter import INITIAL_STATES
 from ..control.law import CONTROLLERS, Gains, TrackingController, make_controller
 from ..control.trajectories import (
     TRAJECTORIES,
@@ -71,6 +72,7 @@ from ..control.trajectories import (
     spline_from_csv,
 )
 from ..errors import ConfigError, InputError
+from ..model.catalog import resolve
 from ..model.dynamics import mass_matrix
 from ..model.robot import Robot
 from ..sim.run import Run
@@ -248,29 +250,39 @@ def dumps(data: dict[str, Any]) -> str:
 # --------------------------------------------------------------------------------------------
 
 
-def _load_robot(spec: dict[str, Any], where: str, base: Path) -> Robot:
-    from ..model.catalog import resolve
+def robot_arguments(
+    spec: dict[str, Any], where: str, base: Path, section: str = "robot"
+) -> tuple[str, dict[str, Any]]:
+    """The arm a ``[robot]`` table names (a catalog name, or a URDF path relative to ``base``)
+    and the keyword arguments :func:`~boundtrack.model.catalog.resolve` loads it with.
 
-    check_keys(spec, SCHEMA["robot"], where, section="robot", error=ConfigError)
+    ``section`` names the table in messages (``"setup.robot"`` in sweep files)."""
+    check_keys(spec, SCHEMA["robot"], where, section=section, error=ConfigError)
     if ("name" in spec) == ("path" in spec):
         raise ConfigError(
-            f"{where}: [robot] needs exactly one of name = \"ur5\" (see boundtrack robots) or "
-            "path = \"arm.urdf\""
+            f"{where}: [{section}] needs exactly one of name = \"ur5\" (see boundtrack robots) "
+            "or path = \"arm.urdf\""
         )
-    kwargs: dict[str, Any] = {}
-    for key in ("locked_joints", "effort_limit", "friction"):
-        if key in spec:
-            kwargs[key] = spec[key]
+    key = "name" if "name" in spec else "path"
+    if not isinstance(spec[key], str) or not spec[key]:
+        raise ConfigError(f"{where}: [{section}] {key} must be a string, got {spec[key]!r}")
+    kwargs: dict[str, Any] = {k: spec[k] for k in ("locked_joints", "effort_limit", "friction")
+                              if k in spec}
     if "locked_joints" in kwargs and not isinstance(kwargs["locked_joints"], dict):
         raise ConfigError(
-            f"{where}: [robot] locked_joints must be a table {{ joint = value }} [rad or m]"
+            f"{where}: [{section}] locked_joints must be a table {{ joint = value }} [rad or m]"
         )
     if "package_dirs" in spec:
         dirs = spec["package_dirs"]
         if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
-            raise ConfigError(f"{where}: [robot] package_dirs must be a list of folder names")
+            raise ConfigError(f"{where}: [{section}] package_dirs must be a list of folder names")
         kwargs["package_dirs"] = [str((base / d).resolve()) for d in dirs]
-    target = spec.get("name") or str(base / spec["path"])
+    return spec.get("name") or str(base / spec["path"]), kwargs
+
+
+def load_robot_table(spec: dict[str, Any], where: str, base: Path) -> Robot:
+    """The arm of a ``[robot]`` table (:func:`robot_arguments`), loaded."""
+    target, kwargs = robot_arguments(spec, where, base)
     return resolve(target, **kwargs)
 
 
@@ -304,51 +316,56 @@ def trajectory_from_dict(spec: dict[str, Any], robot: Robot, where: str, base: P
     return make_trajectory(kind, **params)
 
 
-def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
-                         base: str | os.PathLike[str] = ".", name: str = "experiment",
-                         check: bool = True) -> Experiment:
-    """An :class:`Experiment` from parsed TOML tables (see the module docstring)."""
-    base = Path(base)
-    check_keys(data, SCHEMA[""], where, section="", error=ConfigError)
-    for section in ("robot", "trajectory", "gains", "initial", "sampled", "certify"):
-        if section in data and not isinstance(data[section], dict):
-            raise ConfigError(f"{where}: {section} must be a table [{section}]")
-    if "robot" not in data:
-        raise ConfigError(f"{where}: a [robot] table is needed (name = \"ur5\" or path = ...)")
-    robot = _load_robot(data["robot"], where, base)
-    if "trajectory" not in data or "gains" not in data:
-        data = _with_defaults(data, robot, where, base)
-    trajectory = trajectory_from_dict(data["trajectory"], robot, where, base)
-    if trajectory.dof != robot.nv:
-        raise ConfigError(
-            f"{where}: the trajectory has {trajectory.dof} joints, robot {robot.name} has "
-            f"{robot.nv} ({', '.join(robot.joint_names)})"
-        )
-    gains_tab = data.get("gains", {})
-    check_keys(gains_tab, SCHEMA["gains"], where, section="gains", error=ConfigError)
-    if "kp" not in gains_tab or "kd" not in gains_tab:
+def mode_from(value: Any, where: str) -> str:
+    """A simulation ``mode``: "sampled" or "continuous"."""
+    if not isinstance(value, str) or value not in MODES:
+        raise ConfigError(f"{where}: mode {value!r} is unknown; valid: {', '.join(MODES)}")
+    return value
+
+
+def clip_from(value: Any, where: str) -> bool:
+    """``clip``: true or false (saturate the applied torque at tau_M)."""
+    if not isinstance(value, bool):
+        raise ConfigError(f"{where}: clip must be true or false, got {value!r}")
+    return value
+
+
+def initial_filter(
+    value: Any, where: str, robot: Robot | None = None, section: str = "initial"
+) -> str | np.ndarray:
+    """The filter's start r(0) of ``[initial] filter``: "zero", "steady" or, given the robot,
+    one value per joint [rad/s]."""
+    if isinstance(value, str):
+        if value not in INITIAL_STATES:
+            raise ConfigError(f"{where}: [{section}] filter {value!r} is unknown; valid: "
+                              f"{', '.join(INITIAL_STATES)}" + (" or a list r(0) [rad/s]"
+                                                                if robot is not None else ""))
+        return value
+    if robot is None:
+        raise ConfigError(f"{where}: [{section}] filter must be one of "
+                          f"{', '.join(INITIAL_STATES)}, got {value!r}")
+    return _per_joint(value, robot, f"{where}: [{section}] filter", "rad/s")
+
+
+def gains_from_dict(table: dict[str, Any], robot: Robot, where: str) -> Gains:
+    """The :class:`Gains` of a ``[gains]`` table (kp and kd required) for ``robot``."""
+    check_keys(table, SCHEMA["gains"], where, section="gains", error=ConfigError)
+    if "kp" not in table or "kd" not in table:
         raise ConfigError(f"{where}: [gains] needs kp and kd [N.m] (ke, kxi, u are optional)")
-    gains = Gains.for_robot(robot, **gains_tab)
-    controller = data.get("controller", "liu_zhu")
-    if controller not in CONTROLLERS:
-        raise ConfigError(
-            f"{where}: controller {controller!r} is unknown; valid: {', '.join(CONTROLLERS)}"
-        )
-    duration = _positive(data.get("duration", 10.0), f"{where}: duration", "s")
-    mode = data.get("mode", "sampled")
-    if mode not in MODES:
-        raise ConfigError(f"{where}: mode {mode!r} is unknown; valid: {', '.join(MODES)}")
-    clip = data.get("clip", False)
-    if not isinstance(clip, bool):
-        raise ConfigError(f"{where}: clip must be true or false, got {clip!r}")
-    output_rate = _positive(data.get("output_rate", 1000.0), f"{where}: output_rate", "Hz")
-    init = data.get("initial", {})
+    return Gains.for_robot(robot, **table)
+
+
+def initial_state(
+    init: dict[str, Any], robot: Robot, trajectory: Trajectory, where: str
+) -> tuple[np.ndarray | None, np.ndarray | None, str | np.ndarray]:
+    """(q(0) [rad] or None for q_d(0), q̇(0) [rad/s] or None for rest, the filter's start) of an
+    ``[initial]`` table; q(0) must lie inside the joint limits."""
     check_keys(init, SCHEMA["initial"], where, section="initial", error=ConfigError)
     q0_spec = init.get("q0", "start")
+    if isinstance(q0_spec, str) and q0_spec != "start":
+        raise ConfigError(f"{where}: [initial] q0 must be \"start\" or a list [rad]")
     if q0_spec == "start":
         q0 = trajectory.evaluate(0.0)[0]
-    elif isinstance(q0_spec, str):
-        raise ConfigError(f"{where}: [initial] q0 must be \"start\" or a list [rad]")
     else:
         q0 = _per_joint(q0_spec, robot, f"{where}: [initial] q0", "rad")
     if "offset" in init:
@@ -361,12 +378,13 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
                 + (" (angles here are radians, not degrees)" if abs(q0[i]) > 2 * np.pi else "")
             )
     v0 = _per_joint(init["v0"], robot, f"{where}: [initial] v0", "rad/s") if "v0" in init else None
-    filt = init.get("filter", "zero")
-    if not isinstance(filt, str):
-        filt = _per_joint(filt, robot, f"{where}: [initial] filter", "rad/s")
-    elif filt not in ("zero", "steady"):
-        raise ConfigError(f"{where}: [initial] filter {filt!r} is unknown; valid: zero, steady "
-                          "or a list r(0) [rad/s]")
+    filt = initial_filter(init.get("filter", "zero"), where, robot)
+    given = not (isinstance(q0_spec, str) and "offset" not in init)
+    return (q0 if given else None), v0, filt
+
+
+def _sampled_and_margin(data: dict[str, Any], where: str) -> tuple[float, int, float]:
+    """([sampled] rate [Hz], [sampled] substeps, [certify] margin)."""
     samp = data.get("sampled", {})
     check_keys(samp, SCHEMA["sampled"], where, section="sampled", error=ConfigError)
     rate = _positive(samp.get("rate", 1000.0), f"{where}: [sampled] rate", "Hz")
@@ -377,20 +395,64 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
     margin = check_number(cert.get("margin", 0.0), f"{where}: [certify] margin", error=ConfigError)
     if not (0.0 <= margin < 1.0):
         raise ConfigError(f"{where}: [certify] margin must be a fraction in [0, 1), got {margin}")
-    if check:
-        check_limits(robot, trajectory, duration)
+    return rate, substeps, margin
+
+
+def _check_tables(data: dict[str, Any], where: str) -> None:
+    check_keys(data, SCHEMA[""], where, section="", error=ConfigError)
+    for section in ("robot", "trajectory", "gains", "initial", "sampled", "certify"):
+        if section in data and not isinstance(data[section], dict):
+            raise ConfigError(f"{where}: {section} must be a table [{section}]")
+    if "robot" not in data:
+        raise ConfigError(f"{where}: a [robot] table is needed (name = \"ur5\" or path = ...)")
+
+
+def _resolved_specs(data: dict[str, Any], base: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The [robot] and [trajectory] tables with their files as absolute paths."""
     robot_spec = dict(data["robot"])
     if "path" in robot_spec:
         robot_spec["path"] = str((base / robot_spec["path"]).resolve())
     traj_spec = dict(data["trajectory"])
     if "csv" in traj_spec:
         traj_spec["csv"] = str((base / traj_spec["csv"]).resolve())
+    return robot_spec, traj_spec
+
+
+def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
+                         base: str | os.PathLike[str] = ".", name: str = "experiment",
+                         check: bool = True) -> Experiment:
+    """An :class:`Experiment` from parsed TOML tables (see the module docstring)."""
+    base = Path(base)
+    _check_tables(data, where)
+    robot = load_robot_table(data["robot"], where, base)
+    if "trajectory" not in data or "gains" not in data:
+        data = _with_defaults(data, robot, where, base)
+    trajectory = trajectory_from_dict(data["trajectory"], robot, where, base)
+    if trajectory.dof != robot.nv:
+        raise ConfigError(
+            f"{where}: the trajectory has {trajectory.dof} joints, robot {robot.name} has "
+            f"{robot.nv} ({', '.join(robot.joint_names)})"
+        )
+    gains = gains_from_dict(data.get("gains", {}), robot, where)
+    controller = data.get("controller", "liu_zhu")
+    if controller not in CONTROLLERS:
+        raise ConfigError(
+            f"{where}: controller {controller!r} is unknown; valid: {', '.join(CONTROLLERS)}"
+        )
+    duration = _positive(data.get("duration", 10.0), f"{where}: duration", "s")
+    mode = mode_from(data.get("mode", "sampled"), where)
+    clip = clip_from(data.get("clip", False), where)
+    output_rate = _positive(data.get("output_rate", 1000.0), f"{where}: output_rate", "Hz")
+    q0, v0, filt = initial_state(data.get("initial", {}), robot, trajectory, where)
+    rate, substeps, margin = _sampled_and_margin(data, where)
+    if check:
+        check_limits(robot, trajectory, duration)
+    robot_spec, traj_spec = _resolved_specs(data, base)
     return Experiment(
         robot=robot, trajectory=trajectory, gains=gains, controller_name=controller,
-        duration=duration, q0=None if (q0_spec == "start" and "offset" not in init) else q0,
-        v0=v0, filter_init=filt, clip=clip, mode=mode, rate=rate, substeps=substeps,
-        output_rate=output_rate, margin=margin, name=name, robot_spec=robot_spec,
-        trajectory_spec=traj_spec, source=where,
+        duration=duration, q0=q0, v0=v0, filter_init=filt, clip=clip, mode=mode, rate=rate,
+        substeps=substeps, output_rate=output_rate, margin=margin, name=name,
+        robot_spec=robot_spec, trajectory_spec=traj_spec, source=where,
     )
 
 

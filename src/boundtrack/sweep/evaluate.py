@@ -110,14 +110,7 @@ def context(spec: SweepSpec) -> Context:
     ctx = _CONTEXTS.get(fp)
     if ctx is None:
         setup = spec.setup
-        kwargs: dict[str, object] = {}
-        if setup.locked_joints:
-            kwargs["locked_joints"] = setup.locked_joints
-        if setup.effort_limit is not None:
-            kwargs["effort_limit"] = setup.effort_limit
-        if setup.friction is not None:
-            kwargs["friction"] = setup.friction
-        robot = load_robot(setup.robot, **kwargs)
+        robot = load_robot(setup.robot, **setup.robot_options)
         try:  # the joint count, and q_d inside the position and velocity limits
             trajectory = make_trajectory_table(setup.trajectory, robot, f"{spec.path} [setup]")
             check_limits(robot, trajectory, setup.duration)
@@ -146,7 +139,7 @@ def simulate_member(spec: SweepSpec, m: Member) -> Run:
     ctrl = ctx.controller(m, believed)
     setup = spec.setup
     meta = {"sweep": spec.name, "member": m.index}
-    if setup.simulation == "continuous":
+    if setup.mode == "continuous":
         from ..sim.continuous import simulate
 
         return simulate(
@@ -291,7 +284,7 @@ def evaluate_member(spec: SweepSpec, m: Member) -> dict[str, object]:
 def batchable(spec: SweepSpec, m: Member) -> bool:
     """Whether :func:`boundtrack.sim.batch.simulate_batch` can run member ``m``: every
     sampled-data member can (its encoder reads the same values in a batch as alone)."""
-    return spec.setup.simulation == "sampled"
+    return spec.setup.mode == "sampled"
 
 
 def _evaluate_batched(ctx: Context, members: Sequence[Member]) -> list[dict[str, object]]:

@@ -188,7 +188,7 @@ def summary_markdown(result: SweepResult, factory: MemberFactory) -> str:
     lines = [f"# Sweep `{spec.name}`", ""]
     sim = (
         "continuous time"
-        if setup.simulation == "continuous"
+        if setup.mode == "continuous"
         else "sampled-data control (zero-order hold; rate per member)"
     )
     n_fail = int((~t["ok"]).sum())

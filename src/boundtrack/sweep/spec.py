@@ -7,17 +7,22 @@ checked; an unknown one is rejected with the valid ones listed):
     ``name``, ``samples`` (random draws per grid point, default 1), ``seed``, ``batch_size``
     (members per task, default 8).
 ``[setup]``
-    ``robot`` (a name from ``boundtrack robots`` or a URDF path, relative to the sweep file),
-    ``locked_joints``, ``effort_limit`` [N.m], ``friction`` [N.m.s/rad] (the nominal F_v),
-    ``trajectory`` (a table as an experiment file's ``[trajectory]``: ``type`` from
+    The setting, in an experiment file's words (:mod:`boundtrack.experiment.config`):
+    ``[setup.robot]`` as an experiment's ``[robot]`` (``name`` from ``boundtrack robots`` or
+    ``path`` to a URDF relative to the sweep file; ``locked_joints``, ``effort_limit`` [N.m],
+    ``friction`` [N.m.s/rad] (the nominal F_v), ``package_dirs``); ``trajectory`` as an
+    experiment's ``[trajectory]`` (``type`` from
     :data:`boundtrack.control.trajectories.TRAJECTORIES`, default ``"paper"``, and that family's
-    parameters in SI units; a spline may read ``csv = "file.csv"`` with ``unit``), ``duration`` [s],
-    ``simulation`` (``"sampled"``, the default: the controller runs at ``rate`` with zero-order
-    hold; or ``"continuous"``), ``filter_init`` (``"zero"`` or ``"steady"``), ``clip`` (clip the
-    applied torque at tau_M, default false), ``model_error`` (``"plant"``, the default: the plant is
-    perturbed and the controller believes the nominal model; ``"controller"``: the reverse),
-    ``payload_frame`` (default ``tool0``, ``tool``, else the last body), ``payload_radius`` [m]
-    (0: a point mass), ``band`` [rad] (the adjusting-time band, default the paper's 0.02 deg).
+    parameters in SI units; a spline may read ``csv = "file.csv"`` with ``unit``); ``duration``
+    [s]; ``mode`` (``"sampled"``, the default: the controller runs at ``rate`` with zero-order
+    hold; or ``"continuous"``); ``[setup.initial] filter`` (``"zero"`` or ``"steady"``); ``clip``
+    (clip the applied torque at tau_M, default false). Then the sweep's own: ``model_error``
+    (``"plant"``, the default: the plant is perturbed and the controller believes the nominal
+    model; ``"controller"``: the reverse), ``payload_frame`` (default ``tool0``, ``tool``, else
+    the last body), ``payload_radius`` [m] (0: a point mass), ``band`` [rad] (the adjusting-time
+    band, default the paper's 0.02 deg). Older files' ``robot = "name or path"``,
+    ``simulation``, ``filter_init`` and ``locked_joints`` / ``effort_limit`` / ``friction``
+    directly in ``[setup]`` are still read, with a FutureWarning naming the new key.
 ``[base]``
     The value of every member parameter when it is not varied; a sub-table
     named after a controller (``[base.liu_zhu]``) overrides values for that controller only. A gain
@@ -65,6 +70,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import warnings
 import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -75,11 +81,17 @@ import numpy as np
 
 from .._checks import check_keys, check_number, joint_vector
 from ..analysis.metrics import PAPER_BAND
-from ..control.filter import INITIAL_STATES
 from ..control.law import CONTROLLERS, GAIN_UNITS, Gains, get_controller_spec
 from ..control.trajectories import TRAJECTORIES
 from ..errors import ConfigError, GainError, InputError, UnknownNameError
-from ..experiment.config import read_toml, trajectory_from_dict
+from ..experiment.config import (
+    clip_from,
+    initial_filter,
+    mode_from,
+    read_toml,
+    robot_arguments,
+    trajectory_from_dict,
+)
 
 GAINS = tuple(GAIN_UNITS)  # kp, kd, ke, kxi, u
 
@@ -164,30 +176,40 @@ SAMPLED_ONLY = {
 
 SECTIONS = ("sweep", "setup", "base", "grid", "random", "report")
 SWEEP_KEYS = ("name", "samples", "seed", "batch_size")
+#: Keys of [setup]: the experiment file's spelling for what the two share (``robot``,
+#: ``trajectory``, ``duration``, ``mode``, ``clip``, ``initial``), then the sweep's own.
 SETUP_KEYS = (
     "robot",
-    "locked_joints",
-    "effort_limit",
-    "friction",
     "trajectory",
     "duration",
-    "simulation",
-    "filter_init",
+    "mode",
     "clip",
+    "initial",
     "model_error",
     "payload_frame",
     "payload_radius",
     "band",
 )
+#: Keys of [setup] that older sweep files spell differently: old key -> the key that replaced it
+#: ("robot.name": a key of the [setup.robot] table). They are still read, with a FutureWarning.
+RENAMED_SETUP_KEYS = {
+    "simulation": "mode",
+    "filter_init": "initial.filter",
+    "locked_joints": "robot.locked_joints",
+    "effort_limit": "robot.effort_limit",
+    "friction": "robot.friction",
+}
 REPORT_KEYS = ("heatmap", "best")
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice")
-SIMULATIONS = ("sampled", "continuous")
 MODEL_ERROR_SIDES = ("plant", "controller")
 
 
-def _number(where: str, value: object, integer: bool = False) -> float:
-    """A finite number (a whole one when ``integer``) set at ``where``."""
-    return check_number(value, where, integer=integer, error=ConfigError)
+def _number(
+    where: str, value: object, integer: bool = False, unit: str = "", **bounds: float
+) -> float:
+    """A finite number [``unit``] (a whole one when ``integer``) set at ``where``, within
+    ``bounds`` (``lower``, ``strict``: see :func:`~boundtrack._checks.check_number`)."""
+    return check_number(value, where, unit, integer=integer, error=ConfigError, **bounds)  # type: ignore[arg-type]
 
 
 def make_trajectory_table(table: dict[str, object], robot: object, where: str):  # type: ignore[no-untyped-def]
@@ -230,15 +252,17 @@ class Axis:
 
 @dataclass(frozen=True)
 class Setup:
-    """The fixed setting of a sweep (the ``[setup]`` table, resolved)."""
+    """The fixed setting of a sweep (the ``[setup]`` table, resolved).
+
+    ``robot`` is a catalog name or an absolute URDF path, ``robot_options`` the keyword
+    arguments it is loaded with (``locked_joints``, ``effort_limit``, ``friction``,
+    ``package_dirs`` of ``[setup.robot]``)."""
 
     robot: str
-    locked_joints: dict[str, float]
-    effort_limit: object
-    friction: object
+    robot_options: dict[str, object]
     trajectory: dict[str, object]
     duration: float
-    simulation: str
+    mode: str
     filter_init: str
     clip: bool
     model_error: str
@@ -363,11 +387,11 @@ def parse_sweep(
         raise ConfigError(f"{where}: {', '.join(dup)} varied in both [grid] and [random]; keep one")
     for a in grid + rand:
         _check_axis_against(a, grid + rand, base, per_controller, where)
-    if setup.simulation == "continuous":
+    if setup.mode == "continuous":
         for a in grid + rand:
             if a.param in SAMPLED_ONLY:
                 raise ConfigError(
-                    f'{where}: {a.name} needs [setup] simulation = "sampled" (continuous time '
+                    f'{where}: {a.name} needs [setup] mode = "sampled" (continuous time '
                     "simulates one model and reads q exactly); set it or stop varying it"
                 )
         for tab, label in [(base, "[base]")] + [
@@ -376,7 +400,7 @@ def parse_sweep(
             for key, none in SAMPLED_ONLY.items():
                 if none is not None and key in tab and tab[key] != none:
                     raise ConfigError(
-                        f'{where} {label} {key}: needs [setup] simulation = "sampled"'
+                        f'{where} {label} {key}: needs [setup] mode = "sampled"'
                     )
     if samples > 1 and not rand and not _noisy(base, per_controller, grid):
         raise ConfigError(
@@ -430,19 +454,56 @@ def _noisy(
     return any(a.param == "noise" and any(float(v) > 0 for v in a.values) for a in grid)  # type: ignore[arg-type]
 
 
-def _parse_setup(t: dict[str, object], base_dir: Path, where: str) -> Setup:
-    w = f"{where} [setup]"
-    check_keys(t, SETUP_KEYS, w, error=ConfigError)
-    robot = t.get("robot")
-    if not isinstance(robot, str) or not robot:
-        raise ConfigError(f"{w}: robot is required: a name from `boundtrack robots` or a URDF path")
-    rp = Path(robot)
-    if rp.suffix.lower() == ".urdf" or "/" in robot or (base_dir / rp).exists():
-        robot = str((base_dir / rp).resolve()) if not rp.is_absolute() else robot
-    locked = t.get("locked_joints", {})
-    if not isinstance(locked, dict):
-        raise ConfigError(f"{w}: locked_joints must be a table {{joint = value [rad]}}")
-    locked = {str(k): _number(f"{w} locked_joints.{k}", v) for k, v in locked.items()}
+def _warn_renamed(where: str, old: str, new: str) -> None:
+    warnings.warn(
+        f"{where}: {old} is the old spelling; write {new}, as experiment files do (the old "
+        "spelling is still read, for now)",
+        FutureWarning,
+        stacklevel=2,
+    )
+
+
+def _renamed_setup(t: dict[str, object], w: str, base_dir: Path) -> dict[str, object]:
+    """``t`` with the keys of older sweep files (:data:`RENAMED_SETUP_KEYS`, ``robot =
+    "name or path"``) moved where they are now, each said once with a FutureWarning."""
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in t.items()}
+    robot = out.get("robot")
+    if isinstance(robot, str) and robot:
+        rp = Path(robot)
+        key = "path" if rp.suffix.lower() == ".urdf" or "/" in robot or (
+            base_dir / rp).is_file() else "name"
+        _warn_renamed(w, f"robot = {robot!r}", f"[setup.robot] {key} = {robot!r}")
+        out["robot"] = {key: robot}
+    for old, new in RENAMED_SETUP_KEYS.items():
+        if old not in out:
+            continue
+        table, _, key = new.rpartition(".")
+        target = out.setdefault(table, {}) if table else out
+        shown = f"[setup.{table}] {key}" if table else new
+        if not isinstance(target, dict) or key in target:
+            raise ConfigError(f"{w}: give {shown} only (the old {old} says the same)")
+        _warn_renamed(w, old, shown)
+        target[key] = out.pop(old)
+    return out
+
+
+def _setup_robot(t: dict[str, object], base_dir: Path, where: str) -> tuple[str, dict[str, object]]:
+    """The arm of ``[setup.robot]`` (read as an experiment file's ``[robot]``): a catalog name,
+    or an absolute URDF path (workers may run in another folder), and its load options."""
+    table = t.get("robot")
+    if not isinstance(table, dict):
+        raise ConfigError(
+            f'{where} [setup]: robot is required: [setup.robot] name = "ur5" (see boundtrack '
+            'robots) or path = "arm.urdf"'
+        )
+    target, options = robot_arguments(table, where, base_dir, section="setup.robot")
+    if "path" in table:
+        target = str(Path(target).resolve())
+    return target, options
+
+
+def _setup_trajectory(t: dict[str, object], base_dir: Path, w: str) -> dict[str, object]:
+    """The ``[setup] trajectory`` table, checked as far as it can be without the robot."""
     traj = t.get("trajectory", {"type": "paper"})
     if not isinstance(traj, dict):
         raise ConfigError(f'{w}: trajectory must be a table, e.g. {{type = "paper"}}')
@@ -459,22 +520,24 @@ def _parse_setup(t: dict[str, object], base_dir: Path, where: str) -> Setup:
             make_trajectory_table(traj, None, w)
         except InputError as exc:
             raise ConfigError(f"{w} trajectory: {exc}") from None
-    duration = _number(f"{w} duration", t.get("duration", 10.0))
-    if not duration > 0:
-        raise ConfigError(f"{w} duration = {duration:g} s; it must be > 0")
-    sim = t.get("simulation", "sampled")
-    if sim not in SIMULATIONS:
-        raise UnknownNameError(
-            "simulation", str(sim), SIMULATIONS, hint=f"It is set in {w} simulation"
-        )
-    finit = t.get("filter_init", "zero")
-    if finit not in INITIAL_STATES:
-        raise UnknownNameError(
-            "filter initial state", str(finit), INITIAL_STATES, hint=f"It is set in {w} filter_init"
-        )
-    clip = t.get("clip", False)
-    if not isinstance(clip, bool):
-        raise ConfigError(f"{w}: clip must be true or false, got {clip!r}")
+    return traj
+
+
+def _setup_filter(t: dict[str, object], where: str) -> str:
+    """``[setup.initial] filter``: the filter's start, "zero" or "steady"."""
+    init = t.get("initial", {})
+    if not isinstance(init, dict):
+        raise ConfigError(f"{where} [setup]: initial must be a table, e.g. {{filter = \"zero\"}}")
+    check_keys(init, ("filter",), where, section="setup.initial", error=ConfigError)
+    return str(initial_filter(init.get("filter", "zero"), where, section="setup.initial"))
+
+
+def _parse_setup(t: dict[str, object], base_dir: Path, where: str) -> Setup:
+    w = f"{where} [setup]"
+    check_keys({k: v for k, v in t.items() if k not in RENAMED_SETUP_KEYS}, SETUP_KEYS, w,
+               error=ConfigError)
+    t = _renamed_setup(t, w, base_dir)
+    robot, options = _setup_robot(t, base_dir, where)
     side = t.get("model_error", "plant")
     if side not in MODEL_ERROR_SIDES:
         raise UnknownNameError(
@@ -483,26 +546,20 @@ def _parse_setup(t: dict[str, object], base_dir: Path, where: str) -> Setup:
     frame = t.get("payload_frame")
     if frame is not None and not isinstance(frame, str):
         raise ConfigError(f"{w}: payload_frame must be a frame name, got {frame!r}")
-    radius = _number(f"{w} payload_radius", t.get("payload_radius", 0.0))
-    if radius < 0:
-        raise ConfigError(f"{w} payload_radius = {radius:g} m; it must be >= 0")
-    band = _number(f"{w} band", t.get("band", PAPER_BAND))
-    if not band > 0:
-        raise ConfigError(f"{w} band = {band:g} rad; it must be > 0")
     return Setup(
         robot=robot,
-        locked_joints=locked,
-        effort_limit=t.get("effort_limit"),
-        friction=t.get("friction"),
-        trajectory=dict(traj),
-        duration=duration,
-        simulation=str(sim),
-        filter_init=str(finit),
-        clip=clip,
+        robot_options=options,
+        trajectory=_setup_trajectory(t, base_dir, w),
+        duration=_number(f"{w} duration", t.get("duration", 10.0), unit="s", lower=0.0,
+                         strict=True),
+        mode=mode_from(t.get("mode", "sampled"), w),
+        filter_init=_setup_filter(t, where),
+        clip=clip_from(t.get("clip", False), w),
         model_error=str(side),
         payload_frame=frame,
-        payload_radius=radius,
-        band=band,
+        payload_radius=_number(f"{w} payload_radius", t.get("payload_radius", 0.0), unit="m",
+                               lower=0.0),
+        band=_number(f"{w} band", t.get("band", PAPER_BAND), unit="rad", lower=0.0, strict=True),
     )
 
 
