@@ -9,6 +9,8 @@ import boundtrack as bt
 from boundtrack.model.dynamics import feedforward
 
 KP, KD, KE = np.array([4.5, 4.0]), np.array([1.5, 0.5]), np.array([3.0, 2.0])
+#: The named instances of Eq. (14) (the baselines have their own laws: tests/test_baselines.py).
+EQ14 = sorted(n for n, s in bt.CONTROLLERS.items() if s.controller_class is None)
 
 
 def _hand(name, e, xi, ff):
@@ -31,7 +33,7 @@ def _gains(arm2, name):
     return bt.Gains.for_robot(arm2, kp=KP, kd=KD, ke=KE, kxi=KE, u=500)
 
 
-@pytest.mark.parametrize("name", sorted(bt.CONTROLLERS))
+@pytest.mark.parametrize("name", EQ14)
 def test_torque_against_hand_computation(arm2, rng, name):
     ctrl = bt.make_controller(name, arm2, _gains(arm2, name))
     for _ in range(50):
@@ -43,7 +45,7 @@ def test_torque_against_hand_computation(arm2, rng, name):
         )
 
 
-@pytest.mark.parametrize("name", [n for n in sorted(bt.CONTROLLERS) if n != "loria_ortega"])
+@pytest.mark.parametrize("name", [n for n in EQ14 if n != "loria_ortega"])
 def test_strict_bound_with_huge_errors(arm2, rng, name):
     """|tau_i| <= |feedforward_i + F_v q̇d_i| + (k_pi + k_di) p for any e, xi (Eq. (15))."""
     ctrl = bt.make_controller(name, arm2, _gains(arm2, name))

@@ -1,6 +1,7 @@
 """Every simulator applies the law users program against: ``controller.torque``.
 
-Each case (every registered controller, user subclasses overriding ``torque``, ``torque_many`` or
+Each case (every registered controller, the baselines ``computed_torque`` and
+``saturated_pd_gravity`` among them, user subclasses overriding ``torque``, ``torque_many`` or
 ``feedback``, a user-registered saturation and a replaced built-in one) runs through every
 simulator (continuous; sampled, compiled and numpy; batched with B = 1 and B > 1, compiled and
 numpy), and the recorded torques must equal ``controller.torque`` evaluated at the recorded
@@ -184,3 +185,8 @@ def test_each_simulator_reports_the_dispatch_it_chose(arm2, monkeypatch) -> None
     mine = _subclass(Doubled)(arm2)
     assert bt.simulate_batch(mine, tr, DURATION, 2).metadata["batch"]["law"] == "custom"
     assert bt.simulate(mine, tr, DURATION).metadata["controller"]["class"].endswith("Doubled")
+
+
+def test_the_baselines_are_among_the_cases() -> None:
+    """The registered baselines run through every simulator above like the paper's laws."""
+    assert {"controller:computed_torque", "controller:saturated_pd_gravity"} <= set(CASES)

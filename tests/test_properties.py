@@ -360,7 +360,8 @@ def test_unbounded_controller_is_not_covered(robots):
         bt.Gains.for_robot(robots["direct_drive_2dof"], kp=1.0, kd=1.0),
     )
     assert np.all(np.isinf(ctrl.feedback_bound))
-    assert set(BOUNDED) == {n for n, s in bt.CONTROLLERS.items() if s.saturation != "linear"}
+    assert set(BOUNDED) == {n for n, s in bt.CONTROLLERS.items()
+                            if s.saturation != "linear" and s.controller_class is None}
 
 
 # ----------------------------------------------------------------------------------------------

@@ -17,6 +17,11 @@ name                      sat         error gains         source
 ``moreno_valenzuela``     tanh        K_e, K_xi >= 1      Moreno-V. et al. 2008b
 ========================  ==========  ==================  ===========================
 
+``loria_ortega`` is also the PD+ baseline (see :mod:`boundtrack.control.baselines`). The
+baselines users would pick instead of a bounded law, ``computed_torque`` and
+``saturated_pd_gravity``, are registered in the same table by that module, each with the
+:class:`TrackingController` subclass that computes it (:attr:`ControllerSpec.controller_class`).
+
 Eq. (40) prints ``K_xi Atan(zeta, I)``; with K_xi = I fixed by the same equation this can only mean
 the derivative gain K_d, which is how it is read here (the paper compares "the same proportional
 and derivative gains").
@@ -37,7 +42,9 @@ from ..registry import Registry
 from .filter import LinearFilter
 from .saturation import Saturation, get_saturation
 
-#: Gain name -> (meaning, unit) used in messages and metadata.
+#: Gain name -> (meaning, unit) used in messages and metadata: the units of Eq. (14). A
+#: controller reading a gain in another unit says so in its spec (:meth:`ControllerSpec.gain_unit`):
+#: ``computed_torque`` reads K_p [1/s^2] and K_d [1/s].
 GAIN_UNITS = {
     "kp": ("proportional gain K_p", "N.m"),
     "kd": ("derivative gain K_d", "N.m"),
@@ -102,20 +109,48 @@ class Gains:
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """A named instance of Eq. (14): its saturation and whether it fixes the error gains."""
+    """A named controller: its saturation, whether it fixes the error gains, and the class that
+    computes it.
+
+    ``controller_class`` is a :class:`TrackingController` subclass overriding the law (a
+    baseline of :mod:`boundtrack.control.baselines`, or your own); None means
+    :class:`TrackingController`, i.e. an instance of Eq. (14). ``gain_units`` overrides the
+    units of :data:`GAIN_UNITS` for the gains the class reads differently (computed torque's
+    K_p [1/s^2] and K_d [1/s], say).
+    """
 
     name: str
     saturation: str
     fixed_error_gain: bool
     equation: str
     description: str
+    controller_class: type | None = None
+    gain_units: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def cls(self) -> type:
+        """The class :func:`make_controller` builds: ``controller_class`` or TrackingController."""
+        return self.controller_class or TrackingController
+
+    def gain_unit(self, key: str) -> str:
+        """The unit of gain ``key`` ("kp", "kd", ...) for this controller."""
+        return dict(self.gain_units).get(key, GAIN_UNITS[key][1])
 
 
 def _check_controller(name: str, spec: ControllerSpec) -> None:
-    """A registered controller: a spec under its own name whose saturation is registered."""
+    """A registered controller: a spec under its own name whose saturation is registered, whose
+    class is a TrackingController and whose gain units name known gains."""
     if not isinstance(spec, ControllerSpec) or spec.name != name:
         raise InputError(f"controller {name!r}: register a ControllerSpec whose name is {name!r}")
     get_saturation(spec.saturation)  # an unknown saturation names the known ones
+    cls = spec.controller_class
+    if cls is not None and not (isinstance(cls, type) and issubclass(cls, TrackingController)):
+        raise InputError(f"controller {name!r}: controller_class must be a subclass of "
+                         f"boundtrack.TrackingController, got {cls!r}")
+    unknown = [k for k, _ in spec.gain_units if k not in GAIN_UNITS]
+    if unknown:
+        raise InputError(f"controller {name!r}: gain_units names unknown gains {unknown}; "
+                         f"valid: {', '.join(GAIN_UNITS)}")
 
 
 #: The named instances of Eq. (14) (the table of the module docstring).
@@ -267,9 +302,10 @@ class TrackingController:
 
 
 def make_controller(name: str, robot: Robot, gains: Gains) -> TrackingController:
-    """The named instance ``name`` of Eq. (14) (see :data:`CONTROLLERS`) with ``gains``.
+    """The named controller ``name`` (see :data:`CONTROLLERS`) with ``gains``: an instance of
+    Eq. (14), or of its spec's ``controller_class`` (a baseline such as ``computed_torque``).
 
-    Instances that fix K_e = K_xi = I reject other error gains rather than ignore them.
+    Controllers that fix K_e = K_xi = I reject other error gains rather than ignore them.
     """
     spec = get_controller_spec(name)
     if spec.fixed_error_gain:
@@ -283,4 +319,4 @@ def make_controller(name: str, robot: Robot, gains: Gains) -> TrackingController
                     "or use liu_zhu / moreno_valenzuela",
                     j,
                 )
-    return TrackingController(robot, gains, spec.saturation, name)
+    return spec.cls(robot, gains, spec.saturation, name)
