@@ -23,6 +23,7 @@ COMMANDS = {
     "robots": "robots",
     "view": "view",
     "sweep": "sweep",
+    "plot": "plot",
 }
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_RUNTIME, EXIT_INTERRUPTED = 0, 1, 2, 3, 130

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from .experiment_args import add_experiment_arguments, load
+from .plot import plot_runs
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -27,6 +29,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="also write the experiment actually run as TOML")
     p.add_argument("--view", action="store_true",
                    help="replay the run in the browser viewer when done")
+    p.add_argument("--plot", action="store_true",
+                   help="also draw the run's figures (error, tracking, torque, filter) as PNG "
+                   "next to the run file (boundtrack plot draws them from a saved run)")
     p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
     p.set_defaults(func=run)
 
@@ -79,8 +84,14 @@ def run(args: argparse.Namespace) -> int:
     ratio = np.max(peak / robot.effort_limit)
     print(f"peak |tau_i| / tau_iM: max {ratio:.3f} "
           + ("(every joint inside its effort limit)" if not over else "(LIMIT EXCEEDED)"))
+    bound = _certified_bound(ex)
+    if bound is not None:
+        result.metadata["certified_bound"] = bound
     result.save(out)
     print(f"run saved to {out}")
+    if args.plot:
+        figures = plot_runs([result], [out], out.parent)
+        print(f"figures written to {out.parent}/: " + ", ".join(f.name for f in figures))
     if args.view:
         from ..viewer import replay
 
@@ -93,6 +104,19 @@ def run(args: argparse.Namespace) -> int:
             for j, p, lim, u in over
         ) + " (certify the setting first: boundtrack certify, or set clip = true)")
     return 0
+
+
+def _certified_bound(ex) -> list[float] | None:  # noqa: ANN001
+    """Per joint, the certified bound of |tau_i| of Eqs. (15)-(16) [N.m or N] for the plots'
+    torque figure; None when the law has no finite bound (an unbounded saturation)."""
+    from ..analysis.certificate import certify
+
+    ctrl = ex.controller()
+    if not math.isfinite(float(ctrl.saturation.p)):
+        return None
+    cert = certify(ctrl, ex.trajectory, ex.duration)
+    bound = [j.bound for j in cert.joints]
+    return bound if all(math.isfinite(b) for b in bound) else None
 
 
 def _final_error_line(final, revolute, t_end: float) -> str:  # noqa: ANN001
