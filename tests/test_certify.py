@@ -90,7 +90,8 @@ def test_design_fails_when_the_feedforward_needs_the_whole_limit(arm2: bt.Robot,
                                                                  paper_gains: bt.Gains) -> None:
     fast = bt.Sinusoid(center=0.0, amplitude=[1.0, 0.1], omega=[8.0, 1.0])
     ctrl = bt.make_controller("liu_zhu", arm2, paper_gains)
-    with pytest.raises(bt.CheckFailed, match="joint\\(s\\) joint1 \\(feedforward bound"):
+    with pytest.raises(bt.CheckFailed,
+                       match="inertia on joint 'joint1': .* a slower trajectory"):
         design_gains(ctrl, fast, 5.0)
 
 

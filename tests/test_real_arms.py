@@ -212,3 +212,76 @@ def test_effort_limit_option_and_robot_only_experiment(tmp_path: Path, capsys) -
     assert (ex.filter_init, ex.margin) == (ref.filter_init, ref.margin)
     assert main(["track", str(toml), "--duration", "0.5", "--no-progress", "--out",
                  str(out)]) == 0
+
+
+# ----------------------------------------------------------------------------------------------
+# the certificate within the joint limits
+
+
+def test_gravity_bound_within_the_limits_is_sound_and_tight(tmp_path: Path, capsys) -> None:
+    from boundtrack.analysis.certificate import LIMITS_REGION, certify, model_bounds
+    from boundtrack.analysis.gravity_box import gravity_bound_in_box
+    from boundtrack.cli.main import main
+    from boundtrack.experiment.config import load_experiment
+
+    # the paper's arm, G1 = 48.02 sin q1 + 1.96 sin(q1 + q2), G2 = 1.96 sin(q1 + q2): on the box
+    # q1 in [0, 0.5], q2 in [-0.3, 0.3] both grow with q1 and q2, so the maxima are at the corner
+    arm2 = bt.load_robot("direct_drive_2dof")
+    box = gravity_bound_in_box(arm2, np.array([0.0, -0.3]), np.array([0.5, 0.3]))
+    exact = np.array([48.02 * np.sin(0.5) + 1.96 * np.sin(0.8), 1.96 * np.sin(0.8)])
+    assert np.all(box.bound >= exact) and np.all(box.bound <= 1.011 * exact)
+    # over its +-2 pi limits: 48.02 + 1.96 (both sines at 1), the all-configuration maximum
+    np.testing.assert_allclose(model_bounds(arm2, within_limits=True).G, [49.98, 1.96],
+                               rtol=1e-9)
+
+    # an elbow that only folds: the shoulder carries g |(3 + cos q2, sin q2)| <= 9.81 sqrt(10 +
+    # 6 cos 2.6) inside the limits, 9.81 x 4 stretched out
+    folded = bt.load_urdf(DATA / "folded_arm.urdf")
+    inside, everywhere = 9.81 * np.sqrt(10 + 6 * np.cos(2.6)), 9.81 * 4.0
+    np.testing.assert_allclose(model_bounds(folded).G[0], everywhere, rtol=1e-9)
+    g_box = model_bounds(folded, within_limits=True)
+    assert g_box.region == LIMITS_REGION
+    assert inside <= g_box.G[0] <= 1.011 * inside
+
+    # never below a sampled value: random sub-boxes of arms with continuous joints (Kinova) and
+    # a long chain (Panda), with a small budget (which only loosens the bound)
+    rng = np.random.default_rng(3)
+    for name in ("kinova", "panda"):
+        r = bt.load_robot(name)
+        lo0 = np.where(np.isfinite(r.lower), r.lower, -np.pi)
+        hi0 = np.where(np.isfinite(r.upper), r.upper, np.pi)
+        for _ in range(2):
+            a, b = rng.uniform(lo0, hi0), rng.uniform(lo0, hi0)
+            lo, hi = np.minimum(a, b), np.maximum(a, b)
+            bound = gravity_bound_in_box(r, lo, hi, max_boxes=60).bound
+            samples = np.vstack((rng.uniform(lo, hi, size=(3000, r.nv)), lo, hi))
+            G = np.array([pin.computeGeneralizedGravity(r.model, r.data, r.configuration(t))
+                          for t in samples])
+            assert np.all(np.abs(G).max(axis=0) <= bound), name
+
+    # the default experiment finds no room over all configurations, certifies within the
+    # limits and says so; the run checks that q stayed inside them
+    urdf = str(DATA / "folded_arm.urdf")
+    assert main(["certify", "--robot", urdf]) == 0
+    out = capsys.readouterr().out
+    assert "region certified: the joint-limit box" in out
+    assert "gravity on joint 'shoulder': 39.24 N.m" in out and "while q stays inside" in out
+    assert main(["track", "--robot", urdf, "--duration", "1", "--no-progress", "--out",
+                 str(tmp_path / "f.npz")]) == 0
+    assert "q stayed inside the joint limits" in capsys.readouterr().out
+    # no gains at all: exit 1, naming what takes the torque and what would help
+    assert main(["certify", "--robot", urdf, "--effort-limit", "shoulder=15"]) == 1
+    err = capsys.readouterr().err
+    assert "gravity on joint 'shoulder'" in err and "of the 13.5 N.m it may use" in err
+    assert "larger effort limit" in err
+
+    # the TOML key, and the API
+    toml = tmp_path / "box.toml"
+    toml.write_text(f'[robot]\npath = "{urdf}"\n[trajectory]\ntype = "sinusoid"\n'
+                    'center = [0.0, 2.8]\namplitude = 0.1\nomega = 1.0\n'
+                    '[gains]\nkp = 1.0\nkd = 0.5\n[certify]\nwithin_limits = true\n')
+    ex = load_experiment(toml)
+    assert ex.within_limits and "within_limits = true" in ex.to_toml()
+    cert = certify(ex.controller(), ex.trajectory, 5.0, within_limits=True)
+    assert cert.region == LIMITS_REGION and cert.certified
+    assert not certify(ex.controller(), ex.trajectory, 5.0).certified  # 39.24 N.m > 30 N.m

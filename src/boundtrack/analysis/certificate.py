@@ -42,6 +42,14 @@ joint 1 (3.547 x 15.11 + 0.194 x 5.03^2 + 49.98 + 2.5 x 2.37 + 6 x pi/2), so the
 inequality does not hold there; the bound B_1 of the same Eq. (15), maximized jointly over time,
 is about 108 N.m and certifies it.
 
+Within the joint limits (``within_limits=True``; CLI ``--within-limits``; TOML ``[certify]
+within_limits = true``): a real controller keeps q inside the position limits, and gravity, the
+term that depends most on q, is then bounded over that box only
+(:func:`~boundtrack.analysis.gravity_box.gravity_bound_in_box`: guaranteed, by branch and bound,
+and never above the all-configuration bound). M and the Christoffel symbols keep their
+all-configuration bounds, which hold in the box too. Such a certificate covers only runs whose q
+stays inside the limits; :attr:`Certificate.region` names the region certified.
+
 How tight: the largest values found by sampling configurations inside the joint limits plus a
 local maximization (:attr:`Certificate.attained`) are lower bounds of the true maxima, reported
 beside the analytic bounds.
@@ -66,6 +74,12 @@ from ..control.trajectories import Trajectory, TrajectoryBounds, time_grid
 from ..errors import CheckFailed, InputError
 from ..model.dynamics import coriolis_matrix, gravity, mass_matrix
 from ..model.robot import Robot
+from .chain import chain, parallel
+from .gravity_box import cached_gravity_bound
+
+#: The regions a certificate covers: every configuration, or the box of the position limits.
+ALL_REGION = "all configurations"
+LIMITS_REGION = "the joint-limit box (q inside the position limits)"
 
 METHOD = (
     "analytic bound, valid for every configuration (chain lengths, masses and inertias by the "
@@ -87,6 +101,8 @@ class ModelBounds:
     M: np.ndarray
     G: np.ndarray
     Gamma: np.ndarray
+    #: Where G is bounded: :data:`ALL_REGION` or :data:`LIMITS_REGION`.
+    region: str = ALL_REGION
 
     @property
     def m_row(self) -> np.ndarray:
@@ -99,84 +115,19 @@ class ModelBounds:
         return np.array([np.max(np.abs(np.linalg.eigvalsh(g))) for g in self.Gamma])
 
 
-def _axes(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
-    """Per joint id: the axis in its own frame (3,) and whether it is revolute."""
-    q0 = pin.neutral(model)
-    axes = np.zeros((model.njoints, 3))
-    revolute = np.zeros(model.njoints, dtype=bool)
-    for j in range(1, model.njoints):
-        jm = model.joints[j]
-        jd = jm.createData()
-        jm.calc(jd, q0)
-        S = np.array(jd.S).reshape(6)
-        ang, lin = S[3:], S[:3]
-        if np.linalg.norm(ang) > 1e-12:
-            axes[j], revolute[j] = ang / np.linalg.norm(ang), True
-        else:
-            axes[j] = lin / np.linalg.norm(lin)
-    return axes, revolute
+def model_bounds(robot: Robot, *, within_limits: bool = False) -> ModelBounds:
+    """Analytic upper bounds of |M_ij(q)|, |G_i(q)|, |Gamma_ijk(q)| over all q (module doc).
 
-
-def _parallel(u: np.ndarray, v: np.ndarray) -> bool:
-    return bool(np.linalg.norm(np.cross(u, v)) < 1e-12)
-
-
-def _direction_in(model: pin.Model, axes: np.ndarray, revolute: np.ndarray, i: int,
-                  up_to: int) -> np.ndarray | None:
-    """a_i expressed in the moving frame of ancestor ``up_to`` (0: the world) if that is the
-    same in every configuration, else None."""
-    v = axes[i].copy()
-    c = i
-    while c != up_to:
-        if c != i and revolute[c] and not _parallel(v, axes[c]):
-            return None
-        v = model.jointPlacements[c].rotation @ v
-        c = model.parents[c]
-    return v
-
-
-def _ancestors(model: pin.Model, j: int) -> list[int]:
-    out = []
-    while j != 0:
-        out.append(j)
-        j = model.parents[j]
-    return out  # j, parent, ..., root
-
-
-def model_bounds(robot: Robot) -> ModelBounds:
-    """Analytic upper bounds of |M_ij(q)|, |G_i(q)|, |Gamma_ijk(q)| over all q (module doc)."""
+    ``within_limits``: G is bounded over the joint-limit box instead
+    (:func:`~boundtrack.analysis.gravity_box.gravity_bound_in_box`, never above the
+    all-configuration bound); M and Gamma keep their all-configuration bounds, which hold there
+    too. :attr:`ModelBounds.region` says which region G was bounded over.
+    """
+    ch = chain(robot)
     model = robot.model
     nj = model.njoints
-    axes, rev = _axes(model)
-    idx = {j: model.joints[j].idx_v for j in range(1, nj)}
-    anc = {j: set(_ancestors(model, j)) for j in range(1, nj)}  # includes j itself
-    sub = {j: [b for b in range(1, nj) if j in anc[b]] for j in range(1, nj)}
-    stroke = np.zeros(nj)
-    for j in range(1, nj):
-        if not rev[j]:
-            i = idx[j]
-            lo, hi = robot.lower[i], robot.upper[i]
-            stroke[j] = max(abs(lo), abs(hi))
-    mass = np.array([float(model.inertias[b].mass) for b in range(nj)])
-    lever = np.array([float(np.linalg.norm(model.inertias[b].lever)) for b in range(nj)])
-    lam = np.zeros((nj, 2))
-    for b in range(1, nj):
-        ev = np.linalg.eigvalsh(np.asarray(model.inertias[b].inertia))
-        lam[b] = ev[0], ev[-1]
-    offset = np.array([float(np.linalg.norm(model.jointPlacements[j].translation))
-                       for j in range(nj)])
-
-    def rho(k: int, b: int) -> float:
-        """>= |p_b - o_k| for b in the subtree of k."""
-        total = lever[b] + (stroke[b] if not rev[b] else 0.0)
-        c = b
-        while c != k:
-            total += offset[c] + (stroke[model.parents[c]] if not rev[model.parents[c]]
-                                  and model.parents[c] != k else 0.0)
-            c = model.parents[c]
-        return total + (stroke[k] if not rev[k] else 0.0)
-
-    R = {(k, b): rho(k, b) for k in range(1, nj) for b in sub[k]}
+    rev, idx, anc, sub = ch.revolute, ch.idx, ch.ancestors, ch.subtree
+    mass, lam, R = ch.mass, ch.moments, ch.R
 
     def jbar(i: int, b: int) -> float:
         return R[(i, b)] if rev[i] else 1.0
@@ -185,8 +136,8 @@ def model_bounds(robot: Robot) -> ModelBounds:
         """>= |a_i x a_k| for i an ancestor of k (0 when structurally parallel)."""
         if not (rev[i] and rev[k]):
             return 1.0
-        d = _direction_in(model, axes, rev, k, i)
-        return 0.0 if d is not None and _parallel(d, axes[i]) else 1.0
+        d = ch.direction_in(k, i)
+        return 0.0 if d is not None and parallel(d, ch.axes[i]) else 1.0
 
     n = robot.nv
     Mb = np.zeros((n, n))
@@ -206,18 +157,10 @@ def model_bounds(robot: Robot) -> ModelBounds:
             Mb[idx[i], idx[j]] = total
     Mb[np.diag_indices(n)] += np.asarray(model.armature, dtype=float)
 
-    g = np.asarray(model.gravity.linear, dtype=float)
-    gnorm = float(np.linalg.norm(g))
+    gnorm = float(np.linalg.norm(np.asarray(model.gravity.linear, dtype=float)))
     Gb = np.zeros(n)
     for i in range(1, nj):
-        d = _direction_in(model, axes, rev, i, 0)
-        if d is None or gnorm == 0.0:
-            s = 1.0
-        elif rev[i]:
-            s = float(np.linalg.norm(np.cross(g, d))) / gnorm
-        else:
-            s = abs(float(g @ d)) / gnorm
-        Gb[idx[i]] = gnorm * s * sum(mass[b] * jbar(i, b) for b in sub[i])
+        Gb[idx[i]] = gnorm * ch.gravity_factor(i) * sum(mass[b] * jbar(i, b) for b in sub[i])
 
     # D[i, j, k] >= |dM_ij / dq_k|
     D = np.zeros((n, n, n))
@@ -264,6 +207,10 @@ def model_bounds(robot: Robot) -> ModelBounds:
     for i in range(n):
         Gam[i, i, :] = 0.5 * D[i, i, :]
         Gam[i, :, i] = 0.5 * D[i, i, :]
+    if within_limits:
+        lo, hi = _box(robot)
+        Gb = np.minimum(Gb, cached_gravity_bound(robot, lo, hi, ch).bound)
+        return ModelBounds(M=Mb, G=Gb, Gamma=Gam, region=LIMITS_REGION)
     return ModelBounds(M=Mb, G=Gb, Gamma=Gam)
 
 
@@ -410,6 +357,8 @@ class Certificate:
     attained: Attained | None = None
     time_guaranteed: bool = True
     notes: list[str] = field(default_factory=list)
+    #: The configurations the certificate covers: :data:`ALL_REGION` or :data:`LIMITS_REGION`.
+    region: str = ALL_REGION
 
     @property
     def certified(self) -> bool:
@@ -444,6 +393,7 @@ class Certificate:
             "certified": self.certified,
             "margin": self.margin,
             "method": self.method,
+            "region": self.region,
             "time_guaranteed": self.time_guaranteed,
             "joints": [j.__dict__ | {"slack": j.slack} for j in self.joints],
             "trajectory_bounds": self.trajectory_bounds.to_dict(),
@@ -457,11 +407,14 @@ def feedforward_bound(
     mb: ModelBounds | None = None,
     tb: TrajectoryBounds | None = None,
     spacing: float | None = None,
+    *,
+    within_limits: bool = False,
 ) -> tuple[np.ndarray, ModelBounds, TrajectoryBounds]:
-    """Per joint, a guaranteed bound of |M_i q̈d + C_i(q, q̇d) q̇d + G_i + f_vi q̇di| over all q and
-    t in [0, duration] [N.m] (step 3 of the module docstring, without the feedback term)."""
+    """Per joint, a guaranteed bound of |M_i q̈d + C_i(q, q̇d) q̇d + G_i + f_vi q̇di| over all q (or,
+    ``within_limits``, the q inside the position limits) and t in [0, duration] [N.m or N] (step 3
+    of the module docstring, without the feedback term). A given ``mb`` sets the region."""
     check_dof(trajectory, robot)
-    mb = mb or model_bounds(robot)
+    mb = mb or model_bounds(robot, within_limits=within_limits)
     tb = tb or trajectory.bounds(duration, spacing)
     t = time_grid(duration, spacing)
     _, v, a = trajectory.evaluate_many(t)
@@ -474,6 +427,53 @@ def feedforward_bound(
     return F.max(axis=0) + 0.5 * h * L + mb.G, mb, tb
 
 
+def feedforward_terms(robot: Robot, trajectory: Trajectory, duration: float, mb: ModelBounds,
+                      spacing: float | None = None) -> dict[str, np.ndarray]:
+    """Per joint, the largest value over t of each term of the feedforward bound [N.m or N]:
+    ``inertia`` (sum_j Mbar_ij |q̈dj|), ``Coriolis`` (|q̇d|^T Gbar_i |q̇d|), ``friction``
+    (f_vi |q̇di|) and ``gravity`` (Gbar_i): what takes the torque."""
+    t = time_grid(duration, spacing)
+    _, v, a = trajectory.evaluate_many(t)
+    av, aa = np.abs(v), np.abs(a)
+    return {
+        "inertia": (aa @ mb.M.T).max(axis=0),
+        "Coriolis": np.einsum("tj,ijk,tk->ti", av, mb.Gamma, av).max(axis=0),
+        "friction": (av * robot.friction).max(axis=0),
+        "gravity": np.asarray(mb.G, dtype=float),
+    }
+
+
+def explain_no_room(robot: Robot, terms: dict[str, np.ndarray], ff: np.ndarray,
+                    target: np.ndarray, region: str, margin: float) -> str:
+    """Why the feedforward bound leaves no torque for feedback: per joint short of room, the
+    term that takes most of it and what would help."""
+    parts, hints = [], set()
+    less = f" less its {100 * margin:g} % margin" if margin else ""
+    for i, j in enumerate(robot.joint_names):
+        if ff[i] < target[i]:
+            continue
+        u = robot.effort_units[i]
+        name = max(terms, key=lambda k: float(terms[k][i]))
+        others = ", ".join(f"{k} {float(terms[k][i]):.3g}" for k in terms if k != name)
+        parts.append(
+            f"{name} on joint {j!r}: {float(terms[name][i]):.4g} {u} of the {target[i]:.4g} {u} "
+            f"it may use (tau_M = {robot.effort_limit[i]:g} {u}{less}); feedforward bound "
+            f"{ff[i]:.4g} {u} ({others} {u})"
+        )
+        if name == "gravity":
+            hints.add("a lighter payload or a larger effort limit (--effort-limit)")
+            if region == ALL_REGION:
+                hints.add("the certificate within the joint limits (--within-limits; TOML "
+                          "[certify] within_limits = true), which bounds gravity over the "
+                          "joint-limit box only")
+            else:
+                hints.add("narrower joint limits")
+        else:
+            hints.add("a slower trajectory (smaller amplitude or frequency)")
+    return (f"the feedforward bound over {region} leaves no torque for feedback: "
+            + "; ".join(parts) + ". What would help: " + "; ".join(sorted(hints)))
+
+
 def certify(
     controller: TrackingController,
     trajectory: Trajectory,
@@ -482,17 +482,20 @@ def certify(
     margin: float = 0.0,
     spacing: float | None = None,
     with_attained: bool = False,
+    within_limits: bool = False,
 ) -> Certificate:
     """Certify that Eq. (14) keeps |tau_i| below tau_iM on [0, ``duration``] [s] (module doc).
 
     ``margin`` in [0, 1): joint i is certified when its bound is <= (1 - margin) tau_iM (and
     strictly below tau_iM). ``with_attained`` also samples the configuration maxima to show how
-    tight the analytic bounds are.
+    tight the analytic bounds are. ``within_limits`` certifies only the runs whose q stays
+    inside the position limits, with gravity bounded over that box (:attr:`Certificate.region`).
     """
     if not (0.0 <= margin < 1.0):
         raise InputError(f"margin must be a fraction in [0, 1), got {margin!r}")
     robot = controller.robot
-    ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing)
+    ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing,
+                                   within_limits=within_limits)
     p = float(controller.saturation.p)
     fb = (controller.gains.kp + controller.gains.kd) * p
     m_row, kc = mb.m_row, mb.k_c
@@ -517,7 +520,7 @@ def certify(
         robot=robot.name, joints=joints, margin=margin, trajectory_bounds=tb, model_bounds=mb,
         saturation=controller.saturation.name, p=p,
         attained=attained(robot) if with_attained else None,
-        time_guaranteed=tb.jerk_guaranteed,
+        time_guaranteed=tb.jerk_guaranteed, region=mb.region,
     )
 
 
@@ -530,6 +533,7 @@ def design_gains(
     per_joint: bool = True,
     spacing: float | None = None,
     against: str = "bound",
+    within_limits: bool = False,
 ) -> Gains:
     """The largest gains keeping the certified bound <= (1 - margin) tau_iM on every joint.
 
@@ -538,8 +542,10 @@ def design_gains(
     ((k_pi + k_di) p). ``per_joint=False`` uses the smallest s_i on every joint (keeping the ratios
     between joints too). ``against="eq16"`` designs against the printed right-hand side of
     Eq. (16) (its four feedforward terms maximized separately, never smaller than the certified
-    bound) instead of the certified bound (``"bound"``). Raises :class:`CheckFailed` naming the
-    joints whose feedforward alone leaves no room.
+    bound) instead of the certified bound (``"bound"``). ``within_limits`` designs against the
+    certificate over the joint-limit box (:func:`certify`). Raises :class:`CheckFailed` naming
+    the joints whose feedforward alone leaves no room, the term that takes it and what would
+    help.
     """
     if against not in ("bound", "eq16"):
         raise InputError(f"against must be 'bound' or 'eq16', got {against!r}")
@@ -552,20 +558,21 @@ def design_gains(
             f"controller {controller.name!r} uses an unbounded saturation "
             f"({controller.saturation.name}): no gain keeps Eq. (16); use a bounded one"
         )
-    ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing)
+    ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing,
+                                   within_limits=within_limits)
     if against == "eq16":
         ff = (mb.m_row * tb.qdd_norm + mb.k_c * tb.qd_norm**2 + mb.G
               + robot.friction * tb.qd_abs)
     # aim 1e-9 (relative) below the target: certify's test is strict (bound < tau_M) and the
     # products below round, so exactly-on-target gains would fail their own certificate
-    room = (1.0 - margin) * (1.0 - 1e-9) * robot.effort_limit - ff
-    bad = [f"{j} (feedforward bound {ff[i]:.4g} N.m of tau_M = {robot.effort_limit[i]:g} N.m)"
-           for i, j in enumerate(robot.joint_names) if room[i] <= 0]
-    if bad:
+    target = (1.0 - margin) * (1.0 - 1e-9) * robot.effort_limit
+    room = target - ff
+    if np.any(room <= 0):
+        terms = feedforward_terms(robot, trajectory, duration, mb, spacing)
         raise CheckFailed(
-            "no gains can keep Eq. (16) with a margin of "
-            f"{100 * margin:g} %: the feedforward alone needs too much torque on joint(s) "
-            + "; ".join(bad) + ". Slow the trajectory down or reduce the margin"
+            "no gains can keep Eq. (16): "
+            + explain_no_room(robot, terms, ff, target, mb.region, margin)
+            + ("; or a smaller margin" if margin else "")
         )
     g = controller.gains
     s = room / ((g.kp + g.kd) * p)

@@ -167,3 +167,32 @@ def evaluate(run: Run, band: float | np.ndarray | None = None) -> Metrics:
         units=tuple(units),
         band=bands,
     )
+
+
+#: A joint has converged when the largest |e_i| over the last tenth of the run is at most this
+#: share of the larger of |e_i(0)| and its settling band.
+CONVERGED_SHARE = 0.1
+
+
+def unconverged(run: Run, band: float | np.ndarray | None = None) -> list[str]:
+    """Joints that did not converge, each as one line naming the joint and its figures.
+
+    A joint has not converged when it never settles into its band (:func:`adjusting_time` is
+    NaN) and the largest |e_i| over the last tenth of the run exceeds :data:`CONVERGED_SHARE`
+    times max(|e_i(0)|, band_i): the error neither settled nor shrank tenfold.
+    """
+    if band is None:
+        band = settling_bands(joint_units(run))
+    band = np.broadcast_to(np.asarray(band, dtype=float), (run.dof,))
+    settled = np.isfinite(adjusting_time(run, band))
+    tail = run.t >= run.t[0] + 0.9 * run.duration
+    late = np.max(np.abs(run.e[tail]), axis=0)
+    start = np.maximum(np.abs(run.e[0]), band)
+    units = joint_units(run)
+    out = []
+    for i, j in enumerate(run.joint_names):
+        if not settled[i] and late[i] > CONVERGED_SHARE * start[i]:
+            out.append(f"joint {j!r} did not converge: |e| reaches {late[i]:.3g} {units[i]} over "
+                       f"the last {0.1 * run.duration:.3g} s (|e(0)| = {abs(run.e[0, i]):.3g} "
+                       f"{units[i]}, band {band[i]:.3g} {units[i]})")
+    return out

@@ -41,6 +41,12 @@ def _print_certificate(cert, ex) -> None:  # noqa: ANN001
     print(f"{cert.robot}: {len(cert.joints)} joints, saturation {cert.saturation} "
           f"(p = {cert.p:.4g}), {ex.duration:g} s, margin {100 * cert.margin:g} %")
     print(f"method: {cert.method}")
+    print(f"region certified: {cert.region}"
+          + ("; gravity bounded over that box only, so the certificate covers runs whose q stays "
+             "inside the position limits" if ex.within_limits else ""))
+    if ex.region_note:
+        print(f"  (the default experiment certifies within the joint limits, since "
+              f"{ex.region_note})")
     if not cert.time_guaranteed:
         print("  note: this trajectory has no analytic jerk bound; its time maxima are estimates")
     mixed = not ex.robot.revolute.all()
@@ -77,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
     if not (0.0 <= margin < 1.0):
         raise InputError(f"--margin must be a fraction in [0, 1), got {margin}")
     ctrl = ex.controller()
-    cert = certify(ctrl, ex.trajectory, ex.duration, margin=margin, with_attained=args.attained)
+    cert = certify(ctrl, ex.trajectory, ex.duration, margin=margin, with_attained=args.attained,
+                   within_limits=ex.within_limits)
     _print_certificate(cert, ex)
     at = cert.attained or attained(ex.robot, samples=60, polish=0)
     q0, v0 = ex.initial_state()
@@ -90,9 +97,11 @@ def run(args: argparse.Namespace) -> int:
         write_text_atomic(args.json, json.dumps(doc, indent=2, default=float))
     if args.design:
         gains = design_gains(ctrl, ex.trajectory, ex.duration, margin=margin,
-                             per_joint=not args.uniform, against="eq16" if args.eq16 else "bound")
+                             per_joint=not args.uniform, against="eq16" if args.eq16 else "bound",
+                             within_limits=ex.within_limits)
         designed = replace(ex, gains=gains, margin=margin)
-        check = certify(designed.controller(), ex.trajectory, ex.duration, margin=margin)
+        check = certify(designed.controller(), ex.trajectory, ex.duration, margin=margin,
+                        within_limits=ex.within_limits)
         out = args.out or Path("results/certify") / f"{ex.name}_designed.toml"
         how = ("one factor for all joints" if args.uniform else "per joint") + (
             ", against the printed Eq. (16)" if args.eq16 else "")
@@ -124,5 +133,6 @@ def run(args: argparse.Namespace) -> int:
         ) + " (lower K_p, K_d; try boundtrack certify --design)")
     with_margin = f" with a {100 * margin:g} % margin" if margin else ""
     print(f"certified: every joint's torque stays below its limit{with_margin}, whatever the "
-          "initial error")
+          "initial error" + (", while q stays inside the joint limits"
+                             if ex.within_limits else ""))
     return 0

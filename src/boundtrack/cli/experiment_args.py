@@ -14,6 +14,11 @@ def add_experiment_arguments(p: argparse.ArgumentParser, robot_help: str) -> Non
                    help="override the effort limits tau_M [N.m, N for prismatic joints]: one "
                    "number for every joint, a list 50,50,20, or joint=value pairs "
                    "shoulder=50,elbow=20 (joints left out keep their URDF limit)")
+    p.add_argument("--within-limits", action="store_true",
+                   help="certify only configurations inside the joint limits (gravity bounded "
+                   "over the position-limit box; TOML [certify] within_limits = true). The "
+                   "default experiment does so by itself when the bound over all "
+                   "configurations leaves no torque, and says so")
 
 
 def joint_values(text: str) -> float | list[float] | dict[str, float]:
@@ -72,8 +77,12 @@ def load(args: argparse.Namespace):  # noqa: ANN201
         if duration is not None:
             ex = replace(ex, duration=float(duration))
             check_limits(ex.robot, ex.trajectory, ex.duration)
-    else:  # checks the limits
-        ex = default_experiment(args.robot, duration=float(duration or 10.0), effort_limit=effort)
+    box = bool(getattr(args, "within_limits", False))
+    if args.config is None:  # checks the limits
+        ex = default_experiment(args.robot, duration=float(duration or 10.0), effort_limit=effort,
+                                within_limits=True if box else None)
+    elif box:
+        ex = replace(ex, within_limits=True)
     if getattr(args, "mode", None):
         ex = replace(ex, mode=args.mode)
     rate = getattr(args, "rate", None)

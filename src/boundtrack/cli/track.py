@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 from .experiment_args import add_experiment_arguments, load
@@ -55,6 +56,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"  K_d [{eff_label}]  = {np.array2string(g.kd, precision=4)}")
     print(f"  K_e, K_xi  = {np.array2string(g.ke, precision=3)}, "
           f"{np.array2string(g.kxi, precision=3)};  U [1/s] = {np.array2string(g.u, precision=4)}")
+    if ex.within_limits:
+        print("  certified within the joint limits (the torque bound holds while q stays inside "
+              "the position limits)" + (f", since {ex.region_note}" if ex.region_note else ""))
     if args.write_config is not None:
         write_text_atomic(args.write_config, ex.to_toml(f"boundtrack experiment ({ex.source})"))
         print(f"experiment written to {args.write_config}")
@@ -78,6 +82,8 @@ def run(args: argparse.Namespace) -> int:
     m = metrics.evaluate(result)
     print(m.table(result.joint_names))
     print(_final_error_line(result.e[-1], robot.revolute, result.t[-1]))
+    for line in metrics.unconverged(result):  # a warning: the run itself is valid
+        print(f"warning: {line}; see docs/default_gains.md for what to change", file=sys.stderr)
     peak = m.peak_torque
     over = [(j, peak[i], robot.effort_limit[i], eff[i]) for i, j in enumerate(robot.joint_names)
             if peak[i] > robot.effort_limit[i]]
@@ -87,6 +93,10 @@ def run(args: argparse.Namespace) -> int:
     bound = _certified_bound(ex)
     if bound is not None:
         result.metadata["certified_bound"] = bound
+    if ex.within_limits:
+        inside, line = _inside_limits(result, robot)
+        result.metadata["certified_region"] = "joint limits" if inside else "none"
+        print(line, file=sys.stdout if inside else sys.stderr)
     result.save(out)
     print(f"run saved to {out}")
     if args.plot:
@@ -114,9 +124,27 @@ def _certified_bound(ex) -> list[float] | None:  # noqa: ANN001
     ctrl = ex.controller()
     if not math.isfinite(float(ctrl.saturation.p)):
         return None
-    cert = certify(ctrl, ex.trajectory, ex.duration)
+    cert = certify(ctrl, ex.trajectory, ex.duration, within_limits=ex.within_limits)
     bound = [j.bound for j in cert.joints]
     return bound if all(math.isfinite(b) for b in bound) else None
+
+
+def _inside_limits(result, robot) -> tuple[bool, str]:  # noqa: ANN001
+    """Whether q stayed inside the position limits (what a certificate within the limits
+    assumes), and the line that says so."""
+    import numpy as np
+
+    out = (result.q < robot.lower) | (result.q > robot.upper)
+    if not out.any():
+        return True, ("q stayed inside the joint limits: the certificate within the limits "
+                      "covers this run")
+    k, i = np.argwhere(out)[0]
+    unit = robot.position_units[i]
+    return False, (
+        f"warning: joint {robot.joint_names[i]!r} left its limits [{robot.lower[i]:.4g}, "
+        f"{robot.upper[i]:.4g}] {unit} at t = {result.t[k]:g} s (q = {result.q[k, i]:.4g} "
+        f"{unit}): the certificate within the joint limits does not cover this run"
+    )
 
 
 def _final_error_line(final, revolute, t_end: float) -> str:  # noqa: ANN001

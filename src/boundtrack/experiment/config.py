@@ -40,6 +40,8 @@ An experiment file (read with :mod:`tomllib`; every key is optional except those
 
     [certify]
     margin = 0.05              # certified when bound <= (1 - margin) tau_M
+    within_limits = false      # true: certify only q inside the position limits (gravity bounded
+                               # over that box; see boundtrack.analysis.certificate)
 
 Unknown keys are rejected with the list of valid ones; relative paths are read from the file's
 folder. :func:`default_experiment` builds a sensible experiment for any arm from its limits (used
@@ -71,7 +73,7 @@ from ..control.trajectories import (
     make_trajectory,
     spline_from_csv,
 )
-from ..errors import ConfigError, InputError
+from ..errors import CheckFailed, ConfigError, InputError
 from ..model.catalog import resolve
 from ..model.dynamics import mass_matrix
 from ..model.robot import Robot
@@ -85,7 +87,7 @@ SCHEMA: dict[str, tuple[str, ...]] = {
     "gains": ("kp", "kd", "ke", "kxi", "u"),
     "initial": ("q0", "offset", "v0", "filter"),
     "sampled": ("rate", "substeps"),
-    "certify": ("margin",),
+    "certify": ("margin", "within_limits"),
 }
 MODES = ("sampled", "continuous")
 
@@ -124,6 +126,11 @@ class Experiment:
     substeps: int = 1
     output_rate: float = 1000.0
     margin: float = 0.0
+    #: Certify within the joint limits (gravity bounded over the position-limit box only).
+    within_limits: bool = False
+    #: Why the default experiment certifies within the limits ("" otherwise), e.g. "over all
+    #: configurations the feedforward bound leaves no torque for feedback ...".
+    region_note: str = ""
     name: str = "experiment"
     robot_spec: dict[str, Any] = field(default_factory=dict)
     trajectory_spec: dict[str, Any] = field(default_factory=dict)
@@ -184,7 +191,7 @@ class Experiment:
         out["gains"] = {k: _floats(v) for k, v in self.gains.to_dict().items()}
         out["initial"] = init
         out["sampled"] = {"rate": self.rate, "substeps": self.substeps}
-        out["certify"] = {"margin": self.margin}
+        out["certify"] = {"margin": self.margin, "within_limits": self.within_limits}
         return out
 
     def to_toml(self, header: str = "") -> str:
@@ -383,8 +390,8 @@ def initial_state(
     return (q0 if given else None), v0, filt
 
 
-def _sampled_and_margin(data: dict[str, Any], where: str) -> tuple[float, int, float]:
-    """([sampled] rate [Hz], [sampled] substeps, [certify] margin)."""
+def _sampled_and_margin(data: dict[str, Any], where: str) -> tuple[float, int, float, bool]:
+    """([sampled] rate [Hz], [sampled] substeps, [certify] margin, [certify] within_limits)."""
     samp = data.get("sampled", {})
     check_keys(samp, SCHEMA["sampled"], where, section="sampled", error=ConfigError)
     rate = _positive(samp.get("rate", 1000.0), f"{where}: [sampled] rate", "Hz")
@@ -395,7 +402,11 @@ def _sampled_and_margin(data: dict[str, Any], where: str) -> tuple[float, int, f
     margin = check_number(cert.get("margin", 0.0), f"{where}: [certify] margin", error=ConfigError)
     if not (0.0 <= margin < 1.0):
         raise ConfigError(f"{where}: [certify] margin must be a fraction in [0, 1), got {margin}")
-    return rate, substeps, margin
+    within_limits = cert.get("within_limits", False)
+    if not isinstance(within_limits, bool):
+        raise ConfigError(f"{where}: [certify] within_limits must be true or false, got "
+                          f"{within_limits!r}")
+    return rate, substeps, margin, within_limits
 
 
 def _check_tables(data: dict[str, Any], where: str) -> None:
@@ -444,15 +455,15 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
     clip = clip_from(data.get("clip", False), where)
     output_rate = _positive(data.get("output_rate", 1000.0), f"{where}: output_rate", "Hz")
     q0, v0, filt = initial_state(data.get("initial", {}), robot, trajectory, where)
-    rate, substeps, margin = _sampled_and_margin(data, where)
+    rate, substeps, margin, within_limits = _sampled_and_margin(data, where)
     if check:
         check_limits(robot, trajectory, duration)
     robot_spec, traj_spec = _resolved_specs(data, base)
     return Experiment(
         robot=robot, trajectory=trajectory, gains=gains, controller_name=controller,
         duration=duration, q0=q0, v0=v0, filter_init=filt, clip=clip, mode=mode, rate=rate,
-        substeps=substeps, output_rate=output_rate, margin=margin, name=name,
-        robot_spec=robot_spec, trajectory_spec=traj_spec, source=where,
+        substeps=substeps, output_rate=output_rate, margin=margin, within_limits=within_limits,
+        name=name, robot_spec=robot_spec, trajectory_spec=traj_spec, source=where,
     )
 
 
@@ -509,6 +520,7 @@ DEFAULT_DAMPING = 0.8  # damping ratio of each joint's error dynamics
 DEFAULT_MAX_OMEGA = 30.0  # [rad/s] natural frequency cap (0.03 rad per period at 1 kHz)
 DEFAULT_FEEDBACK_SHARE = 0.8  # share of the torque room left by the feedforward given to feedback
 DEFAULT_MARGIN = 0.1  # the default setting is certified with this margin
+DEFAULT_STEP_ANGLE = 0.2  # [rad] the feedback's fastest mode advances at most this per period
 
 
 def default_trajectory(robot: Robot, scale: float = 1.0) -> RampedSinusoid:
@@ -529,31 +541,53 @@ def default_trajectory(robot: Robot, scale: float = 1.0) -> RampedSinusoid:
     return RampedSinusoid(offset=c, ramp=0.0, amplitude=amp, omega=omega, rate=2.0)
 
 
-def default_gains(robot: Robot, trajectory: Trajectory, duration: float,
-                  saturation_p: float = math.pi / 2) -> Gains:
-    """Gains from the arm's limits: per joint the feedback gets 80 % of the torque the certified
-    feedforward bound leaves under (1 - 0.1) tau_M, shaped for a damping ratio 0.8 on the joint's
-    inertia M_ii at the default posture counting its friction f_vi (k_d = 2 0.8 sqrt(k_p M_ii) -
-    f_vi, at least 0.02 k_p), with k_p <= 30^2 M_ii + 30 f_vi and k_d <= (1000 M_ii + f_vi) / 2 so
-    that 1 kHz sampled control stays well damped; K_e = K_xi = 1 and U = 20 sqrt(k_p / M_ii)
-    clipped to [50, 300] 1/s."""
-    from ..analysis.certificate import feedforward_bound
+def effective_inertia(robot: Robot, trajectory: Trajectory, duration: float,
+                      samples: int = 64) -> np.ndarray:
+    """Per joint, the smallest effective inertia 1 / (M^-1)_ii over the trajectory [kg.m^2 or
+    kg]: what a joint's feedback accelerates when the other joints move freely (at most M_ii,
+    and up to thousands of times smaller on long chains)."""
+    t = np.linspace(0.0, duration, samples)
+    qd, _, _ = trajectory.evaluate_many(t)
+    configs = [robot.default_posture(), *qd]
+    inv = [np.diag(np.linalg.inv(mass_matrix(robot, robot.configuration(q)))) for q in configs]
+    return 1.0 / np.max(np.array(inv), axis=0)
 
-    ff, _, _ = feedforward_bound(robot, trajectory, duration)
+
+def default_gains(robot: Robot, trajectory: Trajectory, duration: float,
+                  saturation_p: float = math.pi / 2, *, rate: float = 1000.0,
+                  mb: Any = None) -> Gains:
+    """Gains from the arm's limits and its effective inertia (docs/default_gains.md).
+
+    Per joint the feedback gets 80 % of the torque the certified feedforward bound leaves under
+    (1 - 0.1) tau_M, shaped for a damping ratio 0.8 on the joint's smallest effective inertia m_i
+    over the trajectory (:func:`effective_inertia`) counting its friction f_vi (k_d = 2 0.8
+    sqrt(k_p m_i) - f_vi, at least 0.02 k_p), with k_p <= 30^2 m_i + 30 f_vi; K_e = K_xi = 1 and
+    U = 20 sqrt(k_p / m_i) clipped to [50, 300] 1/s. The sampled loop at ``rate`` [Hz] is kept
+    well inside its stability margin: the stiffness the feedback shows at high frequency,
+    k_p + k_d U (the filter passes xi = U e there), is at most m_i (0.2 rate)^2, i.e. its
+    natural frequency at most 0.2 rad per control period; larger gains are scaled down.
+
+    ``mb``: the model bounds to certify with (:func:`~boundtrack.analysis.certificate.
+    model_bounds`; default: over all configurations). Raises :class:`CheckFailed` saying what
+    takes the torque when the feedforward bound leaves none for feedback.
+    """
+    from ..analysis.certificate import explain_no_room, feedforward_bound, feedforward_terms
+
+    ff, mb, _ = feedforward_bound(robot, trajectory, duration, mb=mb)
     room = (1.0 - DEFAULT_MARGIN) * robot.effort_limit - ff
-    bad = [f"{j} ({ff[i]:.4g} of {robot.effort_limit[i]:g} N.m)"
-           for i, j in enumerate(robot.joint_names) if room[i] <= 0]
-    if bad:
-        raise InputError(
-            "the default trajectory's feedforward bound leaves no torque for feedback on "
-            + ", ".join(bad)
+    if np.any(room <= 0):
+        terms = feedforward_terms(robot, trajectory, duration, mb)
+        raise CheckFailed(
+            "no default gains for the default trajectory: " + explain_no_room(
+                robot, terms, ff, (1.0 - DEFAULT_MARGIN) * robot.effort_limit, mb.region,
+                DEFAULT_MARGIN)
         )
     S = DEFAULT_FEEDBACK_SHARE * room / saturation_p  # k_p + k_d [N.m]
-    m = np.diag(mass_matrix(robot, robot.configuration(robot.default_posture()))).copy()
+    m = effective_inertia(robot, trajectory, duration)
     fv, z, w_max = robot.friction, DEFAULT_DAMPING, DEFAULT_MAX_OMEGA
 
     def kd_of(kp: np.ndarray) -> np.ndarray:
-        # damping 2 z sqrt(k_p M_ii), of which the joint's friction already gives f_v
+        # damping 2 z sqrt(k_p m), of which the joint's friction already gives f_v
         return np.maximum(2 * z * np.sqrt(kp * m) - fv, 0.02 * kp)
 
     lo, hi = np.zeros_like(S), S.copy()
@@ -561,20 +595,25 @@ def default_gains(robot: Robot, trajectory: Trajectory, duration: float,
         mid = 0.5 * (lo + hi)
         ok = mid + kd_of(mid) <= S
         lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
-    kp = np.minimum(lo, m * w_max**2 + fv * w_max)  # slow enough for 1 kHz control
-    kd = np.minimum(kd_of(kp), 0.5 * (m * 1000.0 + fv))
-    omega = np.sqrt(kp / m)
-    u = np.clip(20.0 * omega, 50.0, 300.0)
-    return Gains.for_robot(robot, kp=kp, kd=kd, ke=1.0, kxi=1.0, u=u)
+    kp = np.minimum(lo, m * w_max**2 + fv * w_max)
+    kd = kd_of(kp)
+    u = np.clip(20.0 * np.sqrt(kp / m), 50.0, 300.0)
+    stiff = m * (DEFAULT_STEP_ANGLE * rate) ** 2  # the sampled loop's stiffness ceiling
+    scale = np.minimum(1.0, stiff / (kp + kd * u))
+    return Gains.for_robot(robot, kp=kp * scale, kd=kd * scale, ke=1.0, kxi=1.0, u=u)
 
 
 def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
-                       effort_limit: object = None) -> Experiment:
+                       effort_limit: object = None,
+                       within_limits: bool | None = None) -> Experiment:
     """A sensible experiment for any arm, from its limits alone (``track --robot NAME``).
 
     ``effort_limit`` (with a name) overrides tau_M as in :func:`~boundtrack.model.load.load_urdf`
     [N.m or N]: a number, one per joint or a {joint: value} table (joints left out keep their
-    URDF limit); it is kept in the experiment's [robot] table.
+    URDF limit); it is kept in the experiment's [robot] table. ``within_limits``: certify the
+    gains over the joint-limit box (True), over all configurations (False), or (None) over all
+    configurations unless that leaves no torque for feedback even at 1/32 of the speed, then
+    within the limits, saying so in :attr:`Experiment.region_note`.
 
     The trajectory is :func:`default_trajectory` (slowed down if the feedforward would leave no
     room), gains :func:`default_gains` (certified with a 10 % margin), the arm starts 0.1 rad
@@ -588,16 +627,7 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     if override and not isinstance(name_or_robot, str):
         raise InputError("effort_limit= goes with an arm's name; a Robot has its limits already")
     robot = resolve(name_or_robot, **override) if isinstance(name_or_robot, str) else name_or_robot
-    scale = 1.0
-    for _ in range(6):
-        tr = default_trajectory(robot, scale)
-        try:
-            gains = default_gains(robot, tr, duration)
-            break
-        except InputError:
-            scale *= 0.5
-    else:
-        gains = default_gains(robot, tr, duration)  # raises, naming the joints
+    tr, gains, box, note = _default_setting(robot, duration, within_limits)
     check_limits(robot, tr, duration)
     qd0 = tr.evaluate(0.0)[0]
     c = robot.default_posture()
@@ -617,4 +647,33 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
         filter_init="steady", clip=False, mode="sampled", rate=1000.0, substeps=substeps,
         margin=DEFAULT_MARGIN, name=robot.name, robot_spec=spec,
         trajectory_spec=_trajectory_spec(tr), source=f"default experiment for {robot.name}",
+        within_limits=box, region_note=note,
     )
+
+
+def _default_setting(robot: Robot, duration: float, within_limits: bool | None
+                     ) -> tuple[RampedSinusoid, Gains, bool, str]:
+    """(trajectory, gains, certified within the limits?, why) of :func:`default_experiment`:
+    the default trajectory, slowed down by halves (up to 32x) until :func:`default_gains` finds
+    room, certified over all configurations, else (``within_limits`` None) within the limits."""
+    from ..analysis.certificate import model_bounds
+
+    regions = [False, True] if within_limits is None else [bool(within_limits)]
+    failures: dict[bool, CheckFailed] = {}  # per region, at the slowest speed tried
+    for box in regions:
+        mb = model_bounds(robot, within_limits=box)
+        for k in range(6):
+            tr = default_trajectory(robot, 0.5**k)
+            try:
+                gains = default_gains(robot, tr, duration, mb=mb)
+            except CheckFailed as exc:
+                failures[box] = exc
+                continue
+            note = ""
+            if box and within_limits is None:
+                why = str(failures[False]).split("leaves no torque for feedback: ", 1)[-1]
+                note = ("over all configurations the feedforward bound leaves no torque for "
+                        "feedback even at 1/32 of the default speed: "
+                        + why.split(". What would help", 1)[0])
+            return tr, gains, box, note
+    raise CheckFailed("even at 1/32 of the default speed, " + str(failures[regions[-1]]))

@@ -286,7 +286,9 @@ def robot_from_model(
         if isinstance(effort_limit, dict):  # joints left out keep a valid URDF limit
             urdf = {j: float(x) for j, x in zip(names, effort_urdf) if np.isfinite(x) and x > 0}
             effort_limit = urdf | dict(effort_limit)
-        effort = as_joint_vector(effort_limit, names, "effort limit tau_M", "N.m or N")
+        kinds = {is_revolute_joint(model.joints[j]) for j in range(1, model.njoints)}
+        unit = "N.m" if kinds == {True} else "N" if kinds == {False} else "N.m or N"
+        effort = as_joint_vector(effort_limit, names, "effort limit tau_M", unit)
     if friction is None:
         fric = np.array(model.damping, dtype=float).copy()
         as_joint_vector(fric, names, f"{source}: <dynamics damping> (viscous friction F_v)",
