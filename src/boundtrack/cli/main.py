@@ -24,6 +24,7 @@ COMMANDS = {
     "view": "view",
     "sweep": "sweep",
     "plot": "plot",
+    "compare": "compare",
 }
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_RUNTIME, EXIT_INTERRUPTED = 0, 1, 2, 3, 130

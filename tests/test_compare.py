@@ -1,0 +1,153 @@
+"""``compare``: the bounded law beside computed torque, PD+ and saturated PD + G.
+
+On the paper's setting (a short run): the table holds every controller and initial error, the
+bounded law's demanded torque stays inside its certified bound and is never clipped, computed
+torque demands more than tau_M at the largest offset and is clipped there, the baselines' gains
+give the bounded law's linearised bandwidth (closed-form M of the paper), files are written.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import boundtrack as bt
+from boundtrack.analysis.compare import cases, compare, write_comparison
+from boundtrack.cli.main import main
+
+PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_2dof.toml"
+PANDA = PAPER.with_name("panda.toml")
+DURATION = 0.3  # [s]
+CONTROLLERS = ("liu_zhu (certified)", "computed torque", "PD+ (loria_ortega)", "saturated PD + G")
+CASES = ("experiment", "0.1 rad", "0.5 rad", "1 rad", "2 rad")
+
+
+@pytest.fixture(scope="module")
+def paper_setting() -> bt.Experiment:
+    return replace(bt.load_experiment(PAPER), duration=DURATION)
+
+
+@pytest.fixture(scope="module")
+def comparison(paper_setting):  # noqa: ANN001, ANN201
+    return compare(paper_setting)
+
+
+@pytest.fixture(scope="module")
+def written(comparison, tmp_path_factory) -> dict[str, Path]:  # noqa: ANN001
+    files = write_comparison(comparison, tmp_path_factory.mktemp("compare"))
+    return {f.suffix: f for f in files}
+
+
+def _rows(written: dict[str, Path]) -> dict[tuple[str, str], dict[str, str]]:
+    with open(written[".csv"], newline="", encoding="utf-8") as fh:
+        return {(r["controller"], r["case"]): r for r in csv.DictReader(fh)}
+
+
+def test_the_table_has_every_controller_and_offset(written) -> None:
+    rows = _rows(written)
+    assert set(rows) == set(itertools.product(CONTROLLERS, CASES))
+    text = written[".md"].read_text(encoding="utf-8")
+    for c, k in itertools.product(CONTROLLERS, CASES):
+        assert f"| {k} | {c} |" in text
+    png = written[".png"].read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+
+
+def test_the_bounded_law_stays_inside_its_certified_bound(comparison, paper_setting, arm2,
+                                                          written) -> None:
+    gains = bt.Gains.for_robot(arm2, kp=[4.5, 4.0], kd=[1.5, 0.5], ke=[3, 2], kxi=[3, 2], u=500)
+    ctrl = bt.make_controller("liu_zhu", arm2, gains)
+    cert = bt.certify(ctrl, paper_setting.trajectory, DURATION)
+    assert cert.certified  # the paper's gains are certified: compare keeps them
+    bound = np.array([j.bound for j in cert.joints])
+    assert np.all(bound < arm2.effort_limit)
+    rows = _rows(written)
+    for case in CASES:
+        o = comparison.outcome("liu_zhu (certified)", case)
+        # never clipped (the compiled tick and torque_many may differ in the last bit) ...
+        assert np.all(np.abs(o.run.tau) < arm2.effort_limit)
+        np.testing.assert_allclose(o.run.tau, o.demanded, rtol=1e-12, atol=1e-12)
+        assert np.all(o.peak_demanded <= bound)  # ... as certified
+        assert float(rows[("liu_zhu (certified)", case)]["clipped_share"]) == 0.0
+
+
+def test_computed_torque_is_clipped_at_the_largest_offset(comparison, paper_setting, arm2,
+                                                          written) -> None:
+    o = comparison.outcome("computed torque", "2 rad")
+    lim = arm2.effort_limit
+    # the demanded torque is the law at the recorded states, evaluated here independently
+    _, vd, ad = paper_setting.trajectory.evaluate_many(o.run.t)
+    ctrl = comparison.contenders[1].controller
+    by_hand = np.array([ctrl.torque(q, e, xi, v, a)
+                        for q, e, xi, v, a in zip(o.run.q, o.run.e, o.run.xi, vd, ad)])
+    np.testing.assert_allclose(o.demanded, by_hand, rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(o.run.tau, np.clip(by_hand, -lim, lim))  # applied = clipped
+    row = _rows(written)[("computed torque", "2 rad")]
+    assert float(row["peak_demanded_over_tau_max"]) > 1.0
+    share = float(row["clipped_share"])
+    assert share > 0.0
+    assert share == pytest.approx(np.mean(np.any(np.abs(by_hand) >= lim, axis=1)))
+
+
+def test_the_baselines_share_the_bounded_laws_bandwidth(comparison, paper_setting) -> None:
+    """Closed-form M of the paper: M_11 = 3.3 + 0.24 cos q_2, M_22 = 0.11 [kg.m^2] at q_d(0)."""
+    q2 = paper_setting.trajectory.evaluate(0.0)[0][1]
+    m = np.array([3.3 + 0.24 * np.cos(q2), 0.11])
+    k, d = np.array([4.5 * 3, 4.0 * 2]), np.array([1.5 * 3, 0.5 * 2])  # k_p K_e, k_d K_xi
+    np.testing.assert_allclose(comparison.bandwidth.inertia, m, rtol=1e-9)
+    gains = {c.label: c.controller.gains for c in comparison.contenders}
+    ct = gains["computed torque"]
+    np.testing.assert_allclose(ct.kp, k / m, rtol=1e-9)  # omega^2 [1/s^2]
+    np.testing.assert_allclose(ct.kd, d / m, rtol=1e-9)  # 2 zeta omega [1/s]
+    pd = gains["PD+ (loria_ortega)"]
+    np.testing.assert_allclose([pd.kp, pd.kd], [k, d], rtol=1e-12)
+    spd = gains["saturated PD + G"]
+    np.testing.assert_allclose([spd.kp, spd.kd, spd.ke, spd.kxi],
+                               [[4.5, 4.0], [1.5, 0.5], [3, 2], [3, 2]], rtol=1e-12)
+
+
+def test_offsets_are_clipped_to_the_joint_limits() -> None:
+    ex = bt.load_experiment(PANDA, check=False)
+    robot, qd0 = ex.robot, ex.trajectory.evaluate(0.0)[0]
+    up, down = robot.upper - qd0, qd0 - robot.lower
+    for case in cases(ex, (0.1, 2.0, 10.0))[1:]:
+        assert np.all(case.q0 >= robot.lower) and np.all(case.q0 <= robot.upper)
+        # the full offset where one side has room for it, else as far as the roomier side goes
+        np.testing.assert_allclose(np.abs(case.q0 - qd0), np.minimum(case.offset,
+                                                                     np.maximum(up, down)))
+    assert np.all(np.maximum(up, down) < 10.0)  # so the 10 rad offset was clipped on every joint
+
+
+def test_compare_on_the_command_line(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    status = main(["compare", str(PAPER), "--duration", "0.2", "--offsets", "2",
+                   "--out", str(out), "--no-progress"])
+    assert status == 0
+    assert sorted(p.name for p in out.iterdir()) == ["compare.csv", "compare.md", "compare.png"]
+    assert "| 2 rad | computed torque |" in capsys.readouterr().out
+
+
+def test_bad_offsets_are_refused(tmp_path, capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["compare", str(PAPER), "--offsets", "0.1,-1", "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert "not a list of positive numbers [rad]" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
+def test_an_unbounded_reference_is_refused(tmp_path, capsys) -> None:
+    cfg = tmp_path / "pd.toml"
+    cfg.write_text(PAPER.read_text(encoding="utf-8").replace('controller = "liu_zhu"',
+                                                              'controller = "loria_ortega"')
+                   .replace("ke = [3.0, 2.0]", "ke = 1.0").replace("kxi = [3.0, 2.0]",
+                                                                    "kxi = 1.0"))
+    status = main(["compare", str(cfg), "--out", str(tmp_path / "out")])
+    assert status == 2
+    err = capsys.readouterr().err
+    assert "pd.toml" in err and "bounded instance of Eq. (14)" in err and "liu_zhu" in err
+    assert not (tmp_path / "out").exists()
