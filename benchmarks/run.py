@@ -38,7 +38,7 @@ from timing import side_by_side, wall  # noqa: E402
 
 import boundtrack as bt  # noqa: E402
 
-SECTIONS = ("tick", "throughput", "reproduce", "chains", "batch", "certify")
+SECTIONS = ("tick", "throughput", "reproduce", "chains", "batch", "sweep", "certify")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -433,6 +433,40 @@ def bench_batch(cfg: dict[str, object]) -> dict[str, object]:
 
 
 # ---------------------------------------------------------------------------------------------
+# (e2) the 2-DOF robustness sweep: its members batched (encoders included) against one by one
+
+
+def bench_sweep(cfg: dict[str, object]) -> dict[str, object]:
+    from boundtrack.sweep import load_sweep, member_factory
+    from boundtrack.sweep.evaluate import context, evaluate_batch, evaluate_member
+
+    spec = load_sweep(HERE.parent / "examples" / "sweep_robust_2dof.toml")
+    members = member_factory(spec).all()[: int(cfg["sweep_members"])]
+    context(spec)  # built once, outside both timings
+    rows: dict[str, list] = {}
+
+    def batched() -> None:
+        rows["batched"] = evaluate_batch(spec, members)
+
+    def alone() -> None:
+        rows["alone"] = [evaluate_member(spec, m) for m in members]
+
+    cmp = side_by_side({"alone": alone, "batched": batched}, baseline="alone",
+                       repeats=int(cfg["wall_repeats"]), number=1)
+    same = all(a == b or (a != a and b != b) for ra, rb in zip(rows["alone"], rows["batched"])
+               for a, b in zip(ra.values(), rb.values()))
+    speedup = 1.0 / cmp.ratios["batched"]
+    return {
+        "members": len(members),
+        "encoder_members": sum(1 for m in members if m.encoder_counts or m.noise),
+        "rows_bit_identical": bool(same),
+        **cmp.to_dict(),
+        "targets": [_target(f"robustness sweep, batched / one by one ({len(members)} members)",
+                            speedup, ">=", 5.0)],
+    }
+
+
+# ---------------------------------------------------------------------------------------------
 # (f) boundtrack certify on UR5 and Panda, as a user runs it
 
 
@@ -485,16 +519,17 @@ BENCHES: dict[str, Callable[[dict[str, object]], dict[str, object]]] = {
     "reproduce": bench_reproduce,
     "chains": bench_chains,
     "batch": bench_batch,
+    "sweep": bench_sweep,
     "certify": bench_certify,
 }
 
 CONFIGS = {
     "full": dict(repeats=7, micro_repeats=41, micro_target=0.004, wall_repeats=3,
                  throughput_duration=10.0, chain_sizes=[2, 3, 4, 6, 8, 12, 16, 20, 25, 30],
-                 batch_size=1000, batch_duration=0.5, batch_alone=20),
+                 batch_size=1000, batch_duration=0.5, batch_alone=20, sweep_members=48),
     "quick": dict(repeats=3, micro_repeats=9, micro_target=0.004, wall_repeats=1,
                   throughput_duration=2.0, chain_sizes=[2, 6, 12, 30], batch_size=200,
-                  batch_duration=0.2, batch_alone=5),
+                  batch_duration=0.2, batch_alone=5, sweep_members=12),
 }
 
 

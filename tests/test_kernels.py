@@ -38,8 +38,9 @@ def test_kernel_source_equals_the_numpy_tick(arm2, monkeypatch, name, clip) -> N
     n = arm2.nv
     tick = sc.tick
     table = tick.table
+    code = kernels.saturation_code(c.saturation)
     p = kernels.parameters(c.gains.u, c.gains.ke, c.gains.kxi, c.gains.kp, c.gains.kd, tick.a,
-                           tick.b, arm2.effort_limit)
+                           tick.b, arm2.effort_limit, np.full(n, code))
     fl = kernels.flags(kernels.saturation_code(c.saturation), sc.law.friction, clip)
     rng = np.random.default_rng(11)
     w = np.zeros((3, n))

@@ -67,6 +67,9 @@ class BatchMember:
     #: What the controller reads of q: None (exact), an :class:`~boundtrack.sim.measure.Encoder`
     #: or a callable q -> reading [rad]; one per member (its noise generator is its own).
     measure: Callable[[np.ndarray], np.ndarray] | None = None
+    #: The member's own controller (its law, saturation, gains and believed model), instead of
+    #: the batch's with ``gains`` / ``model``; members of other saturations batch together.
+    controller: TrackingController | None = None
 
 
 def with_friction(robot: Robot, friction: object) -> Robot:
@@ -176,15 +179,22 @@ def _sorted_setting(controller: TrackingController, members: list[BatchMember]) 
         if not isinstance(m, BatchMember):
             raise InputError(f"batch member {i} is a {type(m).__name__}, not a BatchMember")
         plant = m.plant if m.plant is not None else base
-        model = m.model if m.model is not None else base
         _check_robot(plant, base, "plant", i)
+        plants.append(plant)
+        if m.controller is not None:
+            if m.gains is not None or m.model is not None:
+                raise InputError(f"batch member {i}: give its own controller, or gains and "
+                                 "model for the batch's controller, not both")
+            _check_robot(m.controller.robot, base, "controller's robot", i)
+            ctrls.append(m.controller)
+            continue
+        model = m.model if m.model is not None else base
         _check_robot(model, base, "believed model", i)
         g = m.gains if m.gains is not None else controller.gains
         if g.joint_names and g.joint_names != base.joint_names:
             raise InputError(f"batch member {i}: gains are for joints {g.joint_names}")
         same = m.gains is None and m.model is None
         ctrls.append(controller if same else controller.replaced(robot=model, gains=g))
-        plants.append(plant)
     first_seen: dict[int, int] = {}
     for r in plants + [c.robot for c in ctrls]:
         first_seen.setdefault(id(r.model), len(first_seen))

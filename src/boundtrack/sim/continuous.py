@@ -71,7 +71,7 @@ class ClosedLoop:
             self._kernel = kernels.compiled("rhs")
             self._p = np.ascontiguousarray(
                 np.vstack([g.u, g.ke, g.kxi, g.kp, g.kd, robot.friction, robot.effort_limit]))
-            self._flags = kernels.flags(self.law.code, True, clip)
+            self._flags = kernels.flags(int(self.law.code[0]), True, clip)
 
     def signals(self, t: float, y: np.ndarray) -> tuple[np.ndarray, ...]:
         """(q_d, q̇d, e, xi, tau) at state ``y``."""

@@ -21,8 +21,9 @@ import numpy as np
 
 from ..control import saturation as sat_module
 
-#: Rows of the tick's parameter block, in order (one column per member and joint).
-PARAMETER_ROWS = ("u", "ke", "kxi", "kp", "kd", "a", "b", "tau_max")
+#: Rows of the tick's parameter block, in order (one column per member and joint); ``sat`` is
+#: the entry's saturation code (:data:`SATURATION_CODES`), so members may differ in it.
+PARAMETER_ROWS = ("u", "ke", "kxi", "kp", "kd", "a", "b", "tau_max", "sat")
 
 
 def flags(sat: int, friction: bool, clip: bool) -> int:
@@ -62,12 +63,13 @@ def tick_feedback(tau, q, qd, fvvd, w, p, flags):  # noqa: ANN001, ANN201
     Entries are member-major (m = B n): ``tau`` (m,) holds rnea(q, q̇d, q̈d) on entry and tau_k
     on return; ``q`` (m,) the joint angles; ``qd`` (n,) the shared q_d; ``fvvd`` (m,) F_v q̇d;
     ``w`` (3, m) rows [r | e | xi], r_k on entry and [r_k+1 | e_k | xi_k] on return; ``p``
-    (8, m) rows :data:`PARAMETER_ROWS`; ``flags`` from :func:`flags`.
+    (9, m) rows :data:`PARAMETER_ROWS`; ``flags`` from :func:`flags` (its saturation bits unused:
+    the code is per entry, row ``sat``).
     """
     m = q.shape[0]
     n = qd.shape[0]
-    sat = flags & 3
     for j in range(m):
+        sat = int(p[8, j])
         e = qd[j % n] - q[j]
         xi = p[0, j] * e - w[0, j]
         t = tau[j]
@@ -170,8 +172,9 @@ def saturation_code(sat: object) -> int | None:
     return SATURATION_CODES.get(getattr(sat, "func", None))
 
 
-def parameters(u, ke, kxi, kp, kd, a, b, tau_max) -> np.ndarray:  # noqa: ANN001
-    """The (8, m) parameter block of :func:`tick_feedback` (rows :data:`PARAMETER_ROWS`),
-    each argument (n,) or (B, n), flattened member-major."""
-    rows = [np.asarray(x, dtype=float).reshape(-1) for x in (u, ke, kxi, kp, kd, a, b, tau_max)]
+def parameters(u, ke, kxi, kp, kd, a, b, tau_max, sat) -> np.ndarray:  # noqa: ANN001
+    """The (9, m) parameter block of :func:`tick_feedback` (rows :data:`PARAMETER_ROWS`),
+    each argument (n,) or (B, n) (``sat``: the codes per entry), flattened member-major."""
+    rows = [np.asarray(x, dtype=float).reshape(-1)
+            for x in (u, ke, kxi, kp, kd, a, b, tau_max, sat)]
     return np.ascontiguousarray(np.vstack(rows))

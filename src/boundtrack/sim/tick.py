@@ -8,10 +8,11 @@ the sampled and batched drivers a :class:`Tick`, the continuous-time right-hand 
 :class:`Law`. How the law is computed is decided once, when a Law is built, from what the
 controllers are (see docs/architecture.md for the table):
 
-- ``custom``: a controller whose class overrides ``torque``, ``torque_many`` or ``feedback``, or
-  members with different saturations: each member's own ``torque`` / ``torque_many`` is called.
+- ``custom``: a controller whose class overrides ``torque``, ``torque_many`` or ``feedback``:
+  each member's own ``torque`` / ``torque_many`` is called.
 - ``numpy``: the library's law, :func:`~boundtrack.control.law.bounded_feedback` on (B, n)
-  arrays plus one (batched) RNEA, with any registered saturation's own function.
+  arrays plus one (batched) RNEA, with each member's saturation function (members with the same
+  saturation object evaluated together).
 - ``compiled``: the same operations in :func:`~boundtrack.sim.kernels.tick_feedback`, taken only
   for the built-in saturation functions (by identity), arms without continuous joints, and numba.
 """
@@ -59,8 +60,13 @@ class Law:
         robots = [c.robot for c in ctrls]
         self.lim = _stack([r.effort_limit for r in robots], self.single)
         self.neg_lim = -self.lim
-        same_sat = all(c.saturation is base.saturation for c in ctrls)
-        self.kind = "custom" if (any(c.overrides_law for c in ctrls) or not same_sat) else "numpy"
+        self.kind = "custom" if any(c.overrides_law for c in ctrls) else "numpy"
+        groups: dict[int, list[int]] = {}
+        for i, c in enumerate(ctrls):
+            groups.setdefault(id(c.saturation), []).append(i)
+        #: (saturation, member rows) for each saturation object of the members.
+        self.saturations = [(ctrls[rows[0]].saturation, np.array(rows)) for rows in
+                            groups.values()]
         g = [c.gains for c in ctrls]
         self.kp, self.kd, self.ke, self.kxi, self.u = (
             _stack([getattr(x, k) for x in g], self.single) for k in ("kp", "kd", "ke", "kxi", "u"))
@@ -73,10 +79,12 @@ class Law:
         self.vs = vs[0][0] if self.single else np.array(vs, dtype=float)
         self.friction = bool(np.any(self.fv != 0.0)) or self.fc is not None
         self.identity_chart = base.robot.identity_chart
-        #: The compiled kernels' saturation code, None where they do not apply.
+        #: The compiled kernels' saturation code per member, None where they do not apply.
         self.code = None
         if self.kind == "numpy" and self.identity_chart and kernels.enabled():
-            self.code = kernels.saturation_code(self.saturation)
+            codes = [kernels.saturation_code(c.saturation) for c in ctrls]
+            if all(c is not None for c in codes):
+                self.code = np.array(codes, dtype=float)
         self._single_model = (base.robot.model, base.robot.data)
         self._groups = None if self.single else ModelGroups(robots, num_threads)
 
@@ -118,11 +126,20 @@ class Law:
             tau = self.feedforward(config, vd, ad)
             if self.friction:
                 tau = tau + (self.friction_feedforward(vd) if fvvd is None else fvvd)
-            tau = tau + bounded_feedback(self.saturation, self.kp, self.kd, self.ke, self.kxi,
-                                         e, xi)
+            tau = tau + self.feedback(e, xi)
         if self.clip:
             tau = np.minimum(np.maximum(tau, self.neg_lim), self.lim)
         return tau
+
+    def feedback(self, e: np.ndarray, xi: np.ndarray) -> np.ndarray:
+        """K_p Sat(e, K_e) + K_d Sat(xi, K_xi) [N.m], each member with its own saturation."""
+        if len(self.saturations) == 1:
+            return bounded_feedback(self.saturation, self.kp, self.kd, self.ke, self.kxi, e, xi)
+        out = np.empty_like(e)
+        for sat, rows in self.saturations:
+            out[rows] = bounded_feedback(sat, self.kp[rows], self.kd[rows], self.ke[rows],
+                                         self.kxi[rows], e[rows], xi[rows])
+        return out
 
     def _custom(self, config: np.ndarray, e: np.ndarray, xi: np.ndarray, vd: np.ndarray,
                 ad: np.ndarray) -> np.ndarray:
@@ -275,8 +292,9 @@ class Tick:
             return self._build_compiled_single()
         law, ref, tick, w = self.law, self.reference(), self, self.w
         kernel = kernels.compiled("tick")
-        p = kernels.parameters(law.u, law.ke, law.kxi, law.kp, law.kd, self.a, self.b, law.lim)
-        fl = kernels.flags(law.code, law.friction, law.clip)
+        p = kernels.parameters(law.u, law.ke, law.kxi, law.kp, law.kd, self.a, self.b, law.lim,
+                               np.repeat(law.code, self.n))
+        fl = kernels.flags(0, law.friction, law.clip)
         shape = (self.size, self.n)
         buf = np.empty(shape)
         flat, e = buf.reshape(-1), self.e
@@ -303,8 +321,9 @@ class Tick:
         """One member: the table lookup inlined, no attribute look-up on the hot path."""
         law, tick, w = self.law, self, self.w
         kernel = kernels.compiled("tick")
-        p = kernels.parameters(law.u, law.ke, law.kxi, law.kp, law.kd, self.a, self.b, law.lim)
-        fl = kernels.flags(law.code, law.friction, law.clip)
+        p = kernels.parameters(law.u, law.ke, law.kxi, law.kp, law.kd, self.a, self.b, law.lim,
+                               np.repeat(law.code, self.n))
+        fl = kernels.flags(0, law.friction, law.clip)
         rate, n_table, evaluate = self.rate, self._n_table, self.trajectory.evaluate
         tq, tv, ta, tf = self._rows()
         friction, e = law.friction, self.e
