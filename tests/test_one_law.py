@@ -190,3 +190,26 @@ def test_each_simulator_reports_the_dispatch_it_chose(arm2, monkeypatch) -> None
 def test_the_baselines_are_among_the_cases() -> None:
     """The registered baselines run through every simulator above like the paper's laws."""
     assert {"controller:computed_torque", "controller:saturated_pd_gravity"} <= set(CASES)
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "numpy"])
+def test_members_of_different_saturations_batch_together(arm2, monkeypatch, compiled) -> None:
+    """Each member with its own controller (atan, linear, tanh, a user's saturation): every
+    member's recorded torque is its own controller's, and its run equals its run alone."""
+    if compiled:
+        pytest.importorskip("numba")
+    else:
+        monkeypatch.setenv("BOUNDTRACK_NUMBA", "0")
+    tr = ctrl_traj()
+    ctrls = [_named(n)(arm2) for n in ("liu_zhu", "loria_ortega", "loria_nijmeijer")]
+    ctrls.append(_user_saturation(arm2))
+    batch = bt.simulate_batch(ctrls[0], tr, DURATION,
+                              [bt.BatchMember(controller=c, q0=Q0) for c in ctrls])
+    for i, c in enumerate(ctrls):
+        run = batch.run(i)
+        _check(c, run, compiled)
+        alone = simulate_sampled(c, tr, DURATION, q0=Q0)
+        if compiled:  # the user's saturation sends the batch down the numpy path
+            np.testing.assert_allclose(run.q, alone.q, rtol=0, atol=1e-12)
+        else:
+            np.testing.assert_array_equal(run.q, alone.q)
