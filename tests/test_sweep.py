@@ -537,8 +537,11 @@ def test_a_folder_of_another_sweep_or_a_live_lock_is_refused(tmp_path):
     spec = spec_of(small(duration=0.2))
     run_sweep(spec, tmp_path / "out", workers=0, progress=False, report=False)
     other = spec_of(small(duration=0.3))
-    with pytest.raises(ConfigError, match="holds the results of another sweep"):
+    with pytest.raises(ConfigError, match="the sweep file test.toml changed since the parts in"):
         run_sweep(other, tmp_path / "out", workers=0, progress=False)
+    renamed = spec_of(small(duration=0.2).replace('"small"', '"big"'))
+    with pytest.raises(ConfigError, match="holds the results of another sweep .'small', 6 memb"):
+        run_sweep(renamed, tmp_path / "out", workers=0, progress=False)
     hold = (
         "import fcntl, os, sys, time\n"
         "fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT)\n"

@@ -189,30 +189,27 @@ def known_names() -> list[str]:
     return sorted(set(ARMS) | set(SHIPPED_MODELS))
 
 
-def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:
-    """A :class:`Robot` from a URDF path, a catalog arm name, or an example-robot-data name.
+def _locate(text: str) -> tuple[Path, str | None, ArmEntry | None, Path | None]:
+    """Where the URDF of a name or path is: (file, the name it loads under or None for a path,
+    the catalog entry of an example-robot-data arm, that arm's example-robot-data folder).
 
-    Keyword arguments are those of :func:`~boundtrack.model.load.load_urdf`. For catalog arms,
-    ``locked_joints`` defaults to the arm's (e.g. the Panda's fingers); pass ``locked_joints={}``
-    to keep every joint. ``package_dirs`` defaults to example-robot-data's folders.
-    """
-    text = str(name_or_path)
+    Unknown names and floating-base example-robot-data models raise here, for every caller."""
     entry = ARMS.get(text, None)
     if entry is not None and entry.source == "boundtrack":
-        return load_urdf(model_path(entry.urdf), name=text, **kwargs)  # type: ignore[arg-type]
+        return model_path(entry.urdf), text, None, None
     if text in SHIPPED_MODELS:
-        return load_urdf(model_path(text), name=text, **kwargs)  # type: ignore[arg-type]
+        return model_path(text), text, None, None
     p = Path(text)
     if _is_path(p, text):
-        return load_urdf(p, **kwargs)  # type: ignore[arg-type]
+        return p, None, None, None
     if entry is not None:
         sub, floating = entry.urdf, False
     else:
         try:
             sub, floating = _erd_loader_urdf(text)
         except KeyError:
-            if p.exists():  # not a name: a file or folder without .urdf, say why it is refused
-                return load_urdf(p, **kwargs)  # type: ignore[arg-type]
+            if p.exists():  # not a name: a file or folder without .urdf, load_urdf says why
+                return p, None, None, None
             raise UnknownNameError(
                 "robot", text, known_names(),
                 "Give a path to a .urdf file, or one of these names (boundtrack robots lists them)",
@@ -224,7 +221,28 @@ def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:
                 f"{', '.join(known_names())}"
             )
     root = erd_robots_dir(sub)
-    urdf = root / sub
+    return root / sub, text, entry, root
+
+
+def urdf_file(name_or_path: str | os.PathLike[str]) -> Path:
+    """The URDF file :func:`resolve` reads for ``name_or_path`` (not loaded; unknown names raise
+    as :func:`resolve` does). The dynamics are read from it alone: meshes only shape the
+    viewer's picture, and a catalog arm's SRDF only gives its home posture."""
+    return _locate(str(name_or_path))[0]
+
+
+def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:
+    """A :class:`Robot` from a URDF path, a catalog arm name, or an example-robot-data name.
+
+    Keyword arguments are those of :func:`~boundtrack.model.load.load_urdf`. For catalog arms,
+    ``locked_joints`` defaults to the arm's (e.g. the Panda's fingers); pass ``locked_joints={}``
+    to keep every joint. ``package_dirs`` defaults to example-robot-data's folders.
+    """
+    text = str(name_or_path)
+    urdf, name, entry, root = _locate(text)
+    if root is None:  # boundtrack's own models and paths
+        named = {} if name is None else {"name": name}
+        return load_urdf(urdf, **named, **kwargs)  # type: ignore[arg-type]
     kw = dict(kwargs)
     if entry is not None and kw.get("locked_joints") is None:
         kw["locked_joints"] = dict(entry.locked_joints)

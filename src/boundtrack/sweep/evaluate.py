@@ -40,6 +40,7 @@ from ..model.robot import Robot
 from ..sim.run import Run
 from ..sim.sampled import simulate_sampled
 from .certificate import feedforward_part, member_bound
+from .inputs import Inputs, changes, fingerprint_of
 from .perturb import Encoder, moving_links, perturbed_robot
 from .spec import GAINS, Member, MemberFactory, SweepSpec, make_trajectory_table
 
@@ -102,6 +103,18 @@ class Context:
 
 
 _CONTEXTS: dict[str, Context] = {}
+
+
+def check_same_inputs(started: Inputs, now: Inputs) -> None:
+    """Refuse to compute rows from other inputs than those the sweep started with."""
+    if fingerprint_of(started) == fingerprint_of(now):
+        return
+    diff = "; ".join(f"{s} ({d})" for s, d in changes(started, now)) or "its inputs"
+    raise ConfigError(
+        f"{diff}: not what the sweep started with; a file was edited while the sweep ran, or "
+        "(on a cluster) a worker sees other files or package versions. The finished batches "
+        "are saved; run the sweep again (it says what to do if they no longer match)"
+    )
 
 
 def context(spec: SweepSpec) -> Context:
@@ -321,7 +334,9 @@ def _evaluate_batched(ctx: Context, members: Sequence[Member]) -> list[dict[str,
     return rows
 
 
-def evaluate_batch(spec: SweepSpec, members: Sequence[Member]) -> list[dict[str, object]]:
+def evaluate_batch(
+    spec: SweepSpec, members: Sequence[Member], inputs: Inputs | None = None
+) -> list[dict[str, object]]:
     """Rows of a batch of members (one worker task), in the members' order.
 
     Members that :func:`batchable` admits are grouped by saturation and control rate and each
@@ -329,7 +344,13 @@ def evaluate_batch(spec: SweepSpec, members: Sequence[Member]) -> list[dict[str,
     :func:`boundtrack.sim.batch.simulate_batch`, which computes for every member exactly what
     its single run computes; the others (continuous time) and lone members take the
     per-member path, :func:`evaluate_member`.
+
+    ``inputs`` are the sweep's inputs when it started (:meth:`SweepSpec.inputs`); if this
+    process reads other ones (a file edited meanwhile, a cluster worker with other files or
+    package versions), a :class:`ConfigError` names them and no row is computed.
     """
+    if inputs is not None:
+        check_same_inputs(inputs, spec.inputs())
     ctx = context(spec)
     rows: dict[int, dict[str, object]] = {}
     groups: dict[tuple[str, float], list[Member]] = {}

@@ -17,7 +17,11 @@ sends each batch to one call of :func:`~boundtrack.sweep.evaluate.evaluate_batch
 Each finished batch is written at once, atomically, so an interrupted sweep (Ctrl-C, SIGTERM,
 SIGKILL, a lost node) loses at most the batches in flight; running the same command again
 computes only the missing members, and the final table equals that of an uninterrupted run
-because every member is a deterministic function of the sweep file (its noise included).
+because every member is a deterministic function of the sweep's inputs (its noise included):
+the sweep file, the contents of its URDF and CSV files and the package versions
+(:mod:`boundtrack.sweep.inputs`). Those are recorded with every part and checked on resuming
+(a changed input is named and the folder refused) and by every batch (a file edited while the
+sweep runs, or a cluster worker seeing other files or versions, stops the sweep).
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ from pathlib import Path
 from .._version import __version__
 from ..errors import BoundtrackError, InputError, MissingDependencyError
 from .evaluate import context, evaluate_batch, member_factory
+from .inputs import Inputs, fingerprint_of
 from .spec import Member, SweepSpec
 from .store import SweepStore
 
@@ -101,11 +106,11 @@ def _worker_init(parent: int) -> None:
 
 
 def _run_local(
-    spec: SweepSpec, batches: list[list[Member]], workers: int
+    spec: SweepSpec, batches: list[list[Member]], workers: int, inputs: Inputs
 ) -> Iterator[list[dict[str, object]]]:
     if workers == 0 or not batches:
         for b in batches:
-            yield evaluate_batch(spec, b)
+            yield evaluate_batch(spec, b, inputs)
         return
     n = max(1, min(workers, len(batches)))
     pool = ProcessPoolExecutor(
@@ -115,7 +120,7 @@ def _run_local(
         initargs=(os.getpid(),),
     )
     try:
-        futures = [pool.submit(evaluate_batch, spec, b) for b in batches]
+        futures = [pool.submit(evaluate_batch, spec, b, inputs) for b in batches]
         for fut in as_completed(futures):
             try:
                 rows = fut.result()
@@ -271,7 +276,7 @@ def _probe_scheduler(address: str) -> None:
 
 
 def _run_dask(
-    spec: SweepSpec, batches: list[list[Member]], address: str
+    spec: SweepSpec, batches: list[list[Member]], address: str, inputs: Inputs
 ) -> Iterator[list[dict[str, object]]]:
     try:
         from distributed import Client
@@ -296,12 +301,13 @@ def _run_dask(
                     f"--scheduler {address}: the scheduler has no worker; start one with "
                     f"`dask worker {address}`"
                 ) from None
-        fp = spec.fingerprint()
+        fp = fingerprint_of(inputs)
         futures = [
             client.submit(
                 evaluate_batch,
                 spec,
                 b,
+                inputs,
                 pure=False,
                 key=f"boundtrack-sweep-{fp}-{b[0].index}-{b[-1].index}",
             )
@@ -358,10 +364,13 @@ def run_sweep(
         _probe_scheduler(scheduler)  # before the folder is touched
     factory = member_factory(spec)
     members = factory.all()
-    store = SweepStore(out, spec.fingerprint(), spec.name, len(members))
+    inputs = spec.inputs()  # checked again by every batch (evaluate_batch)
+    store = SweepStore(out, fingerprint_of(inputs), spec.name, len(members), inputs)
     with store.locked():
         store.open()
         done = store.done()
+        for note in store.notes:
+            print(f"boundtrack sweep: {note}", file=sys.stderr)
         todo = [m for m in members if m.index not in done]
         batches = batches_of(members, spec.batch_size, done)
         bar = tqdm(
@@ -377,9 +386,9 @@ def run_sweep(
         computed = 0
         restore = _sigterm_as_interrupt()
         source = (
-            _run_dask(spec, batches, scheduler)
+            _run_dask(spec, batches, scheduler, inputs)
             if scheduler is not None
-            else _run_local(spec, batches, workers)
+            else _run_local(spec, batches, workers, inputs)
         )
         try:
             for rows in source:

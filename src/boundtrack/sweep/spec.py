@@ -67,8 +67,6 @@ Units are SI and radians throughout, as everywhere in boundtrack.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import warnings
 import zlib
@@ -92,6 +90,7 @@ from ..experiment.config import (
     robot_arguments,
     trajectory_from_dict,
 )
+from .inputs import Inputs, fingerprint_of, sweep_inputs
 
 GAINS = tuple(GAIN_UNITS)  # kp, kd, ke, kxi, u
 
@@ -330,16 +329,15 @@ class SweepSpec:
         """Number of members: grid points times samples."""
         return self.grid_size * self.samples
 
-    def fingerprint(self) -> str:
-        """A hash of everything that decides the members and their results."""
-        from .._version import __version__
+    def inputs(self) -> Inputs:
+        """What the members' results depend on, read now: the sweep's tables, the contents of
+        its URDF and CSV files, package versions (:func:`boundtrack.sweep.inputs.sweep_inputs`)."""
+        return sweep_inputs(self)
 
-        text = json.dumps(
-            {"spec": self.raw, "robot": self.setup.robot, "v": __version__},
-            sort_keys=True,
-            default=str,
-        )
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+    def fingerprint(self) -> str:
+        """A hash of everything that decides the members and their results (:meth:`inputs`,
+        file contents included, paths left out)."""
+        return fingerprint_of(self.inputs())
 
 
 # ---------------------------------------------------------------------------------------------

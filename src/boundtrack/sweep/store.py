@@ -2,12 +2,22 @@
 
 Layout of ``DIR``:
 
-- ``sweep.json``: the sweep's fingerprint (a hash of the file's content), name and size. A folder
-  holding another sweep's results is refused rather than mixed.
+- ``sweep.json``: the sweep's fingerprint, name and size, and the inputs the fingerprint is
+  computed from (:mod:`boundtrack.sweep.inputs`: the sweep's tables, the SHA-256 of its URDF and
+  CSV files, package versions).
 - ``parts/part-<first>-<last>.parquet``: the rows of one finished batch, written to a temporary
-  file and renamed (an interrupted write leaves no part). The members done are the union of the
-  parts' ``member`` columns, so a resumed sweep computes exactly the members that are missing.
-- ``results.parquet``: every part joined and sorted by member, written when all are done.
+  file and renamed (an interrupted write leaves no part), with the fingerprint and inputs in the
+  file's own metadata (key ``boundtrack.sweep``). The members done are the union of the parts'
+  ``member`` columns, so a resumed sweep computes exactly the members that are missing.
+- ``results.parquet``: every part joined and sorted by member, written when all are done (with
+  the same metadata).
+
+A folder whose ``sweep.json`` or any part records another fingerprint is refused, naming the
+input that changed ("the URDF arm.urdf changed since the parts in DIR were computed (sha256
+ab12.. -> cd34..)"), so results of two models are never mixed; a part recording none (not
+written by a sweep of this version) is refused too, ``sweep.json`` deleted or not. A part that
+cannot be read (cut short or damaged outside boundtrack) is moved aside as
+``parts/corrupt-*.parquet``, said so, and its members are computed again.
 - ``.lock``: locked with ``flock`` by the sweep writing the folder, for the sweep's whole life;
   the kernel releases it when that process ends, however it ends (SIGKILL included), so there is
   no stale lock to judge. While held it holds the holder's process id, for messages only; it is
@@ -25,6 +35,10 @@ from pathlib import Path
 
 from .._io import atomic_path, write_text_atomic
 from ..errors import BoundtrackError, ConfigError, MissingDependencyError
+from .inputs import Inputs, changes
+
+#: Key of the fingerprint and inputs in the metadata of every parquet file a sweep writes.
+META_KEY = b"boundtrack.sweep"
 
 
 def _pandas():  # type: ignore[no-untyped-def]
@@ -36,15 +50,35 @@ def _pandas():  # type: ignore[no-untyped-def]
     return pd
 
 
+def _arrow():  # type: ignore[no-untyped-def]
+    """(pyarrow, pyarrow.parquet), or the sweep extra named."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError as exc:
+        raise MissingDependencyError(exc.name or "pyarrow", "sweep") from None
+    return pa, pq
+
+
 class SweepStore:
     """Reads and writes one sweep's folder (see the module docstring)."""
 
-    def __init__(self, out: str | os.PathLike[str], fingerprint: str, name: str, size: int) -> None:
+    def __init__(
+        self,
+        out: str | os.PathLike[str],
+        fingerprint: str,
+        name: str,
+        size: int,
+        inputs: Inputs | None = None,
+    ) -> None:
         self.out = Path(out)
         self.parts = self.out / "parts"
         self.fingerprint = fingerprint
         self.name = name
         self.size = size
+        self.inputs: Inputs = dict(inputs or {})
+        #: What the store did that the user should hear of (a corrupt part moved aside).
+        self.notes: list[str] = []
 
     # -- lock -----------------------------------------------------------------------------------
     @contextlib.contextmanager
@@ -76,42 +110,91 @@ class SweepStore:
 
     # -- state ----------------------------------------------------------------------------------
     def open(self) -> None:
-        """Check (or write) ``sweep.json`` and remove temporary files an interrupted write left."""
+        """Check (or write) ``sweep.json``, remove temporary files an interrupted write left, and
+        check every part's fingerprint (:meth:`done`) before ``sweep.json`` is written."""
+        _pandas()  # the sweep extra, checked (and imported) before any member is computed
         meta_path = self.out / "sweep.json"
-        meta = {"fingerprint": self.fingerprint, "name": self.name, "members": self.size}
         if meta_path.is_file():
             try:
                 old = json.loads(meta_path.read_text(encoding="utf-8"))
             except (OSError, ValueError):
                 old = {}
+            old = old if isinstance(old, dict) else {}
             if old.get("fingerprint") != self.fingerprint:
-                raise ConfigError(
-                    f"{self.out} holds the results of another sweep ({old.get('name', '?')!r}, "
-                    f"{old.get('members', '?')} members) or of an earlier version of this file; "
-                    "choose another --out or delete the folder"
-                )
-        else:
-            write_text_atomic(meta_path, json.dumps(meta, indent=2) + "\n")
+                raise ConfigError(self._refusal(old, f"{meta_path}"))
         self.parts.mkdir(parents=True, exist_ok=True)
         for tmp in self.parts.glob(".part-*"):
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()
+        self.done()
+        if not meta_path.is_file():
+            meta = {"fingerprint": self.fingerprint, "name": self.name, "members": self.size,
+                    "inputs": self.inputs}
+            write_text_atomic(meta_path, json.dumps(meta, indent=2) + "\n")
+
+    def _refusal(self, recorded: dict[str, object], where: str) -> str:
+        """Why the results recorded in ``where`` (with their fingerprint and inputs) are not this
+        sweep's, naming each input that changed, and the fix."""
+        fix = f"delete {self.out} or use another --out"
+        old_inputs = recorded.get("inputs")
+        if isinstance(old_inputs, dict):  # read from a file: keep only entries of the right shape
+            old_inputs = {str(k): {str(f): str(x) for f, x in v.items()}
+                          for k, v in old_inputs.items() if isinstance(v, dict)}
+        diff = changes(old_inputs, self.inputs) if isinstance(old_inputs, dict) else []
+        if recorded.get("name", self.name) != self.name:
+            return (f"{self.out} holds the results of another sweep ({recorded.get('name')!r}, "
+                    f"{recorded.get('members', '?')} members; this one is {self.name!r}): {fix}")
+        if diff:
+            (subject, detail), *more = diff
+            also = "".join(f"; {s} changed too ({d})" for s, d in more)
+            return (f"{subject} changed since the parts in {self.out} were computed ({detail})"
+                    f"{also}: {fix}")
+        if recorded.get("fingerprint") is None:
+            return (f"{where} records no sweep fingerprint (written by an earlier version of "
+                    f"boundtrack, or not by a sweep), so its results cannot be trusted to be "
+                    f"this sweep's: {fix}")
+        return (f"{self.out} holds the results of another sweep "
+                f"({recorded.get('name', '?')!r}, {recorded.get('members', '?')} members) or of "
+                f"an earlier version of boundtrack: {fix}")
 
     def part_files(self) -> list[Path]:
         return sorted(self.parts.glob("part-*.parquet"))
 
+    def _read_members(self, f: Path) -> list[int] | None:
+        """The members of part ``f``, after checking the fingerprint it records; None when the
+        part cannot be read (it is then moved aside and said so)."""
+        _, pq = _arrow()
+        try:
+            part = pq.ParquetFile(f)
+            recorded = json.loads((part.schema_arrow.metadata or {}).get(META_KEY, b"{}"))
+            ids = part.read(columns=["member"]).column("member").to_pylist()
+        except (OSError, ValueError, KeyError) as exc:  # pyarrow's errors derive from these
+            aside = f.with_name(f"corrupt-{f.name}")
+            os.replace(f, aside)
+            self.notes.append(
+                f"{f}: not a readable part ({str(exc).splitlines()[0] if str(exc) else exc!r}); "
+                f"moved to {aside.name}, its members are computed again"
+            )
+            return None
+        if not isinstance(recorded, dict) or recorded.get("fingerprint") != self.fingerprint:
+            raise ConfigError(self._refusal(recorded if isinstance(recorded, dict) else {},
+                                            str(f)))
+        return [int(i) for i in ids]
+
     def done(self) -> set[int]:
-        """Members whose rows are on disk."""
-        pd = _pandas()
+        """Members whose rows are on disk, in parts of this sweep (checked: each part records
+        this sweep's fingerprint; no member is in two parts)."""
         done: set[int] = set()
         for f in self.part_files():
-            ids = pd.read_parquet(f, columns=["member"])["member"].tolist()
+            ids = self._read_members(f)
+            if ids is None:
+                continue
             dup = done.intersection(ids)
             if dup:
                 raise BoundtrackError(
                     f"{f}: members {sorted(dup)[:5]} are in two parts; delete {self.out} and rerun"
                 )
-            done.update(int(i) for i in ids)
+            done.update(ids)
         return done
 
     def write_part(self, rows: Sequence[dict[str, object]]) -> Path:
@@ -119,10 +202,20 @@ class SweepStore:
         pd = _pandas()
         ids = [int(r["member"]) for r in rows]  # type: ignore[call-overload]
         path = self.parts / f"part-{min(ids):07d}-{max(ids):07d}.parquet"
-        frame = pd.DataFrame(list(rows))
-        with atomic_path(path) as tmp:
-            frame.to_parquet(tmp, index=False)
+        self._write(pd.DataFrame(list(rows)), path)
         return path
+
+    def _write(self, frame, path: Path) -> None:  # type: ignore[no-untyped-def]
+        """``frame`` to parquet file ``path`` atomically, with this sweep's fingerprint and inputs
+        in the file's metadata."""
+        pa, pq = _arrow()
+        table = pa.Table.from_pandas(frame, preserve_index=False)
+        stamp = json.dumps({"fingerprint": self.fingerprint, "name": self.name,
+                            "inputs": self.inputs}, sort_keys=True)
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                               META_KEY: stamp.encode()})
+        with atomic_path(path) as tmp:
+            pq.write_table(table, tmp)
 
     def table(self):  # type: ignore[no-untyped-def]
         """Every row on disk as one DataFrame sorted by member (checked: none twice)."""
@@ -140,8 +233,7 @@ class SweepStore:
 
     def write_results(self, frame) -> Path:  # type: ignore[no-untyped-def]
         path = self.out / "results.parquet"
-        with atomic_path(path) as tmp:
-            frame.to_parquet(tmp, index=False)
+        self._write(frame, path)
         return path
 
 
