@@ -97,7 +97,7 @@ def test_scara_quill_is_reported_in_metres_and_newtons(tmp_path: Path, capsys) -
     assert quill.count(" m") == 3  # overshoot, RMS and final error in metres
     assert " N " in quill and "deg" not in quill and "N.m" not in quill
     assert j1.count("deg") == 3 and "N.m" in j1
-    assert "K_p [N.m, N.m, N]" in lines["K_p"]
+    assert "K_p [N.m; N on quill]" in lines["K_p"]
     assert bt.load_run(out).metadata["joint_units"] == ["rad", "rad", "m"]
 
     # the settling band is per unit: e = exp(-t) leaves 0.02 deg at ln(1 / 0.02 deg) s and

@@ -111,8 +111,7 @@ def run(args: argparse.Namespace) -> int:
                   + " <= (1 - margin) tau_M, k_p/k_d ratios kept")
         write_text_atomic(out, designed.to_toml(header))
         print(f"designed gains ({how}, margin {100 * margin:g} %):")
-        eff = ex.robot.effort_units
-        eff_label = eff[0] if len(set(eff)) == 1 else ", ".join(eff)
+        eff_label = ex.robot.effort_label
         print(f"  K_p [{eff_label}] = {np.array2string(gains.kp, precision=5)}")
         print(f"  K_d [{eff_label}] = {np.array2string(gains.kd, precision=5)}")
         print(f"  certified: {check.certified} (largest bound / tau_M = "

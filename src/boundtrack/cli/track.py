@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
           + (f"at {ex.rate:g} Hz" if ex.mode == "sampled" else "time (LSODA)")
           + f", {ex.duration:g} s, trajectory {ex.trajectory.describe()['type']}")
     eff = robot.effort_units
-    eff_label = eff[0] if len(set(eff)) == 1 else ", ".join(eff)
+    eff_label = robot.effort_label
     print(f"  K_p [{eff_label}]  = {np.array2string(g.kp, precision=4)}")
     print(f"  K_d [{eff_label}]  = {np.array2string(g.kd, precision=4)}")
     print(f"  K_e, K_xi  = {np.array2string(g.ke, precision=3)}, "

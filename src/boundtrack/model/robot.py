@@ -102,14 +102,14 @@ class Robot:
         return [self.model.getJointId(n) for n in self.joint_names]
 
     @property
-    def has_coulomb(self) -> bool:
-        """True when some joint has dry friction."""
-        return bool(np.any(self.coulomb != 0.0))
-
-    @property
     def nv(self) -> int:
         """Number of actuated joints (velocity coordinates)."""
         return int(self.model.nv)
+
+    @property
+    def has_coulomb(self) -> bool:
+        """True when some joint has dry friction."""
+        return bool(np.any(self.coulomb != 0.0))
 
     @property
     def has_continuous(self) -> bool:
@@ -187,6 +187,17 @@ class Robot:
     def friction_units(self) -> list[str]:
         """Per joint, the unit of its viscous friction: ``"N.m.s/rad"`` or ``"N.s/m"``."""
         return self._units("N.m.s/rad", "N.s/m")
+
+    @property
+    def effort_label(self) -> str:
+        """The effort unit for a header over all joints: ``"N.m"``, ``"N"``, or e.g.
+        ``"N.m; N on quill"`` when prismatic joints are mixed in."""
+        prismatic = [j for j, r in zip(self.joint_names, self.revolute) if not r]
+        if not prismatic:
+            return "N.m"
+        if len(prismatic) == self.nv:
+            return "N"
+        return f"N.m; N on {', '.join(prismatic)}"
 
     def default_posture(self) -> np.ndarray:
         """A posture inside the joint limits [rad or m]: :attr:`home` where it is inside them
