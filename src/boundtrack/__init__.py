@@ -1,5 +1,7 @@
 """boundtrack: bounded-input trajectory tracking for robot arms (Liu & Zhu 2009, Eq. (14))."""
 
+import importlib
+
 from ._version import __version__
 from .analysis import metrics  # noqa: E402
 from .analysis.certificate import Certificate, certify, design_gains  # noqa: E402
@@ -95,7 +97,5 @@ __all__ = [
 def __getattr__(name: str) -> object:
     """``boundtrack.viewer`` loads on first use (it imports meshcat and tornado)."""
     if name == "viewer":
-        import importlib
-
         return importlib.import_module(".viewer", __name__)
     raise AttributeError(f"module 'boundtrack' has no attribute {name!r}")

@@ -4,16 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
+
 from ._io import atomic_path
 
 
 def pyplot():  # type: ignore[no-untyped-def]
-    """``matplotlib.pyplot`` on the Agg backend (no display needed), imported on first use."""
-    import matplotlib
-
+    """``matplotlib.pyplot`` on the Agg backend (no display needed), chosen on first use."""
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     return plt
 
 
@@ -21,5 +20,5 @@ def save_figure(fig, path: Path, dpi: int) -> Path:  # type: ignore[no-untyped-d
     """Write ``fig`` to ``path`` (format from its suffix) atomically at ``dpi``, then close it."""
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
-    pyplot().close(fig)
+    plt.close(fig)
     return path

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from scipy.interpolate import make_interp_spline
 
 from .._checks import check_keys, check_number
 from ..errors import ConfigError, TrajectoryError
@@ -431,8 +432,6 @@ class SplineTrajectory(Trajectory):
 
     def __init__(self, times: object, points: object, *, source: str = "",
                  joint_names: Sequence[str] | None = None) -> None:
-        from scipy.interpolate import make_interp_spline
-
         t, p = _waypoints("spline", times, points)
         self.times, self.points = t, p
         self.dof = p.shape[1]

@@ -56,13 +56,19 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .._checks import check_keys, check_number, joint_vector
+from ..analysis.certificate import (
+    explain_no_room,
+    feedforward_bound,
+    feedforward_terms,
+    model_bounds,
+)
 from ..control.filter import INITIAL_STATES
 from ..control.law import CONTROLLERS, Gains, TrackingController, make_controller
 from ..control.trajectories import (
@@ -77,7 +83,9 @@ from ..errors import CheckFailed, ConfigError, InputError
 from ..model.catalog import resolve
 from ..model.dynamics import mass_matrix
 from ..model.robot import Robot
+from ..sim.continuous import simulate
 from ..sim.run import Run
+from ..sim.sampled import simulate_sampled
 
 #: Valid keys per table ("" is the top level).
 SCHEMA: dict[str, tuple[str, ...]] = {
@@ -148,9 +156,6 @@ class Experiment:
 
     def run(self, progress: Any = None) -> Run:
         """Simulate the experiment (sampled-data or continuous time) and return the run."""
-        from ..sim.continuous import simulate
-        from ..sim.sampled import simulate_sampled
-
         q0, v0 = self.initial_state()
         meta = {"experiment": self.name, "experiment_source": self.source}
         if self.mode == "sampled":
@@ -167,8 +172,6 @@ class Experiment:
 
     def with_gains(self, gains: Gains) -> Experiment:
         """A copy with other gains."""
-        from dataclasses import replace
-
         return replace(self, gains=gains)
 
     def to_dict(self) -> dict[str, Any]:
@@ -571,8 +574,6 @@ def default_gains(robot: Robot, trajectory: Trajectory, duration: float,
     model_bounds`; default: over all configurations). Raises :class:`CheckFailed` saying what
     takes the torque when the feedforward bound leaves none for feedback.
     """
-    from ..analysis.certificate import explain_no_room, feedforward_bound, feedforward_terms
-
     ff, mb, _ = feedforward_bound(robot, trajectory, duration, mb=mb)
     room = (1.0 - DEFAULT_MARGIN) * robot.effort_limit - ff
     if np.any(room <= 0):
@@ -621,8 +622,6 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     steady state; 1 kHz sampled-data control, with enough RK4 substeps for the friction of light
     joints (f_v / M_ii dt <= 0.5).
     """
-    from ..model.catalog import resolve
-
     override = {} if effort_limit is None else {"effort_limit": effort_limit}
     if override and not isinstance(name_or_robot, str):
         raise InputError("effort_limit= goes with an arm's name; a Robot has its limits already")
@@ -656,8 +655,6 @@ def _default_setting(robot: Robot, duration: float, within_limits: bool | None
     """(trajectory, gains, certified within the limits?, why) of :func:`default_experiment`:
     the default trajectory, slowed down by halves (up to 32x) until :func:`default_gains` finds
     room, certified over all configurations, else (``within_limits`` None) within the limits."""
-    from ..analysis.certificate import model_bounds
-
     regions = [False, True] if within_limits is None else [bool(within_limits)]
     failures: dict[bool, CheckFailed] = {}  # per region, at the slowest speed tried
     for box in regions:

@@ -24,7 +24,9 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import example_robot_data
 import numpy as np
+import pinocchio as pin
 
 from ..errors import ModelError, UnknownNameError
 from ..registry import Registry
@@ -108,20 +110,10 @@ ARMS: Registry[ArmEntry] = Registry(
 )
 
 
-def _erd():
-    try:
-        import example_robot_data
-    except ImportError:  # pragma: no cover - a core dependency
-        from ..errors import MissingDependencyError
-
-        raise MissingDependencyError("example-robot-data-loaders", "core") from None
-    return example_robot_data
-
-
 def erd_robots_dir(subpath: str) -> Path:
     """The example-robot-data ``robots`` folder that holds ``subpath``."""
     try:
-        return Path(_erd().getModelPath(subpath))
+        return Path(example_robot_data.getModelPath(subpath))
     except OSError as exc:
         raise ModelError(
             f"example-robot-data does not hold {subpath} ({exc}); reinstall "
@@ -135,7 +127,7 @@ def _erd_loader_urdf(name: str) -> tuple[str, bool]:
     A name whose loader is also another name's (example-robot-data 5.0.0 gives ``ur3`` the UR5
     loader) is refused unless the loader's file carries the name, since which arm it means is
     then unclear."""
-    loaders = _erd().robots_loader.ROBOTS
+    loaders = example_robot_data.robots_loader.ROBOTS
     if name not in loaders:
         raise KeyError(name)
     cls = loaders[name]
@@ -157,8 +149,6 @@ def _erd_loader_urdf(name: str) -> tuple[str, bool]:
 
 def _home(robot: Robot, srdf: Path, posture: str, full_urdf: Path) -> np.ndarray | None:
     """The SRDF posture ``posture`` mapped to the (possibly reduced) robot's joint angles."""
-    import pinocchio as pin
-
     full = pin.buildModelFromUrdf(str(full_urdf))
     try:
         pin.loadReferenceConfigurations(full, str(srdf), False)

@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._checks import joint_vector
-from ..errors import ModelError
+from ..errors import ModelError, UnknownNameError
 
 #: Shipped URDFs, by name (resolved in the installed package or the source tree).
 SHIPPED_MODELS = {"direct_drive_2dof": "direct_drive_2dof.urdf"}
@@ -40,8 +40,6 @@ def models_dir() -> Path:
 
 def model_path(name: str) -> Path:
     """Path of a shipped URDF by name, e.g. ``model_path("direct_drive_2dof")``."""
-    from ..errors import UnknownNameError
-
     if name not in SHIPPED_MODELS:
         raise UnknownNameError("shipped model", name, SHIPPED_MODELS)
     return models_dir() / SHIPPED_MODELS[name]

@@ -10,7 +10,8 @@ Needs the ``sweep`` extra (pandas, pyarrow, dask[distributed]).
 
 from .evaluate import evaluate_batch, evaluate_member, member_factory, simulate_member
 from .perturb import Encoder, perturbed_robot
-from .runner import SweepResult, run_sweep
+from .result import SweepResult
+from .runner import run_sweep
 from .spec import PARAMETERS, Member, SweepSpec, load_sweep, parse_sweep
 
 __all__ = [

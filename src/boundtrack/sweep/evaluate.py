@@ -37,6 +37,8 @@ from ..control.trajectories import Trajectory, check_limits
 from ..errors import ConfigError, SimulationError, TrajectoryError
 from ..model.catalog import load_robot
 from ..model.robot import Robot
+from ..sim.batch import BatchMember, simulate_batch
+from ..sim.continuous import simulate
 from ..sim.run import Run
 from ..sim.sampled import simulate_sampled
 from .certificate import feedforward_part, member_bound
@@ -153,8 +155,6 @@ def simulate_member(spec: SweepSpec, m: Member) -> Run:
     setup = spec.setup
     meta = {"sweep": spec.name, "member": m.index}
     if setup.mode == "continuous":
-        from ..sim.continuous import simulate
-
         return simulate(
             ctrl,
             ctx.trajectory,
@@ -302,8 +302,6 @@ def batchable(spec: SweepSpec, m: Member) -> bool:
 
 def _evaluate_batched(ctx: Context, members: Sequence[Member]) -> list[dict[str, object]]:
     """Rows of members sharing a saturation and a rate, simulated in lockstep."""
-    from ..sim.batch import BatchMember, simulate_batch
-
     setup = ctx.spec.setup
     batch, controllers = [], []
     for m in members:

@@ -25,16 +25,13 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._io import write_text_atomic
 from .._plotting import pyplot, save_figure
+from .result import SweepResult
 from .spec import GAINS, PARAMETERS, MemberFactory
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .runner import SweepResult
 
 DEG = 180.0 / np.pi
 DPI = 120  # [dots per inch] of the PNG plots

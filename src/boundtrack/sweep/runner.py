@@ -38,13 +38,15 @@ import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
-from pathlib import Path
+
+from tqdm import tqdm
 
 from .._version import __version__
 from ..errors import BoundtrackError, InputError, MissingDependencyError
 from .evaluate import context, evaluate_batch, member_factory
 from .inputs import Inputs, fingerprint_of
+from .report import write_report
+from .result import SweepResult
 from .spec import Member, SweepSpec
 from .store import SweepStore
 
@@ -54,20 +56,6 @@ CONNECT_TIMEOUT = 10.0
 #: The port a Dask scheduler listens on unless started with --port (its dashboard is on 8787).
 DASK_PORT = 8786
 _HOST = re.compile(r"[\w.:%-]+")
-
-
-@dataclass
-class SweepResult:
-    """What a finished sweep wrote: the table, the files, and how much was computed now."""
-
-    spec: SweepSpec
-    out: Path
-    table: object  # pandas.DataFrame, one row per member
-    effort_limit: object = None  # tau_M per joint [N.m]
-    files: list[Path] = field(default_factory=list)
-    computed: int = 0
-    reused: int = 0
-    wall_time: float = 0.0
 
 
 def batches_of(
@@ -353,8 +341,6 @@ def run_sweep(
     report: bool = True,
 ) -> SweepResult:
     """Run (or resume) ``spec`` into folder ``out``; write results.parquet, summary.md, plots."""
-    from tqdm import tqdm
-
     start = time.perf_counter()
     if workers is None:
         workers = os.cpu_count() or 1
@@ -424,8 +410,6 @@ def run_sweep(
             reused=len(members) - len(todo),
         )
         if report:
-            from .report import write_report
-
             result.files += write_report(result, factory)
     result.wall_time = time.perf_counter() - start
     return result

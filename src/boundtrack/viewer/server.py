@@ -14,6 +14,7 @@ import socket
 import sys
 import threading
 import time
+import webbrowser
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -329,8 +330,6 @@ def replay(
 
 
 def _open(url: str) -> None:
-    import webbrowser
-
     webbrowser.open(url, new=2)
 
 
