@@ -185,3 +185,224 @@ def test_a_run_without_effort_limits_says_so():
     title = figs["torque"].axes[0].get_title(loc="left")
     assert title == "joint1: no effort limit recorded in the run; no certified bound recorded"
     assert _levels(figs["torque"].axes[0], ":") == set()
+
+
+# ----------------------------------------------------------------------------------------------
+# the paper's figures
+
+
+@pytest.fixture(scope="module")
+def short_study():
+    from boundtrack.paper.study import run_study
+
+    return run_study(duration=1.0)
+
+
+def _data_lines(ax) -> list:  # noqa: ANN001
+    return [ln for ln in ax.lines if len(ln.get_xdata()) > 2]
+
+
+def test_paper_figures_use_mathtext_and_legends_outside_the_panels(short_study):
+    from boundtrack.paper import figures as F
+
+    limit = np.array(short_study.runs["liu_zhu"].metadata["effort_limit"])
+    figs = {"fig1": F.fig1(), "fig2": F.fig2(short_study.fig2_runs),
+            "fig3": F.fig3(short_study.runs["liu_zhu"]), "fig4": F.fig4(short_study.runs),
+            "fig5": F.fig5(short_study.runs, limit)}
+    for name in ("fig2", "fig3", "fig4", "fig5"):
+        fig = figs[name]
+        assert len(fig.legends) == 1, name  # one legend, outside the panels
+        assert all(ax.get_legend() is None for ax in fig.axes), name
+    assert figs["fig1"].axes[0].get_ylabel() == r"$\mathrm{Sat}(x, \sigma)$"
+    legend = [t.get_text() for t in figs["fig2"].legends[0].get_texts()]
+    assert legend[0] == r"$K_e = K_{\xi} = \mathrm{diag}\{2, 1\}$"
+    assert "$e_1$ [deg]" in figs["fig4"].axes[0].get_ylabel()
+
+
+def test_paper_error_figures_zoom_into_the_tail(short_study):
+    from boundtrack.paper import figures as F
+
+    fig = F.fig4(short_study.runs)
+    panels = [ax for ax in fig.axes if ax.child_axes]
+    assert len(panels) == 2
+    for ax in panels:
+        (inset,) = ax.child_axes
+        t0, t1 = inset.get_xlim()
+        assert t1 == pytest.approx(1.0)
+        # every curve is within the inset's scale over its window, and the band is +-0.02 deg
+        for ln in _data_lines(inset):
+            assert np.max(np.abs(ln.get_ydata())) <= inset.get_ylim()[1]
+            assert ln.get_xdata()[0] >= t0
+        (band,) = inset.patches
+        assert band.get_extents().height > 0
+        assert len(_data_lines(inset)) == 3  # the three controllers
+
+
+def test_fig3_draws_q_d_over_q_and_the_error_beneath(short_study):
+    from boundtrack.paper import figures as F
+
+    run = short_study.runs["liu_zhu"]
+    fig = F.fig3(run)
+    top, low = fig.axes[0], fig.axes[1]
+    q, qd = _data_lines(top)
+    assert (q.get_label(), qd.get_label()) == ("actual $q$", "desired $q_d$")  # q_d drawn last
+    np.testing.assert_allclose(qd.get_ydata(), np.rad2deg(run.q_des[:, 0]))
+    np.testing.assert_allclose(_data_lines(low)[0].get_ydata(), np.rad2deg(run.e[:, 0]))
+    assert low.get_ylabel() == "$e_1$ [deg]"
+
+
+def test_fig5_draws_the_bounded_laws_over_loria_ortega_and_labels_the_limits(short_study):
+    from boundtrack.paper import figures as F
+    from boundtrack.paper.study import LABELS
+
+    fig = F.fig5(short_study.runs, np.array([120.0, 20.0]))
+    full = fig.axes[0]
+    order = [ln.get_label() for ln in _data_lines(full)]
+    assert order == [LABELS["loria_ortega"], LABELS["msc"], LABELS["liu_zhu"]]
+    texts = {t.get_text(): t.get_position()[1] for t in full.texts}
+    assert texts == {r"$+\tau_{1M} = 120$ N.m": 120.0, r"$-\tau_{1M} = -120$ N.m": -120.0}
+    low, high = full.get_ylim()
+    assert high >= 1.2 * 120 and low <= -1.2 * 120  # room for the labels inside the panel
+    assert [t.get_text() for t in fig.legends[0].get_texts()][-1] == r"$\pm\tau_{iM}$ (limits)"
+
+
+# ----------------------------------------------------------------------------------------------
+# the sweep report's plots
+
+
+@pytest.mark.parametrize("name, label", [
+    ("kp.joint1", "$K_{p,1}$ [N.m]"),
+    ("kxi.joint2", r"$K_{\xi,2}$ [s/rad]"),
+    ("u", "$U$ [1/s]"),
+    ("encoder_counts", "encoder [counts/rev]"),
+    ("mass_error.link2", "mass error, link2 (relative)"),
+    ("kp_scale", "factor on $K_{p}$"),
+    ("noise", r"noise $\sigma$ [rad]"),
+    ("ke.elbow", "$K_{e}$ (elbow) [1/rad]"),
+])
+def test_sweep_axes_are_named_by_symbol_and_unit(name, label):
+    from boundtrack.sweep.report import parameter_label
+
+    assert parameter_label(name, ["joint1", "joint2"]) == label
+
+
+SWEEP_2X2 = """
+[sweep]
+name = "two_by_two"
+samples = 2
+[setup]
+robot = { name = "direct_drive_2dof" }
+duration = 1.0
+[base]
+kp = [4.5, 4.0]
+kd = [1.5, 0.5]
+[grid]
+controller = ["liu_zhu", "msc"]
+encoder_counts = [4096, 65536]
+[grid.kp]
+joint1 = [4.5, 12.0]
+[random]
+mass_error = { uniform = [-0.1, 0.1] }
+[report]
+heatmap = ["kp.joint1", "encoder_counts"]
+"""
+
+
+def _sweep_result(joints: list[str], text: str = SWEEP_2X2, encoders=(4096, 65536),  # noqa: ANN001, ANN202
+                  kps=(4.5, 12.0)):
+    """A SweepResult over a grid of controllers x encoders x kp.joint1, two samples per point,
+    with a table of known values: member k has RMS ||e|| = 0.001 (k + 1) rad and peak |tau_j|
+    = 10 (j + 1) + k N.m; kp.joint1 >= 10 is not certified."""
+    import tomllib
+
+    import pandas as pd
+
+    from boundtrack.sweep import parse_sweep
+    from boundtrack.sweep.runner import SweepResult
+
+    spec = parse_sweep(tomllib.loads(text), path="t.toml")
+    rows, k = [], 0
+    for g, (ctrl, enc, kp1) in enumerate([(c, e, p) for c in ("liu_zhu", "msc")
+                                          for e in encoders for p in kps]):
+        for s in range(2):
+            row = {"member": k, "grid_index": g, "sample": s, "controller": ctrl,
+                   "encoder_counts": enc, "kp.joint1": kp1, "ok": True, "certified": kp1 < 10,
+                   "rms_norm": 0.001 * (k + 1)}
+            row |= {f"rms.{j}": 0.0 for j in joints}
+            row |= {f"peak_tau.{j}": 10.0 * (i + 1) + k for i, j in enumerate(joints)}
+            rows.append(row)
+            k += 1
+    return SweepResult(spec=spec, out=Path("."), table=pd.DataFrame(rows),
+                       effort_limit=[150.0, 150.0, 150.0, 28.0, 28.0, 28.0][: len(joints)])
+
+
+def _capture(monkeypatch) -> list:  # noqa: ANN001
+    from boundtrack.sweep import report
+
+    figs: list = []
+    monkeypatch.setattr(report, "save_figure", lambda fig, path, dpi: figs.append(fig) or path)
+    return figs
+
+
+def test_a_two_by_two_heatmap_becomes_bars_of_the_means(monkeypatch):
+    from boundtrack.sweep.report import DEG, plot_heatmap
+
+    figs = _capture(monkeypatch)
+    assert plot_heatmap(_sweep_result(["joint1", "joint2"]), Path("h.png")) == Path("h.png")
+    (fig,) = figs
+    liu = fig.axes[0]
+    assert liu.get_title() == "liu_zhu" and liu.get_xlabel() == "$K_{p,1}$ [N.m]"
+    assert not liu.images  # bars, not a heatmap
+    bars = liu.patches
+    # liu_zhu: grid points (4096, 4.5), (4096, 12), (65536, 4.5), (65536, 12) hold members
+    # 0-1, 2-3, 4-5, 6-7: means 1.5, 3.5, 5.5, 7.5 mrad; bars grouped by K_p,1, one per encoder
+    heights = [b.get_height() for b in bars]
+    np.testing.assert_allclose(heights, np.array([1.5, 3.5, 5.5, 7.5]) * 1e-3 * DEG)
+    assert [bool(b.get_hatch()) for b in bars] == [False, True, False, True]
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert legend == ["encoder [counts/rev] = 4096", "encoder [counts/rev] = 65536"]
+    assert fig.axes[1].get_ylabel() == ""  # shared y: labelled once
+
+
+def test_a_heatmap_numbers_its_cells_in_ink_that_reads(monkeypatch):
+    from boundtrack.sweep.report import plot_heatmap
+
+    kps, encoders = (4.5, 12.0, 20.0), (1024, 4096, 65536)
+    text = SWEEP_2X2.replace("joint1 = [4.5, 12.0]", "joint1 = [4.5, 12.0, 20.0]").replace(
+        "encoder_counts = [4096, 65536]", "encoder_counts = [1024, 4096, 65536]")
+    result = _sweep_result(["joint1", "joint2"], text, encoders, kps)
+    figs = _capture(monkeypatch)
+    plot_heatmap(result, Path("h.png"))
+    liu, msc = figs[0].axes[:2]
+    assert liu.images and liu.get_ylabel() == "encoder [counts/rev]" and msc.get_ylabel() == ""
+    # liu_zhu's nine points hold members (0, 1), (2, 3), ...: means 1.5, 3.5, ... 17.5 mrad [deg]
+    cells = {t.get_text(): t.get_color() for t in liu.texts}
+    assert list(cells) == ["0.0859", "0.201", "0.315", "0.430", "0.544", "0.659", "0.773",
+                           "0.888", "1.00"]
+    # viridis_r over both panels: the smallest mean is bright yellow (black ink), the largest
+    # (msc's last, 35.5 mrad = 2.03 deg) dark purple (white ink)
+    assert cells["0.0859"] == "k"
+    assert {t.get_text(): t.get_color() for t in msc.texts}["2.03"] == "w"
+
+
+def test_many_joint_distributions_are_a_grid_with_a_colour_legend(monkeypatch):
+    from types import SimpleNamespace
+
+    from boundtrack.sweep.report import plot_distributions
+
+    joints = [f"joint{i}" for i in range(1, 7)]
+    figs = _capture(monkeypatch)
+    plot_distributions(_sweep_result(joints), SimpleNamespace(joints=joints), Path("."))
+    rms, torque = figs
+    for fig in (rms, torque):
+        legend = [t.get_text() for t in fig.legends[0].get_texts()]
+        assert legend[:2] == ["liu_zhu", "msc"]
+    assert "encoder [counts/rev] · $K_{p,1}$ [N.m]" in rms.axes[0].get_xlabel()
+    axes = torque.axes
+    assert len({round(ax.get_position().x0, 3) for ax in axes}) == 3  # three columns
+    assert len({round(ax.get_position().y0, 3) for ax in axes}) == 2
+    for i, ax in enumerate(axes):
+        (label,) = ax.texts
+        lim = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)[i]
+        assert label.get_text() == rf"$\tau_{{{i + 1}M}} = {lim:g}$ N.m"
+        assert ax.get_ylim()[1] >= 1.15 * lim  # the label above its line is inside the panel

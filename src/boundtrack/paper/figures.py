@@ -1,138 +1,217 @@
 """Counterparts of the paper's Figs. 1-5 (matplotlib, written atomically as PNG).
 
-Angles in the figures are in degrees and torques in N.m, as in the paper.
+Angles in the figures are in degrees and torques in N.m, as in the paper. Symbols are set in
+matplotlib's mathtext ($K_{\\xi}$, $\\tau_{1M}$, $q_d$, $\\sigma$). Each ``figN`` draws its figure
+and returns the matplotlib ``Figure``; :func:`write_figures` writes them.
+
+What the drawing adds to the paper's own figures so that nothing hides: Figs. 2 and 4 carry a
+zoomed inset of the sub-degree tail (where the controllers differ), with the +-0.02 deg band of
+the adjusting time; Fig. 3 draws q_d dashed over q, with the error beneath; Fig. 5 draws the two
+bounded laws over L-O's (whose transient would otherwise cover them) and labels +-tau_iM. The
+legends sit outside the panels, so they cover no data.
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .._plotting import pyplot, save_figure
+from ..analysis.metrics import PAPER_BAND
 from ..control.saturation import get_saturation
 from ..sim.run import Run
 from .study import FIG2_ERROR_GAINS, LABELS, Study
 
 COLORS = {"liu_zhu": "tab:blue", "msc": "tab:green", "loria_ortega": "tab:red"}
 DPI = 130  # [dots per inch] of the PNG figures
+#: The tail a zoomed inset shows: from when every curve is within this many degrees for good.
+TAIL_DEG = 0.25
+#: Fig. 5 draws the controllers in this order: L-O's first, the bounded laws over it.
+FIG5_ORDER = ("loria_ortega", "msc", "liu_zhu")
+FIG5_ZOOM = 0.05  # [s] the right column of Fig. 5
 
 
-def fig1(path: Path) -> Path:
+def fig1() -> Any:
     """Fig. 1: arctan(sigma x) for sigma = 1, 3, 10, and tanh x."""
     plt = pyplot()
     x = np.linspace(-3, 3, 1201)
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
     atan, tanh = get_saturation("atan"), get_saturation("tanh")
     for s, ls in ((1.0, "-"), (3.0, "--"), (10.0, "-.")):
-        ax.plot(x, atan(x, np.full_like(x, s)), ls, label=f"arctan({s:g} x)")
-    ax.plot(x, tanh(x, np.ones_like(x)), ":", color="k", label="tanh(x)")
-    for p in (np.pi / 2, 1.0):
-        ax.axhline(p, color="0.7", lw=0.6)
-        ax.axhline(-p, color="0.7", lw=0.6)
-    ax.set_xlabel("x")
-    ax.set_ylabel("sat(x, sigma)")
-    ax.set_title("Fig. 1  Saturation functions: arctan(sigma x) (p = pi/2) and tanh x (p = 1)")
-    ax.legend()
+        ax.plot(x, atan(x, np.full_like(x, s)), ls, label=rf"$\arctan(\sigma x)$, $\sigma = {s:g}$")
+    ax.plot(x, tanh(x, np.ones_like(x)), ":", color="k", label=r"$\tanh x$")
+    for p, name in ((np.pi / 2, r"$\pm p = \pm\pi/2$ (arctan)"), (1.0, r"$\pm p = \pm 1$ (tanh)")):
+        ax.axhline(p, color="0.6", lw=0.7)
+        ax.axhline(-p, color="0.6", lw=0.7)
+        ax.text(-2.95, p, name, va="bottom", fontsize=8, color="0.3")
+    ax.set_ylim(-1.85, 1.85)
+    ax.set_xlabel("$x$")
+    ax.set_ylabel(r"$\mathrm{Sat}(x, \sigma)$")
+    ax.set_title(r"Fig. 1  Saturation functions $\arctan(\sigma x)$ and $\tanh x$")
+    ax.legend(loc="lower right", fontsize=8)
     ax.grid(alpha=0.3)
-    return save_figure(fig, path, DPI)
+    return fig
 
 
-def _two_joint_plot(title: str, ylabel: str):  # type: ignore[no-untyped-def]
+def _two_joint_plot(title: str, symbol: str, ratios: tuple[float, ...] = (1.0,)):  # type: ignore[no-untyped-def]
+    """A figure with one group of stacked panels per joint (shared time axis); ``symbol`` is
+    the mathtext of the first panel's quantity, with ``{j}`` for the joint's index."""
     plt = pyplot()
-    fig, axes = plt.subplots(2, 1, figsize=(7.2, 6.4), sharex=True)
+    fig, axes = plt.subplots(2 * len(ratios), 1, figsize=(7.4, 3.9 * sum(ratios) + 1.0),
+                             sharex=True, layout="constrained",
+                             gridspec_kw={"height_ratios": list(ratios) * 2})
+    groups = [axes[: len(ratios)], axes[len(ratios):]]
     fig.suptitle(title)
-    for ax, tag in zip(axes, ("(a) 1st joint", "(b) 2nd joint")):
-        ax.set_ylabel(f"{tag}\n{ylabel}")
-        ax.grid(alpha=0.3)
-    axes[1].set_xlabel("t [s]")
-    return fig, axes
+    for j, (group, tag) in enumerate(zip(groups, ("(a) 1st joint", "(b) 2nd joint"))):
+        group[0].set_ylabel(f"{tag}\n{symbol.format(j=j + 1)} [deg]")
+        for ax in group:
+            ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("$t$ [s]")
+    return fig, groups
 
 
-def fig2(fig2_runs: dict[tuple[float, float], Run], path: Path) -> Path:
+def _legend_below(fig, axes) -> None:  # type: ignore[no-untyped-def]
+    """One legend for the figure, below the panels (it covers no data)."""
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 4),
+               fontsize=8, frameon=False)
+
+
+def _tail_inset(ax, curves: list[tuple[np.ndarray, np.ndarray, dict[str, Any]]]) -> Any:  # type: ignore[no-untyped-def]
+    """A zoomed inset (upper right, over the empty tail of the panel) of the curves (t [s], e
+    [deg], style) from when all are within TAIL_DEG for good (at most the last fifth of the
+    run), with the +-0.02 deg band of the adjusting time."""
+    start = min(float(t[0]) for t, _, _ in curves)
+    end = max(float(t[-1]) for t, _, _ in curves)
+    t0 = start
+    for t, e, _ in curves:
+        out = np.flatnonzero(np.abs(e) > TAIL_DEG)
+        if out.size:
+            t0 = max(t0, float(t[min(out[-1] + 1, t.size - 1)]))
+    t0 = min(t0, start + 0.8 * (end - start))  # a run too short to settle: its last fifth
+    ins = ax.inset_axes([0.43, 0.4, 0.55, 0.5])
+    top = 0.0
+    for t, e, style in curves:
+        sel = t >= t0
+        ins.plot(t[sel], e[sel], **style)
+        top = max(top, float(np.max(np.abs(e[sel]))))
+    band = float(np.rad2deg(PAPER_BAND))
+    ins.axhspan(-band, band, color="tab:green", alpha=0.2, lw=0)
+    ins.set_xlim(t0, end)
+    ins.set_ylim(-1.15 * max(top, band), 1.15 * max(top, band))
+    ins.tick_params(labelsize=7)
+    ins.grid(alpha=0.3)
+    ins.set_title(rf"zoom: $t \geq$ {t0:.2g} s (band $\pm${band:g}°)", fontsize=7, pad=2)
+    return ins
+
+
+def _error_figure(title: str, series: list[tuple[Run, str, dict[str, Any]]]):  # type: ignore[no-untyped-def]
+    """Errors of several runs per joint [deg], each panel with its tail inset."""
+    fig, groups = _two_joint_plot(title, "$e_{j}$")
+    for j, (ax,) in enumerate(groups):
+        curves = [(run.t, np.rad2deg(run.e[:, j]), style) for run, _, style in series]
+        for (t, e, style), (_, label, _) in zip(curves, series):
+            ax.plot(t, e, label=label, **style)
+        _tail_inset(ax, curves)
+    return fig, groups
+
+
+def fig2(fig2_runs: dict[tuple[float, float], Run]) -> Any:
     """Fig. 2: liu_zhu's tracking errors for K_e = K_xi = diag{2,1}, diag{3,2}, diag{5,1.5}."""
-    fig, axes = _two_joint_plot(
-        "Fig. 2  Tracking errors for three error-gain matrices (K_e = K_xi)", "e [deg]"
-    )
-    for eg in FIG2_ERROR_GAINS:
-        run = fig2_runs[eg]
-        for j, ax in enumerate(axes):
-            ax.plot(run.t, np.rad2deg(run.e[:, j]), lw=1.1, label=f"diag{{{eg[0]:g}, {eg[1]:g}}}")
-    for ax in axes:
-        ax.legend(title="K_e = K_xi")
-    return save_figure(fig, path, DPI)
+    series = [(fig2_runs[eg], rf"$K_e = K_{{\xi}} = \mathrm{{diag}}\{{{eg[0]:g}, {eg[1]:g}\}}$",
+               {"lw": 1.1, "color": f"C{k}"}) for k, eg in enumerate(FIG2_ERROR_GAINS)]
+    fig, groups = _error_figure(
+        r"Fig. 2  Tracking errors for three error-gain matrices ($K_e = K_{\xi}$)", series)
+    _legend_below(fig, groups[0])
+    return fig
 
 
-def fig3(run: Run, path: Path) -> Path:
-    """Fig. 3: trajectory tracking of the proposed controller, q and q_d per joint."""
-    fig, axes = _two_joint_plot(
-        "Fig. 3  Trajectory tracking, proposed controller (K_e = K_xi = diag{3, 2})", "angle [deg]"
-    )
-    for j, ax in enumerate(axes):
-        ax.plot(run.t, np.rad2deg(run.q_des[:, j]), "k--", lw=1.2, label="desired q_d")
-        ax.plot(run.t, np.rad2deg(run.q[:, j]), color=COLORS["liu_zhu"], lw=1.1, label="actual q")
-        ax.legend()
-    return save_figure(fig, path, DPI)
+def fig3(run: Run) -> Any:
+    """Fig. 3: trajectory tracking of the proposed controller, q and q_d per joint, and the
+    error beneath."""
+    fig, groups = _two_joint_plot(
+        r"Fig. 3  Trajectory tracking, proposed controller ($K_e = K_{\xi}$ = diag{3, 2})",
+        "$q_{j}$, $q_{{d{j}}}$", ratios=(2.0, 1.0))
+    for j, (top, low) in enumerate(groups):
+        top.plot(run.t, np.rad2deg(run.q[:, j]), color=COLORS["liu_zhu"], lw=2.4, alpha=0.6,
+                 label="actual $q$")
+        top.plot(run.t, np.rad2deg(run.q_des[:, j]), "k--", lw=1.0, label="desired $q_d$")
+        low.plot(run.t, np.rad2deg(run.e[:, j]), color=COLORS["liu_zhu"], lw=1.0,
+                 label="error $e = q_d - q$")
+        low.axhline(0.0, color="0.5", lw=0.6)
+        low.set_ylabel(f"$e_{j + 1}$ [deg]")
+    handles = [h for ax in groups[0] for h in ax.get_legend_handles_labels()[0]]
+    fig.legend(handles=handles, loc="outside lower center", ncols=3, fontsize=8, frameon=False)
+    return fig
 
 
-def fig4(runs: dict[str, Run], path: Path) -> Path:
+def fig4(runs: dict[str, Run]) -> Any:
     """Fig. 4: tracking errors of the three controllers."""
-    fig, axes = _two_joint_plot("Fig. 4  Comparison of tracking errors", "e [deg]")
-    for name, run in runs.items():
-        for j, ax in enumerate(axes):
-            ax.plot(
-                run.t,
-                np.rad2deg(run.e[:, j]),
-                color=COLORS.get(name),
-                lw=1.0,
-                label=LABELS.get(name, name),
-            )
-    for ax in axes:
-        ax.legend()
-    return save_figure(fig, path, DPI)
+    series = [(run, LABELS.get(name, name), {"lw": 1.0, "color": COLORS.get(name)})
+              for name, run in runs.items()]
+    fig, groups = _error_figure("Fig. 4  Comparison of tracking errors", series)
+    _legend_below(fig, groups[0])
+    return fig
 
 
-def fig5(runs: dict[str, Run], path: Path, effort_limit: np.ndarray) -> Path:
+def _limit_lines(ax, lim: float, j: int, label: bool) -> None:  # type: ignore[no-untyped-def]
+    """+-tau_jM as dotted lines, labelled at the right end when ``label``."""
+    for sign in (1.0, -1.0):
+        ax.axhline(sign * lim, color="k", ls=":", lw=1.0)
+        if label:
+            text = rf"${'+' if sign > 0 else '-'}\tau_{{{j + 1}M}} = {sign * lim:g}$ N.m"
+            ax.text(0.99, sign * lim, text, transform=ax.get_yaxis_transform(), ha="right",
+                    va="bottom" if sign > 0 else "top", fontsize=8)
+
+
+def fig5(runs: dict[str, Run], effort_limit: np.ndarray) -> Any:
     """Fig. 5: torque inputs of the three controllers, with the limits +-tau_iM.
 
-    The right column zooms into the first 50 ms, where L-O's transient is.
+    The right column zooms into the first 50 ms, where L-O's transient is. The bounded laws are
+    drawn over L-O's, liu_zhu thin over msc's wider line, so none hides another.
     """
     plt = pyplot()
-    fig, axes = plt.subplots(
-        2, 2, figsize=(10.5, 6.4), sharex="col", gridspec_kw={"width_ratios": [2.2, 1]}
-    )
-    fig.suptitle("Fig. 5  Comparison of torque inputs (right: the first 50 ms)")
+    fig, axes = plt.subplots(2, 2, figsize=(10.5, 6.8), sharex="col", sharey="row",
+                             layout="constrained", gridspec_kw={"width_ratios": [2.2, 1]})
+    fig.suptitle(f"Fig. 5  Comparison of torque inputs (right: the first {1e3 * FIG5_ZOOM:g} ms)")
+    order = [n for n in FIG5_ORDER if n in runs] + [n for n in runs if n not in FIG5_ORDER]
+    widths = {"msc": 2.4}
     for j in range(2):
         lim = float(effort_limit[j])
         for k, ax in enumerate(axes[j]):
-            for name, run in runs.items():
-                sel = slice(None) if k == 0 else run.t <= 0.05
-                ax.plot(
-                    run.t[sel],
-                    run.tau[sel, j],
-                    color=COLORS.get(name),
-                    lw=1.0,
-                    label=LABELS.get(name, name),
-                )
-            ax.axhline(lim, color="k", ls=":", lw=1.0, label=f"+-tau_{j + 1}M = {lim:g} N.m")
-            ax.axhline(-lim, color="k", ls=":", lw=1.0)
+            for name in order:
+                run = runs[name]
+                sel = slice(None) if k == 0 else run.t <= FIG5_ZOOM
+                ax.plot(run.t[sel], run.tau[sel, j], color=COLORS.get(name),
+                        lw=widths.get(name, 1.0), label=LABELS.get(name, name))
+            _limit_lines(ax, lim, j, label=k == 0)
             ax.grid(alpha=0.3)
-        axes[j][0].set_ylabel(f"({'ab'[j]}) {('1st', '2nd')[j]} joint\ntau [N.m]")
-        axes[j][1].legend(loc="upper right", fontsize=7)
-    axes[1][0].set_xlabel("t [s]")
-    axes[1][1].set_xlabel("t [s]")
-    return save_figure(fig, path, DPI)
+        low, high = axes[j][0].get_ylim()
+        axes[j][0].set_ylim(min(low, -1.25 * lim), max(high, 1.25 * lim))
+        axes[j][0].set_ylabel(rf"({'ab'[j]}) {('1st', '2nd')[j]} joint" + "\n"
+                              + rf"$\tau_{j + 1}$ [N.m]")
+    axes[1][0].set_xlabel("$t$ [s]")
+    axes[1][1].set_xlabel("$t$ [s]")
+    line = plt.Line2D
+    handles = [line([], [], color=COLORS.get(n), lw=widths.get(n, 1.0), label=LABELS.get(n, n))
+               for n in runs]  # in the paper's order
+    handles.append(line([], [], color="k", ls=":", lw=1.0, label=r"$\pm\tau_{iM}$ (limits)"))
+    fig.legend(handles=handles, loc="outside lower center", ncols=4, fontsize=8, frameon=False)
+    return fig
 
 
 def write_figures(study: Study, out_dir: str | os.PathLike[str]) -> list[Path]:
     """fig1.png ... fig5.png of the study into ``out_dir``."""
     out = Path(out_dir)
     limit = np.array(study.runs["liu_zhu"].metadata["effort_limit"], dtype=float)
-    return [
-        fig1(out / "fig1.png"),
-        fig2(study.fig2_runs, out / "fig2.png"),
-        fig3(study.runs["liu_zhu"], out / "fig3.png"),
-        fig4(study.runs, out / "fig4.png"),
-        fig5(study.runs, out / "fig5.png", limit),
-    ]
+    figures = {
+        "fig1": fig1(),
+        "fig2": fig2(study.fig2_runs),
+        "fig3": fig3(study.runs["liu_zhu"]),
+        "fig4": fig4(study.runs),
+        "fig5": fig5(study.runs, limit),
+    }
+    return [save_figure(fig, out / f"{name}.png", DPI) for name, fig in figures.items()]

@@ -13,10 +13,12 @@
   and upper third of x, which shows a harm that grows with the error's size in either
   direction.
 - **Plots.** ``heatmap_rms.png``: mean RMS ||e|| over two numeric grid axes (the extended Fig. 2),
-  one panel per controller, uncertified cells hatched. ``dist_rms.png`` and
-  ``dist_peak_torque.png``: box plots (each member a dot) of RMS ||e|| and of each joint's peak
-  |tau_i| (with tau_iM) over the random draws of each setting, when the sweep draws model errors
-  or noise.
+  one panel per controller, uncertified cells hatched; grouped bars instead when neither axis
+  has three values. ``dist_rms.png`` and ``dist_peak_torque.png``: box plots (each member a dot,
+  boxes coloured by controller) of RMS ||e|| and of each joint's peak |tau_i| (with tau_iM; up
+  to three columns of joints) over the random draws of each setting, when the sweep draws model
+  errors or noise. Axes are labelled with the parameters' symbols and units
+  (:func:`parameter_label`: ``kp.joint1`` is $K_{p,1}$ [N.m]).
 
 Angles are reported in degrees (the paper's unit), torques in N.m.
 """
@@ -333,23 +335,53 @@ def heatmap_axes(result: SweepResult) -> tuple[str, str] | None:
     return (numeric[0], numeric[1]) if len(numeric) >= 2 else None
 
 
-def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
-    """Mean RMS ||e|| [deg] over two grid axes, one panel per controller.
+#: Parameter symbols of the plots' labels (mathtext): name -> (letter, subscript).
+SYMBOLS = {"kp": ("K", "p"), "kd": ("K", "d"), "ke": ("K", "e"), "kxi": ("K", r"\xi"),
+           "u": ("U", ""), "q0": ("q", "0"), "e0": ("e", "0")}
+#: Words for the other parameters in the plots' labels.
+WORDS = {"encoder_counts": "encoder", "noise": r"noise $\sigma$", "rate": "control rate",
+         "mass_error": "mass error", "inertia_error": "inertia error",
+         "friction_error": "$F_v$ error", "e0_scale": "factor on $e_0$"}
 
-    Each cell is the mean over the random draws (and any other grid axis) at that point; a
-    hatched cell has a member that Eq. (16) does not certify.
-    """
-    axes_xy = heatmap_axes(result)
-    if axes_xy is None:
-        return None
-    xcol, ycol = axes_xy
-    t = result.table
-    plt = pyplot()
-    ctrls = list(dict.fromkeys(t["controller"]))
-    xs = np.sort(t[xcol].unique())
-    ys = np.sort(t[ycol].unique())
+
+def _plain(text: str) -> str:
+    """Text for a plot: a '$' in a joint or link name must not start mathtext."""
+    return text.replace("$", r"\$")
+
+
+def parameter_label(name: str, joints: list[str] | tuple[str, ...] = ()) -> str:
+    """A grid axis or perturbation column as a plot label with its unit: ``kp.joint1`` ->
+    ``$K_{p,1}$ [N.m]`` (the joint's index in ``joints``), ``encoder_counts`` ->
+    ``encoder [counts/rev]``, ``mass_error.link2`` -> ``mass error, link2 (relative)``."""
+    param, _, part = name.partition(".")
+    p = PARAMETERS.get(param)
+    if p is None:
+        return _plain(name)
+    unit = f" [{p.unit}]" if p.unit else (" (relative)" if param.endswith("_error") else "")
+    if param in SYMBOLS:
+        letter, sub = SYMBOLS[param]
+        index = str(list(joints).index(part) + 1) if part in joints else ""
+        subs = ",".join(s for s in (sub, index) if s)
+        symbol = f"${letter}_{{{subs}}}$" if subs else f"${letter}$"
+        named = f" ({_plain(part)})" if part and not index else ""
+        return symbol + named + unit
+    base = param.removesuffix("_scale")
+    if param.endswith("_scale") and base in SYMBOLS:
+        letter, sub = SYMBOLS[base]
+        return f"factor on ${letter}_{{{sub}}}$" if sub else f"factor on ${letter}$"
+    word = WORDS.get(param, param.replace("_", " "))
+    return word + (f", {_plain(part)}" if part else "") + unit
+
+
+def _joints(table) -> list[str]:  # type: ignore[no-untyped-def]
+    """The arm's joints, in order, from the table's per-joint RMS columns."""
+    return [c.removeprefix("rms.") for c in table.columns if c.startswith("rms.")]
+
+
+def _heat_panels(t, xcol: str, ycol: str, xs, ys) -> list[tuple[str, np.ndarray, np.ndarray]]:  # type: ignore[no-untyped-def]
+    """Per controller: (name, mean RMS ||e|| [deg] on the (y, x) grid, all certified)."""
     panels = []
-    for ctrl in ctrls:
+    for ctrl in dict.fromkeys(t["controller"]):
         sub = t[t["controller"] == ctrl]
         grid = np.full((len(ys), len(xs)), np.nan)
         cert = np.zeros_like(grid, dtype=bool)
@@ -357,46 +389,107 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
             i, j = int(np.searchsorted(ys, yv)), int(np.searchsorted(xs, xv))
             grid[i, j] = float(g["rms_norm"].mean()) * DEG
             cert[i, j] = bool(g["certified"].all())
-        panels.append((ctrl, grid, cert))
+        panels.append((str(ctrl), grid, cert))
+    return panels
+
+
+def _cell(v: float) -> str:
+    """A cell's number with three significant digits, trailing zeros kept (1.80, 21.0, 123)."""
+    digits = 2 - int(np.floor(np.log10(abs(v)))) if v else 2
+    return f"{v:.{max(0, digits)}f}"
+
+
+def _ink(rgba) -> str:  # type: ignore[no-untyped-def]
+    """Black or white, whichever reads on a cell of colour ``rgba`` (by its luminance)."""
+    r, g, b = rgba[:3]
+    return "k" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "w"
+
+
+def _heat_grid(panels, xs, ys, labels: tuple[str, str]):  # type: ignore[no-untyped-def]
+    """One heatmap per controller, cells numbered, uncertified cells hatched."""
+    plt = pyplot()
     values = np.concatenate([g.ravel() for _, g, _ in panels])
-    vmin, vmax = float(np.nanmin(values)), float(np.nanmax(values))
-    fig, axs = plt.subplots(1, len(ctrls), figsize=(4.8 * len(ctrls) + 0.8, 4.4), squeeze=False)
+    norm = plt.Normalize(float(np.nanmin(values)), float(np.nanmax(values)))
+    cmap = plt.get_cmap("viridis_r")
+    size = 9 if len(xs) * len(ys) <= 42 else 7
+    fig, axs = plt.subplots(1, len(panels), figsize=(0.75 * len(xs) * len(panels) + 3.2,
+                            0.55 * len(ys) + 2.6), squeeze=False, sharey=True,
+                            layout="constrained")
     im = None
     for ax, (ctrl, grid, cert) in zip(axs[0], panels):
-        im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis_r", vmin=vmin, vmax=vmax)
-        for i in range(len(ys)):
-            for j in range(len(xs)):
-                if np.isfinite(grid[i, j]):
-                    dark = (grid[i, j] - vmin) > 0.6 * (vmax - vmin)
-                    ax.text(
-                        j,
-                        i,
-                        f"{grid[i, j]:.2f}",
-                        ha="center",
-                        va="center",
-                        fontsize=8,
-                        color="w" if dark else "k",
-                    )
-                if not cert[i, j]:
-                    ax.add_patch(
-                        plt.Rectangle(
-                            (j - 0.5, i - 0.5), 1, 1, fill=False, hatch="///", edgecolor="0.3", lw=0
-                        )
-                    )
+        im = ax.imshow(grid, origin="lower", aspect="auto", cmap=cmap, norm=norm)
+        for (i, j), v in np.ndenumerate(grid):
+            if np.isfinite(v):
+                ax.text(j, i, _cell(v), ha="center", va="center", fontsize=size,
+                        color=_ink(cmap(norm(v))))
+            if not cert[i, j]:
+                ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="///",
+                                           edgecolor="0.3", lw=0))
         ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
         ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys])
-        ax.set_xlabel(xcol)
-        ax.set_ylabel(ycol)
-        ax.set_title(ctrl)
-    fig.colorbar(im, ax=axs[0].tolist(), label="RMS ‖e‖ [deg]")
-    others = [a.name for a in result.spec.grid if a.name not in (xcol, ycol, "controller")]
+        ax.set_xlabel(labels[0])
+        ax.set_title(_plain(ctrl))
+    axs[0][0].set_ylabel(labels[1])  # shared: once, so labels of panels never collide
+    fig.colorbar(im, ax=axs[0].tolist(), label=r"mean RMS $\|e\|$ [deg]")
+    return fig
+
+
+def _bar_panels(panels, xs, ys, labels: tuple[str, str]):  # type: ignore[no-untyped-def]
+    """Fewer than three values on each axis: grouped bars (x values, one bar per y value) per
+    controller instead of a heatmap of a few cells; uncertified bars hatched."""
+    plt = pyplot()
+    fig, axs = plt.subplots(1, len(panels), figsize=(1.7 * len(xs) * len(panels) + 1.6, 3.8),
+                            squeeze=False, sharey=True, layout="constrained")
+    width = 0.8 / len(ys)
+    colors = plt.get_cmap("viridis")(np.linspace(0.25, 0.8, len(ys)))
+    for ax, (ctrl, grid, cert) in zip(axs[0], panels):
+        for i, y in enumerate(ys):
+            pos = np.arange(len(xs)) + (i - (len(ys) - 1) / 2) * width
+            bars = ax.bar(pos, np.nan_to_num(grid[i]), width * 0.95, color=colors[i],
+                          label=f"{labels[1]} = {y:g}")
+            for bar, ok, v in zip(bars, cert[i], grid[i]):
+                if not ok:
+                    bar.set_hatch("///")
+                if np.isfinite(v):
+                    ax.annotate(_cell(v), (bar.get_x() + bar.get_width() / 2, v),
+                                xytext=(0, 2), textcoords="offset points", ha="center",
+                                va="bottom", fontsize=8)
+        ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
+        ax.set_xlabel(labels[0])
+        ax.set_title(_plain(ctrl))
+        ax.grid(alpha=0.3, axis="y")
+        ax.margins(y=0.12)
+    axs[0][0].set_ylabel(r"mean RMS $\|e\|$ [deg]")
+    handles, names = axs[0][0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="outside lower center", ncols=len(ys), fontsize=8,
+               frameon=False)
+    return fig
+
+
+def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
+    """Mean RMS ||e|| [deg] over two grid axes, one panel per controller.
+
+    Each cell is the mean over the random draws (and any other grid axis) at that point; a
+    hatched cell has a member that Eq. (16) does not certify. With fewer than three values on
+    both axes the means are drawn as grouped bars instead.
+    """
+    axes_xy = heatmap_axes(result)
+    if axes_xy is None:
+        return None
+    xcol, ycol = axes_xy
+    t = result.table
+    xs, ys = np.sort(t[xcol].unique()), np.sort(t[ycol].unique())
+    panels = _heat_panels(t, xcol, ycol, xs, ys)
+    labels = (parameter_label(xcol, _joints(t)), parameter_label(ycol, _joints(t)))
+    small = len(xs) < 3 and len(ys) < 3
+    fig = (_bar_panels if small else _heat_grid)(panels, xs, ys, labels)
+    others = [parameter_label(a.name, _joints(t)) for a in result.spec.grid
+              if a.name not in (xcol, ycol, "controller")]
     pooled = (["the random draws"] if result.spec.samples > 1 else []) + others
     fig.suptitle(
-        f"{result.spec.name}: RMS of ‖e‖ over {xcol} and {ycol}"
-        + (f" (mean over {', '.join(pooled)})" if pooled else "")
-        + "; hatched: not certified by Eq. (16)",
-        y=1.02,
-    )
+        f"{_plain(result.spec.name)}: RMS of $\\|e\\|$ over {labels[0]} and {labels[1]}\n"
+        + (f"mean over {', '.join(pooled)}; " if pooled else "")
+        + "hatched: not certified by Eq. (16)", fontsize=10)
     return save_figure(fig, path, DPI)
 
 
@@ -416,14 +509,17 @@ def _box_groups(result: SweepResult, t) -> tuple[list[tuple[str, str, object]], 
     out = []
     for _, sub in by_setting:
         first = sub.iloc[0]
-        label = str(first["controller"]) + "\n" + " · ".join(_fmt(first[c]) for c in cols)
+        label = _plain(str(first["controller"])) + "\n" + " · ".join(
+            _fmt(first[c]) for c in cols)
         out.append((label, str(first["controller"]), sub))
-    return out, "setting: controller, " + " · ".join(cols)
+    names = " · ".join(parameter_label(c, _joints(t)) for c in cols)
+    return out, f"setting: controller, {names}"
 
 
 def _boxes(ax, groups, values) -> None:  # type: ignore[no-untyped-def]
     data = [np.asarray(values(sub), dtype=float) for _, _, sub in groups]
-    parts = ax.boxplot(data, patch_artist=True, widths=0.6, showfliers=False)
+    parts = ax.boxplot(data, patch_artist=True, widths=0.6, showfliers=False,
+                       medianprops={"color": "k"})
     for patch, (_, ctrl, _) in zip(parts["boxes"], groups):
         patch.set_facecolor(COLORS.get(ctrl, "tab:gray"))
         patch.set_alpha(0.35)
@@ -432,6 +528,32 @@ def _boxes(ax, groups, values) -> None:  # type: ignore[no-untyped-def]
         ax.plot(k + rng.uniform(-0.15, 0.15, d.size), d, ".", ms=3, color="0.2")
     ax.set_xticks(range(1, len(groups) + 1), [g[0] for g in groups], fontsize=7)
     ax.grid(alpha=0.3, axis="y")
+
+
+def _colour_legend(fig, groups) -> None:  # type: ignore[no-untyped-def]
+    """What the box colours and the dots mean, below the panels."""
+    plt = pyplot()
+    ctrls = list(dict.fromkeys(ctrl for _, ctrl, _ in groups))
+    handles = [plt.Rectangle((0, 0), 1, 1, facecolor=COLORS.get(c, "tab:gray"), alpha=0.35,
+                             edgecolor="k", label=_plain(c)) for c in ctrls]
+    handles.append(plt.Line2D([], [], ls="", marker=".", color="0.2", label="one member"))
+    handles.append(plt.Line2D([], [], color="k", label="median; box: quartiles"))
+    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8,
+               frameon=False)
+
+
+def _torque_panels(fig, n: int):  # type: ignore[no-untyped-def]
+    """A grid of n panels (one column up to two joints, two up to four, else three), x shared;
+    tick labels on the lowest panel of each column."""
+    ncols = 1 if n <= 2 else 2 if n <= 4 else 3
+    nrows = -(-n // ncols)
+    axs = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
+    for k in range(n, nrows * ncols):
+        axs.flat[k].remove()
+    for k in range(n):
+        ax = axs.flat[k]
+        ax.tick_params(labelbottom=k + ncols >= n)
+    return [axs.flat[k] for k in range(n)], ncols
 
 
 def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -> list[Path]:
@@ -443,36 +565,33 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
     plt = pyplot()
     groups, xlabel = _box_groups(result, t)
     width = max(6.0, 0.85 * len(groups) + 2.0)
-    fig, ax = plt.subplots(figsize=(width, 4.2))
+    fig, ax = plt.subplots(figsize=(width, 4.6), layout="constrained")
     _boxes(ax, groups, lambda sub: sub["rms_norm"] * DEG)
-    ax.set_ylabel("RMS ‖e‖ [deg]")
+    ax.set_ylabel(r"RMS $\|e\|$ [deg]")
     ax.set_xlabel(xlabel)
-    ax.set_title(
-        f"{spec.name}: RMS of the tracking error over the {spec.samples} draws per setting"
-    )
+    ax.set_title(f"{_plain(spec.name)}: RMS of the tracking error over the {spec.samples} "
+                 "draws per setting")
+    _colour_legend(fig, groups)
     files = [save_figure(fig, out / "dist_rms.png", DPI)]
 
     joints = factory.joints
     lim = np.asarray(result.effort_limit, dtype=float)
-    fig, axs = plt.subplots(
-        len(joints), 1, figsize=(width, 2.6 * len(joints) + 0.6), sharex=True, squeeze=False
-    )
-    for i, j in enumerate(joints):
-        ax = axs[i][0]
+    fig = plt.figure(layout="constrained")
+    axs, ncols = _torque_panels(fig, len(joints))
+    fig.set_size_inches(max(6.0, (0.8 * len(groups) + 1.2) * ncols),
+                        2.9 * -(-len(joints) // ncols) + 1.2)
+    for i, (ax, j) in enumerate(zip(axs, joints)):
         _boxes(ax, groups, lambda sub, j=j: sub[f"peak_tau.{j}"])
         ax.axhline(lim[i], color="k", ls="--", lw=1.0)
-        ax.set_ylabel(f"peak |τ| {j}\n[N.m]")
-        ax.text(
-            0.995,
-            lim[i],
-            f" τ_M = {lim[i]:g} N.m",
-            transform=ax.get_yaxis_transform(),
-            ha="right",
-            va="bottom",
-            fontsize=8,
-        )
-    axs[0][0].set_title(f"{spec.name}: peak torque per joint over the draws (τ_M dashed)")
-    fig.tight_layout()
+        low, high = ax.get_ylim()
+        ax.set_ylim(low, max(high, 1.15 * lim[i]))  # room for the tau_M label above its line
+        ax.text(0.99, lim[i], rf"$\tau_{{{i + 1}M}} = {lim[i]:g}$ N.m",
+                transform=ax.get_yaxis_transform(), ha="right", va="bottom", fontsize=8)
+        ax.set_title(f"{_plain(j)}", fontsize=9, loc="left")
+        ax.set_ylabel(rf"peak $|\tau_{{{i + 1}}}|$ [N.m]")
+    fig.suptitle(f"{_plain(spec.name)}: peak torque per joint over the draws "
+                 r"($\tau_M$ dashed)")
+    _colour_legend(fig, groups)
     files.append(save_figure(fig, out / "dist_peak_torque.png", DPI))
     return files
 
