@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..analysis.metrics import evaluate as evaluate_metrics
-from ..control.law import Gains, TrackingController, get_controller_spec, make_controller
+from ..control.law import Gains, TrackingController, make_controller
 from ..control.trajectories import Trajectory, check_limits
 from ..errors import ConfigError, SimulationError, TrajectoryError
 from ..model.catalog import load_robot
@@ -301,7 +301,8 @@ def batchable(spec: SweepSpec, m: Member) -> bool:
 
 
 def _evaluate_batched(ctx: Context, members: Sequence[Member]) -> list[dict[str, object]]:
-    """Rows of members sharing a saturation and a rate, simulated in lockstep."""
+    """Rows of members sharing a control rate, simulated in lockstep (each with its own
+    controller: saturation, gains and believed model)."""
     setup = ctx.spec.setup
     batch, controllers = [], []
     for m in members:
@@ -309,7 +310,7 @@ def _evaluate_batched(ctx: Context, members: Sequence[Member]) -> list[dict[str,
         ctrl = ctx.controller(m, believed)
         controllers.append(ctrl)
         encoder = Encoder(m.encoder_counts, m.noise, m.noise_seed)
-        batch.append(BatchMember(gains=ctrl.gains, q0=m.q0, plant=plant, model=believed,
+        batch.append(BatchMember(controller=ctrl, q0=m.q0, plant=plant,
                                  measure=None if encoder.exact else encoder))
     rate = members[0].rate
     result = simulate_batch(
@@ -337,8 +338,8 @@ def evaluate_batch(
 ) -> list[dict[str, object]]:
     """Rows of a batch of members (one worker task), in the members' order.
 
-    Members that :func:`batchable` admits are grouped by saturation and control rate and each
-    group (encoder members included) is simulated in lockstep by
+    Members that :func:`batchable` admits are grouped by control rate and each group (every
+    controller, saturation and encoder member together) is simulated in lockstep by
     :func:`boundtrack.sim.batch.simulate_batch`, which computes for every member exactly what
     its single run computes; the others (continuous time) and lone members take the
     per-member path, :func:`evaluate_member`.
@@ -351,11 +352,10 @@ def evaluate_batch(
         check_same_inputs(inputs, spec.inputs())
     ctx = context(spec)
     rows: dict[int, dict[str, object]] = {}
-    groups: dict[tuple[str, float], list[Member]] = {}
+    groups: dict[float, list[Member]] = {}
     for m in members:
         if batchable(spec, m):
-            sat = get_controller_spec(m.controller).saturation
-            groups.setdefault((sat, m.rate), []).append(m)
+            groups.setdefault(m.rate, []).append(m)
         else:
             rows[m.index] = evaluate_member(spec, m)
     for group in groups.values():
