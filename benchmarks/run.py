@@ -1,16 +1,21 @@
-"""boundtrack's benchmark suite: measures, prints a table, writes benchmarks/results.json.
+"""boundtrack's benchmark suite: measures, prints a table, writes results/benchmarks/results.json.
 
     python benchmarks/run.py                 # everything (a few minutes on 2 cores)
     python benchmarks/run.py --quick         # fewer repeats and smaller batches (a smoke run)
     python benchmarks/run.py --only tick,batch --out /tmp/results.json
+    python benchmarks/run.py --update        # also rewrite the tracked benchmarks/results.json
 
-Sections (issue 5): ``tick`` (a), ``throughput`` (b), ``reproduce`` (c), ``chains`` (d),
-``batch`` (e), ``certify`` (f). Every comparison (tick / rnea, simulation / bare loop, batch /
-one by one) is a ratio of two workloads timed in alternation in this process (median of repeats),
-because the machine is shared and absolute times drift; absolute times are recorded beside them.
-The issue's absolute targets (wall seconds of reproduce, of the UR5 run and of certify; batched
-member-steps per second) are reported as measured, with the load average at the start and the end
-of the run. Nothing here is a test: the targets are reported as met or missed, never asserted.
+Sections: ``tick``, ``throughput``, ``reproduce``, ``chains``, ``batch``, ``sweep``,
+``certify``. Every comparison (tick / rnea, simulation / bare loop, batch / one by one) is a
+ratio of two workloads timed in alternation in this process (median of repeats), because the
+machine is shared and absolute times drift; absolute times are recorded beside them. The
+absolute targets (wall seconds of reproduce, of the UR5 run and of certify; batched member-steps
+per second) are reported as measured, with the load average at the start and the end of the run.
+Nothing here is a test: the targets are reported as met or missed, never asserted.
+
+A run writes ``--out`` (default ``results/benchmarks/results.json``, under the working folder,
+outside version control); the committed record ``benchmarks/results.json``, from which the
+README's Performance table is printed (``--markdown``), is rewritten only with ``--update``.
 """
 
 from __future__ import annotations
@@ -30,6 +35,10 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+#: Where a run writes its results by default (relative to the working folder, not tracked).
+DEFAULT_OUT = Path("results") / "benchmarks" / "results.json"
+#: The committed record, rewritten only with --update.
+TRACKED = HERE / "results.json"
 sys.path.insert(0, str(HERE))
 
 import chains  # noqa: E402
@@ -208,7 +217,7 @@ def bench_throughput(cfg: dict[str, object]) -> dict[str, object]:
         targets.append(_target(f"sampled sim / bare loop, {name}", cmp.ratios["boundtrack"],
                                "<=", 1.3))
         if name == "ur5":
-            targets.append(_target("sampled 10 s UR5 run at 1 kHz, wall [s] (issue 3)",
+            targets.append(_target("sampled 10 s UR5 run at 1 kHz, wall [s]",
                                    cmp.times["boundtrack"], "<=", 1.0))
     out["targets"] = targets
     return out
@@ -354,8 +363,6 @@ def bench_tick(cfg: dict[str, object]) -> dict[str, object]:
         out["arms"][name] = {"joints": n, **cmp.to_dict()}
         if name != "direct_drive_2dof":
             targets.append(_target(f"tick / rnea, {name}", cmp.ratios["tick"], "<=", 2.0))
-        if name == "ur5":
-            targets.append(_target("tick / rnea, ur5 (issue 3)", cmp.ratios["tick"], "<=", 3.0))
     out["targets"] = targets
     return out
 
@@ -566,8 +573,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repeats, smaller batches")
     ap.add_argument("--only", default=",".join(SECTIONS),
                     help=f"comma-separated sections (default all: {','.join(SECTIONS)})")
-    ap.add_argument("--out", type=Path, default=HERE / "results.json",
-                    help="JSON file to write (default benchmarks/results.json)")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                    help=f"JSON file to write (default {DEFAULT_OUT})")
+    ap.add_argument("--update", action="store_true",
+                    help="also rewrite the committed record benchmarks/results.json (from which "
+                    "the README's Performance table is printed)")
     ap.add_argument("--markdown", type=Path, default=None, metavar="RESULTS_JSON",
                     help="print the targets of an existing results file as a Markdown table "
                     "and exit (measures nothing)")
@@ -597,8 +607,13 @@ def main(argv: list[str] | None = None) -> int:
     print_table(results)
     from boundtrack._io import write_text_atomic
 
-    write_text_atomic(args.out, json.dumps(results, indent=2, default=_json_default) + "\n")
+    text = json.dumps(results, indent=2, default=_json_default) + "\n"
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(args.out, text)
     print(f"\nwrote {args.out}")
+    if args.update and args.out.resolve() != TRACKED:
+        write_text_atomic(TRACKED, text)
+        print(f"wrote {TRACKED} (--update)")
     return 0
 
 
