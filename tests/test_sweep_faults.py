@@ -35,8 +35,10 @@ seed = 5
 batch_size = 1
 
 [setup]
-robot = "arm.urdf"
 duration = {duration}
+
+[setup.robot]
+path = "arm.urdf"
 
 [base]
 kp = [{kp1}, 4.0]
@@ -90,7 +92,7 @@ def test_the_fingerprint_covers_a_csv_trajectory_and_package_versions(
 ) -> None:
     path = _setting(tmp_path)
     text = path.read_text().replace(
-        "duration = 0.2", 'duration = 0.2\ntrajectory = { type = "spline", csv = "wp.csv" }')
+        "duration = 0.2", 'duration = 0.2\ntrajectory = { type = "spline", csv = "wp.csv" }', 1)
     path.write_text(text)
     csv = tmp_path / "wp.csv"
     csv.write_text("t,joint1,joint2\n0,0,0\n1,0.2,0.1\n2,0,0\n")

@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
                   f"{100 * margin:g} %) from {ex.source}\nlargest K_p, K_d keeping each joint's "
                   + ("Eq. (16) right-hand side" if args.eq16 else "certified bound")
                   + " <= (1 - margin) tau_M, k_p/k_d ratios kept")
-        write_text_atomic(out, designed.to_toml(header))
+        write_text_atomic(out, designed.to_toml(header, relative_to=Path(out).parent))
         print(f"designed gains ({how}, margin {100 * margin:g} %):")
         eff_label = ex.robot.effort_label
         print(f"  K_p [{eff_label}] = {np.array2string(gains.kp, precision=5)}")

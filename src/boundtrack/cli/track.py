@@ -60,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
         print("  certified within the joint limits (the torque bound holds while q stays inside "
               "the position limits)" + (f", since {ex.region_note}" if ex.region_note else ""))
     if args.write_config is not None:
-        write_text_atomic(args.write_config, ex.to_toml(f"boundtrack experiment ({ex.source})"))
+        write_text_atomic(args.write_config, ex.to_toml(f"boundtrack experiment ({ex.source})",
+                                                        relative_to=args.write_config.parent))
         print(f"experiment written to {args.write_config}")
     bar = tqdm(total=round(ex.duration, 3), unit="sim s", disable=args.no_progress,
                mininterval=0.25, leave=False,

@@ -79,8 +79,8 @@ from ..control.trajectories import (
     make_trajectory,
     spline_from_csv,
 )
-from ..errors import CheckFailed, ConfigError, InputError
-from ..model.catalog import resolve
+from ..errors import CheckFailed, ConfigError, InputError, UnknownNameError
+from ..model.catalog import is_robot_name, resolve
 from ..model.dynamics import mass_matrix
 from ..model.robot import Robot
 from ..sim.continuous import simulate
@@ -197,10 +197,35 @@ class Experiment:
         out["certify"] = {"margin": self.margin, "within_limits": self.within_limits}
         return out
 
-    def to_toml(self, header: str = "") -> str:
-        """The experiment as a TOML file that :func:`load_experiment` reads back."""
+    def to_toml(self, header: str = "", relative_to: str | os.PathLike[str] | None = None) -> str:
+        """The experiment as a TOML file that :func:`load_experiment` reads back: the same arm,
+        trajectory and numbers (floats written exactly). With ``relative_to`` (the folder the
+        file is written to), the URDF, CSV and package folders are written relative to it."""
         lines = [f"# {ln}" if ln else "#" for ln in header.splitlines()]
-        return ("\n".join(lines) + "\n\n" if lines else "") + dumps(self.to_dict())
+        data = self.to_dict()
+        if relative_to is not None:
+            data = _relative_files(data, Path(relative_to))
+        return ("\n".join(lines) + "\n\n" if lines else "") + dumps(data)
+
+
+def _relative_files(data: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """``data`` with its file paths ([robot] path and package_dirs, [trajectory] csv) relative
+    to ``folder`` (absolute where no relative path leads there, as across Windows drives)."""
+
+    def rel(path: str) -> str:
+        try:
+            return os.path.relpath(Path(path).resolve(), folder.resolve())
+        except ValueError:
+            return path
+
+    robot, traj = dict(data["robot"]), dict(data["trajectory"])
+    if "path" in robot:
+        robot["path"] = rel(robot["path"])
+    if "package_dirs" in robot:
+        robot["package_dirs"] = [rel(d) for d in robot["package_dirs"]]
+    if "csv" in traj:
+        traj["csv"] = rel(traj["csv"])
+    return dict(data, robot=robot, trajectory=traj)
 
 
 def _floats(value: Any) -> list[float]:
@@ -426,6 +451,8 @@ def _resolved_specs(data: dict[str, Any], base: Path) -> tuple[dict[str, Any], d
     robot_spec = dict(data["robot"])
     if "path" in robot_spec:
         robot_spec["path"] = str((base / robot_spec["path"]).resolve())
+    if isinstance(robot_spec.get("package_dirs"), list):
+        robot_spec["package_dirs"] = [str((base / d).resolve()) for d in robot_spec["package_dirs"]]
     traj_spec = dict(data["trajectory"])
     if "csv" in traj_spec:
         traj_spec["csv"] = str((base / traj_spec["csv"]).resolve())
@@ -637,7 +664,11 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     # its stability region: at most 0.5 per step
     pole = float(np.max(robot.friction / np.diag(mass_matrix(robot, robot.configuration(c)))))
     substeps = max(1, int(math.ceil(pole * 1e-3 / 0.5)))
-    spec = {"name": robot.name} if isinstance(name_or_robot, str) else {"path": robot.source}
+    # an arm given by name is written by name; by a URDF path (or as a Robot), by its file
+    by_name = isinstance(name_or_robot, str) and is_robot_name(name_or_robot)
+    source = Path(robot.source)
+    spec = ({"name": robot.name} if by_name
+            else {"path": str(source.resolve()) if source.is_file() else robot.source})
     if robot.locked_joints:
         spec["locked_joints"] = dict(robot.locked_joints)
     spec.update(override)

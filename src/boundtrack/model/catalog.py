@@ -28,7 +28,7 @@ import example_robot_data
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ModelError, UnknownNameError
+from ..errors import BoundtrackError, ModelError, UnknownNameError
 from ..registry import Registry
 from .load import load_urdf
 from .robot import SHIPPED_MODELS, Robot, model_path
@@ -219,6 +219,15 @@ def urdf_file(name_or_path: str | os.PathLike[str]) -> Path:
     as :func:`resolve` does). The dynamics are read from it alone: meshes only shape the
     viewer's picture, and a catalog arm's SRDF only gives its home posture."""
     return _locate(str(name_or_path))[0]
+
+
+def is_robot_name(name_or_path: str | os.PathLike[str]) -> bool:
+    """Whether :func:`resolve` reads ``name_or_path`` as an arm's name (the catalog's or
+    example-robot-data's), not as a file's path; False for a name it does not know."""
+    try:
+        return _locate(str(name_or_path))[1] is not None
+    except BoundtrackError:
+        return False
 
 
 def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:

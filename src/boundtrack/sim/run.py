@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.lib.format as npformat
 
-from .._io import atomic_path
+from .._io import atomic_path, file_sha256
 from ..errors import InputError
 
 if TYPE_CHECKING:
@@ -101,11 +101,16 @@ class Run:
 
 def setting_metadata(controller: TrackingController, trajectory: Trajectory) -> dict[str, object]:
     """The metadata a simulated run starts with: the controller's robot (name, source, joints,
-    tau_M [N.m], F_v [N.m.s/rad]), the controller and the trajectory."""
+    tau_M [N.m], F_v [N.m.s/rad]), the controller and the trajectory.
+
+    A source that is a file is recorded as an absolute path with the SHA-256 of its bytes
+    (``robot_sha256``), so a replay elsewhere finds that file, or knows it is not the same."""
     robot = controller.robot
+    digest = file_sha256(robot.source) if robot.source else None
     return {
         "robot": robot.name,
-        "robot_source": robot.source,
+        "robot_source": os.path.abspath(robot.source) if digest else robot.source,
+        **({"robot_sha256": digest} if digest else {}),
         "joint_names": robot.joint_names,
         "joint_units": robot.position_units,  # "rad" or "m" per joint: the unit of q, e
         **({"locked_joints": dict(robot.locked_joints)} if robot.locked_joints else {}),

@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 import scipy
 
+from .._io import file_sha256
 from .._version import __version__
 from ..model.catalog import urdf_file
 
@@ -46,12 +47,7 @@ _SUBJECTS = {"urdf": "the URDF", "csv": "the trajectory CSV", "sweep file": "the
 def file_digest(path: str | os.PathLike[str]) -> dict[str, str]:
     """``{"path", "sha256"}`` of a file's bytes; ``"sha256"`` is ``"missing"`` when it cannot
     be read (loading it then says why)."""
-    p = Path(path)
-    try:
-        digest = hashlib.sha256(p.read_bytes()).hexdigest()
-    except OSError:
-        digest = "missing"
-    return {"path": str(p), "sha256": digest}
+    return {"path": str(path), "sha256": file_sha256(path) or "missing"}
 
 
 @functools.lru_cache(maxsize=1)

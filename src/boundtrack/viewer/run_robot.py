@@ -9,8 +9,9 @@ from typing import Any
 
 import pinocchio as pin
 
+from .._io import file_sha256
 from ..errors import BoundtrackError, ModelError
-from ..model.catalog import load_robot
+from ..model.catalog import is_robot_name, load_robot, urdf_file
 from ..model.load import load_urdf
 from ..model.robot import Robot
 from ..sim.run import Run
@@ -24,10 +25,16 @@ def robot_for_run(
     """The run's robot with its visual geometry.
 
     ``robot`` overrides the run's (a :class:`Robot`, a known name or a URDF path). Otherwise the
-    run's ``metadata["robot_source"]`` URDF is tried first (the file the run was made with), then
-    its ``metadata["robot"]`` name (known arms bring their mesh folders and locked joints); the
-    run's ``locked_joints`` and ``package_dirs`` are used when it records them. The first robot
-    whose joints match the run's wins. ``package_dirs`` adds folders searched for ``package://``
+    run's ``metadata["robot_source"]`` URDF is loaded (the file the run was made with), or the
+    arm its ``metadata["robot"]`` names when it records no file; the run's ``locked_joints`` and
+    ``package_dirs`` are used when it records them. The robot's joints must match the run's.
+
+    A recorded URDF is never silently replaced by a catalog arm of the same name (a user's
+    ``arm.urdf`` may call itself ``ur5``): when it is not on this machine, is a relative path
+    (relative to a folder the run may not have been made in), has changed since the run
+    (``metadata["robot_sha256"]``) or does not load, a :class:`ModelError` says so and names
+    ``--robot``. The name is tried after the file only when it reads that very file (a catalog
+    arm's default locked joints). ``package_dirs`` adds folders searched for ``package://``
     meshes.
     """
     meta: dict[str, Any] = dict(run.metadata)
@@ -56,14 +63,7 @@ def robot_for_run(
         spec = robot
         candidates.append((str(spec), lambda: load_robot(spec, **kwargs)))
     else:
-        source, name = str(meta.get("robot_source") or ""), str(meta.get("robot") or "")
-        if source and Path(source).is_file():
-            candidates.append((source, lambda: load_urdf(Path(source), name=name or None,
-                                                         **kwargs)))
-        elif source:
-            problems.append(f"the run's URDF {source} does not exist here")
-        if name:
-            candidates.append((name, lambda: load_robot(name, **kwargs)))
+        candidates = _recorded_robot(meta, kwargs)
     if not candidates:
         raise ModelError(
             "the run names no robot (metadata has no 'robot' or 'robot_source'); pass the robot: "
@@ -83,6 +83,48 @@ def robot_for_run(
         + ". Pass the robot (CLI: --robot NAME_OR_URDF) and the folders of its package:// meshes "
         "(CLI: --package-dir DIR)"
     )
+
+
+def _recorded_robot(
+    meta: dict[str, Any], kwargs: dict[str, Any]
+) -> list[tuple[str, Callable[[], Robot]]]:
+    """How to load the robot a run records (see :func:`robot_for_run`); raises when its URDF
+    cannot be trusted to be the run's."""
+    source, name = str(meta.get("robot_source") or ""), str(meta.get("robot") or "")
+    if not source:
+        return [(name, lambda: load_robot(name, **kwargs))] if name else []
+    fix = "pass the robot the run was made with: --robot NAME_OR_URDF"
+    if name and is_robot_name(name):
+        fix += f" (--robot {name} if the run was made with the arm {name!r})"
+    path, recorded = Path(source), meta.get("robot_sha256")
+    if not path.is_absolute() and not recorded:
+        raise ModelError(
+            f"the run records its URDF as the relative path {source!r}, relative to the folder "
+            f"the run was made in, which need not be this one ({Path.cwd()}); it is not guessed: "
+            f"{fix}"
+        )
+    if not path.is_file():
+        raise ModelError(
+            f"the run's URDF {source} does not exist here, and a catalog arm of the same name "
+            f"need not be the same arm: {fix}"
+        )
+    now = file_sha256(path)
+    if isinstance(recorded, str) and now != recorded:
+        raise ModelError(
+            f"the run's URDF {source} changed since the run was made (sha256 {recorded[:8]}.. "
+            f"-> {(now or 'unreadable')[:8]}..): {fix}"
+        )
+    found = [(source, lambda: load_urdf(path, name=name or None, **kwargs))]
+    if name and is_robot_name(name) and _same_file(urdf_file(name), path):
+        found.append((name, lambda: load_robot(name, **kwargs)))  # its default locks
+    return found
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
 
 
 def _check_joints(run: Run, robot: Robot) -> None:
