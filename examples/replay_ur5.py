@@ -3,7 +3,7 @@
 Runs the certified UR5 experiment of ``examples/ur5.toml`` (liu_zhu, a 0.3 rad sinusoid on every
 joint about the zero posture, 0.1 rad initial error, 1 kHz sampled-data control: what
 ``boundtrack track examples/ur5.toml`` runs), saves the run, writes a self-contained HTML replay
-(~6 MB with the meshes; opens offline) and serves it live at http://127.0.0.1:7000/ until Ctrl-C.
+(~9 MB with the meshes; opens offline) and serves it live at http://127.0.0.1:7000/ until Ctrl-C.
 The solid arm is q(t), the translucent green arm q_d(t) (apart from it while the initial error
 decays, in the first second), the lines the actual (red) and desired (green) paths of tool0.
 

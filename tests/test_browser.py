@@ -193,3 +193,94 @@ def test_screenshot_helper(browser: object, scene4: viewer.Scene, tmp_path: Path
                             browser=browser)
     with Image.open(png) as img:
         assert img.size == (640, 400) and img.format == "PNG"
+
+
+RECT_JS = """(sel) => { const r = document.querySelector(sel).getBoundingClientRect();
+  return [r.left, r.top, r.right, r.bottom]; }"""
+
+
+def test_legend_and_controls_leave_the_paths_clear(
+    browser: object, scene4: viewer.Scene, run4: bt.Run, tmp_path: Path
+) -> None:
+    html = viewer.export_html(scene4, tmp_path / "replay.html")
+    page = browser.new_page(viewport={"width": 1000, "height": 640})
+    try:
+        page.goto(html.as_uri())
+        page.wait_for_function(viewer.READY_JS, timeout=30_000)
+        canvas = page.evaluate(RECT_JS, "#meshcat-pane canvas")
+        legend = page.evaluate(RECT_JS, "#boundtrack-legend")
+        controls = page.evaluate(RECT_JS, ".dg.main")
+        # the legend is a strip under the canvas, never over it; the canvas fills the rest
+        assert legend[1] >= canvas[3] - 0.5 and legend[3] == pytest.approx(640, abs=1)
+        assert canvas[1] == pytest.approx(0, abs=0.5) and canvas[2] - canvas[0] == 1000
+        # every point of both tool paths (closed form, 0.4 m down link 2) projects inside the
+        # canvas and left of the controls panel
+        t = np.linspace(0.0, run4.t[-1], 200)
+        for q in (run4.q, run4.q_des):
+            q1, q2 = (np.interp(t, run4.t, q[:, j]) for j in range(2))
+            tip = np.column_stack([-L1 * np.sin(q1) - 0.4 * np.sin(q1 + q2), 0 * t,
+                                   -L1 * np.cos(q1) - 0.4 * np.cos(q1 + q2)])
+            xy = np.array(page.evaluate(PROJECT_JS, tip.tolist()))
+            assert np.all(xy[:, 0] > 0) and np.all(xy[:, 0] < controls[0]), xy[:, 0].max()
+            assert np.all(xy[:, 1] > 0) and np.all(xy[:, 1] < canvas[3] - canvas[1])
+    finally:
+        page.close()
+
+
+def test_live_page_shows_the_arm_only_once_it_is_whole(
+    browser: object, scene4: viewer.Scene
+) -> None:
+    """The page gets the camera first and hides the arm behind a loading note until the scene's
+    last message (its animation) has arrived: messages are held back, then let through."""
+    total = len(scene4.messages())
+    held: list[bytes] = []
+    routes: dict[str, object] = {}
+
+    def intercept(ws: object) -> None:
+        routes["page"] = ws
+        ws.connect_to_server().on_message(held.append)
+
+    server = viewer.replay(scene4, port=0, block=False, stream=io.StringIO())
+    page = browser.new_page(viewport={"width": 1000, "height": 640})
+    try:
+        page.route_web_socket(re.compile(r"/ws$"), intercept)
+        page.goto(server.url)
+        deadline = time.monotonic() + 30
+        while len(held) < total and time.monotonic() < deadline:
+            page.wait_for_timeout(50)
+        assert len(held) == total
+        first = 12  # the camera, grid, axes, the scene's shift and the first shapes
+        for message in held[:first]:
+            routes["page"].send(message)
+        page.wait_for_function(
+            f"() => document.getElementById('boundtrack-loading').textContent.includes("
+            f"'{first} of {total}')", timeout=10_000)
+        arm = '() => viewer.scene_tree.find(["meshcat", "boundtrack"]).object.visible'
+        assert page.evaluate(arm) is False
+        cam = scene4.camera  # already where the scene puts it: meshcat's local (x, z, -y)
+        np.testing.assert_allclose(page.evaluate("() => viewer.camera.position.toArray()"),
+                                   [cam[0], cam[2], -cam[1]], atol=1e-9)
+        for message in held[first:]:
+            routes["page"].send(message)
+        page.wait_for_function(viewer.READY_JS, timeout=10_000)
+        assert page.evaluate(arm) is True
+        assert page.evaluate("() => window.boundtrack.loaded") is True
+    finally:
+        page.close()
+        server.close()
+
+
+def test_view_screenshot_takes_a_size(browser: object, run4: bt.Run, tmp_path: Path) -> None:
+    import struct
+    import subprocess
+    import sys
+
+    run_file = run4.save(tmp_path / "run.npz")
+    png = tmp_path / "shot.png"
+    cmd = [sys.executable, "-m", "boundtrack.cli.main", "view", str(run_file),
+           "--screenshot", str(png), "--size", "640x360", "--at", "1"]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and "wrote" in done.stdout, done.stderr
+    head = png.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR"
+    assert struct.unpack(">II", head[16:24]) == (640, 360)  # width, height [pixels]

@@ -24,6 +24,7 @@ import umsgpack
 
 import boundtrack as bt
 from boundtrack import viewer
+from boundtrack.errors import MissingDependencyError
 from boundtrack.sim.run import RUN_ARRAYS
 
 meshcat, mg = viewer.meshcat, viewer.mg  # imported by boundtrack.viewer, quietly
@@ -314,6 +315,154 @@ def test_a_run_with_non_finite_angles_is_refused(run2: bt.Run) -> None:
 
 
 # ------------------------------------------------------------------------------------------
+# framing (camera and grid) and colours, checked against Pinocchio's own kinematics and meshes
+
+
+@pytest.fixture(scope="module")
+def ur5_run() -> bt.Run:
+    """2 s of UR5 motion: every joint swings about the zero posture, q_d a little ahead [rad]."""
+    t = np.linspace(0.0, 2.0, 201)
+    amp = np.array([0.8, 0.6, 0.9, 0.5, 0.7, 0.6])  # [rad]
+    omega = np.array([1.0, 1.5, 2.0, 2.5, 3.0, 3.5])  # [rad/s]
+    q = amp * np.sin(np.outer(t, omega))
+    q_des = amp * np.sin(np.outer(t + 0.1, omega))
+    z = np.zeros_like(q)
+    return bt.Run(t=t, q=q, v=z, q_des=q_des, qd_des=z, e=q_des - q, xi=z, tau=z,
+                  metadata={"robot": "ur5"})
+
+
+@pytest.fixture(scope="module")
+def ur5_scene(ur5_run: bt.Run) -> viewer.Scene:
+    return viewer.build_scene(ur5_run)
+
+
+def _visual_extent(robot: bt.Robot, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(lowest x, y, z; highest x, y, z; lowest z of the base) [m] of every visual at each row of
+    joint angles, from Pinocchio's forward kinematics and its own copy of the meshes (assimp)."""
+    import pinocchio as pin
+
+    model, vmodel = robot.model, robot.visual_model
+    data, gdata = model.createData(), pin.GeometryData(vmodel)
+    verts = [np.asarray(o.geometry.vertices()) for o in vmodel.geometryObjects]
+    lo, hi, base = np.full(3, np.inf), np.full(3, -np.inf), np.inf
+    for theta in rows:
+        pin.forwardKinematics(model, data, robot.configuration(theta))
+        pin.updateGeometryPlacements(model, data, vmodel, gdata)
+        for k, obj in enumerate(vmodel.geometryObjects):
+            M = gdata.oMg[k]
+            world = verts[k] @ M.rotation.T + M.translation
+            lo, hi = np.minimum(lo, world.min(axis=0)), np.maximum(hi, world.max(axis=0))
+            if obj.parentJoint == 0:
+                base = min(base, float(world[:, 2].min()))
+    return lo, hi, base
+
+
+def _message(scene: viewer.Scene, kind: str, path: str) -> dict:
+    (m,) = [m for m in _decoded(scene) if m["type"] == kind and m["path"] == path]
+    return m
+
+
+def _matrix(message: dict) -> np.ndarray:
+    return np.array(message["matrix"], dtype=float).reshape(4, 4).T  # three.js: column-major
+
+
+def test_ur5_camera_looks_into_the_arms_box_and_the_grid_lies_under_its_base(
+    ur5_scene: viewer.Scene, ur5_run: bt.Run
+) -> None:
+    robot = ur5_scene.robot
+    lo, hi, base = _visual_extent(robot, np.vstack([ur5_run.q, ur5_run.q_des]))
+    target = ur5_scene.target
+    assert np.all(lo < target) and np.all(target < hi), (lo, target, hi)
+    # the scene's box holds every visual at every sample, and little more (the meshes' outlines)
+    assert np.all(ur5_scene.box[0] <= lo + 1e-9) and np.all(ur5_scene.box[1] >= hi - 1e-9)
+    np.testing.assert_allclose(ur5_scene.box, [lo, hi], atol=0.05)
+    # the scene is moved by -target (the camera looks at the origin); the grid by the same
+    # shift, raised to the floor: in the arm's coordinates it lies at the base's lowest point
+    np.testing.assert_allclose(_matrix(_message(ur5_scene, "set_transform", "/meshcat"))[:3, 3],
+                               -target, atol=1e-12)
+    grid = _matrix(_message(ur5_scene, "set_transform", "/Grid"))
+    np.testing.assert_allclose(grid[:3, :3], np.eye(3), atol=1e-12)
+    assert grid[2, 3] + target[2] == pytest.approx(base, abs=1e-6)
+    assert ur5_scene.floor == pytest.approx(base, abs=1e-6)
+    lines = _message(ur5_scene, "set_object", "/Grid")["object"]
+    pts = np.frombuffer(lines["geometries"][0]["data"]["attributes"]["position"]["array"].data,
+                        dtype=np.float32).reshape(-1, 3)
+    assert lines["object"]["type"] == "LineSegments" and np.all(pts[:, 2] == 0)  # horizontal
+    footprint = pts[:, :2] + grid[:2, 3] + target[:2]
+    assert np.all(footprint.min(axis=0) < lo[:2]) and np.all(footprint.max(axis=0) > hi[:2])
+    # the camera comes before any geometry, so a page frames the arm from its first message on
+    kinds = [(m["type"], m["path"]) for m in _decoded(ur5_scene)]
+    first_shape = next(i for i, (_, path) in enumerate(kinds) if "/shape" in path)
+    assert kinds.index(("set_property", "/Cameras/default/rotated/<object>")) < first_shape
+    assert kinds.index(("set_object", "/Grid")) < first_shape
+
+
+def test_planar_arm_box_and_floor_follow_the_closed_form(
+    scene2: viewer.Scene, run2: bt.Run
+) -> None:
+    # joint 1 at the origin, the base box 0.2 x 0.2 x 0.1 m standing on z = 0 above it; the
+    # tool (0.4 m down link 2) reaches farthest
+    tip = _planar(np.vstack([run2.q, run2.q_des]), L2)
+    assert scene2.floor == pytest.approx(0.0, abs=1e-12)
+    assert scene2.box[0, 2] <= tip[:, 2].min() and scene2.box[1, 2] >= 0.1 - 1e-12
+    assert scene2.box[0, 0] <= min(tip[:, 0].min(), -0.1) + 1e-12
+    assert np.all(scene2.box[0] < scene2.target) and np.all(scene2.target < scene2.box[1])
+
+
+def _dae_diffuse(path: str) -> np.ndarray:
+    """The diffuse colours (RGB in [0, 1]) of a COLLADA file's effects, read with ElementTree."""
+    import xml.etree.ElementTree as ET
+
+    found = []
+    for el in ET.parse(path).iter():
+        if el.tag.endswith("}diffuse"):
+            for color in el:
+                if color.tag.endswith("}color"):
+                    found.append([float(v) for v in color.text.split()[:3]])
+    return np.array(found)
+
+
+def test_ur5_is_drawn_in_its_meshes_own_colours(ur5_scene: viewer.Scene) -> None:
+    colours: dict[str, np.ndarray] = {}
+    for m in _decoded(ur5_scene):
+        if m["type"] == "set_object" and "/actual/" in m["path"]:
+            (mat,) = m["object"]["materials"]
+            attrs = m["object"]["geometries"][0]["data"]["attributes"]
+            assert mat["vertexColors"] and mat["color"] == 0xFFFFFF  # meshcat sends 2: truthy
+            rgb = np.frombuffer(attrs["color"]["array"].data, dtype=np.float32).reshape(-1, 3)
+            colours[m["path"].split("/")[-2]] = np.unique(np.round(rgb * 255), axis=0)
+    distinct = np.unique(np.vstack(list(colours.values())), axis=0)
+    assert len(distinct) > 1  # not one grey
+    by_name = {o.name: o for o in ur5_scene.robot.visual_model.geometryObjects}
+    for name, used in colours.items():
+        # each colour drawn is a diffuse colour the link's DAE file declares
+        declared = np.round(_dae_diffuse(by_name[name].meshPath) * 255)
+        assert all(np.abs(declared - c).max(axis=1).min() <= 1 for c in used), name
+    # the upper arm: dark joint covers, the grey tube and the blue caps (three of its effects)
+    assert len(colours["upper_arm_link_0"]) >= 3
+    decoded = _decoded(ur5_scene)
+    ghost = [m for m in decoded if m["type"] == "set_object" and "/desired/" in m["path"]]
+    assert ghost and all(m["object"]["materials"][0]["color"] == viewer.GHOST_COLOR for m in ghost)
+
+
+def test_urdf_colours_resolve_named_and_inline_materials(tmp_path: Path) -> None:
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(
+        '<robot name="arm"><material name="teal"><color rgba="0 0.5 0.5 1"/></material>'
+        '<link name="base"><visual><geometry><box size="1 1 1"/></geometry>'
+        '<material name="teal"/></visual>'
+        '<visual><geometry><sphere radius="1"/></geometry></visual></link>'
+        '<link name="tip"><visual><geometry><box size="1 1 1"/></geometry>'
+        '<material name="own"><color rgba="1 0 0 0.5"/></material></visual></link></robot>'
+    )
+    assert viewer.urdf_colors(urdf) == {"base_0": (0.0, 0.5, 0.5, 1.0), "tip_0": (1, 0, 0, 0.5)}
+    # a DOCTYPE (entities the XML parser would expand) is not read: Pinocchio's colours then
+    urdf.write_text('<?xml version="1.0"?><!DOCTYPE robot [<!ENTITY c "1 0 0 1">]>'
+                    + urdf.read_text())
+    assert viewer.urdf_colors(urdf) == {}
+
+
+# ------------------------------------------------------------------------------------------
 # the run's robot
 
 
@@ -374,8 +523,11 @@ def test_ur5_meshes_come_from_package_paths(tmp_path: Path) -> None:
         assert obj.meshPath.endswith(".dae")
         shape, placement = viewer.geometry_to_meshcat(obj)
         assert isinstance(shape, mg.TriangularMeshGeometry)
-        assert shape.vertices.shape == (obj.geometry.num_vertices, 3)
-        assert shape.faces.shape == (obj.geometry.num_tris, 3)
+        # trimesh's reading of the file spans what Pinocchio's (assimp's) does [m]
+        ours, theirs = shape.vertices.astype(float), np.asarray(obj.geometry.vertices())
+        np.testing.assert_allclose(ours.min(axis=0), theirs.min(axis=0), atol=1e-6)
+        np.testing.assert_allclose(ours.max(axis=0), theirs.max(axis=0), atol=1e-6)
+        assert shape.faces.max() < len(shape.vertices) and shape.color.shape == ours.shape
         np.testing.assert_array_equal(placement, np.eye(4))
     (upper,) = [o for o in robot.visual_model.geometryObjects if o.name.startswith("upper_arm")]
     shape, _ = viewer.geometry_to_meshcat(upper)
@@ -585,6 +737,62 @@ def test_view_command_errors(
     assert main([a.format(run=run_file) for a in args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("boundtrack view: error:") and needle in err
+
+
+@pytest.mark.parametrize("size", ["640", "640x", "10x10", "640x99999", "wide"])
+def test_view_size_must_be_width_x_height(
+    run_file: Path, size: str, capsys: pytest.CaptureFixture
+) -> None:
+    from boundtrack.cli.main import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["view", str(run_file), "--screenshot", "x.png", "--size", size])
+    assert stop.value.code == 2
+    assert "WIDTHxHEIGHT in pixels" in capsys.readouterr().err
+    with pytest.raises(bt.InputError, match=r"\(width, height\) in whole pixels"):
+        viewer.browser.check_size((0, 480))
+
+
+def test_screenshot_without_playwright_names_the_viewer_extra(
+    scene2: viewer.Scene, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "playwright.sync_api", None)  # import fails
+    monkeypatch.setattr(viewer.browser, "CHROMIUM", sys.executable)
+    with pytest.raises(MissingDependencyError, match=r"boundtrack\[viewer\]"):
+        viewer.screenshot(scene2, tmp_path / "shot.png")
+    assert not list(tmp_path.iterdir())  # the page made for the shot is removed too
+
+
+def _readme_viewer_python() -> str:
+    """The README's Viewer section's Python blocks, in order, as one script."""
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")
+    section = readme.split("\n## Viewer\n", 1)[1].split("\n## ", 1)[0]
+    blocks = [b.split("```", 1)[0] for b in section.split("```python\n")[1:]]
+    assert len(blocks) >= 2, "the README's Viewer section lost its Python blocks"
+    return "\n".join(blocks)
+
+
+def test_readme_viewer_python_runs_as_written(run2: bt.Run, tmp_path: Path) -> None:
+    """Written out, run, interrupted with Ctrl-C while it serves: it says so, goes on to the next
+    block (which serves without blocking) and ends with status 0."""
+    run2.save(tmp_path / "results" / "paper_2dof" / "runs" / "liu_zhu.npz")
+    (tmp_path / "snippet.py").write_text(_readme_viewer_python(), encoding="utf-8")
+    proc = subprocess.Popen([sys.executable, "snippet.py"], cwd=tmp_path, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        line = proc.stdout.readline()
+        assert "replay at http://127.0.0.1:" in line and "Ctrl-C" in line, proc.stderr.read()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    lines = out.splitlines()
+    assert lines[0] == "boundtrack viewer: stopped", out  # the interrupt is reported, not lost
+    assert any(ln.startswith("http://127.0.0.1:") for ln in lines[1:]), out  # the next block ran
+    assert (tmp_path / "replay.html").stat().st_size > 100_000
 
 
 def test_viewer_is_reachable_from_the_package() -> None:

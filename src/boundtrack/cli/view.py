@@ -36,6 +36,19 @@ def _positive(text: str) -> float:
     return value
 
 
+def _size(text: str) -> tuple[int, int]:
+    parts = text.lower().split("x")
+    try:
+        width, height = (int(v) for v in parts) if len(parts) == 2 else (0, 0)
+    except ValueError:
+        width = height = 0
+    if not (16 <= width <= 8192 and 16 <= height <= 8192):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not WIDTHxHEIGHT in pixels, each 16..8192 (e.g. 1280x720)"
+        )
+    return width, height
+
+
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
         "view",
@@ -105,6 +118,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="SECONDS",
         help="playback time of --screenshot (default: the middle of the replay)",
     )
+    p.add_argument(
+        "--size",
+        type=_size,
+        default=(1000, 640),
+        metavar="WxH",
+        help="width and height of --screenshot in pixels (default: 1000x640)",
+    )
     p.set_defaults(func=run)
 
 
@@ -126,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"boundtrack view: wrote {path} ({path.stat().st_size / 1e6:.1f} MB; opens offline)")
     if args.screenshot is not None:
         target = args.html if args.html is not None else scene
-        png = viewer.screenshot(target, args.screenshot, at=args.at)
+        png = viewer.screenshot(target, args.screenshot, at=args.at, size=args.size)
         print(f"boundtrack view: wrote {png}")
     if args.html is None and args.screenshot is None:
         viewer.replay(scene, port=args.port, serve_for=args.serve_for, open_browser=args.open)

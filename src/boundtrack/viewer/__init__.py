@@ -18,10 +18,12 @@ server with it. Nothing waits for a browser: the page gets the whole scene whene
 Requests whose ``Host`` header is not ``127.0.0.1:PORT``/``localhost:PORT`` are refused (no DNS
 rebinding), as are WebSocket connections from another origin.
 
-Geometry comes from the robot's Pinocchio visual model (``load_visuals=True``): meshes as parsed
-by Pinocchio (``package://`` paths resolved, mesh scale applied), boxes, cylinders, spheres,
-capsules and cones as meshcat primitives. Times: playback time = (t - t_0) / speed [s], so the
-default speed 1 is real time.
+Geometry comes from the robot's Pinocchio visual model (``load_visuals=True``): meshes from the
+files Pinocchio resolved (``package://`` paths), read through trimesh with their own colours and
+the mesh scale applied; boxes, cylinders, spheres, capsules and cones as meshcat primitives in
+the colours of the URDF's materials (read with yourdfpy). The camera frames the arm's bounding
+box over the run and the grid lies under the base. Times: playback time = (t - t_0) / speed
+[s], so the default speed 1 is real time.
 
 One module per step, in the order data flows:
 
@@ -46,8 +48,15 @@ with warnings.catch_warnings():
     import meshcat.geometry as mg
 
 from ..errors import ViewerError
-from .browser import CHROMIUM, CHROMIUM_ARGS, READY_JS, SEEK_JS, launch_chromium, screenshot
-from .geometry import GHOST_COLOR, GHOST_OPACITY, geometry_to_meshcat
+from .browser import (
+    CHROMIUM,
+    CHROMIUM_ARGS,
+    READY_JS,
+    SEEK_JS,
+    launch_chromium,
+    screenshot,
+)
+from .geometry import GHOST_COLOR, GHOST_OPACITY, geometry_to_meshcat, urdf_colors
 from .recorder import SceneRecorder
 from .run_robot import end_effector_frame, robot_for_run
 from .scene import (
@@ -94,4 +103,5 @@ __all__ = [
     "robot_for_run",
     "screenshot",
     "show_run",
+    "urdf_colors",
 ]

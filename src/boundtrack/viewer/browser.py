@@ -1,4 +1,4 @@
-"""Screenshots of a replay page with a headless Chromium (Playwright from the test extra)."""
+"""Screenshots of a replay page with a headless Chromium (Playwright, from the viewer extra)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from .._io import atomic_path
-from ..errors import MissingDependencyError, ViewerError
+from ..errors import InputError, MissingDependencyError, ViewerError
 from ..sim.run import Run
 from .scene import Scene, as_scene, export_html
 
@@ -33,8 +33,32 @@ SEEK_JS = """(t) => new Promise((resolve) => {
   viewer.set_dirty();
   requestAnimationFrame(() => requestAnimationFrame(() => resolve(a.duration)));
 })"""
-#: JavaScript condition true once the page holds the scene and its animation.
-READY_JS = "() => window.viewer && viewer.animator && viewer.animator.actions.length > 0"
+#: JavaScript condition true once the page holds the scene and its animation (and the loading
+#: note is gone).
+READY_JS = (
+    "() => window.viewer && viewer.animator && viewer.animator.actions.length > 0"
+    ' && !document.getElementById("boundtrack-loading")'
+)
+
+
+#: Smallest and largest width or height of a screenshot [pixels].
+MIN_SIZE, MAX_SIZE = 16, 8192
+
+
+def check_size(size: Any) -> tuple[int, int]:
+    """``size`` as (width, height), whole numbers of pixels in MIN_SIZE..MAX_SIZE; InputError
+    naming it otherwise."""
+    try:
+        width, height = size
+        ok = all(float(v).is_integer() and MIN_SIZE <= v <= MAX_SIZE for v in (width, height))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise InputError(
+            f"screenshot size must be (width, height) in whole pixels, each {MIN_SIZE}.."
+            f"{MAX_SIZE}, got {size!r}"
+        )
+    return int(width), int(height)
 
 
 def launch_chromium(playwright: Any, executable: str = CHROMIUM) -> Any:
@@ -64,9 +88,11 @@ def screenshot(
 
     ``target`` is a run (or its .npz, or a Scene), an exported .html file, or an
     ``http://127.0.0.1`` URL of a live viewer. ``browser`` is a Playwright browser to use (else a
-    headless Chromium is started from ``executable`` and closed). Needs Playwright (``pip install
-    'boundtrack[test]'``); never downloads a browser. The PNG is written atomically.
+    headless Chromium is started from ``executable`` and closed). ``size`` is the page's (and the
+    PNG's) width and height [pixels]. Needs Playwright (``pip install "boundtrack[viewer]"``);
+    never downloads a browser. The PNG is written atomically.
     """
+    size = check_size(size)
     text = str(target) if isinstance(target, (str, os.PathLike)) else ""
     out = Path(png)
     tmp_html: Path | None = None
@@ -86,7 +112,7 @@ def screenshot(
         try:
             from playwright.sync_api import sync_playwright
         except ImportError:
-            raise MissingDependencyError("playwright", "test") from None
+            raise MissingDependencyError("playwright", "viewer") from None
         with sync_playwright() as p:
             own = launch_chromium(p, executable)
             try:

@@ -26,22 +26,27 @@ _PAGE = """<!DOCTYPE html>
 <title>{title}</title>
 <style>
 html, body {{ margin: 0; height: 100%; overflow: hidden; font-family: sans-serif; }}
-#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
-#boundtrack-legend {{ position: absolute; left: 8px; bottom: 8px; max-width: 62vw;
-  padding: 6px 10px; background: rgba(255, 255, 255, 0.85); border-radius: 4px; color: #222;
-  font-size: 13px; line-height: 1.45; pointer-events: none; }}
+body {{ display: flex; flex-direction: column; }}
+#meshcat-pane {{ position: relative; flex: 1 1 auto; min-height: 0; overflow: hidden; }}
+#boundtrack-legend {{ flex: none; padding: 6px 10px; background: #f2f3f5; color: #222;
+  border-top: 1px solid #c8ccd2; font-size: 13px; line-height: 1.45; }}
+#boundtrack-legend:empty {{ display: none; }}
 #boundtrack-legend .sw {{ display: inline-block; width: 11px; height: 11px; margin: 0 4px 0 0;
   vertical-align: -1px; border-radius: 2px; }}
+#boundtrack-loading {{ position: absolute; left: 50%; top: 45%; transform: translate(-50%, -50%);
+  padding: 8px 14px; background: rgba(255, 255, 255, 0.9); border-radius: 4px; color: #222;
+  font-size: 15px; pointer-events: none; }}
 </style>
 </head>
 <body>
-<div id="meshcat-pane"></div>
+<div id="meshcat-pane"><div id="boundtrack-loading">Loading the arm&hellip;</div></div>
 <div id="boundtrack-legend">{legend}</div>
 <script type="application/json" id="boundtrack-info">{info}</script>
 {viewer_script}
 <script>
 window.boundtrack = JSON.parse(document.getElementById("boundtrack-info").textContent);
 var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+{setup}
 {loader}
 viewer.gui.open();
 </script>
@@ -49,7 +54,38 @@ viewer.gui.open();
 </html>
 """
 
-_EMBEDDED_LOADER = """(function () {
+# The canvas fills the pane above the legend (meshcat sizes it to the window's height), and the
+# arm stays hidden, a note counting the messages instead, until its animation (the scene's last
+# message) has arrived: the arm then appears whole, already framed by the camera sent first.
+_SETUP = """(function () {
+  var pane = document.getElementById("meshcat-pane");
+  var resize = viewer.set_3d_pane_size.bind(viewer);
+  viewer.set_3d_pane_size = function (w, h) {
+    resize(w === undefined ? pane.clientWidth : w, h === undefined ? pane.clientHeight : h);
+  };
+  viewer.set_3d_pane_size();
+  var info = window.boundtrack, note = document.getElementById("boundtrack-loading");
+  var arm = info.root ? viewer.scene_tree.find(info.root).object : null;
+  if (arm) arm.visible = false;
+  else { note.remove(); note = null; }  // a plain meshcat scene: nothing to wait for
+  var handle = viewer.handle_command.bind(viewer), seen = 0;
+  viewer.handle_command = function (cmd) {
+    handle(cmd);
+    seen += 1;
+    if (!note) return;
+    if (cmd.type === "set_animation") {
+      if (arm) arm.visible = true;
+      note.remove();
+      note = null;
+      info.loaded = true;
+      viewer.set_dirty();
+    } else if (info.messages) {
+      note.textContent = "Loading the arm\u2026 " + seen + " of " + info.messages + " parts";
+    }
+  };
+})();"""
+
+_EMBEDDED_LOADER = """requestAnimationFrame(function () { setTimeout(function () {
   var lines = document.getElementById("boundtrack-scene").textContent.split("\\n");
   for (var i = 0; i < lines.length; i++) {
     if (!lines[i]) continue;
@@ -58,7 +94,7 @@ _EMBEDDED_LOADER = """(function () {
     for (var j = 0; j < text.length; j++) bytes[j] = text.charCodeAt(j);
     viewer.handle_command_bytearray(bytes);
   }
-})();"""
+}, 0); });"""
 
 _LIVE_LOADER = 'viewer.connect("ws://" + location.host + "/ws");'
 
@@ -77,8 +113,9 @@ def render_page(
 ) -> str:
     """The page showing ``messages`` (inline), or connecting to the live server (``live``).
 
-    ``legend`` is HTML shown over the view; ``meta`` is exposed to the page as
-    ``window.boundtrack``.
+    ``legend`` is HTML shown in a strip under the view (never over it); ``meta`` is exposed to
+    the page as ``window.boundtrack`` (its ``root``, a scene path, is hidden until the animation
+    arrives; ``messages`` counts the scene's messages for the loading note).
     """
     if live:
         viewer_script = '<script src="main.min.js"></script>'
@@ -96,5 +133,6 @@ def render_page(
         legend=legend,
         info=_script_safe(json.dumps(meta or {})),
         viewer_script=viewer_script,
+        setup=_SETUP,
         loader=loader,
     )

@@ -23,7 +23,7 @@ from .._io import write_text_atomic
 from ..errors import InputError, ModelError
 from ..model.robot import Robot
 from ..sim.run import Run, load_run
-from .geometry import GHOST_COLOR, geometry_to_meshcat, materials
+from .geometry import GHOST_COLOR, geometry_to_meshcat, materials, shape_points, urdf_colors
 from .page import render_page
 from .recorder import SceneRecorder
 from .run_robot import end_effector_frame, robot_for_run
@@ -36,10 +36,15 @@ DEFAULT_FPS = 30.0
 MAX_FRAMES = 20_000
 #: Most points drawn per end-effector path.
 MAX_PATH_POINTS = 4_000
+#: Most of the run's samples (besides every animation frame) the arm's bounding box is taken over.
+BOX_SAMPLES = 1_000
 #: Colours (0xRRGGBB) of the actual and desired end-effector paths.
 ACTUAL_PATH_COLOR, DESIRED_PATH_COLOR = 0xD62728, 0x2CA02C
-# How far right of the motion's centre the camera looks, per metre of camera distance.
-_SIDE_SHIFT = 0.15
+# Framing: meshcat's vertical field of view [deg], the page's width / height assumed, the share of
+# the width its controls cover on the right, and the share of the half-view the arm may fill.
+_FOV, _ASPECT, _PANEL, _FIT = 75.0, 1.6, 0.25, 0.92
+# The floor grid: cell sizes tried [m] (the smallest giving at most 24 cells a side) and colour.
+_GRID_CELLS, _GRID_COLOR = (0.05, 0.1, 0.25, 0.5, 1.0), 0x5A6270
 
 
 @dataclass
@@ -49,9 +54,11 @@ class Scene:
     ``duration`` [s] is the playback length ((t_end - t_0) / speed), ``fps`` [1/s] the playback
     frame rate of the animation, ``frames`` its number of key frames. ``vis`` is a
     :class:`meshcat.Visualizer`: objects drawn through it join the scene (and reach open pages
-    while a :class:`ReplayServer` serves it). ``center`` [m] is the centre of the motion,
-    ``target`` [m] the world point the camera looks at, ``camera`` [m] the camera's position
-    relative to ``target``.
+    while a :class:`ReplayServer` serves it). ``box`` [m] is the arm's bounding box over the run
+    (rows: the lowest and highest x, y, z of every visual and path), ``center`` [m] its centre,
+    ``target`` [m] the world point the camera looks at (inside the box), ``camera`` [m] the
+    camera's position relative to ``target``, ``floor`` [m] the height of the grid: the base's
+    lowest point.
     """
 
     vis: meshcat.Visualizer
@@ -70,6 +77,8 @@ class Scene:
     center: np.ndarray
     target: np.ndarray
     camera: np.ndarray
+    box: np.ndarray
+    floor: float
 
     def messages(self) -> list[bytes]:
         return self.recorder.messages()
@@ -91,6 +100,9 @@ class Scene:
             "ghost": self.ghost,
             "paths": self.paths,
             "root": ["meshcat", ROOT],
+            "messages": len(self.messages()),
+            "box": self.box.tolist(),
+            "floor": self.floor,
         }
 
 
@@ -141,6 +153,109 @@ def _caption(run: Run, robot: Robot, speed: float, ghost: bool, paths: bool) -> 
     return "<br>".join(lines)
 
 
+@dataclass
+class _Drawn:
+    """One visual as drawn: its node name, Pinocchio object, meshcat shape, the shape's fixed
+    placement in the object's frame, its materials, and points bounding it (see
+    :func:`shape_points`)."""
+
+    name: str
+    obj: pin.GeometryObject
+    shape: Any
+    intrinsic: np.ndarray
+    arm: mg.Material
+    ghost: mg.Material
+    points: np.ndarray
+    radius: float
+
+
+def _drawn_shapes(robot: Robot) -> list[_Drawn]:
+    """Every visual of the robot that meshcat can draw, with the URDF's colours (warns about the
+    others, refuses a robot with none)."""
+    vmodel = robot.visual_model
+    assert vmodel is not None  # robot_for_run loads visuals
+    colors = urdf_colors(robot.source) if Path(robot.source).is_file() else {}
+    shapes: list[_Drawn] = []
+    skipped: list[str] = []
+    for obj in vmodel.geometryObjects:
+        rgba = colors.get(obj.name)
+        converted = geometry_to_meshcat(obj, rgba)
+        if converted is None:
+            skipped.append(f"{obj.name} ({type(obj.geometry).__name__})")
+            continue
+        shape, intrinsic = converted
+        arm, ghost = materials(obj, shape, rgba)
+        points, radius = shape_points(shape, intrinsic)
+        shapes.append(_Drawn(obj.name.replace("/", "_"), obj, shape, intrinsic, arm, ghost,
+                             points, radius))
+    if skipped:
+        warnings.warn(
+            f"robot {robot.name!r}: visual geometry not drawn: {', '.join(skipped)}", stacklevel=3
+        )
+    if not shapes:
+        raise ModelError(
+            f"robot {robot.name!r} has no visual geometry to draw (its URDF's <visual> elements); "
+            "add <visual> geometry to the links"
+        )
+    return shapes
+
+
+class _Kinematics:
+    """Placements of the drawn visuals and of one frame at joint angles, by Pinocchio's forward
+    kinematics."""
+
+    def __init__(self, robot: Robot, shapes: list[_Drawn], frame: int) -> None:
+        self.robot, self.frame = robot, frame
+        self.model, self.vmodel = robot.model, robot.visual_model
+        self.data, self.gdata = self.model.createData(), pin.GeometryData(self.vmodel)
+        self.ids = [self.vmodel.getGeometryId(d.obj.name) for d in shapes]
+
+    def placements(self, theta: np.ndarray) -> np.ndarray:
+        """(samples, visuals, 4, 4) world placements of the visuals at rows of joint angles."""
+        out = np.empty((theta.shape[0], len(self.ids), 4, 4))
+        for k, th in enumerate(theta):
+            pin.forwardKinematics(self.model, self.data, self.robot.configuration(th))
+            pin.updateGeometryPlacements(self.model, self.data, self.vmodel, self.gdata)
+            for j, i in enumerate(self.ids):
+                out[k, j] = self.gdata.oMg[i].homogeneous
+        return out
+
+    def path(self, theta: np.ndarray) -> np.ndarray:
+        """(samples, 3) world positions [m] of the frame at rows of joint angles."""
+        out = np.empty((theta.shape[0], 3))
+        for k, th in enumerate(theta):
+            pin.framesForwardKinematics(self.model, self.data, self.robot.configuration(th))
+            out[k] = self.data.oMf[self.frame].translation
+        return out
+
+
+def _extent(shapes: list[_Drawn], poses: np.ndarray, chunk: int = 256) -> np.ndarray:
+    """[[x, y, z]_min, [x, y, z]_max] [m] of the visuals at every placement of ``poses``.
+
+    Exact for the points of each shape: per placement the extremes of R p + t over the points,
+    as one matrix product per block of ``chunk`` placements."""
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for j, d in enumerate(shapes):
+        if not d.points.size:
+            continue
+        for start in range(0, poses.shape[0], chunk):
+            block = poses[start : start + chunk, j]
+            rotated = (block[:, :3, :3].reshape(-1, 3) @ d.points.T).reshape(-1, 3, len(d.points))
+            t = block[:, :3, 3]
+            lo = np.minimum(lo, (rotated.min(axis=2) + t).min(axis=0) - d.radius)
+            hi = np.maximum(hi, (rotated.max(axis=2) + t).max(axis=0) + d.radius)
+    return np.array([lo, hi])
+
+
+def _floor(shapes: list[_Drawn], poses: np.ndarray) -> float:
+    """Height [m] of the base's lowest point: the visuals fixed to the world (Pinocchio's joint
+    0); 0 (the root link's origin) when the base has none."""
+    fixed = [j for j, d in enumerate(shapes) if d.obj.parentJoint == 0 and d.points.size]
+    if not fixed:
+        return 0.0
+    return float(min(_extent([shapes[j]], poses[:1, [j]])[0, 2] for j in fixed))
+
+
 def build_scene(
     run: Run | str | os.PathLike[str],
     *,
@@ -159,9 +274,12 @@ def build_scene(
     ``speed`` is run seconds per playback second (1 = real time); ``fps`` [1/s] the animation's
     frame rate (joint angles are interpolated linearly between the run's samples). ``ghost`` draws
     the arm at q_d(t) translucent, ``paths`` the actual and desired paths of ``ee_frame`` (default:
-    :func:`end_effector_frame`). ``camera`` is the camera position [m] relative to the centre of
-    the motion (default: along the normal of the motion's plane for a planar arm, else from the
-    front right, far enough to see every link).
+    :func:`end_effector_frame`). The camera looks at the arm's bounding box over the run (every
+    visual, meshes' extents included, at every animation frame and at up to :data:`BOX_SAMPLES`
+    of the run's samples) and the grid lies at the height of the base's lowest point.
+    ``camera`` is the camera position [m] relative to the point it looks at (default: along the
+    normal of the motion's plane for a planar arm, else from the front right, a little above, as
+    near as shows the whole box).
     """
     if not isinstance(run, Run):
         run = load_run(run)
@@ -178,131 +296,185 @@ def build_scene(
     has_desired = bool(np.all(np.isfinite(run.q_des)))
     ghost = bool(ghost and has_desired)
     robot = robot_for_run(run, robot, package_dirs)
-    model, vmodel = robot.model, robot.visual_model
-    assert vmodel is not None  # robot_for_run loads visuals
+    model = robot.model
     if ee_frame is None:
         ee_frame = end_effector_frame(robot)
     if not model.existFrame(ee_frame):
         names = ", ".join(f.name for f in model.frames)
         raise InputError(f"robot {robot.name!r} has no frame {ee_frame!r}; frames: {names}")
-    fid = model.getFrameId(ee_frame)
-
-    shapes: list[tuple[str, pin.GeometryObject, Any, np.ndarray]] = []
-    skipped: list[str] = []
-    for obj in vmodel.geometryObjects:
-        converted = geometry_to_meshcat(obj)
-        if converted is None:
-            skipped.append(f"{obj.name} ({type(obj.geometry).__name__})")
-            continue
-        shapes.append((obj.name.replace("/", "_"), obj, *converted))
-    if skipped:
-        warnings.warn(
-            f"robot {robot.name!r}: visual geometry not drawn: {', '.join(skipped)}", stacklevel=2
-        )
-    if not shapes:
-        raise ModelError(
-            f"robot {robot.name!r} has no visual geometry to draw (its URDF's <visual> elements); "
-            "add <visual> geometry to the links"
-        )
-
+    shapes = _drawn_shapes(robot)
+    kin = _Kinematics(robot, shapes, model.getFrameId(ee_frame))
     frames, t_frames = _playback_times(run, speed, fps)
-    data, gdata = model.createData(), pin.GeometryData(vmodel)
-    gid = [vmodel.getGeometryId(obj.name) for _, obj, _, _ in shapes]
 
-    def placements(theta: np.ndarray) -> list[np.ndarray]:
-        q = robot.configuration(theta)
-        pin.forwardKinematics(model, data, q)
-        pin.updateGeometryPlacements(model, data, vmodel, gdata)
-        return [gdata.oMg[i].homogeneous.copy() for i in gid]
-
-    def ee_path(theta: np.ndarray) -> np.ndarray:
-        out = np.empty((theta.shape[0], 3))
-        for k, th in enumerate(theta):
-            pin.framesForwardKinematics(model, data, robot.configuration(th))
-            out[k] = data.oMf[fid].translation
-        return out
-
-    arms = {"actual": _interpolate(run.t, t_frames, run.q)}
-    if ghost:
-        arms["desired"] = _interpolate(run.t, t_frames, run.q_des)
-    poses = {key: [placements(th) for th in theta] for key, theta in arms.items()}
+    arms = {"actual": run.q} | ({"desired": run.q_des} if ghost else {})
+    poses = {key: kin.placements(_interpolate(run.t, t_frames, q)) for key, q in arms.items()}
     idx = np.unique(np.linspace(0, run.t.size - 1, min(run.t.size, MAX_PATH_POINTS)).astype(int))
-    ee = {"actual": ee_path(run.q[idx])}
+    ee = {"actual": kin.path(run.q[idx])}
     if paths and has_desired:
-        ee["desired"] = ee_path(run.q_des[idx])
+        ee["desired"] = kin.path(run.q_des[idx])
     paths = bool(paths)
-
-    # Frame the motion: centre of every geometry origin and end-effector point, radius around it.
-    points = np.vstack(
-        [M[:3, 3] for pose in poses.values() for frame in pose for M in frame] + list(ee.values())
-    )
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    center = 0.5 * (lo + hi)
-    radius = max(float(np.max(np.linalg.norm(points - center, axis=1))), 0.1)
-    if camera is None:
-        cam = _view_direction(points - center) * (1.5 * radius + 0.1)
-    else:
-        cam = np.asarray(camera, dtype=float).reshape(3)
-        if not np.all(np.isfinite(cam)) or np.linalg.norm(cam) == 0:
-            raise InputError(f"camera must be a finite, non-zero position [m], got {camera!r}")
+    few = idx[np.unique(np.linspace(0, idx.size - 1, min(idx.size, BOX_SAMPLES)).astype(int))]
+    sampled = np.concatenate([kin.placements(q[few]) for q in arms.values()] + list(poses.values()))
+    box = _extent(shapes, sampled)
+    box = np.array([np.minimum(box[0], np.min([p.min(axis=0) for p in ee.values()], axis=0)),
+                    np.maximum(box[1], np.max([p.max(axis=0) for p in ee.values()], axis=0))])
+    floor = _floor(shapes, sampled)
+    # the view's direction from the motion's shape: visual origins and the tool's path
+    origins = np.vstack([sampled[:, :, :3, 3].reshape(-1, 3)] + list(ee.values()))
+    points = np.vstack([_world_points(shapes, pose) for pose in poses.values()] + list(ee.values()))
+    target, cam = _frame_camera(box, points, origins, camera)
 
     recorder = SceneRecorder()
     vis = meshcat.Visualizer(window=recorder)
-    # The camera looks at the origin (meshcat 0.3.2 cannot move its target): the scene is moved
-    # so that the motion's centre sits a little left of it, clear of the controls panel on the
-    # page's right; grid and axes move along.
-    target = center + _SIDE_SHIFT * np.linalg.norm(cam) * _right_of(cam)
-    shift = np.eye(4)
-    shift[:3, 3] = -target
-    vis.set_transform(shift)
-    vis["/Grid"].set_transform(shift)
-    vis["/Axes"].set_transform(shift)
-    # The camera sits under a node turned +90 deg about x: its local (x, y, z) is world (x, z, -y).
-    vis["/Cameras/default/rotated/<object>"].set_property(
-        "position", [float(cam[0]), float(cam[2]), float(-cam[1])]
-    )
-    root = vis[ROOT]
-    for key, pose in poses.items():
-        for k, (name, obj, shape, intrinsic) in enumerate(shapes):
-            arm_mat, ghost_mat = materials(obj)
-            node = root[key][name]
-            node["shape"].set_object(shape, arm_mat if key == "actual" else ghost_mat)
-            node["shape"].set_transform(intrinsic)
-            node.set_transform(pose[0][k])
-    if paths:
-        for key, pts in ee.items():
-            color = ACTUAL_PATH_COLOR if key == "actual" else DESIRED_PATH_COLOR
-            line = mg.PointsGeometry(pts.T.astype(np.float32))
-            root["ee_paths"][key].set_object(mg.Line(line, mg.LineBasicMaterial(color=color)))
+    _set_view(vis, target, cam, box, floor)
+    _draw(vis[ROOT], shapes, poses, ee if paths else {})
+    _animate(vis, shapes, poses, frames, fps, autoplay)
 
-    anim = Animation(default_framerate=fps)
-    for f_idx, frame_no in enumerate(frames):
-        number = int(frame_no) if float(frame_no).is_integer() else float(frame_no)
-        with anim.at_frame(vis, number) as frame:
-            for key, pose in poses.items():
-                for k, (name, _, _, _) in enumerate(shapes):
-                    frame[ROOT][key][name].set_transform(pose[f_idx][k])
-    vis.set_animation(anim, play=autoplay, repetitions=1)
-
-    title = f"boundtrack replay: {robot.name}"
     return Scene(
         vis=vis,
         recorder=recorder,
         robot=robot,
-        title=title,
+        title=f"boundtrack replay: {robot.name}",
         legend=_caption(run, robot, speed, ghost, paths),
         duration=run.duration / speed,
         speed=speed,
         fps=fps,
         frames=int(frames.size),
         ee_frame=ee_frame,
-        geometry=[name for name, *_ in shapes],
+        geometry=[d.name for d in shapes],
         ghost=ghost,
         paths=paths,
-        center=center,
+        center=box.mean(axis=0),
         target=target,
         camera=cam,
+        box=box,
+        floor=floor,
     )
+
+
+def _set_view(
+    vis: meshcat.Visualizer, target: np.ndarray, cam: np.ndarray, box: np.ndarray, floor: float
+) -> None:
+    """Camera, grid and axes first (a page then frames the arm from its first message on).
+
+    The camera looks at the origin (meshcat 0.3.2 cannot move its target): the scene is moved
+    so that ``target`` sits there; the axes move along. meshcat's 20 m grid gives way to one
+    sized to the arm's box (:func:`_grid_lines`), at the height of the base's lowest point.
+    """
+    # The camera sits under a node turned +90 deg about x: its local (x, y, z) is world (x, z, -y).
+    vis["/Cameras/default/rotated/<object>"].set_property(
+        "position", [float(cam[0]), float(cam[2]), float(-cam[1])]
+    )
+    shift = np.eye(4)
+    shift[:3, 3] = -target
+    lines, middle = _grid_lines(box)
+    grid = shift.copy()
+    grid[:3, 3] += [middle[0], middle[1], floor]
+    vis["/Grid"].set_object(lines)
+    vis["/Grid"].set_transform(grid)
+    vis["/Axes"].set_transform(shift)
+    vis.set_transform(shift)
+
+
+def _grid_lines(box: np.ndarray) -> tuple[mg.LineSegments, np.ndarray]:
+    """A grid in its x-y plane covering the box's footprint with a margin, and its centre (x, y)
+    [m]: square cells of 5 cm to 1 m, at most 24 along the longer side.
+
+    Short lines that stay in front of the camera: meshcat's own 20 m grid runs behind it, and
+    software WebGL (SwiftShader, headless) then drops the near half of its lines.
+    """
+    lo, hi = box[0, :2], box[1, :2]
+    middle = 0.5 * (lo + hi)
+    reach = 0.5 * (hi - lo) * 1.25 + 0.05  # half the sides [m]
+    step = next((c for c in _GRID_CELLS if 2 * reach.max() / c <= 24), _GRID_CELLS[-1])
+    nx, ny = (int(np.ceil(r / step)) for r in reach)
+    ex, ey = step * nx, step * ny
+    segments = [((x, -ey), (x, ey)) for x in step * np.arange(-nx, nx + 1)]
+    segments += [((-ex, y), (ex, y)) for y in step * np.arange(-ny, ny + 1)]
+    pts = np.array([[a[0], a[1], 0.0] for seg in segments for a in seg], dtype=np.float32)
+    material = mg.LineBasicMaterial(color=_GRID_COLOR, transparent=True, opacity=0.7)
+    return mg.LineSegments(mg.PointsGeometry(pts.T), material), middle
+
+
+def _draw(root: meshcat.Visualizer, shapes: list[_Drawn], poses: dict[str, np.ndarray],
+          ee: dict[str, np.ndarray]) -> None:
+    """The arms at their first pose and the tool's paths."""
+    for key, pose in poses.items():
+        for k, d in enumerate(shapes):
+            node = root[key][d.name]
+            node["shape"].set_object(d.shape, d.arm if key == "actual" else d.ghost)
+            node["shape"].set_transform(d.intrinsic)
+            node.set_transform(pose[0, k])
+    for key, pts in ee.items():
+        color = ACTUAL_PATH_COLOR if key == "actual" else DESIRED_PATH_COLOR
+        line = mg.PointsGeometry(pts.T.astype(np.float32))
+        root["ee_paths"][key].set_object(mg.Line(line, mg.LineBasicMaterial(color=color)))
+
+
+def _animate(vis: meshcat.Visualizer, shapes: list[_Drawn], poses: dict[str, np.ndarray],
+             frames: np.ndarray, fps: float, autoplay: bool) -> None:
+    anim = Animation(default_framerate=fps)
+    for f_idx, frame_no in enumerate(frames):
+        number = int(frame_no) if float(frame_no).is_integer() else float(frame_no)
+        with anim.at_frame(vis, number) as frame:
+            for key, pose in poses.items():
+                for k, d in enumerate(shapes):
+                    frame[ROOT][key][d.name].set_transform(pose[f_idx, k])
+    vis.set_animation(anim, play=autoplay, repetitions=1)
+
+
+def _world_points(shapes: list[_Drawn], poses: np.ndarray, most: int = 150) -> np.ndarray:
+    """World points [m] of every visual at up to ``most`` of the placements ``poses`` (those of
+    spheres grown by their radius along the axes)."""
+    pick = np.unique(np.linspace(0, poses.shape[0] - 1, min(poses.shape[0], most)).astype(int))
+    out = []
+    for j, d in enumerate(shapes):
+        pts = d.points
+        if d.radius > 0:
+            pts = (pts[:, None, :] + d.radius * np.vstack([np.eye(3), -np.eye(3)])).reshape(-1, 3)
+        R, t = poses[pick, j, :3, :3], poses[pick, j, :3, 3]
+        out.append((np.einsum("sij,kj->ski", R, pts) + t[:, None, :]).reshape(-1, 3))
+    return np.vstack(out)
+
+
+def _frame_camera(
+    box: np.ndarray, points: np.ndarray, origins: np.ndarray, camera: Sequence[float] | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(point looked at [m], camera position relative to it [m]) for the arm's bounding ``box``.
+
+    The point is the box's centre moved right (so the arm sits left of the controls on the
+    page's right), kept inside the box; the default camera is as near as lets every one of
+    ``points`` (the arm's, over the run) fit in meshcat's 75 deg field of view on a landscape
+    page. ``origins`` (visual origins and tool path) give the default direction of view.
+    """
+    center = box.mean(axis=0)
+    if camera is not None:
+        cam = np.asarray(camera, dtype=float).reshape(3)
+        if not np.all(np.isfinite(cam)) or np.linalg.norm(cam) == 0:
+            raise InputError(f"camera must be a finite, non-zero position [m], got {camera!r}")
+        direction = cam / np.linalg.norm(cam)
+    else:
+        direction = _view_direction(origins - center)
+    right = _right_of(direction)
+    up = np.cross(right, -direction)
+    half = 0.5 * (box[1] - box[0])
+    most = np.min([h / abs(r) for h, r in zip(half, right) if abs(r) > 1e-12], initial=np.inf)
+    tan_v = _FIT * np.tan(np.radians(0.5 * _FOV))
+    tan_h = tan_v * _ASPECT
+    left_room, right_room = 1.0, 1.0 - 2.0 * _PANEL  # of the half-width, in NDC
+    shift, distance = 0.0, 0.0
+    for _ in range(8):  # the shift depends on the distance and back: a few rounds settle it
+        p = points - (center + shift * right)
+        x, y = p @ right, p @ up
+        need = np.maximum(
+            np.abs(y) / tan_v, np.where(x < 0, -x / (left_room * tan_h), x / (right_room * tan_h))
+        )
+        distance = float(np.max(p @ direction + need))
+        shift = min(_PANEL * distance * tan_h, float(most))
+    target = center + shift * right
+    if camera is not None:
+        return target, cam
+    return target, direction * max(distance, 0.2)
 
 
 def _right_of(camera: np.ndarray) -> np.ndarray:
