@@ -13,6 +13,7 @@ from boundtrack.errors import InputError, UnknownNameError
 from boundtrack.model.catalog import ARMS, ArmEntry, resolve
 from boundtrack.registry import Registry
 from boundtrack.sim.continuous import METHODS
+from boundtrack.sim.modes import SIMULATORS
 
 
 def _new_saturation(name: str) -> bt.Saturation:
@@ -38,6 +39,7 @@ REGISTRIES = {
     "arms": (ARMS, "panda", "pandaa",
              lambda n: ArmEntry(n, "the 2-DOF arm again", "boundtrack", "direct_drive_2dof")),
     "integrators": (METHODS, "Radau", "radua", lambda n: METHODS["RK45"]),
+    "simulators": (SIMULATORS, "sampled", "sampeld", lambda n: SIMULATORS["continuous"]),
 }
 
 

@@ -241,7 +241,7 @@ def test_a_urdf_path_in_setup_robot_is_made_absolute(tmp_path):
          r"unknown key 'filtr' in \[setup.initial\]; did you mean 'filter'\?"),
         ('initial = { filter = [0.0, 0.0] }', r"\[setup.initial\] filter must be one of zero, "
                                              "steady"),
-        ('mode = "fast"', r"mode 'fast' is unknown; valid: sampled, continuous"),
+        ('mode = "fast"', r"unknown simulation mode 'fast'; known: continuous, sampled"),
         ('simulation = "sampled"\nmode = "sampled"', r"give mode only \(the old simulation"),
     ],
 )

@@ -83,9 +83,8 @@ from ..errors import CheckFailed, ConfigError, InputError, UnknownNameError
 from ..model.catalog import is_robot_name, resolve
 from ..model.dynamics import mass_matrix
 from ..model.robot import Robot
-from ..sim.continuous import simulate
+from ..sim.modes import SIMULATORS, Setting
 from ..sim.run import Run
-from ..sim.sampled import simulate_sampled
 
 #: Valid keys per table ("" is the top level).
 SCHEMA: dict[str, tuple[str, ...]] = {
@@ -97,7 +96,7 @@ SCHEMA: dict[str, tuple[str, ...]] = {
     "sampled": ("rate", "substeps"),
     "certify": ("margin", "within_limits"),
 }
-MODES = ("sampled", "continuous")
+MODES = tuple(SIMULATORS)
 
 
 def _trajectory_keys(kind: str) -> tuple[str, ...]:
@@ -155,20 +154,13 @@ class Experiment:
         return q0, v0
 
     def run(self, progress: Any = None) -> Run:
-        """Simulate the experiment (sampled-data or continuous time) and return the run."""
+        """Simulate the experiment with the simulator of its ``mode`` and return the run."""
         q0, v0 = self.initial_state()
-        meta = {"experiment": self.name, "experiment_source": self.source}
-        if self.mode == "sampled":
-            return simulate_sampled(
-                self.controller(), self.trajectory, self.duration, rate=self.rate,
-                substeps=self.substeps, q0=q0, v0=v0, filter_init=self.filter_init,
-                clip=self.clip, progress=progress, metadata=meta,
-            )
-        return simulate(
-            self.controller(), self.trajectory, self.duration, q0=q0, v0=v0,
-            filter_init=self.filter_init, clip=self.clip, rate=self.output_rate,
-            progress=progress, metadata=meta,
-        )
+        setting = Setting(q0=q0, v0=v0, filter_init=self.filter_init, clip=self.clip,
+                          rate=self.rate, substeps=self.substeps, output_rate=self.output_rate,
+                          metadata={"experiment": self.name, "experiment_source": self.source})
+        return SIMULATORS.get(self.mode).run(self.controller(), self.trajectory, self.duration,
+                                             setting, progress)
 
     def with_gains(self, gains: Gains) -> Experiment:
         """A copy with other gains."""
@@ -352,9 +344,11 @@ def trajectory_from_dict(spec: dict[str, Any], robot: Robot, where: str, base: P
 
 
 def mode_from(value: Any, where: str) -> str:
-    """A simulation ``mode``: "sampled" or "continuous"."""
-    if not isinstance(value, str) or value not in MODES:
-        raise ConfigError(f"{where}: mode {value!r} is unknown; valid: {', '.join(MODES)}")
+    """A simulation ``mode``: a name of :data:`~boundtrack.sim.modes.SIMULATORS`."""
+    try:
+        SIMULATORS.get(value)
+    except UnknownNameError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
     return value
 
 
