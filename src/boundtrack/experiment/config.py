@@ -61,6 +61,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomli_w
 
 from .._checks import check_keys, check_number, joint_vector
 from ..analysis.certificate import (
@@ -233,44 +234,36 @@ def _trajectory_spec(tr: Trajectory) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------------------------
-# TOML writing (tomllib only reads)
+# TOML writing (tomllib only reads; tomli-w writes)
 # --------------------------------------------------------------------------------------------
 
 
-def _value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        x = float(v)
+def _toml_ready(value: Any, where: str) -> Any:
+    """``value`` with numpy scalars and arrays as Python numbers and lists, refusing what TOML
+    cannot hold (a non-finite number, None, another object) with a ConfigError naming the key."""
+    if isinstance(value, dict):
+        return {str(k): _toml_ready(v, f"{where}.{k}" if where else str(k))
+                for k, v in value.items()}
+    if isinstance(value, list | tuple | np.ndarray):
+        return [_toml_ready(v, f"{where}[{i}]") for i, v in enumerate(value)]
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        x = float(value)
         if not math.isfinite(x):
-            raise ConfigError(f"cannot write the non-finite number {x} to TOML")
-        text = f"{x:.12g}"  # 12 significant digits: exact enough, and readable
-        return text if any(c in text for c in ".en") else text + ".0"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + " }"
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    raise ConfigError(f"cannot write {v!r} ({type(v).__name__}) to TOML")
-
-
-def _key(k: str) -> str:
-    return k if k.replace("_", "").replace("-", "").isalnum() else _value(k)
+            raise ConfigError(f"{where}: cannot write the non-finite number {x} to TOML")
+        return x
+    if isinstance(value, str):
+        return value
+    raise ConfigError(f"{where}: cannot write {value!r} ({type(value).__name__}) to TOML")
 
 
 def dumps(data: dict[str, Any]) -> str:
-    """TOML text of ``data``: scalars and arrays first, then one [table] per nested dict."""
-    head = [f"{_key(k)} = {_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    tables = []
-    for k, v in data.items():
-        if isinstance(v, dict):
-            body = "\n".join(f"{_key(kk)} = {_value(vv)}" for kk, vv in v.items())
-            tables.append(f"[{k}]\n{body}")
-    return "\n\n".join(["\n".join(head)] + tables) + "\n"
-
+    """TOML text of ``data``, written by tomli-w: scalars first, then one [table] per mapping.
+    :mod:`tomllib` reads it back equal (floats exactly, strings with any character)."""
+    return tomli_w.dumps(_toml_ready(data, ""))
 
 # --------------------------------------------------------------------------------------------
 # reading
