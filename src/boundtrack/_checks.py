@@ -7,15 +7,10 @@ Every caller keeps its own error class and the prefix that says where the value 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import InputError, closest
-
-if TYPE_CHECKING:
-    from .control.trajectories import Trajectory
-    from .model.robot import Robot
 
 #: What raises a problem: an error class called with the whole message, or a function called
 #: with (problem, joint) that builds its own message (``joint`` None: the whole vector).
@@ -210,14 +205,6 @@ def check_rate(rate: float, what: str = "control") -> None:
 def check_substeps(substeps: int) -> int:
     """RK4 steps per control period: a whole number >= 1, returned as an int."""
     return int(check_number(substeps, "substeps", lower=1.0, integer=True))
-
-
-def check_dof(trajectory: Trajectory, robot: Robot) -> None:
-    """The trajectory must have one coordinate per joint of the robot."""
-    if trajectory.dof != robot.nv:
-        raise InputError(
-            f"the trajectory has {trajectory.dof} joints, robot {robot.name} has {robot.nv}"
-        )
 
 
 def initial_vector(value: object, n: int, what: str, unit: str) -> np.ndarray:

@@ -68,10 +68,9 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import minimize
 
-from .._checks import check_dof
 from ..control.law import Gains, TrackingController
 from ..control.saturation import Saturation
-from ..control.trajectories import Trajectory, TrajectoryBounds, time_grid
+from ..control.trajectories import Trajectory, TrajectoryBounds, check_dof, time_grid
 from ..errors import CheckFailed, InputError
 from ..model.dynamics import coriolis_matrix, gravity, mass_matrix
 from ..model.robot import Robot

@@ -34,7 +34,7 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from .._checks import check_keys, check_number
-from ..errors import ConfigError, TrajectoryError
+from ..errors import ConfigError, InputError, TrajectoryError
 from ..registry import Registry
 
 if TYPE_CHECKING:
@@ -575,6 +575,14 @@ def spline_from_csv(
     if len(rows) < 2:
         raise ConfigError(f"{p}: a spline needs at least two waypoints, got {len(rows)}")
     return SplineTrajectory(data[:, 0], values, source=str(p), joint_names=names)
+
+
+def check_dof(trajectory: Trajectory, robot: Robot) -> None:
+    """The trajectory must have one coordinate per joint of the robot (:class:`InputError`)."""
+    if trajectory.dof != robot.nv:
+        raise InputError(
+            f"the trajectory has {trajectory.dof} joints, robot {robot.name} has {robot.nv}"
+        )
 
 
 def check_limits(

@@ -34,10 +34,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .._checks import check_dof, check_duration, check_rate, check_substeps, initial_vector
+from .._checks import check_duration, check_rate, check_substeps, initial_vector
 from .._version import __version__
 from ..control.law import Gains, TrackingController
-from ..control.trajectories import Trajectory
+from ..control.trajectories import Trajectory, check_dof
 from ..errors import InputError
 from ..model.robot import Robot, as_joint_vector
 from .budget import check_samples

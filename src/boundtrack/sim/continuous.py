@@ -19,10 +19,10 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import BDF, DOP853, LSODA, RK45, OdeSolver, Radau
 
-from .._checks import check_dof, check_duration, check_rate, initial_vector
+from .._checks import check_duration, check_rate, initial_vector
 from .._version import __version__
 from ..control.law import TrackingController
-from ..control.trajectories import Trajectory
+from ..control.trajectories import Trajectory, check_dof
 from ..errors import SimulationError, TrajectoryError
 from ..model.dynamics import plant_friction
 from ..registry import Registry

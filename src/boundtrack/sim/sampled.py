@@ -15,10 +15,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .._checks import check_dof, check_duration, check_rate, check_substeps, initial_vector
+from .._checks import check_duration, check_rate, check_substeps, initial_vector
 from .._version import __version__
 from ..control.law import TrackingController
-from ..control.trajectories import Trajectory
+from ..control.trajectories import Trajectory, check_dof
 from ..errors import InputError, SimulationError
 from ..model.robot import Robot
 from .budget import check_samples
