@@ -122,3 +122,11 @@ def test_run_repr_is_one_short_line(liu_zhu) -> None:
     assert "direct_drive_2dof" in text and "liu_zhu" in text and "1000 Hz" in text
     worst = int(np.argmax(np.abs(run.e[-1])))
     assert f"{abs(run.e[-1, worst]):.3g} rad" in text
+
+
+def test_track_and_certify_without_an_experiment_say_what_is_needed(capsys) -> None:
+    for command in ("track", "certify"):
+        status, err = _cli([command], capsys)
+        assert status == 2 and "an experiment is needed" in err and "--robot NAME" in err
+    status, err = _cli(["track", "examples/paper_2dof.toml", "--robot", "ur5"], capsys)
+    assert status == 2 and "not both" in err

@@ -57,8 +57,12 @@ def load(args: argparse.Namespace):  # noqa: ANN201
         read_toml,
     )
 
-    if (args.config is None) == (args.robot is None):
-        raise InputError("give an experiment file (CONFIG.toml) or --robot NAME, not both")
+    if args.config is None and args.robot is None:
+        raise InputError("an experiment is needed: give an experiment file (EXPERIMENT.toml) or "
+                         "--robot NAME (boundtrack robots lists the names)")
+    if args.config is not None and args.robot is not None:
+        raise InputError(f"give an experiment file ({args.config}) or --robot {args.robot}, not "
+                         "both: the file names its own robot")
     duration = getattr(args, "duration", None)
     if duration is not None:
         check_number(duration, "--duration", "s", lower=0.0, strict=True)
