@@ -130,3 +130,13 @@ def test_track_and_certify_without_an_experiment_say_what_is_needed(capsys) -> N
         assert status == 2 and "an experiment is needed" in err and "--robot NAME" in err
     status, err = _cli(["track", "examples/paper_2dof.toml", "--robot", "ur5"], capsys)
     assert status == 2 and "not both" in err
+
+
+def test_a_file_of_another_kind_is_named_with_the_command_that_reads_it(capsys) -> None:
+    status, err = _cli(["sweep", "examples/paper_2dof.toml", "--out", "/nonexistent/x"], capsys)
+    assert status == 2 and "is an experiment file" in err and "boundtrack track" in err
+    for command in ("track", "certify"):
+        status, err = _cli([command, "examples/sweep_robust_2dof.toml"], capsys)
+        assert status == 2 and "is a sweep file" in err and "boundtrack sweep" in err
+    status, err = _cli(["view", "examples/paper_2dof.toml"], capsys)
+    assert status == 2 and "not a run" in err and "boundtrack track" in err

@@ -525,6 +525,9 @@ def load_experiment(path: str | os.PathLike[str], *, check: bool = True) -> Expe
     """Read an experiment TOML file (module docstring); errors name the key and the fix."""
     p = Path(path)
     data = read_toml(p, "experiment")
+    if "sweep" in data or "setup" in data:
+        raise ConfigError(f"{p} is a sweep file (it has [sweep] / [setup]), not an experiment: "
+                          f"run it with boundtrack sweep {p}")
     return experiment_from_dict(data, where=str(p), base=p.parent, name=p.stem, check=check)
 
 

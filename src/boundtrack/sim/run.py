@@ -148,6 +148,9 @@ def load_run(path: str | os.PathLike[str], *, max_bytes: int = MAX_RUN_BYTES) ->
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: no such run file")
+    if p.suffix.lower() == ".toml":
+        raise InputError(f"{p} is a TOML file, not a run: a run is the .npz that boundtrack "
+                         f"track writes (boundtrack track {p} --out RUN.npz, then use RUN.npz)")
     try:
         with zipfile.ZipFile(p) as zf:
             members = _run_members(p, zf)

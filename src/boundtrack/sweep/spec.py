@@ -348,6 +348,9 @@ def load_sweep(path: str | Path) -> SweepSpec:
     """Read and check a sweep file (see the module docstring); errors name the key and the fix."""
     p = Path(path)
     raw = read_toml(p, "sweep")
+    if "sweep" not in raw and "setup" not in raw and ("robot" in raw or "trajectory" in raw):
+        raise ConfigError(f"{p} is an experiment file (it has [robot] / [trajectory]), not a "
+                          f"sweep: run it with boundtrack track {p}")
     return parse_sweep(raw, base_dir=p.parent, path=str(p))
 
 
