@@ -74,7 +74,7 @@ from ..control.trajectories import Trajectory, TrajectoryBounds, check_dof, time
 from ..errors import CheckFailed, InputError
 from ..model.dynamics import coriolis_matrix, gravity, mass_matrix
 from ..model.robot import Robot
-from .chain import chain, parallel
+from .chain import Chain, chain, parallel
 from .gravity_box import cached_gravity_bound
 
 #: The regions a certificate covers: every configuration, or the box of the position limits.
@@ -124,25 +124,43 @@ def model_bounds(robot: Robot, *, within_limits: bool = False) -> ModelBounds:
     too. :attr:`ModelBounds.region` says which region G was bounded over.
     """
     ch = chain(robot)
+    Mb = _mass_bound(robot, ch)
+    Gb = _gravity_bound(robot, ch)
+    D = _mass_derivative_bound(robot, ch)
+    Gam = 0.5 * (D + np.transpose(D, (0, 2, 1)) + np.transpose(D, (2, 0, 1)))
+    # Gam[i, j, k] = (D_ijk + D_ikj + D_jki) / 2; with j = i (or k = i) two terms cancel exactly:
+    # Gamma_iik = Gamma_iki = dM_ii/dq_k / 2
+    for i in range(robot.nv):
+        Gam[i, i, :] = 0.5 * D[i, i, :]
+        Gam[i, :, i] = 0.5 * D[i, i, :]
+    if within_limits:
+        lo, hi = _box(robot)
+        Gb = np.minimum(Gb, cached_gravity_bound(robot, lo, hi, ch).bound)
+        return ModelBounds(M=Mb, G=Gb, Gamma=Gam, region=LIMITS_REGION)
+    return ModelBounds(M=Mb, G=Gb, Gamma=Gam)
+
+
+def _jbar(ch: Chain, i: int, b: int) -> float:
+    """>= the lever of body ``b`` about joint ``i`` (1 for a prismatic joint) [m]."""
+    return ch.R[(i, b)] if ch.revolute[i] else 1.0
+
+
+def _s_ax(ch: Chain, i: int, k: int) -> float:
+    """>= |a_i x a_k| for i an ancestor of k (0 when structurally parallel)."""
+    if not (ch.revolute[i] and ch.revolute[k]):
+        return 1.0
+    d = ch.direction_in(k, i)
+    return 0.0 if d is not None and parallel(d, ch.axes[i]) else 1.0
+
+
+def _mass_bound(robot: Robot, ch: Chain) -> np.ndarray:
+    """(n, n) bounds of |M_ij(q)| over all q [kg.m^2, kg.m or kg]."""
     model = robot.model
-    nj = model.njoints
     rev, idx, anc, sub = ch.revolute, ch.idx, ch.ancestors, ch.subtree
-    mass, lam, R = ch.mass, ch.moments, ch.R
-
-    def jbar(i: int, b: int) -> float:
-        return R[(i, b)] if rev[i] else 1.0
-
-    def s_ax(i: int, k: int) -> float:
-        """>= |a_i x a_k| for i an ancestor of k (0 when structurally parallel)."""
-        if not (rev[i] and rev[k]):
-            return 1.0
-        d = ch.direction_in(k, i)
-        return 0.0 if d is not None and parallel(d, ch.axes[i]) else 1.0
-
     n = robot.nv
     Mb = np.zeros((n, n))
-    for i in range(1, nj):
-        for j in range(1, nj):
+    for i in range(1, model.njoints):
+        for j in range(1, model.njoints):
             if i in anc[j]:
                 lo_joint = j
             elif j in anc[i]:
@@ -151,18 +169,30 @@ def model_bounds(robot: Robot, *, within_limits: bool = False) -> ModelBounds:
                 continue
             total = 0.0
             for b in sub[lo_joint]:
-                total += mass[b] * jbar(i, b) * jbar(j, b)
+                total += ch.mass[b] * _jbar(ch, i, b) * _jbar(ch, j, b)
                 if rev[i] and rev[j]:
-                    total += lam[b, 1]
+                    total += ch.moments[b, 1]
             Mb[idx[i], idx[j]] = total
     Mb[np.diag_indices(n)] += np.asarray(model.armature, dtype=float)
+    return Mb
 
+
+def _gravity_bound(robot: Robot, ch: Chain) -> np.ndarray:
+    """(n,) bounds of |G_i(q)| over all q [N.m or N]."""
+    model = robot.model
     gnorm = float(np.linalg.norm(np.asarray(model.gravity.linear, dtype=float)))
-    Gb = np.zeros(n)
-    for i in range(1, nj):
-        Gb[idx[i]] = gnorm * ch.gravity_factor(i) * sum(mass[b] * jbar(i, b) for b in sub[i])
+    Gb = np.zeros(robot.nv)
+    for i in range(1, model.njoints):
+        Gb[ch.idx[i]] = gnorm * ch.gravity_factor(i) * sum(
+            ch.mass[b] * _jbar(ch, i, b) for b in ch.subtree[i]
+        )
+    return Gb
 
-    # D[i, j, k] >= |dM_ij / dq_k|
+
+def _mass_derivative_bound(robot: Robot, ch: Chain) -> np.ndarray:
+    """(n, n, n) bounds D[i, j, k] >= |dM_ij / dq_k| over all q."""
+    nj, n = robot.model.njoints, robot.nv
+    idx, anc = ch.idx, ch.ancestors
     D = np.zeros((n, n, n))
     for i in range(1, nj):
         for j in range(1, nj):
@@ -176,42 +206,39 @@ def model_bounds(robot: Robot, *, within_limits: bool = False) -> ModelBounds:
                     continue  # turns or slides i, j and every body below them together
                 if j not in anc[k] and k not in anc[j]:
                     continue  # on another branch: moves none of the bodies below j
-                total = 0.0
-                between = k in anc[j]  # i < k <= j on the chain
-                bodies = sub[j] if between else sub[k]
-                for b in bodies:
-                    ji, jj = jbar(i, b), jbar(j, b)
-                    if rev[k]:
-                        rk = R[(k, b)]
-                        if between:
-                            dui = rk if rev[i] else 0.0
-                            duj = jj
-                            total += mass[b] * (dui * jj + ji * duj)
-                            if rev[i] and rev[j]:
-                                total += s_ax(i, k) * lam[b, 1]
-                        else:
-                            dui = rk if rev[i] else 0.0
-                            duj = rk if rev[j] else 0.0
-                            total += mass[b] * (dui * jj + ji * duj)
-                            if rev[i] and rev[j]:
-                                total += (lam[b, 1] - lam[b, 0]) * (s_ax(i, k) + s_ax(j, k))
-                    else:
-                        dui = 1.0 if rev[i] else 0.0
-                        duj = (1.0 if rev[j] else 0.0) if not between else 0.0
-                        total += mass[b] * (dui * jj + ji * duj)
+                total = _dmass_term(ch, i, j, k)
                 D[idx[i], idx[j], idx[k]] = total
                 D[idx[j], idx[i], idx[k]] = total
-    Gam = 0.5 * (D + np.transpose(D, (0, 2, 1)) + np.transpose(D, (2, 0, 1)))
-    # Gam[i, j, k] = (D_ijk + D_ikj + D_jki) / 2; with j = i (or k = i) two terms cancel exactly:
-    # Gamma_iik = Gamma_iki = dM_ii/dq_k / 2
-    for i in range(n):
-        Gam[i, i, :] = 0.5 * D[i, i, :]
-        Gam[i, :, i] = 0.5 * D[i, i, :]
-    if within_limits:
-        lo, hi = _box(robot)
-        Gb = np.minimum(Gb, cached_gravity_bound(robot, lo, hi, ch).bound)
-        return ModelBounds(M=Mb, G=Gb, Gamma=Gam, region=LIMITS_REGION)
-    return ModelBounds(M=Mb, G=Gb, Gamma=Gam)
+    return D
+
+
+def _dmass_term(ch: Chain, i: int, j: int, k: int) -> float:
+    """>= |dM_ij / dq_k| for i an ancestor of j (or i == j) and k on their chain below i."""
+    rev, lam, mass = ch.revolute, ch.moments, ch.mass
+    total = 0.0
+    between = k in ch.ancestors[j]  # i < k <= j on the chain
+    bodies = ch.subtree[j] if between else ch.subtree[k]
+    for b in bodies:
+        ji, jj = _jbar(ch, i, b), _jbar(ch, j, b)
+        if rev[k]:
+            rk = ch.R[(k, b)]
+            if between:
+                dui = rk if rev[i] else 0.0
+                duj = jj
+                total += mass[b] * (dui * jj + ji * duj)
+                if rev[i] and rev[j]:
+                    total += _s_ax(ch, i, k) * lam[b, 1]
+            else:
+                dui = rk if rev[i] else 0.0
+                duj = rk if rev[j] else 0.0
+                total += mass[b] * (dui * jj + ji * duj)
+                if rev[i] and rev[j]:
+                    total += (lam[b, 1] - lam[b, 0]) * (_s_ax(ch, i, k) + _s_ax(ch, j, k))
+        else:
+            dui = 1.0 if rev[i] else 0.0
+            duj = (1.0 if rev[j] else 0.0) if not between else 0.0
+            total += mass[b] * (dui * jj + ji * duj)
+    return total
 
 
 # --------------------------------------------------------------------------------------------

@@ -491,6 +491,24 @@ def spline_from_csv(
         raise ConfigError(f"{p}: no such CSV file")
     if unit not in ("rad", "deg"):
         raise ConfigError(f"{p}: unit {unit!r} is unknown; use 'rad' or 'deg'")
+    header, rows, lines = _csv_waypoints(p)
+    data = np.array(rows)
+    for k in np.flatnonzero(np.diff(data[:, 0]) <= 0):
+        raise ConfigError(
+            f"{p}: line {lines[k + 1]}: time {data[k + 1, 0]:g} s does not come after "
+            f"{data[k, 0]:g} s; times must increase"
+        )
+    names, scale = _csv_columns(p, header, unit)
+    values = data[:, 1:] * np.array(scale)
+    if joint_names is not None:
+        values, names = _in_joint_order(p, names, values, list(joint_names))
+    if len(rows) < 2:
+        raise ConfigError(f"{p}: a spline needs at least two waypoints, got {len(rows)}")
+    return SplineTrajectory(data[:, 0], values, source=str(p), joint_names=names)
+
+
+def _csv_waypoints(p: Path) -> tuple[list[str], list[list[float]], list[int]]:
+    """(header, rows of finite numbers, the line number of each row) of a waypoint CSV file."""
     header: list[str] | None = None
     rows: list[list[float]] = []
     lines: list[int] = []
@@ -513,32 +531,36 @@ def spline_from_csv(
                     f"got {header[0]!r}"
                 )
             continue
-        if len(cells) != len(header):
-            raise ConfigError(
-                f"{p}: line {lineno}: {len(cells)} values but the header has {len(header)} "
-                "columns"
-            )
-        vals = []
-        for col, c in zip(header, cells):
-            try:
-                x = float(c)
-            except ValueError:
-                raise ConfigError(
-                    f"{p}: line {lineno}, column {col!r}: {c!r} is not a number"
-                ) from None
-            if not math.isfinite(x):
-                raise ConfigError(f"{p}: line {lineno}, column {col!r}: {c!r} is not finite")
-            vals.append(x)
-        rows.append(vals)
+        rows.append(_csv_numbers(p, lineno, header, cells))
         lines.append(lineno)
     if header is None or not rows:
         raise ConfigError(f"{p}: no header and data rows; expected 't,<joint>,...' then numbers")
-    data = np.array(rows)
-    for k in np.flatnonzero(np.diff(data[:, 0]) <= 0):
+    return header, rows, lines
+
+
+def _csv_numbers(p: Path, lineno: int, header: list[str], cells: list[str]) -> list[float]:
+    """The finite numbers of one data row, one per header column."""
+    if len(cells) != len(header):
         raise ConfigError(
-            f"{p}: line {lines[k + 1]}: time {data[k + 1, 0]:g} s does not come after "
-            f"{data[k, 0]:g} s; times must increase"
+            f"{p}: line {lineno}: {len(cells)} values but the header has {len(header)} columns"
         )
+    vals = []
+    for col, c in zip(header, cells):
+        try:
+            x = float(c)
+        except ValueError:
+            raise ConfigError(
+                f"{p}: line {lineno}, column {col!r}: {c!r} is not a number"
+            ) from None
+        if not math.isfinite(x):
+            raise ConfigError(f"{p}: line {lineno}, column {col!r}: {c!r} is not finite")
+        vals.append(x)
+    return vals
+
+
+def _csv_columns(p: Path, header: list[str], unit: str) -> tuple[list[str], list[float]]:
+    """(joint name, factor to SI) of each column after the time: a ``[rad]`` or ``[deg]`` suffix
+    overrides ``unit``; joint names must be unique."""
     names: list[str] = []
     scale = []
     for col in header[1:]:
@@ -553,28 +575,28 @@ def spline_from_csv(
             )
         names.append(base)
         scale.append(np.pi / 180.0 if col_unit == "deg" else 1.0)
-    values = data[:, 1:] * np.array(scale)
     if not names:
         raise ConfigError(f"{p}: no joint columns after the time column; expected 't,<joint>,...'")
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ConfigError(f"{p}: joint(s) {', '.join(dup)} appear in more than one column")
-    if joint_names is not None:
-        joints = list(joint_names)
-        unknown = [n for n in names if n not in joints]
-        if unknown:
-            raise ConfigError(
-                f"{p}: column(s) {', '.join(unknown)} are not joints of the robot; joints: "
-                f"{', '.join(joints)}"
-            )
-        missing = [j for j in joints if j not in names]
-        if missing:
-            raise ConfigError(f"{p}: no column for joint(s) {', '.join(missing)}")
-        values = values[:, [names.index(j) for j in joints]]
-        names = joints
-    if len(rows) < 2:
-        raise ConfigError(f"{p}: a spline needs at least two waypoints, got {len(rows)}")
-    return SplineTrajectory(data[:, 0], values, source=str(p), joint_names=names)
+    return names, scale
+
+
+def _in_joint_order(
+    p: Path, names: list[str], values: np.ndarray, joints: list[str]
+) -> tuple[np.ndarray, list[str]]:
+    """The columns reordered to the robot's ``joints``, which they must be exactly."""
+    unknown = [n for n in names if n not in joints]
+    if unknown:
+        raise ConfigError(
+            f"{p}: column(s) {', '.join(unknown)} are not joints of the robot; joints: "
+            f"{', '.join(joints)}"
+        )
+    missing = [j for j in joints if j not in names]
+    if missing:
+        raise ConfigError(f"{p}: no column for joint(s) {', '.join(missing)}")
+    return values[:, [names.index(j) for j in joints]], joints
 
 
 def check_dof(trajectory: Trajectory, robot: Robot) -> None:

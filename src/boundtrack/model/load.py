@@ -240,55 +240,8 @@ def robot_from_model(
     """Wrap a Pinocchio model as a :class:`Robot`, reading limits and friction from it."""
     if model.nv == 0:
         raise ModelError(f"{source}: the model has no actuated joint")
-    names: list[str] = []
-    continuous: list[bool] = []
-    lower: list[float] = []
-    upper: list[float] = []
-    for jid in range(1, model.njoints):
-        jm = model.joints[jid]
-        jname = model.names[jid]
-        ok, cont = joint_is_supported(jm)
-        if not ok:
-            kind = jm.shortname()
-            if "Mimic" in kind:
-                raise ModelError(
-                    f"{source}: joint {jname!r} is a Pinocchio mimic joint ({kind}); boundtrack's "
-                    "forward dynamics (ABA) do not support them: build the model without "
-                    "mimic=True and lock the mimic group, as load_urdf does"
-                )
-            if "FreeFlyer" in kind:
-                raise ModelError(
-                    f"{source}: joint {jname!r} is a floating base ({kind}); boundtrack controls "
-                    "fixed-base arms only: load the URDF without a free-flyer root joint"
-                )
-            raise ModelError(
-                f"{source}: joint {jname!r} has {jm.nv} velocity coordinates ({kind}); "
-                "boundtrack supports 1-DOF joints (revolute, continuous, prismatic); lock it or "
-                "change its type"
-            )
-        names.append(jname)
-        continuous.append(cont)
-        iq = jm.idx_q
-        lower.append(-np.inf if cont else float(model.lowerPositionLimit[iq]))
-        upper.append(np.inf if cont else float(model.upperPositionLimit[iq]))
-    limits = model.upperEffortLimit if hasattr(model, "upperEffortLimit") else model.effortLimit
-    effort_urdf = np.array(limits, dtype=float)
-    if effort_limit is None:
-        ok = np.isfinite(effort_urdf) & (effort_urdf > 0)
-        bad = [names[i] for i in range(model.nv) if not ok[i]]
-        if bad:
-            raise ModelError(
-                f"{source}: joint(s) {', '.join(bad)} have no positive <limit effort> [N.m]; "
-                "add it to the URDF or pass effort_limit=... (TOML: robot.effort_limit)"
-            )
-        effort = effort_urdf.copy()
-    else:
-        if isinstance(effort_limit, dict):  # joints left out keep a valid URDF limit
-            urdf = {j: float(x) for j, x in zip(names, effort_urdf) if np.isfinite(x) and x > 0}
-            effort_limit = urdf | dict(effort_limit)
-        kinds = {is_revolute_joint(model.joints[j]) for j in range(1, model.njoints)}
-        unit = "N.m" if kinds == {True} else "N" if kinds == {False} else "N.m or N"
-        effort = as_joint_vector(effort_limit, names, "effort limit tau_M", unit)
+    names, continuous, lower, upper = _joints_of(model, source)
+    effort = _effort_limits(model, names, source, effort_limit)
     if friction is None:
         fric = np.array(model.damping, dtype=float).copy()
         as_joint_vector(fric, names, f"{source}: <dynamics damping> (viscous friction F_v)",
@@ -327,3 +280,71 @@ def robot_from_model(
     if callable(validate):
         validate(robot)
     return robot
+
+
+def _joints_of(
+    model: pin.Model, source: str
+) -> tuple[list[str], list[bool], list[float], list[float]]:
+    """(names, continuous?, lower, upper limits [rad or m]) of the model's joints, each a
+    supported 1-DOF joint (else a ModelError saying what it is and what to do)."""
+    names: list[str] = []
+    continuous: list[bool] = []
+    lower: list[float] = []
+    upper: list[float] = []
+    for jid in range(1, model.njoints):
+        jm = model.joints[jid]
+        jname = model.names[jid]
+        ok, cont = joint_is_supported(jm)
+        if not ok:
+            _unsupported(jm, jname, source)
+        names.append(jname)
+        continuous.append(cont)
+        iq = jm.idx_q
+        lower.append(-np.inf if cont else float(model.lowerPositionLimit[iq]))
+        upper.append(np.inf if cont else float(model.upperPositionLimit[iq]))
+    return names, continuous, lower, upper
+
+
+def _unsupported(jm: pin.JointModel, jname: str, source: str) -> None:
+    """Raise the ModelError for a joint boundtrack does not control (mimic, free flyer, ...)."""
+    kind = jm.shortname()
+    if "Mimic" in kind:
+        raise ModelError(
+            f"{source}: joint {jname!r} is a Pinocchio mimic joint ({kind}); boundtrack's "
+            "forward dynamics (ABA) do not support them: build the model without "
+            "mimic=True and lock the mimic group, as load_urdf does"
+        )
+    if "FreeFlyer" in kind:
+        raise ModelError(
+            f"{source}: joint {jname!r} is a floating base ({kind}); boundtrack controls "
+            "fixed-base arms only: load the URDF without a free-flyer root joint"
+        )
+    raise ModelError(
+        f"{source}: joint {jname!r} has {jm.nv} velocity coordinates ({kind}); "
+        "boundtrack supports 1-DOF joints (revolute, continuous, prismatic); lock it or "
+        "change its type"
+    )
+
+
+def _effort_limits(
+    model: pin.Model, names: list[str], source: str, effort_limit: object
+) -> np.ndarray:
+    """tau_M per joint [N.m or N]: the URDF's ``<limit effort>``, or ``effort_limit`` (a
+    {joint: value} table leaves the other joints at their URDF limit)."""
+    limits = model.upperEffortLimit if hasattr(model, "upperEffortLimit") else model.effortLimit
+    effort_urdf = np.array(limits, dtype=float)
+    if effort_limit is None:
+        ok = np.isfinite(effort_urdf) & (effort_urdf > 0)
+        bad = [names[i] for i in range(model.nv) if not ok[i]]
+        if bad:
+            raise ModelError(
+                f"{source}: joint(s) {', '.join(bad)} have no positive <limit effort> [N.m]; "
+                "add it to the URDF or pass effort_limit=... (TOML: robot.effort_limit)"
+            )
+        return effort_urdf.copy()
+    if isinstance(effort_limit, dict):  # joints left out keep a valid URDF limit
+        urdf = {j: float(x) for j, x in zip(names, effort_urdf) if np.isfinite(x) and x > 0}
+        effort_limit = urdf | dict(effort_limit)
+    kinds = {is_revolute_joint(model.joints[j]) for j in range(1, model.njoints)}
+    unit = "N.m" if kinds == {True} else "N" if kinds == {False} else "N.m or N"
+    return as_joint_vector(effort_limit, names, "effort limit tau_M", unit)

@@ -181,6 +181,16 @@ def sensitivity(result: SweepResult, factory: MemberFactory) -> list[dict[str, o
 
 def summary_markdown(result: SweepResult, factory: MemberFactory) -> str:
     """The text of summary.md."""
+    lines = _md_setting(result)
+    lines += _md_best(result)
+    lines += _md_limits(result, factory)
+    lines += _md_sensitivity(result, factory)
+    lines += ["", "Units: angles in degrees, torques in N.m; results.parquet holds radians (SI)."]
+    return "\n".join(lines) + "\n"
+
+
+def _md_setting(result: SweepResult) -> list[str]:
+    """summary.md's title, the setting, what varies and the most frequent failures."""
     spec, t = result.spec, result.table
     setup = spec.setup
     ctx_robot = Path(setup.robot).name if "/" in setup.robot else setup.robot
@@ -210,7 +220,13 @@ def summary_markdown(result: SweepResult, factory: MemberFactory) -> str:
     if n_fail:
         msgs = t.loc[~t["ok"], "message"].value_counts().head(3)
         lines += ["Failures (most frequent):"] + [f"- {n} x {m}" for m, n in msgs.items()] + [""]
+    return lines
 
+
+def _md_best(result: SweepResult) -> list[str]:
+    """summary.md's best certified settings (and the best uncertified ones beside them)."""
+    spec = result.spec
+    lines: list[str] = []
     settings, cols = _settings(result)
     cert = settings[settings["certified"] & settings["ok"]].sort_values("rms_mean")
     head = cols + [
@@ -250,7 +266,13 @@ def summary_markdown(result: SweepResult, factory: MemberFactory) -> str:
         lines += ["", "Best settings that are not certified (for comparison):", ""]
         lines += _md_table(head, rows_of(uncert))
     lines.append("")
+    return lines
 
+
+def _md_limits(result: SweepResult, factory: MemberFactory) -> list[str]:
+    """summary.md's torque-limit table: how often each controller's torque reached tau_M."""
+    setup, t = result.spec.setup, result.table
+    lines: list[str] = []
     lines += ["## Torque limits without saturation", ""]
     clip_note = (
         "Torques were clipped at τ_M (`clip = true`): a hit means the clip was active."
@@ -276,7 +298,12 @@ def summary_markdown(result: SweepResult, factory: MemberFactory) -> str:
             + [sub["peak_ratio"].max(), sub["limit_time"].mean()]
         )
     lines += _md_table(head, rows) + [""]
+    return lines
 
+
+def _md_sensitivity(result: SweepResult, factory: MemberFactory) -> list[str]:
+    """summary.md's sensitivity of RMS ||e|| and peak torque to each perturbation."""
+    lines: list[str] = []
     sens = sensitivity(result, factory)
     lines += ["## Sensitivity to each perturbation", ""]
     if sens:
@@ -315,8 +342,7 @@ def summary_markdown(result: SweepResult, factory: MemberFactory) -> str:
         )
     else:
         lines += ["No perturbation varies in this sweep."]
-    lines += ["", "Units: angles in degrees, torques in N.m; results.parquet holds radians (SI)."]
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def heatmap_axes(result: SweepResult) -> tuple[str, str] | None:

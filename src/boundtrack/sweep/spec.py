@@ -70,7 +70,7 @@ from __future__ import annotations
 import math
 import warnings
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from itertools import product
 from pathlib import Path
@@ -359,6 +359,38 @@ def parse_sweep(
 ) -> SweepSpec:
     """A :class:`SweepSpec` from a parsed TOML document; relative paths start at ``base_dir``."""
     where = path
+    tables = _tables(raw, where)
+    name, samples, seed, batch = _parse_sweep_table(tables["sweep"], path, where)
+    setup = _parse_setup(tables["setup"], Path(base_dir), where)
+    base, per_controller = _parse_base(tables["base"], where)
+    grid = tuple(_parse_axes(tables["grid"], where, random=False))
+    rand = tuple(_parse_axes(tables["random"], where, random=True))
+    _check_axes(grid, rand, base, per_controller, setup, where)
+    if samples > 1 and not rand and not _noisy(base, per_controller, grid):
+        raise ConfigError(
+            f"{where} [sweep] samples = {samples}, but nothing is random: every sample would be "
+            "the same; add a [random] table or measurement noise, or set samples = 1"
+        )
+    heatmap, best = _parse_report(tables["report"], grid, where)
+    return SweepSpec(
+        name=name,
+        samples=samples,
+        seed=seed,
+        batch_size=batch,
+        setup=setup,
+        base=base,
+        per_controller=per_controller,
+        grid=grid,
+        random=rand,
+        heatmap=heatmap,
+        best=best,
+        raw=raw,
+        path=path,
+    )
+
+
+def _tables(raw: dict[str, object], where: str) -> dict[str, dict[str, object]]:
+    """The document's sections, each a table (missing ones empty)."""
     check_keys(raw, SECTIONS, where, error=ConfigError)
     tables = {}
     for sec in SECTIONS:
@@ -366,7 +398,11 @@ def parse_sweep(
         if not isinstance(t, dict):
             raise ConfigError(f"{where}: [{sec}] must be a table, got {t!r}")
         tables[sec] = t
-    sw = tables["sweep"]
+    return tables
+
+
+def _parse_sweep_table(sw: dict[str, object], path: str, where: str) -> tuple[str, int, int, int]:
+    """(name, samples, seed, batch_size) of the ``[sweep]`` table."""
     check_keys(sw, SWEEP_KEYS, f"{where} [sweep]", error=ConfigError)
     name = str(sw.get("name", Path(path).stem))
     samples = int(_number(f"{where} [sweep] samples", sw.get("samples", 1), integer=True))
@@ -378,37 +414,43 @@ def parse_sweep(
         raise ConfigError(f"{where} [sweep] seed = {seed}; it must be >= 0")
     if batch < 1:
         raise ConfigError(f"{where} [sweep] batch_size = {batch}; it must be >= 1")
-    setup = _parse_setup(tables["setup"], Path(base_dir), where)
-    base, per_controller = _parse_base(tables["base"], where)
-    grid = tuple(_parse_axes(tables["grid"], where, random=False))
-    rand = tuple(_parse_axes(tables["random"], where, random=True))
+    return name, samples, seed, batch
+
+
+def _check_axes(
+    grid: tuple[Axis, ...],
+    rand: tuple[Axis, ...],
+    base: dict[str, object],
+    per_controller: dict[str, dict[str, object]],
+    setup: Setup,
+    where: str,
+) -> None:
+    """Each parameter varied once, consistent with [base], and only sampled-data parameters
+    varied or set when the setup is sampled."""
     names = [a.name for a in grid + rand]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ConfigError(f"{where}: {', '.join(dup)} varied in both [grid] and [random]; keep one")
     for a in grid + rand:
         _check_axis_against(a, grid + rand, base, per_controller, where)
-    if setup.mode == "continuous":
-        for a in grid + rand:
-            if a.param in SAMPLED_ONLY:
-                raise ConfigError(
-                    f'{where}: {a.name} needs [setup] mode = "sampled" (continuous time '
-                    "simulates one model and reads q exactly); set it or stop varying it"
-                )
-        for tab, label in [(base, "[base]")] + [
-            (t, f"[base.{c}]") for c, t in per_controller.items()
-        ]:
-            for key, none in SAMPLED_ONLY.items():
-                if none is not None and key in tab and tab[key] != none:
-                    raise ConfigError(
-                        f'{where} {label} {key}: needs [setup] mode = "sampled"'
-                    )
-    if samples > 1 and not rand and not _noisy(base, per_controller, grid):
-        raise ConfigError(
-            f"{where} [sweep] samples = {samples}, but nothing is random: every sample would be "
-            "the same; add a [random] table or measurement noise, or set samples = 1"
-        )
-    rep = tables["report"]
+    if setup.mode != "continuous":
+        return
+    for a in grid + rand:
+        if a.param in SAMPLED_ONLY:
+            raise ConfigError(
+                f'{where}: {a.name} needs [setup] mode = "sampled" (continuous time '
+                "simulates one model and reads q exactly); set it or stop varying it"
+            )
+    for tab, label in [(base, "[base]")] + [(t, f"[base.{c}]") for c, t in per_controller.items()]:
+        for key, none in SAMPLED_ONLY.items():
+            if none is not None and key in tab and tab[key] != none:
+                raise ConfigError(f'{where} {label} {key}: needs [setup] mode = "sampled"')
+
+
+def _parse_report(
+    rep: dict[str, object], grid: tuple[Axis, ...], where: str
+) -> tuple[tuple[str, str] | None, int]:
+    """(heatmap axes or None, best) of the ``[report]`` table."""
     check_keys(rep, REPORT_KEYS, f"{where} [report]", error=ConfigError)
     heat = rep.get("heatmap")
     heatmap = None
@@ -428,21 +470,7 @@ def parse_sweep(
     best = int(_number(f"{where} [report] best", rep.get("best", 5), integer=True))
     if best < 1:
         raise ConfigError(f"{where} [report] best = {best}; it must be >= 1")
-    return SweepSpec(
-        name=name,
-        samples=samples,
-        seed=seed,
-        batch_size=batch,
-        setup=setup,
-        base=base,
-        per_controller=per_controller,
-        grid=grid,
-        random=rand,
-        heatmap=heatmap,
-        best=best,
-        raw=raw,
-        path=path,
-    )
+    return heatmap, best
 
 
 def _noisy(
@@ -750,6 +778,43 @@ class MemberFactory:
         return out
 
     def member(self, index: int, grid_index: int, sample: int, point: dict[str, object]) -> Member:
+        """Member ``index``: grid point ``point`` (its ``grid_index``), random draw ``sample``."""
+        spec = self.spec
+        axes_vals = self._axis_values(point, sample)
+        varied = ", ".join(f"{k} = {_fmt(v)}" for k, v in axes_vals.items())
+        where = f"{spec.path}: member {index}" + (f" ({varied})" if varied else "")
+        controller = str(axes_vals.get("controller", spec.base.get("controller", "liu_zhu")))
+        resolve = self._resolver(controller, axes_vals, where)
+        gains = self._member_gains(resolve, controller, where)
+        e0 = resolve("e0")
+        if e0 is None:
+            q0_base = resolve("q0")
+            e0 = self.qd0 - np.asarray(q0_base, dtype=float)
+        e0 = np.asarray(e0, dtype=float) * float(resolve("e0_scale"))  # type: ignore[arg-type]
+        q0 = self.qd0 - e0
+        counts = int(resolve("encoder_counts"))  # type: ignore[arg-type]
+        return Member(
+            index=index,
+            grid_index=grid_index,
+            sample=sample,
+            controller=controller,
+            gains=gains,
+            q0=q0,
+            e0=e0,
+            mass_error=np.asarray(resolve("mass_error"), dtype=float),
+            inertia_error=np.asarray(resolve("inertia_error"), dtype=float),
+            friction_error=np.asarray(resolve("friction_error"), dtype=float),
+            payload=float(resolve("payload")),  # type: ignore[arg-type]
+            encoder_counts=counts,
+            noise=float(resolve("noise")),  # type: ignore[arg-type]
+            rate=float(resolve("rate")),  # type: ignore[arg-type]
+            noise_seed=(spec.seed, sample, zlib.crc32(b"noise")),
+            axes=axes_vals,
+        )
+
+    def _axis_values(self, point: dict[str, object], sample: int) -> dict[str, object]:
+        """Every axis's value for one member: the grid point's, then draw ``sample`` of each
+        random axis (a whole per-joint or per-link parameter drawn per component)."""
         spec = self.spec
         axes_vals: dict[str, object] = dict(point)
         for a in spec.random:
@@ -760,9 +825,14 @@ class MemberFactory:
                 else None
             )
             axes_vals[a.name] = a.draw(_stream(spec.seed, sample, a.name), size)
-        varied = ", ".join(f"{k} = {_fmt(v)}" for k, v in axes_vals.items())
-        where = f"{spec.path}: member {index}" + (f" ({varied})" if varied else "")
-        controller = str(axes_vals.get("controller", spec.base.get("controller", "liu_zhu")))
+        return axes_vals
+
+    def _resolver(
+        self, controller: str, axes_vals: dict[str, object], where: str
+    ) -> Callable[[str], np.ndarray | float | None]:
+        """``resolve(param)``: a member's checked value of ``param``: its axis, else
+        ``[base.<controller>]``, else ``[base]``, else the default (a gain tie stays a name)."""
+        spec = self.spec
         layered = dict(spec.base)
         layered.update(spec.per_controller.get(controller, {}))
         whole = {a.param: axes_vals[a.name] for a in spec.axes if a.component is None}
@@ -788,6 +858,12 @@ class MemberFactory:
             p.check(x, where)
             return x
 
+        return resolve
+
+    def _member_gains(
+        self, resolve: Callable[[str], object], controller: str, where: str
+    ) -> dict[str, np.ndarray]:
+        """The member's gains: ties followed (``kxi = "ke"``), scales applied, checked."""
         gains: dict[str, object] = {g: resolve(g) for g in GAINS}
         for g in GAINS:
             seen = [g]
@@ -801,7 +877,7 @@ class MemberFactory:
                 gains[g] = gains[target]
             if gains[g] is None:
                 raise ConfigError(
-                    f"{spec.path} [base]: {g} is required ({PARAMETERS[g].meaning} "
+                    f"{self.spec.path} [base]: {g} is required ({PARAMETERS[g].meaning} "
                     f"[{PARAMETERS[g].unit}], one value or one per joint)"
                 )
         for g in GAINS:
@@ -809,31 +885,7 @@ class MemberFactory:
             gains[g] = np.asarray(gains[g], dtype=float) * float(scale)  # type: ignore[arg-type]
         gains_arr = {g: np.asarray(v, dtype=float) for g, v in gains.items()}
         self._check_gains(controller, gains_arr, where)
-        e0 = resolve("e0")
-        if e0 is None:
-            q0_base = resolve("q0")
-            e0 = self.qd0 - np.asarray(q0_base, dtype=float)
-        e0 = np.asarray(e0, dtype=float) * float(resolve("e0_scale"))  # type: ignore[arg-type]
-        q0 = self.qd0 - e0
-        counts = int(resolve("encoder_counts"))  # type: ignore[arg-type]
-        return Member(
-            index=index,
-            grid_index=grid_index,
-            sample=sample,
-            controller=controller,
-            gains=gains_arr,
-            q0=q0,
-            e0=e0,
-            mass_error=np.asarray(resolve("mass_error"), dtype=float),
-            inertia_error=np.asarray(resolve("inertia_error"), dtype=float),
-            friction_error=np.asarray(resolve("friction_error"), dtype=float),
-            payload=float(resolve("payload")),  # type: ignore[arg-type]
-            encoder_counts=counts,
-            noise=float(resolve("noise")),  # type: ignore[arg-type]
-            rate=float(resolve("rate")),  # type: ignore[arg-type]
-            noise_seed=(spec.seed, sample, zlib.crc32(b"noise")),
-            axes=axes_vals,
-        )
+        return gains_arr
 
     def _check_gains(self, controller: str, gains: dict[str, np.ndarray], where: str) -> None:
         key = (controller,) + tuple(tuple(v.tolist()) for v in gains.values())
