@@ -151,3 +151,9 @@ def test_an_unbounded_reference_is_refused(tmp_path, capsys) -> None:
     err = capsys.readouterr().err
     assert "pd.toml" in err and "bounded instance of Eq. (14)" in err and "liu_zhu" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_an_offset_equal_to_the_experiments_error_is_not_run_twice() -> None:
+    ex = bt.load_experiment(PAPER.with_name("ur5.toml"))  # q(0) = q_d(0) - 0.1 rad
+    labels = [c.label for c in cases(ex, (0.1, 0.5))]
+    assert labels == ["experiment = 0.1 rad", "0.5 rad"]

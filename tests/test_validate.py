@@ -653,7 +653,8 @@ def test_fixed_error_gain_controllers_refuse_other_gains(arm2):
     gains = bt.Gains.for_robot(arm2, kp=1.0, kd=1.0, ke=[3.0, 2.0])
     with pytest.raises(bt.GainError, match=r"gain ke \(joint 'joint1'\): msc .* fixes"):
         bt.make_controller("msc", arm2, gains)
-    with pytest.raises(bt.UnknownNameError, match="unknown controller 'pid'; known: liu_zhu"):
+    with pytest.raises(bt.UnknownNameError, match="unknown controller 'pid'; known: "
+                       "computed_torque, liu_zhu"):
         bt.make_controller("pid", arm2, gains)
 
 

@@ -164,7 +164,8 @@ class Case:
 def cases(ex: Experiment, offsets: Sequence[float]) -> list[Case]:
     """The experiment's q(0), then q(0) = q_d(0) + s_i d for each offset d, with s_i the sign of
     the experiment's q_i(0) - q_di(0) (+1 where it is 0), turned to the other side where that
-    side has more room, and clipped to the joint limits."""
+    side has more room, and clipped to the joint limits. An offset giving the experiment's own
+    q(0) is not repeated: the experiment's case is labelled ``experiment = <d> rad``."""
     robot = ex.robot
     qd0 = ex.trajectory.evaluate(0.0)[0]
     q0 = ex.initial_state()[0]
@@ -178,7 +179,11 @@ def cases(ex: Experiment, offsets: Sequence[float]) -> list[Case]:
         s = np.where((room < d) & (other > room), -sign, sign)
         step = np.minimum(d, np.where(s > 0, room_up, room_down))
         q = np.clip(qd0 + s * step, robot.lower, robot.upper)
-        out.append(Case(f"{d:g} {'rad' if robot.revolute.all() else 'rad or m'}", float(d), q))
+        label = f"{d:g} {'rad' if robot.revolute.all() else 'rad or m'}"
+        if np.array_equal(q, out[0].q0):  # the experiment's own q(0): not run twice
+            out[0] = Case(f"experiment = {label}", float(d), q)
+        else:
+            out.append(Case(label, float(d), q))
     return out
 
 
@@ -399,10 +404,11 @@ def plot_comparison(cmp: Comparison, path: Path, case: str | None = None, dpi: i
                              layout="constrained")
     for k, c in enumerate(cmp.contenders):
         o = cmp.outcome(c.label, case)
+        style = dict(color=COLOURS[k % len(COLOURS)], zorder=3 if k == 0 else 2)  # bounded on top
         for i in range(n):
-            axes[i, 0].semilogy(o.run.t, np.maximum(np.abs(o.run.e[:, i]), 1e-9),
-                                color=COLOURS[k % len(COLOURS)], lw=1.0, label=c.label)
-            axes[i, 1].plot(o.run.t, o.run.tau[:, i], color=COLOURS[k % len(COLOURS)], lw=0.9)
+            axes[i, 0].semilogy(o.run.t, np.maximum(np.abs(o.run.e[:, i]), 1e-9), lw=1.0,
+                                label=c.label, **style)
+            axes[i, 1].plot(o.run.t, o.run.tau[:, i], lw=0.9, **style)
     _decorate(cmp, axes, case)
     return save_figure(fig, path, dpi)
 
