@@ -70,7 +70,8 @@ def test_unknown_keys_are_rejected_with_the_valid_ones(section: str, key: str,
 @pytest.mark.parametrize(
     "change, message",
     [
-        (lambda d: d.update(mode="fast"), "unknown simulation mode 'fast'; known: continuous, sampled"),
+        (lambda d: d.update(mode="fast"),
+         "unknown simulation mode 'fast'; known: continuous, sampled"),
         (lambda d: d.update(controller="pid"), "controller 'pid' is unknown; valid: liu_zhu"),
         (lambda d: d.update(duration=-1), "duration \\[s\\] must be a positive finite number"),
         (lambda d: d["gains"].pop("kd"), "\\[gains\\] needs kp and kd"),

@@ -785,7 +785,8 @@ BAD_EXPERIMENTS = {
     ),
     "duration_negative": (_edit(duration=-1), bt.ConfigError, ("duration [s]", "positive")),
     "duration_nan": (_edit(duration=NAN), bt.ConfigError, ("duration [s]", "finite")),
-    "unknown_mode": (_edit(mode="discrete"), bt.ConfigError, ("unknown simulation mode 'discrete'",)),
+    "unknown_mode": (_edit(mode="discrete"), bt.ConfigError,
+                     ("unknown simulation mode 'discrete'",)),
     "clip_not_boolean": (_edit(clip="yes"), bt.ConfigError, ("clip must be true or false",)),
     "q0_wrong_length": (
         _edit(**{"initial.q0": [0, 0, 0]}),
