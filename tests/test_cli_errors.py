@@ -164,7 +164,8 @@ def test_bad_urdf_one_line_per_problem(tmp_path, saved_run):
     )
     bad = tmp_path / "bad.urdf"
     bad.write_text(text)
-    proc = _boundtrack("view", str(saved_run), "--robot", str(bad), "--html", str(tmp_path / "o"))
+    proc = _boundtrack("view", str(saved_run), "--robot", str(bad), "--html",
+                       str(tmp_path / "o.html"))
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.splitlines()
     assert len(lines) == 2, lines

@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
+import shutil
+import tempfile
 import tomllib
 from pathlib import Path
 
@@ -105,3 +108,167 @@ def test_view_refuses_a_changed_or_relative_urdf(tmp_path: Path, monkeypatch) ->
                     metadata=dict(meta, robot_source=str(arm)))
     with pytest.raises(bt.ModelError, match=r"arm.urdf: .*Pass the robot \(CLI: --robot"):
         viewer.robot_for_run(broken)
+
+
+# -- output paths are checked before the work -----------------------------------------------------
+
+SWEEP = """
+[sweep]
+name = "paths"
+
+[setup]
+duration = 0.1
+
+[setup.robot]
+name = "direct_drive_2dof"
+
+[base]
+kp = [4.5, 4.0]
+kd = [1.5, 0.5]
+"""
+
+#: (command line with {file}, {dir}, {ro}, {run}, {sweep} to fill in, what stderr must say).
+BAD_OUTPUTS = {
+    "track_out_folder": (["track", "--robot", "direct_drive_2dof", "--out", "{dir}"],
+                         "--out {dir}: give a name ending in .npz, like adir.npz"),
+    "track_out_folder_npz": (["track", "--robot", "direct_drive_2dof", "--out", "{dir_npz}"],
+                             "--out {dir_npz}: is a folder, not a regular file"),
+    "track_out_under_a_file": (["track", "--robot", "direct_drive_2dof", "--out",
+                                "{file}/run.npz"],
+                               "--out {file}/run.npz: {file} is a file, not a folder, so "
+                               "nothing can be written under it"),
+    "track_out_suffix": (["track", "--robot", "direct_drive_2dof", "--out", "{tmp}/run.txt"],
+                         "--out {tmp}/run.txt: give a name ending in .npz, like run.npz"),
+    "track_out_read_only": (["track", "--robot", "direct_drive_2dof", "--out",
+                             "{ro}/new/run.npz"],
+                            "--out {ro}/new/run.npz: cannot write in the folder {ro} (where "
+                            "{ro}/new would be created): permission denied"),
+    "track_out_in_proc": (["track", "--robot", "direct_drive_2dof", "--out",
+                           "/proc/boundtrack/run.npz"],
+                          "--out /proc/boundtrack/run.npz: cannot write in the folder /proc"),
+    "track_write_config_folder": (["track", "--robot", "direct_drive_2dof", "--write-config",
+                                   "{dir_toml}", "--out", "{tmp}/run.npz"],
+                                  "--write-config {dir_toml}: is a folder, not a regular file"),
+    "track_write_config_suffix": (["track", "--robot", "direct_drive_2dof", "--write-config",
+                                   "{tmp}/x.json", "--out", "{tmp}/run.npz"],
+                                  "--write-config {tmp}/x.json: give a name ending in .toml"),
+    "track_plot_read_only": (["track", "--robot", "direct_drive_2dof", "--plot", "--out",
+                              "{ro}/run.npz"], "cannot write in the folder {ro}"),
+    "reproduce_out_a_file": (["reproduce", "--out", "{file}"],
+                             "--out {file}: is a file, not a folder; give a folder"),
+    "reproduce_out_holds_a_folder_fig1": (["reproduce", "--out", "{dir}"],
+                                          "--out {dir}/fig1.png: is a folder, not a regular"),
+    "reproduce_out_read_only": (["reproduce", "--out", "{ro}/paper"],
+                                "--out {ro}/paper: cannot write in the folder {ro}"),
+    "certify_design_suffix": (["certify", "--robot", "direct_drive_2dof", "--design", "--out",
+                               "{tmp}/gains.txt"], "--out {tmp}/gains.txt: give a name "
+                                                   "ending in .toml"),
+    "certify_json_folder": (["certify", "--robot", "direct_drive_2dof", "--json", "{dir_json}"],
+                            "--json {dir_json}: is a folder, not a regular file"),
+    "view_html_suffix": (["view", "{run}", "--html", "{tmp}/page.txt"],
+                         "--html {tmp}/page.txt: give a name ending in .html or .htm"),
+    "view_screenshot_under_a_file": (["view", "{run}", "--screenshot", "{file}/x.png"],
+                                     "--screenshot {file}/x.png: {file} is a file, not a folder"),
+    "sweep_out_a_file": (["sweep", "{sweep}", "--out", "{file}", "--workers", "0"],
+                         "--out {file}: is a file, not a folder"),
+    "sweep_out_read_only": (["sweep", "{sweep}", "--out", "{ro}/s", "--workers", "0"],
+                            "--out {ro}/s: cannot write in the folder {ro}"),
+}
+
+#: The work each command must not start before its output paths are checked.
+WORK = {
+    "track": "boundtrack.experiment.config.Experiment.run",
+    "reproduce": "boundtrack.paper.study.run_study",
+    "certify": "boundtrack.analysis.certificate.certify",
+    "view": "boundtrack.viewer.build_scene",
+    "sweep": "boundtrack.sweep.runner.member_factory",
+}
+
+
+def _snapshot(root: Path) -> dict[str, tuple[int, int]]:
+    return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns)
+            for p in root.rglob("*")}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_OUTPUTS))
+def test_output_paths_are_checked_before_the_work(case, tmp_path, monkeypatch, capsys):
+    argv, expected = BAD_OUTPUTS[case]
+    names = {"tmp": tmp_path, "file": tmp_path / "afile", "dir": tmp_path / "adir",
+             "dir_npz": tmp_path / "adir.npz", "dir_toml": tmp_path / "adir.toml",
+             "dir_json": tmp_path / "adir.json", "ro": tmp_path / "readonly",
+             "run": tmp_path / "given" / "run.npz", "sweep": tmp_path / "given" / "s.toml"}
+    (tmp_path / "afile").write_text("a file\n")
+    for d in ("adir", "adir.npz", "adir.toml", "adir.json", "readonly", "adir/fig1.png"):
+        (tmp_path / d).mkdir()
+    (tmp_path / "given").mkdir()
+    _run_of(URDF, tmp_path / "given")
+    (tmp_path / "given" / "s.toml").write_text(SWEEP)
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode, **kw: (
+        False if Path(p) == names["ro"] else real_access(p, mode, **kw)))
+    monkeypatch.setattr(WORK[argv[0]],
+                        lambda *a, **k: pytest.fail(f"{argv[0]} started before its paths"))
+    argv = [a.format(**names) for a in argv]
+    before = _snapshot(tmp_path)
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert expected.format(**names) in err, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert _snapshot(tmp_path) == before  # nothing created, nothing changed
+
+
+def test_a_full_disk_after_the_run_keeps_it_in_the_temp_folder(tmp_path, monkeypatch, capsys):
+    import errno
+
+    from boundtrack.sim.run import Run
+
+    real_save = Run.save
+
+    def full_disk(self, path):  # type: ignore[no-untyped-def]
+        if Path(path).parent == tmp_path:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        return real_save(self, path)
+
+    monkeypatch.setattr(Run, "save", full_disk)
+    out = tmp_path / "run.npz"
+    assert main(["track", "--robot", "direct_drive_2dof", "--duration", "0.2", "--out", str(out),
+                 "--no-progress"]) == 3
+    err = capsys.readouterr().err
+    found = re.search(r"run\.npz: could not be written \(No space left on device\), so the run "
+                      r"went to (\S+\.npz) instead: move it where you want it", err)
+    assert found, err
+    kept = Path(found.group(1))
+    try:
+        assert kept.parent == Path(tempfile.gettempdir()) and not out.exists()
+        run = load_run(kept)
+        assert run.t[-1] == pytest.approx(0.2) and run.metadata["robot"] == "direct_drive_2dof"
+    finally:
+        kept.unlink()
+
+
+def test_a_full_disk_after_reproduce_keeps_the_folder(tmp_path, monkeypatch, capsys):
+    import errno
+
+    import boundtrack.paper.table2 as table2
+
+    real = table2.write_text_atomic
+
+    def full_disk(path, text):  # type: ignore[no-untyped-def]
+        if Path(path).parent == tmp_path / "paper":
+            raise OSError(errno.EACCES, os.strerror(errno.EACCES), str(path))
+        return real(path, text)
+
+    monkeypatch.setattr(table2, "write_text_atomic", full_disk)
+    assert main(["reproduce", "--duration", "0.05", "--out", str(tmp_path / "paper"),
+                 "--no-progress"]) == 3
+    err = capsys.readouterr().err
+    found = re.search(r"paper: could not be written \(Permission denied\), so the tables, "
+                      r"figures and runs went to (\S+) instead", err)
+    assert found, err
+    kept = Path(found.group(1))
+    try:
+        assert {p.name for p in kept.iterdir()} >= {"table2.csv", "fig5.png", "runs"}
+        assert load_run(kept / "runs" / "liu_zhu.npz").t[-1] == pytest.approx(0.05)
+    finally:
+        shutil.rmtree(kept)

@@ -11,6 +11,11 @@ Rules for the destination of every file boundtrack writes:
 - an existing file keeps its permission bits (a 0600 file stays 0600); a new file gets those of a
   plain ``open(path, "w")``: 0666 less the umask. Other hard links to an existing file keep its
   old contents, since the name is pointed at a new file.
+
+Commands check every path they will write with :func:`check_output` before the work (a
+simulation, a sweep, a scene), so a bad ``--out`` costs nothing; a write that still fails after
+the work (a full disk) goes through :func:`write_or_keep`, which keeps the result in the
+system's temporary folder and says where.
 """
 
 from __future__ import annotations
@@ -18,12 +23,13 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import shutil
 import stat
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from .errors import InputError
+from .errors import BoundtrackError, InputError
 
 _NOT_REGULAR = (
     (stat.S_ISDIR, "a folder"),
@@ -132,3 +138,117 @@ def file_sha256(path: str | os.PathLike[str]) -> str | None:
             return hashlib.file_digest(fh, "sha256").hexdigest()
     except OSError:
         return None
+
+
+def check_output(
+    path: str | os.PathLike[str],
+    what: str = "output",
+    *,
+    suffix: str | tuple[str, ...] | None = None,
+    kind: str = "file",
+) -> Path:
+    """Check, before any work, that ``path`` can be written; return it.
+
+    ``kind="file"``: a destination :func:`resolve_destination` accepts, ending in ``suffix``
+    (one or several, case-insensitive) when given. ``kind="folder"``: a folder or nothing yet.
+    Either way, the nearest existing folder on the way must be a folder (not a file) that this
+    process can create files in (checked by creating and removing a hidden file, which also
+    catches read-only file systems and ``/proc``). Nothing is left behind. Problems raise an
+    :class:`InputError` starting with ``what`` (the option: ``"--out run.txt"``) and saying how
+    to fix it.
+    """
+    given = Path(path)
+    where = f"{what} {given}"
+    if kind == "folder":
+        if given.exists() and not given.is_dir():
+            raise InputError(f"{where}: is a file, not a folder; give a folder (it is created "
+                             "if missing)")
+        _check_writable_folder(given, where)
+        return given
+    if suffix is not None:
+        wanted = (suffix,) if isinstance(suffix, str) else tuple(suffix)
+        if given.suffix.lower() not in wanted:
+            raise InputError(f"{where}: give a name ending in {' or '.join(wanted)}, like "
+                             f"{given.stem or 'out'}{wanted[0]}")
+    _nearest_folder(given.parent, where)  # "under a file" said as such
+    try:
+        folder = resolve_destination(given).parent
+    except InputError as exc:
+        raise InputError(f"{what} {exc}") from None
+    _check_writable_folder(folder, where)
+    return given
+
+
+def _nearest_folder(folder: Path, where: str) -> Path:
+    """The nearest existing folder at or above ``folder``; a file on the way is refused."""
+    existing = folder
+    while not (existing.exists() or existing.is_symlink()):
+        existing = existing.parent
+    if existing.is_symlink() and not existing.exists():
+        raise InputError(f"{where}: {existing} is a broken symbolic link; fix it or give "
+                         "another path")
+    if not existing.is_dir():
+        raise InputError(f"{where}: {existing} is a file, not a folder, so nothing can be "
+                         "written under it; give another path")
+    return existing
+
+
+def _check_writable_folder(folder: Path, where: str) -> None:
+    """The nearest existing folder at or above ``folder`` accepts new files."""
+    existing = _nearest_folder(folder, where)
+    problem = None
+    if not os.access(existing, os.W_OK | os.X_OK):
+        problem = "permission denied"
+    else:
+        st = existing.stat()
+        try:
+            fd, probe = tempfile.mkstemp(prefix=".boundtrack-check-", dir=existing)
+        except OSError as exc:
+            problem = exc.strerror or str(exc)
+        else:
+            os.close(fd)
+            os.unlink(probe)
+            with contextlib.suppress(OSError):  # the folder's dates as they were
+                os.utime(existing, ns=(st.st_atime_ns, st.st_mtime_ns))
+    if problem is not None:
+        below = "" if existing == folder else f" (where {folder} would be created)"
+        raise InputError(f"{where}: cannot write in the folder {existing}{below}: {problem}; "
+                         "give a path in a folder you can write")
+
+
+def write_or_keep(
+    path: str | os.PathLike[str], write: Callable[[Path], object], what: str,
+    kind: str = "file",
+) -> Path:
+    """``write(path)``, after the work; when the disk refuses (full, permissions changed
+    meanwhile: an ``OSError``), ``write`` a new file (or folder, ``kind="folder"``) in the
+    system's temporary folder instead and raise a :class:`BoundtrackError` (exit 3) naming both,
+    so the result of the work is not lost."""
+    target = Path(path)
+    try:
+        write(target)
+        return target
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+    stem = f"boundtrack-{target.stem or 'out'}-"
+    if kind == "folder":
+        kept = Path(tempfile.mkdtemp(prefix=stem))
+    else:
+        fd, name = tempfile.mkstemp(prefix=stem, suffix=target.suffix)
+        os.close(fd)
+        kept = Path(name)
+    try:
+        write(kept)
+    except OSError as exc:
+        if kind == "folder":
+            shutil.rmtree(kept, ignore_errors=True)
+        else:
+            kept.unlink(missing_ok=True)
+        raise BoundtrackError(
+            f"{target}: could not be written ({reason}), nor kept in {kept.parent} "
+            f"({exc.strerror or exc}): the {what} is lost; free some space or give another path"
+        ) from None
+    raise BoundtrackError(
+        f"{target}: could not be written ({reason}), so the {what} went to {kept} instead: "
+        "move it where you want it"
+    )

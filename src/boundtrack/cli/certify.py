@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from .._io import write_text_atomic
+    from .._io import check_output, write_text_atomic
     from ..analysis.certificate import attained, certify, design_gains, proposition1
     from ..errors import CheckFailed, InputError
 
@@ -82,6 +82,11 @@ def run(args: argparse.Namespace) -> int:
         margin = ex.margin if (ex.margin or not args.design) else 0.05
     if not (0.0 <= margin < 1.0):
         raise InputError(f"--margin must be a fraction in [0, 1), got {margin}")
+    out = args.out or Path("results/certify") / f"{ex.name}_designed.toml"
+    if args.json is not None:  # every output path, before the work
+        check_output(args.json, "--json", suffix=".json")
+    if args.design:
+        check_output(out, "--out", suffix=".toml")
     ctrl = ex.controller()
     cert = certify(ctrl, ex.trajectory, ex.duration, margin=margin, with_attained=args.attained,
                    within_limits=ex.within_limits)
@@ -102,7 +107,6 @@ def run(args: argparse.Namespace) -> int:
         designed = replace(ex, gains=gains, margin=margin)
         check = certify(designed.controller(), ex.trajectory, ex.duration, margin=margin,
                         within_limits=ex.within_limits)
-        out = args.out or Path("results/certify") / f"{ex.name}_designed.toml"
         how = ("one factor for all joints" if args.uniform else "per joint") + (
             ", against the printed Eq. (16)" if args.eq16 else "")
         header = (f"gains designed by boundtrack certify --design ({how}, margin "

@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+#: What ``reproduce`` writes in its folder, besides ``runs/<controller>.npz``.
+OUTPUT_FILES = ("table2.csv", "table2.md", *(f"fig{i}.png" for i in range(1, 6)))
+
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
@@ -17,7 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--out",
         type=Path,
         default=Path("results/paper_2dof"),
-        help="output folder (default: results/paper_2dof)",
+        help="output folder (default: results/paper_2dof); only the files above are written "
+        "in it, replacing those of an earlier run, other files are left alone",
     )
     p.add_argument(
         "--duration",
@@ -38,12 +42,18 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from .._checks import check_number
+    from .._io import check_output, write_or_keep
     from ..paper import study as paper
     from ..paper.figures import write_figures
     from ..paper.table2 import side_by_side, write_tables
 
     duration = paper.DURATION if args.duration is None else float(args.duration)
     check_number(duration, "--duration", "s", lower=0.0, strict=True)
+    out: Path = args.out
+    check_output(out, "--out", kind="folder")  # every output path, before the work
+    for name in OUTPUT_FILES:
+        check_output(out / name, "--out")
+    check_output(out / "runs", "--out", kind="folder")
     n_runs = len(paper.CONTROLLERS) + sum(eg != paper.ERROR_GAINS for eg in paper.FIG2_ERROR_GAINS)
     bar = tqdm(
         total=round(n_runs * duration, 3),
@@ -67,12 +77,14 @@ def run(args: argparse.Namespace) -> int:
         study = paper.run_study(duration=duration, progress=progress)
     finally:
         bar.close()
-    out: Path = args.out
     rows = study.rows()
-    written = write_tables(rows, out, duration)
-    written += write_figures(study, out)
-    for name, r in study.runs.items():
-        written.append(r.save(out / "runs" / f"{name}.npz"))
+    written: list[Path] = []
+
+    def write_all(folder: Path) -> None:
+        written[:] = write_tables(rows, folder, duration) + write_figures(study, folder)
+        written.extend(r.save(folder / "runs" / f"{name}.npz") for name, r in study.runs.items())
+
+    write_or_keep(out, write_all, "tables, figures and runs", kind="folder")
     print(side_by_side(rows))
     print(
         f"\nwrote {len(written)} files to {out}/: "

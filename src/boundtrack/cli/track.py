@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
     from tqdm import tqdm
 
-    from .._io import write_text_atomic
+    from .._io import check_output, write_or_keep
     from ..analysis import metrics
     from ..errors import SimulationError
 
@@ -59,10 +59,12 @@ def run(args: argparse.Namespace) -> int:
     if ex.within_limits:
         print("  certified within the joint limits (the torque bound holds while q stays inside "
               "the position limits)" + (f", since {ex.region_note}" if ex.region_note else ""))
+    out = args.out or Path("results/track") / f"{ex.name}.npz"
+    check_output(out, "--out", suffix=".npz")  # every output path, before the work
     if args.write_config is not None:
-        write_text_atomic(args.write_config, ex.to_toml(f"boundtrack experiment ({ex.source})",
-                                                        relative_to=args.write_config.parent))
-        print(f"experiment written to {args.write_config}")
+        check_output(args.write_config, "--write-config", suffix=".toml")
+    if args.plot:
+        check_output(out.parent, "--plot (next to the run file)", kind="folder")
     bar = tqdm(total=round(ex.duration, 3), unit="sim s", disable=args.no_progress,
                mininterval=0.25, leave=False,
                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} simulated s [{elapsed}]")
@@ -70,16 +72,17 @@ def run(args: argparse.Namespace) -> int:
     def progress(t: float) -> None:
         bar.update(round(t, 3) - bar.n)
 
-    out = args.out or Path("results/track") / f"{ex.name}.npz"
     try:
         result = ex.run(progress=progress)
     except SimulationError as exc:
         if exc.run is not None and len(exc.run.t):  # keep the data up to the failure
             exc.run.save(out)
             print(f"the run up to t = {exc.run.t[-1]:g} s (success = False) saved to {out}")
+        _write_config(args, ex)
         raise
     finally:
         bar.close()
+    _write_config(args, ex)
     m = metrics.evaluate(result)
     print(m.table(result.joint_names))
     print(_final_error_line(result.e[-1], robot.revolute, result.t[-1]))
@@ -98,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         inside, line = _inside_limits(result, robot)
         result.metadata["certified_region"] = "joint limits" if inside else "none"
         print(line, file=sys.stdout if inside else sys.stderr)
-    result.save(out)
+    write_or_keep(out, result.save, "run")
     print(f"run saved to {out}")
     if args.plot:
         figures = plot_runs([result], [out], out.parent)
@@ -115,6 +118,16 @@ def run(args: argparse.Namespace) -> int:
             for j, p, lim, u in over
         ) + " (certify the setting first: boundtrack certify, or set clip = true)")
     return 0
+
+
+def _write_config(args: argparse.Namespace, ex) -> None:  # noqa: ANN001
+    """``--write-config``: the experiment run, as TOML (its files relative to the TOML's folder)."""
+    from .._io import write_text_atomic
+
+    if args.write_config is not None:
+        write_text_atomic(args.write_config, ex.to_toml(f"boundtrack experiment ({ex.source})",
+                                                        relative_to=args.write_config.parent))
+        print(f"experiment written to {args.write_config}")
 
 
 def _certified_bound(ex) -> list[float] | None:  # noqa: ANN001

@@ -130,7 +130,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def run(args: argparse.Namespace) -> int:
     from .. import viewer
+    from .._io import check_output, write_or_keep
 
+    if args.html is not None:  # every output path, before the scene is built
+        check_output(args.html, "--html", suffix=(".html", ".htm"))
+    if args.screenshot is not None:
+        check_output(args.screenshot, "--screenshot", suffix=".png")
     options = {
         "robot": args.robot,
         "package_dirs": args.package_dir,
@@ -142,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     }
     scene = viewer.build_scene(args.run, **options)
     if args.html is not None:
-        path = viewer.export_html(scene, args.html)
+        path = write_or_keep(args.html, lambda p: viewer.export_html(scene, p), "page")
         print(f"boundtrack view: wrote {path} ({path.stat().st_size / 1e6:.1f} MB; opens offline)")
     if args.screenshot is not None:
         target = args.html if args.html is not None else scene

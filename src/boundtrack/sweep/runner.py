@@ -41,6 +41,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 from tqdm import tqdm
 
+from .._io import check_output
 from .._version import __version__
 from ..errors import BoundtrackError, InputError, MissingDependencyError
 from .evaluate import context, evaluate_batch, member_factory
@@ -346,6 +347,7 @@ def run_sweep(
         workers = os.cpu_count() or 1
     if workers < 0:
         raise InputError(f"--workers must be >= 0 (0: run in this process), got {workers}")
+    check_output(out, "--out", kind="folder")  # before the scheduler and the folder
     if scheduler is not None:
         _probe_scheduler(scheduler)  # before the folder is touched
     factory = member_factory(spec)
