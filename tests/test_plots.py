@@ -13,7 +13,8 @@ import boundtrack as bt
 from boundtrack._plotting import pyplot
 from boundtrack.cli.main import main
 from boundtrack.cli.plot import figure_stem, run_labels
-from boundtrack.plots import FIGURES, run_figures, save_run_figures
+from boundtrack.plots.names import FIGURES
+from boundtrack.plots.run import run_figures, save_run_figures
 
 DATA = Path(__file__).parent / "data"
 PNG = b"\x89PNG\r\n\x1a\n"

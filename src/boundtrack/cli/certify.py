@@ -3,37 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import json
+from dataclasses import replace
 from pathlib import Path
 
-from .experiment_args import add_experiment_arguments, load
+import numpy as np
 
-
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser(
-        "certify",
-        help="certify that the torques stay inside the effort limits (Eq. (16))",
-        description="Bound each joint's torque from above before running (Eqs. (15)-(16)) and "
-        "compare it with tau_iM. Exit status 0 when every joint is certified, 1 when any is not. "
-        "--design proposes the largest gains that keep the bound with a margin, as TOML.",
-    )
-    add_experiment_arguments(p, "certify the default experiment of an arm (boundtrack robots)")
-    p.add_argument("--margin", type=float, default=None,
-                   help="required fraction of tau_M left free (default: the file's, else 0; "
-                   "0.05 with --design)")
-    p.add_argument("--design", action="store_true",
-                   help="write the largest gains that keep the bound with the margin")
-    p.add_argument("--uniform", action="store_true",
-                   help="with --design: one factor for all joints (default: per joint)")
-    p.add_argument("--eq16", action="store_true",
-                   help="with --design: keep the printed Eq. (16) (terms maximized separately) "
-                   "instead of the certified bound")
-    p.add_argument("--out", type=Path, default=None,
-                   help="with --design: TOML file to write (default: results/certify/"
-                   "<experiment>_designed.toml)")
-    p.add_argument("--attained", action="store_true",
-                   help="also sample configurations to show how tight the bounds are")
-    p.add_argument("--json", type=Path, default=None, help="also write the certificate as JSON")
-    p.set_defaults(func=run, duration=None)
+from .._io import check_output, write_text_atomic
+from ..analysis.certificate import attained, certify, design_gains, proposition1
+from ..errors import CheckFailed, InputError
+from .experiment_args import load
 
 
 def _print_certificate(cert, ex) -> None:  # noqa: ANN001
@@ -67,14 +46,8 @@ def _print_certificate(cert, ex) -> None:  # noqa: ANN001
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
-    from dataclasses import replace
 
-    import numpy as np
 
-    from .._io import check_output, write_text_atomic
-    from ..analysis.certificate import attained, certify, design_gains, proposition1
-    from ..errors import CheckFailed, InputError
 
     ex = load(args)
     margin = args.margin

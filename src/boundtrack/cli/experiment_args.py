@@ -3,59 +3,19 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
-
-def add_experiment_arguments(p: argparse.ArgumentParser, robot_help: str) -> None:
-    """The positional experiment file and ``--robot NAME`` (give one of the two)."""
-    p.add_argument("config", nargs="?", type=Path, help="experiment file (.toml)")
-    p.add_argument("--robot", help=robot_help)
-    p.add_argument("--effort-limit", type=joint_values, default=None, metavar="TAU",
-                   help="override the effort limits tau_M [N.m, N for prismatic joints]: one "
-                   "number for every joint, a list 50,50,20, or joint=value pairs "
-                   "shoulder=50,elbow=20 (joints left out keep their URDF limit)")
-    p.add_argument("--within-limits", action="store_true",
-                   help="certify only configurations inside the joint limits (gravity bounded "
-                   "over the position-limit box; TOML [certify] within_limits = true). The "
-                   "default experiment does so by itself when the bound over all "
-                   "configurations leaves no torque, and says so")
-
-
-def joint_values(text: str) -> float | list[float] | dict[str, float]:
-    """``--effort-limit`` text: ``50``, ``50,50,20`` or ``shoulder=50,elbow=20``."""
-    parts = [x.strip() for x in text.split(",") if x.strip()]
-    if not parts:
-        raise argparse.ArgumentTypeError("give a number, a list 50,20 or joint=value pairs")
-    named = ["=" in x for x in parts]
-    try:
-        if all(named):
-            pairs = [x.split("=", 1) for x in parts]
-            return {k.strip(): float(v) for k, v in pairs}
-        if not any(named):
-            values = [float(x) for x in parts]
-            return values[0] if len(values) == 1 else values
-    except ValueError:
-        pass
-    raise argparse.ArgumentTypeError(
-        f"{text!r} is not a number, a list of numbers (50,20) or joint=value pairs "
-        "(shoulder=50,elbow=20) [N.m or N]"
-    )
+from .._checks import check_number
+from ..control.trajectories import check_limits
+from ..errors import InputError
+from ..experiment.config import default_experiment, experiment_from_dict, load_experiment, read_toml
 
 
 def load(args: argparse.Namespace):  # noqa: ANN201
     """The experiment named by ``args.config`` / ``args.robot``, with command-line overrides;
     its trajectory is checked against the robot's limits over the duration that will run."""
-    from dataclasses import replace
 
-    from .._checks import check_number
-    from ..control.trajectories import check_limits
-    from ..errors import InputError
-    from ..experiment.config import (
-        default_experiment,
-        experiment_from_dict,
-        load_experiment,
-        read_toml,
-    )
 
     if args.config is None and args.robot is None:
         raise InputError("an experiment is needed: give an experiment file (EXPERIMENT.toml) or "

@@ -1,4 +1,4 @@
-"""The ``boundtrack`` command: argparse subcommands, one module each in :mod:`boundtrack.commands`.
+"""The ``boundtrack`` command: parse (:mod:`boundtrack.cli.args`), run one command module.
 
 Exit statuses: 0 success; 1 a certificate or check did not hold; 2 bad input (file, key, gain,
 name); 3 a simulation or other run-time failure; 130 interrupted (Ctrl-C). Errors print one line
@@ -12,41 +12,28 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from .._version import __version__
 from ..errors import BoundtrackError
+from .args import PARSERS
+from .args import build_parser as build_parser_of
 
-#: Subcommand name -> module in boundtrack.commands defining ``register(subparsers)``.
-COMMANDS = {
-    "reproduce": "reproduce",
-    "track": "track",
-    "certify": "certify",
-    "robots": "robots",
-    "view": "view",
-    "sweep": "sweep",
-    "plot": "plot",
-    "compare": "compare",
-}
+#: Subcommand name -> the module of boundtrack.cli whose ``run(args)`` carries it out (its
+#: arguments are in :mod:`boundtrack.cli.args`). A name not in ``args.PARSERS`` is a command
+#: added from outside: its module also defines ``register(subparsers)``.
+COMMANDS = {name: name for name in PARSERS}
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_RUNTIME, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
+def command_module(name: str):  # noqa: ANN201
+    """The module that runs command ``name`` (imported only when that command runs)."""
+    return importlib.import_module(f".{COMMANDS[name]}", __package__)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="boundtrack",
-        description="Bounded-input trajectory tracking for robot arms (Liu & Zhu 2009, Eq. (14)).",
-    )
-    parser.add_argument("--version", action="version", version=f"boundtrack {__version__}")
-    parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in COMMANDS.values():
-        try:
-            mod = importlib.import_module(f".{module}", __package__)
-        except ModuleNotFoundError as exc:
-            if exc.name and exc.name.startswith("boundtrack.cli"):
-                continue  # command not part of this build
-            raise
-        mod.register(sub)
-    return parser
+    """The parser of every command (arguments only: no command module is imported for it,
+    except the ``register`` of commands added from outside)."""
+    extra = {name: command_module(name).register for name in COMMANDS if name not in PARSERS}
+    return build_parser_of(extra)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -57,7 +44,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     try:
-        status = args.func(args)
+        run = getattr(args, "func", None) or command_module(args.command).run
+        status = run(args)
     except BaseException as exc:  # noqa: BLE001 (every failure ends here, as a status)
         if args.debug or isinstance(exc, SystemExit):
             raise

@@ -5,32 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..plots.run import FIGURES, FORMATS, run_figures, save_run_figures
+from ..plots.run import run_figures, save_run_figures
 from ..sim.run import Run, load_run
-
-
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser(
-        "plot",
-        help="draw a run's error, tracking, torque and filter figures (several runs compared)",
-        description="Draw the figures of saved runs (.npz from track, reproduce or "
-        "boundtrack.Run.save): the tracking error with its settling band, q against q_d, the "
-        "torque against +-tau_M and the certified bound, and the filter output xi against the "
-        "velocity error, one file per figure, in each joint's units (rad or m, N.m or N). "
-        "Several runs of one arm are drawn on the same panels. Files: <stem>_<figure>.<format> "
-        f"for the figures {', '.join(FIGURES)}.",
-        epilog="examples:\n"
-        "  boundtrack plot results/track/ur5.npz\n"
-        "  boundtrack plot results/paper_2dof/runs/*.npz --out figures --format svg\n"
-        "exit status: 0 figures written; 2 a file that is not a run, or runs of different arms",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("runs", nargs="+", type=Path, metavar="RUN.npz", help="saved run file(s)")
-    p.add_argument("--out", type=Path, default=None,
-                   help="folder of the figures (default: the first run's folder)")
-    p.add_argument("--format", choices=FORMATS, default="png",
-                   help="file format of the figures (default: png)")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

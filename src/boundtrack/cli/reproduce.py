@@ -5,47 +5,20 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from tqdm import tqdm
+
+from .._checks import check_number
+from .._io import check_output, write_or_keep
+from ..paper import study as paper
+from ..paper.figures import write_figures
+from ..paper.table2 import side_by_side, write_tables
+
 #: What ``reproduce`` writes in its folder, besides ``runs/<controller>.npz``.
 OUTPUT_FILES = ("table2.csv", "table2.md", *(f"fig{i}.png" for i in range(1, 6)))
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser(
-        "reproduce",
-        help="reproduce the paper's 2-DOF study (Table 2, Figs. 1-5)",
-        description="Run the 2-DOF study of Liu & Zhu (2009) as printed and write table2.csv, "
-        "table2.md, fig1.png ... fig5.png and runs/<controller>.npz.",
-    )
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=Path("results/paper_2dof"),
-        help="output folder (default: results/paper_2dof); only the files above are written "
-        "in it, replacing those of an earlier run, other files are left alone",
-    )
-    p.add_argument(
-        "--duration",
-        type=float,
-        default=None,
-        help="simulated time T [s] (default: the paper's 10 s)",
-    )
-    p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
-    p.add_argument(
-        "--view",
-        action="store_true",
-        help="open the proposed controller's run in the browser viewer when done",
-    )
-    p.set_defaults(func=run)
-
-
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
 
-    from .._checks import check_number
-    from .._io import check_output, write_or_keep
-    from ..paper import study as paper
-    from ..paper.figures import write_figures
-    from ..paper.table2 import side_by_side, write_tables
 
     duration = paper.DURATION if args.duration is None else float(args.duration)
     check_number(duration, "--duration", "s", lower=0.0, strict=True)
@@ -91,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         + ", ".join(str(p.relative_to(out)) for p in written)
     )
     if args.view:
-        from ..viewer import show_run
+        from ..viewer import show_run  # the browser viewer (meshcat, tornado): only for --view
 
         show_run(study.runs["liu_zhu"])
     return 0

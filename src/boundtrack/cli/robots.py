@@ -4,22 +4,14 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "robots",
-        help="list the arms known to work, with DOF and limits",
-        description="List the arms boundtrack knows by name (its own 2-DOF arm and fixed-base "
-        "arms of example-robot-data), each with its DOF and per-joint limits.",
-    )
-    p.add_argument("name", nargs="?", help="show one arm's joints in detail")
-    p.set_defaults(func=run)
+from ..model.catalog import ARMS, arm_info, list_arms
 
 
 def _fmt(values: object, units: list[str] | None = None, linear: str = "") -> str:
     """Numbers joined by spaces; with ``units``, those of prismatic joints ("m") get ``linear``
     (their own unit, the header's being the revolute one)."""
-    import numpy as np
 
     arr = np.asarray(values, dtype=float)
     units = units or ["rad"] * arr.size
@@ -28,9 +20,7 @@ def _fmt(values: object, units: list[str] | None = None, linear: str = "") -> st
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
 
-    from ..model.catalog import ARMS, arm_info, list_arms
 
     if args.name:
         info = arm_info(args.name)

@@ -7,43 +7,19 @@ import math
 import sys
 from pathlib import Path
 
-from .experiment_args import add_experiment_arguments, load
+import numpy as np
+from tqdm import tqdm
+
+from .._io import check_output, write_or_keep, write_text_atomic
+from ..analysis import metrics
+from ..analysis.certificate import certify
+from ..errors import CheckFailed, SimulationError
+from .experiment_args import load
 from .plot import plot_runs
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser(
-        "track",
-        help="track a trajectory on any arm (TOML experiment or --robot NAME)",
-        description="Simulate Eq. (14) tracking a trajectory, print per-joint metrics and the "
-        "final error, and save the run (.npz, loadable with boundtrack.load_run). With --robot "
-        "NAME and no file, a default trajectory and gains derived from the arm's limits are used.",
-    )
-    add_experiment_arguments(p, "an arm name (boundtrack robots) for the default experiment")
-    p.add_argument("--out", type=Path, default=None,
-                   help="run file (default: results/track/<experiment>.npz)")
-    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
-    p.add_argument("--mode", choices=("sampled", "continuous"), default=None,
-                   help="override sampled-data / continuous-time simulation")
-    p.add_argument("--rate", type=float, default=None, help="override the control rate [Hz]")
-    p.add_argument("--write-config", type=Path, default=None,
-                   help="also write the experiment actually run as TOML")
-    p.add_argument("--view", action="store_true",
-                   help="replay the run in the browser viewer when done")
-    p.add_argument("--plot", action="store_true",
-                   help="also draw the run's figures (error, tracking, torque, filter) as PNG "
-                   "next to the run file (boundtrack plot draws them from a saved run)")
-    p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
-    p.set_defaults(func=run)
-
-
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-    from tqdm import tqdm
 
-    from .._io import check_output, write_or_keep
-    from ..analysis import metrics
-    from ..errors import SimulationError
 
     ex = load(args)  # the trajectory is checked against the limits there
     robot, g = ex.robot, ex.gains
@@ -107,11 +83,10 @@ def run(args: argparse.Namespace) -> int:
         figures = plot_runs([result], [out], out.parent)
         print(f"figures written to {out.parent}/: " + ", ".join(f.name for f in figures))
     if args.view:
-        from ..viewer import replay
+        from ..viewer import replay  # the browser viewer (meshcat, tornado): only for --view
 
         replay(result)
     if over:
-        from ..errors import CheckFailed
 
         raise CheckFailed("; ".join(
             f"joint {j!r}: peak |tau| {p:.4g} {u} exceeds its effort limit {lim:g} {u}"
@@ -122,7 +97,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _write_config(args: argparse.Namespace, ex) -> None:  # noqa: ANN001
     """``--write-config``: the experiment run, as TOML (its files relative to the TOML's folder)."""
-    from .._io import write_text_atomic
 
     if args.write_config is not None:
         write_text_atomic(args.write_config, ex.to_toml(f"boundtrack experiment ({ex.source})",
@@ -133,7 +107,6 @@ def _write_config(args: argparse.Namespace, ex) -> None:  # noqa: ANN001
 def _certified_bound(ex) -> list[float] | None:  # noqa: ANN001
     """Per joint, the certified bound of |tau_i| of Eqs. (15)-(16) [N.m or N] for the plots'
     torque figure; None when the law has no finite bound (an unbounded saturation)."""
-    from ..analysis.certificate import certify
 
     ctrl = ex.controller()
     if not math.isfinite(float(ctrl.saturation.p)):
@@ -146,7 +119,6 @@ def _certified_bound(ex) -> list[float] | None:  # noqa: ANN001
 def _inside_limits(result, robot) -> tuple[bool, str]:  # noqa: ANN001
     """Whether q stayed inside the position limits (what a certificate within the limits
     assumes), and the line that says so."""
-    import numpy as np
 
     out = (result.q < robot.lower) | (result.q > robot.upper)
     if not out.any():
@@ -164,7 +136,6 @@ def _inside_limits(result, robot) -> tuple[bool, str]:  # noqa: ANN001
 def _final_error_line(final, revolute, t_end: float) -> str:  # noqa: ANN001
     """``final tracking error: max |e_i| = ...`` in rad (and deg) over the revolute joints and
     in m over the prismatic ones."""
-    import numpy as np
 
     parts = []
     if revolute.any():

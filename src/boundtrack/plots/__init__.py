@@ -1,5 +1,5 @@
-"""Figures of simulated runs (`boundtrack plot`, `track --plot`), one or more runs per figure."""
+"""Figures of simulated runs (`boundtrack plot`, `track --plot`): :mod:`boundtrack.plots.run`.
 
-from .run import FIGURES, run_figures, save_run_figures
-
-__all__ = ["FIGURES", "run_figures", "save_run_figures"]
+The package itself loads no plotting library: :mod:`boundtrack.plots.names` holds the figure and
+format names the command line offers.
+"""

@@ -39,11 +39,9 @@ from .._plotting import pyplot, save_figure
 from ..analysis.metrics import adjusting_time, joint_units, settling_bands
 from ..errors import InputError
 from ..sim.run import Run
+from .names import FORMATS
 
 #: The figures of a run, in the order they are drawn and written.
-FIGURES = ("error", "tracking", "torque", "filter")
-#: File formats :func:`save_run_figures` writes.
-FORMATS = ("png", "svg", "pdf")
 DPI = 130  # [dots per inch] of PNG files
 PALETTE = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown",
            "tab:pink", "tab:olive", "tab:cyan", "tab:gray")

@@ -1,0 +1,386 @@
+"""The ``boundtrack`` command line: every subcommand's arguments and their validators.
+
+Only argparse here, so ``boundtrack --help`` and every command start without loading what other
+commands need; :mod:`boundtrack.cli.main` parses with :func:`build_parser` and then imports the
+one command module that runs (``boundtrack.cli.<command>.run(args)``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .._version import __version__
+from ..plots.names import FIGURES, FORMATS
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"port {value} is outside 0..65535")
+    return value
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"{text} s: must be >= 0")
+    return value
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{text}: must be > 0")
+    return value
+
+
+def _size(text: str) -> tuple[int, int]:
+    parts = text.lower().split("x")
+    try:
+        width, height = (int(v) for v in parts) if len(parts) == 2 else (0, 0)
+    except ValueError:
+        width = height = 0
+    if not (16 <= width <= 8192 and 16 <= height <= 8192):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not WIDTHxHEIGHT in pixels, each 16..8192 (e.g. 1280x720)"
+        )
+    return width, height
+
+
+def offsets(text: str) -> list[float]:
+    """``--offsets`` text: positive numbers separated by commas, ``0.1,0.5,1,2`` [rad]."""
+    parts = [x.strip() for x in text.split(",") if x.strip()]
+    try:
+        values = [float(x) for x in parts]
+    except ValueError:
+        values = []
+    if not values or not all(0.0 < v < float("inf") for v in values):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a list of positive numbers [rad], e.g. 0.1,0.5,1,2")
+    return values
+
+
+def add_experiment_arguments(p: argparse.ArgumentParser, robot_help: str) -> None:
+    """The positional experiment file and ``--robot NAME`` (give one of the two)."""
+    p.add_argument("config", nargs="?", type=Path, help="experiment file (.toml)")
+    p.add_argument("--robot", help=robot_help)
+    p.add_argument("--effort-limit", type=joint_values, default=None, metavar="TAU",
+                   help="override the effort limits tau_M [N.m, N for prismatic joints]: one "
+                   "number for every joint, a list 50,50,20, or joint=value pairs "
+                   "shoulder=50,elbow=20 (joints left out keep their URDF limit)")
+    p.add_argument("--within-limits", action="store_true",
+                   help="certify only configurations inside the joint limits (gravity bounded "
+                   "over the position-limit box; TOML [certify] within_limits = true). The "
+                   "default experiment does so by itself when the bound over all "
+                   "configurations leaves no torque, and says so")
+
+
+def joint_values(text: str) -> float | list[float] | dict[str, float]:
+    """``--effort-limit`` text: ``50``, ``50,50,20`` or ``shoulder=50,elbow=20``."""
+    parts = [x.strip() for x in text.split(",") if x.strip()]
+    if not parts:
+        raise argparse.ArgumentTypeError("give a number, a list 50,20 or joint=value pairs")
+    named = ["=" in x for x in parts]
+    try:
+        if all(named):
+            pairs = [x.split("=", 1) for x in parts]
+            return {k.strip(): float(v) for k, v in pairs}
+        if not any(named):
+            values = [float(x) for x in parts]
+            return values[0] if len(values) == 1 else values
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(
+        f"{text!r} is not a number, a list of numbers (50,20) or joint=value pairs "
+        "(shoulder=50,elbow=20) [N.m or N]"
+    )
+
+
+def add_reproduce(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper's 2-DOF study (Table 2, Figs. 1-5)",
+        description="Run the 2-DOF study of Liu & Zhu (2009) as printed and write table2.csv, "
+        "table2.md, fig1.png ... fig5.png and runs/<controller>.npz.",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/paper_2dof"),
+        help="output folder (default: results/paper_2dof); only the files above are written "
+        "in it, replacing those of an earlier run, other files are left alone",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated time T [s] (default: the paper's 10 s)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="open the proposed controller's run in the browser viewer when done",
+    )
+
+
+def add_track(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "track",
+        help="track a trajectory on any arm (TOML experiment or --robot NAME)",
+        description="Simulate Eq. (14) tracking a trajectory, print per-joint metrics and the "
+        "final error, and save the run (.npz, loadable with boundtrack.load_run). With --robot "
+        "NAME and no file, a default trajectory and gains derived from the arm's limits are used.",
+    )
+    add_experiment_arguments(p, "an arm name (boundtrack robots) for the default experiment")
+    p.add_argument("--out", type=Path, default=None,
+                   help="run file (default: results/track/<experiment>.npz)")
+    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    p.add_argument("--mode", choices=("sampled", "continuous"), default=None,
+                   help="override sampled-data / continuous-time simulation")
+    p.add_argument("--rate", type=float, default=None, help="override the control rate [Hz]")
+    p.add_argument("--write-config", type=Path, default=None,
+                   help="also write the experiment actually run as TOML")
+    p.add_argument("--view", action="store_true",
+                   help="replay the run in the browser viewer when done")
+    p.add_argument("--plot", action="store_true",
+                   help="also draw the run's figures (error, tracking, torque, filter) as PNG "
+                   "next to the run file (boundtrack plot draws them from a saved run)")
+    p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
+
+
+def add_certify(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "certify",
+        help="certify that the torques stay inside the effort limits (Eq. (16))",
+        description="Bound each joint's torque from above before running (Eqs. (15)-(16)) and "
+        "compare it with tau_iM. Exit status 0 when every joint is certified, 1 when any is not. "
+        "--design proposes the largest gains that keep the bound with a margin, as TOML.",
+    )
+    add_experiment_arguments(p, "certify the default experiment of an arm (boundtrack robots)")
+    p.add_argument("--margin", type=float, default=None,
+                   help="required fraction of tau_M left free (default: the file's, else 0; "
+                   "0.05 with --design)")
+    p.add_argument("--design", action="store_true",
+                   help="write the largest gains that keep the bound with the margin")
+    p.add_argument("--uniform", action="store_true",
+                   help="with --design: one factor for all joints (default: per joint)")
+    p.add_argument("--eq16", action="store_true",
+                   help="with --design: keep the printed Eq. (16) (terms maximized separately) "
+                   "instead of the certified bound")
+    p.add_argument("--out", type=Path, default=None,
+                   help="with --design: TOML file to write (default: results/certify/"
+                   "<experiment>_designed.toml)")
+    p.add_argument("--attained", action="store_true",
+                   help="also sample configurations to show how tight the bounds are")
+    p.add_argument("--json", type=Path, default=None, help="also write the certificate as JSON")
+    p.set_defaults(duration=None)
+
+
+def add_robots(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "robots",
+        help="list the arms known to work, with DOF and limits",
+        description="List the arms boundtrack knows by name (its own 2-DOF arm and fixed-base "
+        "arms of example-robot-data), each with its DOF and per-joint limits.",
+    )
+    p.add_argument("name", nargs="?", help="show one arm's joints in detail")
+
+
+def add_view(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "view",
+        help="replay a run in the browser (meshcat), live or as one HTML file",
+        description="Replay RUN.npz as a meshcat animation: the arm at q(t), a translucent ghost "
+        "at the desired q_d(t), and the actual and desired end-effector paths. Without --html it "
+        "serves the replay at http://127.0.0.1:PORT/ (this machine only) until Ctrl-C; with "
+        "--html it writes one self-contained page that opens offline. The page's Animations "
+        "panel plays, pauses and scrubs (time) the replay.",
+    )
+    p.add_argument("run", type=Path, metavar="RUN.npz", help="a run saved by boundtrack")
+    p.add_argument(
+        "--html", type=Path, metavar="OUT.html", help="write one self-contained HTML file instead"
+    )
+    p.add_argument(
+        "--port",
+        type=_port,
+        default=None,
+        help="port on 127.0.0.1 (default: 7000, or the next free one; 0: any free port)",
+    )
+    p.add_argument(
+        "--speed",
+        type=_positive,
+        default=1.0,
+        help="run seconds per playback second (default: 1, real time)",
+    )
+    p.add_argument(
+        "--fps", type=_positive, default=30.0, help="animation frames per second (default: 30)"
+    )
+    p.add_argument("--no-ghost", action="store_true", help="do not draw the arm at q_d(t)")
+    p.add_argument(
+        "--no-paths", action="store_true", help="do not draw the end-effector paths"
+    )
+    p.add_argument(
+        "--ee-frame", metavar="FRAME", help="frame whose path is drawn (default: the arm's tip)"
+    )
+    p.add_argument(
+        "--robot",
+        metavar="NAME_OR_URDF",
+        help="the robot of the run, when its recorded URDF is not on this machine",
+    )
+    p.add_argument(
+        "--package-dir",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="folder searched for package:// meshes (repeatable)",
+    )
+    p.add_argument(
+        "--serve-for",
+        type=_seconds,
+        default=None,
+        metavar="SECONDS",
+        help="stop serving after this many seconds (default: until Ctrl-C)",
+    )
+    p.add_argument("--open", action="store_true", help="open the URL in the default browser")
+    p.add_argument(
+        "--screenshot",
+        type=Path,
+        metavar="OUT.png",
+        help="save a PNG of the replay (headless Chromium via Playwright) instead of serving",
+    )
+    p.add_argument(
+        "--at",
+        type=_seconds,
+        default=None,
+        metavar="SECONDS",
+        help="playback time of --screenshot (default: the middle of the replay)",
+    )
+    p.add_argument(
+        "--size",
+        type=_size,
+        default=(1000, 640),
+        metavar="WxH",
+        help="width and height of --screenshot in pixels (default: 1000x640)",
+    )
+
+
+def add_sweep(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "sweep",
+        help="run a gain / robustness sweep (grid or random members), resumable",
+        description="Simulate and score every member of SWEEP.toml (gains, initial errors, model "
+        "errors, payload, encoder effects, control rate) and write DIR/results.parquet, "
+        "DIR/summary.md and plots. An interrupted sweep resumes where it stopped when run "
+        "again with the same --out. Needs: pip install 'boundtrack[sweep]'.",
+    )
+    p.add_argument("file", type=Path, metavar="SWEEP.toml", help="the sweep file")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="output folder (default: results/sweeps/<sweep name>)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="run the batches on the Dask cluster whose scheduler listens at ADDRESS "
+        "(e.g. tcp://127.0.0.1:8786) instead of local worker processes",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="local worker processes (default: the number of CPUs; 0: run in this process)",
+    )
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help="run a very large sweep (over a million members, or over an hour estimated on "
+        "this machine) without asking for this confirmation",
+    )
+    p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
+
+
+def add_plot(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "plot",
+        help="draw a run's error, tracking, torque and filter figures (several runs compared)",
+        description="Draw the figures of saved runs (.npz from track, reproduce or "
+        "boundtrack.Run.save): the tracking error with its settling band, q against q_d, the "
+        "torque against +-tau_M and the certified bound, and the filter output xi against the "
+        "velocity error, one file per figure, in each joint's units (rad or m, N.m or N). "
+        "Several runs of one arm are drawn on the same panels. Files: <stem>_<figure>.<format> "
+        f"for the figures {', '.join(FIGURES)}.",
+        epilog="examples:\n"
+        "  boundtrack plot results/track/ur5.npz\n"
+        "  boundtrack plot results/paper_2dof/runs/*.npz --out figures --format svg\n"
+        "exit status: 0 figures written; 2 a file that is not a run, or runs of different arms",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("runs", nargs="+", type=Path, metavar="RUN.npz", help="saved run file(s)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder of the figures (default: the first run's folder)")
+    p.add_argument("--format", choices=FORMATS, default="png",
+                   help="file format of the figures (default: png)")
+
+
+def add_compare(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "compare",
+        help="run the bounded law beside computed torque, PD+ and saturated PD + gravity",
+        description="Run the experiment's initial error and larger ones (--offsets, clipped to "
+        "the joint limits) with the bounded law under certified gains and with each baseline "
+        "tuned to the same linearised bandwidth, all clipped at tau_M and sampled at the "
+        "experiment's rate; write a table (CSV, Markdown) and a figure of error and torque.",
+    )
+    add_experiment_arguments(p, "an arm name (boundtrack robots) for its default experiment")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder for compare.csv, compare.md, compare.png "
+                   "(default: results/compare/<experiment>)")
+    p.add_argument("--offsets", type=offsets, default=None, metavar="D1,D2,...",
+                   help="initial offsets from q_d(0) [rad, m on prismatic joints], clipped to "
+                   "the joint limits (default: 0.1,0.5,1,2)")
+    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    p.add_argument("--rate", type=float, default=None, help="override the control rate [Hz]")
+    p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
+
+
+#: Subcommand name -> the function adding its parser (the module ``boundtrack.cli.<name>`` runs it).
+PARSERS = {
+    "reproduce": add_reproduce,
+    "track": add_track,
+    "certify": add_certify,
+    "robots": add_robots,
+    "view": add_view,
+    "sweep": add_sweep,
+    "plot": add_plot,
+    "compare": add_compare,
+}
+
+
+def build_parser(extra: dict[str, object] | None = None) -> argparse.ArgumentParser:
+    """The ``boundtrack`` parser; ``extra`` maps more command names to functions adding theirs."""
+    parser = argparse.ArgumentParser(
+        prog="boundtrack",
+        description="Bounded-input trajectory tracking for robot arms (Liu & Zhu 2009, Eq. (14)).",
+    )
+    parser.add_argument("--version", action="version", version=f"boundtrack {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add in {**PARSERS, **(extra or {})}.values():
+        add(sub)  # type: ignore[operator]
+    return parser
