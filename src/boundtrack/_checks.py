@@ -202,9 +202,16 @@ def check_rate(rate: float, what: str = "control") -> None:
     check_number(rate, f"{what} rate", "Hz", lower=0.0, strict=True)
 
 
-def check_substeps(substeps: int) -> int:
-    """RK4 steps per control period: a whole number >= 1, returned as an int."""
-    return int(check_number(substeps, "substeps", lower=1.0, integer=True))
+#: Most RK4 steps per control period: at 1 kHz that is a 1 us plant step, far below what the
+#: dynamics need, while 1e7 would run a 10 s simulation for hours.
+MAX_SUBSTEPS = 1000
+
+
+def check_substeps(substeps: int, what: str = "substeps",
+                   error: ErrorFactory = InputError) -> int:
+    """RK4 steps per control period: a whole number in 1 .. :data:`MAX_SUBSTEPS`, as an int."""
+    return int(check_number(substeps, what, lower=1.0, upper=MAX_SUBSTEPS, integer=True,
+                            error=error))
 
 
 def initial_vector(value: object, n: int, what: str, unit: str) -> np.ndarray:

@@ -63,7 +63,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from .._checks import check_keys, check_number, joint_vector
+from .._checks import check_keys, check_number, check_substeps, joint_vector
 from ..analysis.certificate import (
     explain_no_room,
     feedforward_bound,
@@ -410,8 +410,8 @@ def _sampled_and_margin(data: dict[str, Any], where: str) -> tuple[float, int, f
     samp = data.get("sampled", {})
     check_keys(samp, SCHEMA["sampled"], where, section="sampled", error=ConfigError)
     rate = _positive(samp.get("rate", 1000.0), f"{where}: [sampled] rate", "Hz")
-    substeps = int(check_number(samp.get("substeps", 1), f"{where}: [sampled] substeps",
-                                lower=1.0, integer=True, error=ConfigError))
+    substeps = check_substeps(samp.get("substeps", 1), f"{where}: [sampled] substeps",
+                              error=ConfigError)
     cert = data.get("certify", {})
     check_keys(cert, SCHEMA["certify"], where, section="certify", error=ConfigError)
     margin = check_number(cert.get("margin", 0.0), f"{where}: [certify] margin", error=ConfigError)

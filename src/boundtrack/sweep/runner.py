@@ -44,6 +44,7 @@ from tqdm import tqdm
 from .._io import check_output
 from .._version import __version__
 from ..errors import BoundtrackError, InputError, MissingDependencyError
+from .budget import check_size
 from .evaluate import context, evaluate_batch, member_factory
 from .inputs import Inputs, fingerprint_of
 from .report import write_report
@@ -340,8 +341,12 @@ def run_sweep(
     workers: int | None = None,
     progress: bool = True,
     report: bool = True,
+    yes: bool = False,
 ) -> SweepResult:
-    """Run (or resume) ``spec`` into folder ``out``; write results.parquet, summary.md, plots."""
+    """Run (or resume) ``spec`` into folder ``out``; write results.parquet, summary.md, plots.
+
+    A very large sweep (:mod:`boundtrack.sweep.budget`: more than a million members, or more
+    than an hour estimated on this machine) is refused with the estimate unless ``yes``."""
     start = time.perf_counter()
     if workers is None:
         workers = os.cpu_count() or 1
@@ -351,6 +356,7 @@ def run_sweep(
     if scheduler is not None:
         _probe_scheduler(scheduler)  # before the folder is touched
     factory = member_factory(spec)
+    check_size(spec, factory, max(1, workers) if scheduler is None else 1, yes)
     members = factory.all()
     inputs = spec.inputs()  # checked again by every batch (evaluate_batch)
     store = SweepStore(out, fingerprint_of(inputs), spec.name, len(members), inputs)
