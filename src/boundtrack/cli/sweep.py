@@ -5,51 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser(
-        "sweep",
-        help="run a gain / robustness sweep (grid or random members), resumable",
-        description="Simulate and score every member of SWEEP.toml (gains, initial errors, model "
-        "errors, payload, encoder effects, control rate) and write DIR/results.parquet, "
-        "DIR/summary.md and plots. An interrupted sweep resumes where it stopped when run "
-        "again with the same --out. Needs: pip install 'boundtrack[sweep]'.",
-    )
-    p.add_argument("file", type=Path, metavar="SWEEP.toml", help="the sweep file")
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="output folder (default: results/sweeps/<sweep name>)",
-    )
-    p.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        default=None,
-        help="run the batches on the Dask cluster whose scheduler listens at ADDRESS "
-        "(e.g. tcp://127.0.0.1:8786) instead of local worker processes",
-    )
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        metavar="N",
-        help="local worker processes (default: the number of CPUs; 0: run in this process)",
-    )
-    p.add_argument(
-        "--yes",
-        action="store_true",
-        help="run a very large sweep (over a million members, or over an hour estimated on "
-        "this machine) without asking for this confirmation",
-    )
-    p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
-    p.set_defaults(func=run)
+from ..errors import InputError
+from ..sweep import load_sweep, run_sweep
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import InputError
-    from ..sweep import load_sweep, run_sweep
 
     spec = load_sweep(args.file)
     if args.scheduler is not None and args.workers is not None:
