@@ -140,3 +140,30 @@ def test_a_file_of_another_kind_is_named_with_the_command_that_reads_it(capsys) 
         assert status == 2 and "is a sweep file" in err and "boundtrack sweep" in err
     status, err = _cli(["view", "examples/paper_2dof.toml"], capsys)
     assert status == 2 and "not a run" in err and "boundtrack track" in err
+
+
+def test_track_json_reports_metrics_units_bound_and_files(tmp_path, capsys) -> None:
+    import json
+
+    out, report = tmp_path / "r.npz", tmp_path / "r.json"
+    status, _ = _cli(["track", "examples/paper_2dof.toml", "--duration", "0.2", "--out", str(out),
+                      "--json", str(report), "--no-progress"], capsys)
+    assert status == 0
+    doc = json.loads(report.read_text())
+    run = bt.load_run(out)
+    assert doc["robot"] == "direct_drive_2dof" and doc["files"] == [str(out)]
+    joints = doc["joints"]
+    assert joints["joint1"]["unit"] == "rad" and joints["joint2"]["effort_unit"] == "N.m"
+    # the figures are the run's own, by an independent computation from the saved arrays
+    peak = np.max(np.abs(run.tau), axis=0)
+    assert doc["joints"]["joint2"]["peak_torque"] == pytest.approx(float(peak[1]), rel=1e-12)
+    assert doc["joints"]["joint1"]["final_error"] == pytest.approx(float(run.e[-1, 0]), rel=1e-12)
+    assert doc["gains"]["kp"] == [4.5, 4.0]
+    assert len(doc["certified_bound"]) == 2
+
+
+def test_track_json_path_is_checked_before_the_run(tmp_path, capsys) -> None:
+    out = tmp_path / "r.npz"
+    status, err = _cli(["track", "examples/paper_2dof.toml", "--duration", "0.2", "--out", str(out),
+                        "--json", str(tmp_path / "r.txt"), "--no-progress"], capsys)
+    assert status == 2 and "--json" in err and not out.exists()

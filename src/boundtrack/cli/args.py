@@ -153,6 +153,9 @@ def add_track(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg
                    help="also write the experiment actually run as TOML")
     p.add_argument("--view", action="store_true",
                    help="replay the run in the browser viewer when done")
+    p.add_argument("--json", type=Path, default=None, metavar="OUT.json",
+                   help="also write what was run and measured as JSON (metrics per joint with "
+                   "units, gains, certified bound, convergence, paths of the files written)")
     p.add_argument("--plot", action="store_true",
                    help="also draw the run's figures (error, tracking, torque, filter) as PNG "
                    "next to the run file (boundtrack plot draws them from a saved run)")

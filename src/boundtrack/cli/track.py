@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
@@ -41,6 +42,8 @@ def run(args: argparse.Namespace) -> int:
         check_output(args.write_config, "--write-config", suffix=".toml")
     if args.plot:
         check_output(out.parent, "--plot (next to the run file)", kind="folder")
+    if args.json is not None:
+        check_output(args.json, "--json", suffix=".json")
     bar = tqdm(total=round(ex.duration, 3), unit="sim s", disable=args.no_progress,
                mininterval=0.25, leave=False,
                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} simulated s [{elapsed}]")
@@ -79,9 +82,13 @@ def run(args: argparse.Namespace) -> int:
         print(line, file=sys.stdout if inside else sys.stderr)
     write_or_keep(out, result.save, "run")
     print(f"run saved to {out}")
-    if args.plot:
-        figures = plot_runs([result], [out], out.parent)
+    figures = plot_runs([result], [out], out.parent) if args.plot else []
+    if figures:
         print(f"figures written to {out.parent}/: " + ", ".join(f.name for f in figures))
+    if args.json is not None:
+        written = [out, *([args.write_config] if args.write_config else []), *figures]
+        write_text_atomic(args.json, json.dumps(_report(ex, result, m, written), indent=2))
+        print(f"report written to {args.json}")
     if args.view:
         from ..viewer import replay  # the browser viewer (meshcat, tornado): only for --view
 
@@ -93,6 +100,46 @@ def run(args: argparse.Namespace) -> int:
             for j, p, lim, u in over
         ) + " (certify the setting first: boundtrack certify, or set clip = true)")
     return 0
+
+
+def _report(ex, result, m, written: list[Path]) -> dict[str, object]:  # noqa: ANN001
+    """What ``--json`` writes: the setting, the metrics per joint (with units), the bound, the
+    convergence verdicts and the files written."""
+    robot = ex.robot
+    units = robot.position_units
+    joints = {}
+    for i, j in enumerate(robot.joint_names):
+        joints[j] = {
+            "unit": units[i],
+            "effort_unit": robot.effort_units[i],
+            "adjusting_time_s": _number(m.adjusting_time[i]),
+            "overshoot": _number(m.overshoot[i]),
+            "rms": _number(m.rms[i]),
+            "final_error": _number(result.e[-1, i]),
+            "peak_torque": _number(m.peak_torque[i]),
+            "effort_limit": _number(robot.effort_limit[i]),
+        }
+    bound = result.metadata.get("certified_bound")
+    return {
+        "robot": robot.name,
+        "controller": ex.controller_name,
+        "mode": ex.mode,
+        "rate_hz": ex.rate if ex.mode == "sampled" else None,
+        "duration_s": _number(result.duration),
+        "success": bool(result.success),
+        "gains": ex.gains.to_dict(),
+        "joints": joints,
+        "rms_norm": _number(m.rms_norm),
+        "certified_bound": bound,
+        "unconverged": metrics.unconverged(result),
+        "files": [str(p) for p in written],
+    }
+
+
+def _number(x: float) -> float | None:
+    """A float for JSON (NaN, e.g. a joint that never settles, is null)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
 
 
 def _write_config(args: argparse.Namespace, ex) -> None:  # noqa: ANN001
