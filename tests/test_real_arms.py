@@ -285,3 +285,104 @@ def test_gravity_bound_within_the_limits_is_sound_and_tight(tmp_path: Path, caps
     cert = certify(ex.controller(), ex.trajectory, 5.0, within_limits=True)
     assert cert.region == LIMITS_REGION and cert.certified
     assert not certify(ex.controller(), ex.trajectory, 5.0).certified  # 39.24 N.m > 30 N.m
+
+
+# ----------------------------------------------------------------------------------------------
+# mobile manipulators: the base and the other non-arm joints locked by default
+
+
+def test_tiago_wheels_and_other_non_arm_joints_are_locked_and_listed(capsys) -> None:
+    import xml.etree.ElementTree as ET
+
+    from boundtrack.cli.main import main
+    from boundtrack.model.catalog import urdf_file
+
+    r = bt.load_robot("tiago")
+    # the URDF's 48 moving joints, read from its XML: the arm is arm_1_joint ... arm_7_joint,
+    # the other 41 (2 wheels, the torso lift, 2 head joints, 36 hand joints) are held
+    moving = [j.get("name") for j in ET.parse(urdf_file("tiago")).getroot().findall("joint")
+              if j.get("type") in ("revolute", "continuous", "prismatic")]
+    arm = [f"arm_{i}_joint" for i in range(1, 8)]
+    assert len(moving) == 48 and r.joint_names == arm
+    assert set(r.locked_joints) == set(moving) - set(arm)
+    assert r.locked_joints["wheel_left_joint"] == 0.0 == r.locked_joints["wheel_right_joint"]
+    assert r.locked_joints["torso_lift_joint"] == 0.0  # [m], 0 is its lower limit
+    labels = r.locked_labels()
+    assert "wheel_left_joint = 0 rad (wheel: not part of the arm)" in labels
+    assert "torso_lift_joint = 0 m (torso: not part of the arm)" in labels
+    # the held joints are the full model's at those values: same gravity on the arm
+    full = pin.buildModelFromUrdf(r.source)
+    theta = r.default_posture()
+    q_full = pin.neutral(full)
+    for i, j in enumerate(arm):
+        q_full[full.joints[full.getJointId(j)].idx_q] = theta[i]
+    g_full = pin.computeGeneralizedGravity(full, full.createData(), q_full)
+    v_arm = [full.joints[full.getJointId(j)].idx_v for j in arm]
+    g_arm = pin.computeGeneralizedGravity(r.model, r.data, r.configuration(theta))
+    np.testing.assert_allclose(g_arm, g_full[v_arm], atol=1e-9)
+    # locked_joints={} keeps every joint; an arm on a fixed base locks nothing by this rule
+    assert bt.load_robot("tiago", locked_joints={}).nv == 48
+    assert bt.load_robot("ur5").locked_joints == {}
+
+    assert main(["robots"]) == 0
+    row = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("tiago ")][0]
+    assert row.split()[1] == "7" and "locked: 2 wheel, torso, 2 head, 36 hand joints" in row
+    assert "f_c <= 1 N.m" in row
+    assert main(["robots", "tiago"]) == 0
+    assert "wheel_right_joint = 0 rad (wheel: not part of the arm)" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------------------------
+# the default experiment's RK4 substeps: on the effective inertia, at most 64
+
+
+def test_substeps_cap_refuses_a_light_damped_joint_naming_it(tmp_path: Path, capsys) -> None:
+    from boundtrack.cli.main import main
+    from boundtrack.experiment.config import default_experiment
+
+    path = DATA / "light_rotor.urdf"
+    # by hand (the file's comment): m = 7.5e-6 kg.m^2, f_v / m = 0.31 / 7.5e-6 = 41333 1/s,
+    # so f_v / m h <= 0.5 asks for ceil(41333 / 500) = 83 substeps at 1 kHz; on M22 = 1e-5 it
+    # would have been 62, under the cap
+    with pytest.raises(bt.ModelError) as info:
+        default_experiment(str(path))
+    msg = str(info.value)
+    assert "joint 'rotor'" in msg and "m = 7.5e-06 kg.m^2" in msg
+    assert "f_v / m = 4.133e+04 1/s" in msg and "needs 83 RK4 substeps" in msg
+    assert "at most 64" in msg and "locked_joints = { rotor = 0.0 }" in msg
+    # at most the friction 64 substeps follow: 0.5 x 64 x 1000 x 7.5e-6 = 0.24, rounded down
+    assert "friction = { hub = 0.0, rotor = 0.239 }" in msg
+    # the CLI: exit 2 with the message, before any simulation
+    assert main(["track", "--robot", str(path), "--no-progress", "--out",
+                 str(tmp_path / "r.npz")]) == 2
+    assert "joint 'rotor'" in capsys.readouterr().err and not (tmp_path / "r.npz").exists()
+
+    # what it proposes works: 0.239 / 7.5e-6 / 500 = 63.7 -> 64 substeps; the rotor locked, the
+    # hub alone has no friction -> 1
+    ex = default_experiment(bt.load_urdf(path, friction={"hub": 0.0, "rotor": 0.239}))
+    assert ex.substeps == 64
+    toml = tmp_path / "locked.toml"
+    toml.write_text(f'[robot]\npath = "{path}"\nlocked_joints = {{ rotor = 0.0 }}\n')
+    assert main(["track", str(toml), "--duration", "0.2", "--no-progress", "--out",
+                 str(tmp_path / "l.npz")]) == 0
+    assert bt.load_run(tmp_path / "l.npz").dof == 1
+
+
+# ----------------------------------------------------------------------------------------------
+# the default start offset is in the joint's own unit
+
+
+def test_default_offset_is_in_each_joints_unit(tmp_path: Path) -> None:
+    from boundtrack.experiment.config import default_experiment
+
+    text = (DATA / "scara.urdf").read_text()
+    # quill range 0.2 m: min(0.02, 0.02) m; 0.1 m: a tenth, 0.01 m; 1 m: 0.02 m. The default
+    # trajectory starts at the middle of each range (j1, j2: 0 rad; the quill: half its range)
+    # and the offset points down from there: q(0) = q_d(0) - (0.1 rad, 0.1 rad, d)
+    for upper, d in ((0.2, 0.02), (0.1, 0.01), (1.0, 0.02)):
+        path = tmp_path / f"scara_{upper}.urdf"
+        path.write_text(text.replace('lower="0" upper="0.2"', f'lower="0" upper="{upper}"'))
+        ex = default_experiment(str(path))
+        qd0 = ex.trajectory.evaluate(0.0)[0]
+        np.testing.assert_allclose(qd0, [0.0, 0.0, upper / 2], atol=1e-12)
+        np.testing.assert_allclose(ex.q0 - qd0, [-0.1, -0.1, -d], atol=1e-12)

@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{'name':<19}{'DOF':>4}  {'tau_M [N.m]':<{w_tau}}{'|qdot| max [rad/s]':<{w_vel}}"
           "description")
     for info, tau, vel in zip(infos, taus, vels):
-        print(f"{info.name:<19}{info.dof:>4}  {tau:<{w_tau}}{vel:<{w_vel}}{info.description}")
+        print(f"{info.name:<19}{info.dof:>4}  {tau:<{w_tau}}{vel:<{w_vel}}{info.summary}")
     print(f"\n{len(ARMS)} arms. 'boundtrack robots NAME' shows one arm's joints; any fixed-base "
           "URDF loads by path.")
     return 0

@@ -80,7 +80,7 @@ from ..control.trajectories import (
     make_trajectory,
     spline_from_csv,
 )
-from ..errors import CheckFailed, ConfigError, InputError, UnknownNameError
+from ..errors import CheckFailed, ConfigError, InputError, ModelError, UnknownNameError
 from ..model.catalog import is_robot_name, resolve
 from ..model.dynamics import mass_matrix
 from ..model.robot import Robot
@@ -541,6 +541,11 @@ DEFAULT_MAX_OMEGA = 30.0  # [rad/s] natural frequency cap (0.03 rad per period a
 DEFAULT_FEEDBACK_SHARE = 0.8  # share of the torque room left by the feedforward given to feedback
 DEFAULT_MARGIN = 0.1  # the default setting is certified with this margin
 DEFAULT_STEP_ANGLE = 0.2  # [rad] the feedback's fastest mode advances at most this per period
+DEFAULT_RATE = 1000.0  # [Hz] control rate of the default experiment
+DEFAULT_POLE_STEP = 0.5  # a joint's friction pole f_v / m times the RK4 step, at most
+DEFAULT_MAX_SUBSTEPS = 64  # RK4 steps per control period the default experiment takes at most
+DEFAULT_OFFSET = 0.1  # [rad] start of a revolute joint away from q_d(0)
+DEFAULT_OFFSET_M = 0.02  # [m] ... of a prismatic joint, at most a tenth of its range
 
 
 def default_trajectory(robot: Robot, scale: float = 1.0) -> RampedSinusoid:
@@ -634,10 +639,12 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     within the limits, saying so in :attr:`Experiment.region_note`.
 
     The trajectory is :func:`default_trajectory` (slowed down if the feedforward would leave no
-    room), gains :func:`default_gains` (certified with a 10 % margin), the arm starts 0.1 rad
-    from q_d(0) on every joint (toward the middle of its range), at rest, with the filter in
-    steady state; 1 kHz sampled-data control, with enough RK4 substeps for the friction of light
-    joints (f_v / M_ii dt <= 0.5).
+    room), gains :func:`default_gains` (certified with a 10 % margin), the arm starts
+    :func:`default_offset` from q_d(0) (0.1 rad on revolute joints, min(0.02 m, a tenth of the
+    range) on prismatic ones, toward the middle of the range), at rest, with the filter in
+    steady state; 1 kHz sampled-data control, with the RK4 substeps :func:`default_substeps`
+    gives for the friction of light joints (at most 64; a joint that needs more is refused with
+    a :class:`~boundtrack.errors.ModelError` saying how to lock it or lower its friction).
     """
     override = {} if effort_limit is None else {"effort_limit": effort_limit}
     if override and not isinstance(name_or_robot, str):
@@ -646,14 +653,10 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     tr, gains, box, note = _default_setting(robot, duration, within_limits)
     check_limits(robot, tr, duration)
     qd0 = tr.evaluate(0.0)[0]
-    c = robot.default_posture()
-    step = np.where(qd0 + 0.1 <= robot.upper, 0.1, -0.1)
-    step = np.where((qd0 - 0.1 >= robot.lower) & (c <= qd0), -0.1, step)
+    c, d = robot.default_posture(), default_offset(robot)
+    step = np.where(qd0 + d <= robot.upper, d, -d)
+    step = np.where((qd0 - d >= robot.lower) & (c <= qd0), -d, step)
     q0 = np.clip(qd0 + step, robot.lower, robot.upper)
-    # RK4 on the plant is stable when each joint's friction pole f_vi / M_ii stays well inside
-    # its stability region: at most 0.5 per step
-    pole = float(np.max(robot.friction / np.diag(mass_matrix(robot, robot.configuration(c)))))
-    substeps = max(1, int(math.ceil(pole * 1e-3 / 0.5)))
     # an arm given by name is written by name; by a URDF path (or as a Robot), by its file
     by_name = isinstance(name_or_robot, str) and is_robot_name(name_or_robot)
     source = Path(robot.source)
@@ -662,13 +665,92 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     if robot.locked_joints:
         spec["locked_joints"] = dict(robot.locked_joints)
     spec.update(override)
+    substeps = default_substeps(robot, tr, duration, spec=spec)
     return Experiment(
         robot=robot, trajectory=tr, gains=gains, duration=duration, q0=q0, v0=None,
-        filter_init="steady", clip=False, mode="sampled", rate=1000.0, substeps=substeps,
+        filter_init="steady", clip=False, mode="sampled", rate=DEFAULT_RATE, substeps=substeps,
         margin=DEFAULT_MARGIN, name=robot.name, robot_spec=spec,
         trajectory_spec=_trajectory_spec(tr), source=f"default experiment for {robot.name}",
         within_limits=box, region_note=note,
     )
+
+
+def default_offset(robot: Robot) -> np.ndarray:
+    """Per joint, how far the default experiment starts from q_d(0), in the joint's own unit:
+    0.1 rad on revolute (and continuous) joints, min(0.02 m, a tenth of the range) on prismatic
+    ones (a SCARA's 0.2 m quill starts 0.02 m off, not 0.1 m)."""
+    span = robot.upper - robot.lower
+    linear = np.minimum(DEFAULT_OFFSET_M, np.where(np.isfinite(span), 0.1 * span, np.inf))
+    return np.where(robot.revolute, DEFAULT_OFFSET, linear)
+
+
+def default_substeps(robot: Robot, trajectory: Trajectory, duration: float, *,
+                     rate: float = DEFAULT_RATE, spec: dict[str, Any] | None = None) -> int:
+    """RK4 steps per control period at ``rate`` [Hz] that keep every joint's friction pole
+    inside RK4's accurate region: f_vi / m_i h <= 0.5 with h = 1 / (rate substeps) and m_i the
+    joint's smallest effective inertia over the trajectory (:func:`effective_inertia`, the
+    inertia its friction decelerates when the other joints move freely; below M_ii).
+
+    At most :data:`DEFAULT_MAX_SUBSTEPS` (64): a joint that needs more (a light wrist roll with
+    a large damping) would make a run take minutes, so it raises :class:`ModelError` naming the
+    joint, its f_v / m and what to do. ``spec`` (the experiment's [robot] table) shapes the
+    experiment file the message proposes.
+    """
+    m = effective_inertia(robot, trajectory, duration)
+    pole = robot.friction / m  # [1/s]
+    need = np.maximum(1, np.ceil(pole / (DEFAULT_POLE_STEP * rate))).astype(int)
+    if np.all(need <= DEFAULT_MAX_SUBSTEPS):
+        return int(need.max())
+    raise ModelError(_too_stiff_message(robot, m, pole, need, rate, spec))
+
+
+def _too_stiff_message(robot: Robot, m: np.ndarray, pole: np.ndarray, need: np.ndarray,
+                       rate: float, spec: dict[str, Any] | None) -> str:
+    """What :func:`default_substeps` says of the joints that need more than 64 substeps: each
+    joint's pole, then an experiment file that locks them and friction values that would do."""
+    bad = [int(i) for i in np.argsort(-pole) if need[i] > DEFAULT_MAX_SUBSTEPS]
+    fv_max = DEFAULT_POLE_STEP * DEFAULT_MAX_SUBSTEPS * rate * m  # friction 64 substeps follow
+    parts = []
+    for i in bad:
+        mass = "kg.m^2" if robot.revolute[i] else "kg"
+        parts.append(
+            f"joint {robot.joint_names[i]!r}: friction f_v = {robot.friction[i]:.4g} "
+            f"{robot.friction_units[i]} on an effective inertia m = {m[i]:.4g} {mass} is a pole "
+            f"f_v / m = {pole[i]:.4g} 1/s, which needs {need[i]} RK4 substeps per control "
+            f"period at {rate:g} Hz (f_v / m h <= {DEFAULT_POLE_STEP:g})")
+    table = dict(spec or {"path": robot.source})
+    head = "[robot]\n" + "\n".join(_toml_line(k, table[k]) for k in ("name", "path") if k in table)
+    own = dict(table.get("locked_joints", {}))
+    hold = robot.default_posture()
+    locked = own | {robot.joint_names[i]: float(hold[i]) for i in bad}
+    fv = {j: float(x) for j, x in zip(robot.joint_names, robot.friction)}  # a table names all
+    fv.update({robot.joint_names[i]: _round_down(fv_max[i]) for i in bad})
+    units = sorted({robot.friction_units[i] for i in bad})
+    return (
+        f"the default experiment takes at most {DEFAULT_MAX_SUBSTEPS} RK4 substeps per control "
+        "period, so that a run does not take minutes: " + "; ".join(parts) + ". What to do, in "
+        "an experiment file run with boundtrack track FILE: lock the joint (held at its default "
+        f"posture) with\n{head}\n{_toml_line('locked_joints', locked)}\nor give it less "
+        f"friction, at most what {DEFAULT_MAX_SUBSTEPS} substeps follow [{' or '.join(units)}], "
+        "with\n" + head + "\n" + (_toml_line("locked_joints", own) + "\n" if own else "")
+        + _toml_line("friction", fv)
+    )
+
+
+def _round_down(x: float, digits: int = 3) -> float:
+    """``x`` > 0 rounded down to ``digits`` significant digits, strictly below ``x`` (a friction
+    it proposes needs fewer substeps than the limit, also after rounding)."""
+    x *= 1.0 - 1e-9
+    scale = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return float(f"{math.floor(x / scale) * scale:.{digits}g}")
+
+
+def _toml_line(key: str, value: Any) -> str:
+    """``key = value`` as one TOML line, a mapping as an inline table."""
+    if isinstance(value, dict):
+        pairs = ", ".join(_toml_line(k, v) for k, v in value.items())
+        return dumps({key: 0}).strip()[: -len("0")] + "{ " + pairs + " }"
+    return dumps({key: value}).strip()
 
 
 def _default_setting(robot: Robot, duration: float, within_limits: bool | None

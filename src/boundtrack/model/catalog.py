@@ -14,6 +14,17 @@ folder holding ``<package>/<subpath>/<file>.urdf``, and the folder two levels up
 their model is a fixed-base one; names whose loader adds a floating base (legged robots, humanoids,
 drones) are rejected.
 
+Mobile manipulators (arms on a wheeled base: tiago, tiago_no_hand, tiago_pro, tiago_dual) load
+with their base locked: the URDF's root stays fixed, and every joint that is not the arm's is
+locked by default, decided from the joint names (:func:`non_arm_joints`). A robot is a mobile
+manipulator when its URDF has a joint named for a wheel, caster or suspension. On such a robot a
+joint is locked when a word of its name (split at ``_``, digits and case changes) is one of
+:data:`NON_ARM_WORDS`: the base's wheel, caster and suspension joints, the torso lift, the head
+(and a tilting laser), the hand or gripper. The arm is what is left (tiago: arm_1_joint ...
+arm_7_joint). Each locked joint is held at 0 clipped into its position limits [rad or m] and
+listed as locked with the word that locked it; mimic followers are held with their leader.
+Passing ``locked_joints=`` (TOML ``[robot] locked_joints``) replaces these defaults.
+
 Friction: the UR URDFs give ``<dynamics damping="0.0">`` and the Panda's is 0.003 N.m.s/rad, so
 F_v is (close to) 0 for them unless ``friction=...`` is passed.
 """
@@ -21,6 +32,8 @@ F_v is (close to) 0 for them unless ``friction=...`` is passed.
 from __future__ import annotations
 
 import os
+import re
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -105,6 +118,30 @@ ARMS: Registry[ArmEntry] = Registry(
             "so101", "SO-ARM101 desk arm, gripper locked", "example-robot-data",
             "so_arm_description/urdf/so101.urdf", locked_joints={"gripper": 0.0},
         ),
+        ArmEntry("ur3_limited", "UR3 with joint ranges of +-pi", "example-robot-data",
+                 "ur_description/urdf/ur3_joint_limited_robot.urdf"),
+        ArmEntry("ur3_gripper", "UR3 with a fixed gripper", "example-robot-data",
+                 "ur_description/urdf/ur3_gripper.urdf"),
+        ArmEntry("ur5_gripper", "UR5 with a fixed gripper", "example-robot-data",
+                 "ur_description/urdf/ur5_gripper.urdf"),
+        ArmEntry("ur10_limited", "UR10 with joint ranges of +-pi", "example-robot-data",
+                 "ur_description/urdf/ur10_joint_limited_robot.urdf"),
+        ArmEntry(
+            "panda_collision", "Panda with collision shapes, fingers held (mimic)",
+            "example-robot-data", "panda_description/urdf/panda_collision.urdf",
+            srdf="panda_description/srdf/panda.srdf", posture="default",
+        ),
+        ArmEntry("asr_twodof", "ASR two-link planar arm", "example-robot-data",
+                 "asr_twodof_description/urdf/TwoDofs.urdf"),
+        ArmEntry("finger_edu", "TriFinger edu finger, three joints", "example-robot-data",
+                 "finger_edu_description/robots/finger_edu.urdf"),
+        # mobile manipulators: base, torso, head and hand locked (non_arm_joints)
+        ArmEntry("tiago", "PAL TIAGo's arm, base, torso, head and hand locked",
+                 "example-robot-data", "tiago_description/robots/tiago.urdf"),
+        ArmEntry("tiago_pro", "PAL TIAGo Pro's two arms, base, torso, head and grippers locked",
+                 "example-robot-data", "tiago_pro_description/robots/tiago_pro.urdf"),
+        ArmEntry("tiago_dual", "PAL TIAGo++'s two arms, base, torso, head and hands locked",
+                 "example-robot-data", "tiago_description/robots/tiago_dual.urdf"),
     )),
     check=_check_arm,
 )
@@ -119,6 +156,61 @@ def erd_robots_dir(subpath: str) -> Path:
             f"example-robot-data does not hold {subpath} ({exc}); reinstall "
             "example-robot-data-loaders==5.0.0"
         ) from exc
+
+
+#: Joint-name words that mark a mobile base: a URDF with such a joint is a mobile manipulator.
+BASE_WORDS = ("wheel", "caster", "suspension")
+#: Joint-name words of a mobile manipulator's joints that are not its arm's (locked by default).
+NON_ARM_WORDS = (*BASE_WORDS, "torso", "head", "laser", "hand", "gripper")
+
+
+def _name_words(joint: str) -> set[str]:
+    """The words of a joint name: split at case changes, then at anything but letters
+    (``wheel_front_left_joint`` and ``wheelFrontLeft2`` both hold ``wheel``)."""
+    spaced = re.sub(r"([a-z])([A-Z])", r"\1_\2", joint)
+    return {w for w in re.split(r"[^a-z]+", spaced.lower()) if w}
+
+
+def _rest(joint: ET.Element) -> float:
+    """0 clipped into a URDF joint's position limits [rad or m] (0 for continuous joints)."""
+    limit = joint.find("limit")
+    if joint.get("type") == "continuous" or limit is None:
+        return 0.0
+    lo, hi = float(limit.get("lower", "0")), float(limit.get("upper", "0"))
+    return float(min(max(0.0, lo), hi))
+
+
+def non_arm_joints(urdf: str | os.PathLike[str]) -> dict[str, str]:
+    """{joint: why} of the joints a mobile manipulator's URDF names as not its arm's.
+
+    Empty unless the robot is a mobile manipulator: some joint's name holds a word of
+    :data:`BASE_WORDS`. Then every moving joint whose name holds a word of
+    :data:`NON_ARM_WORDS` is listed (mimic followers excepted: they are held with their
+    leader), e.g. ``{"wheel_left_joint": "wheel: not part of the arm"}``.
+    """
+    joints = [j for j in ET.parse(urdf).getroot().findall("joint")
+              if j.get("type") in ("revolute", "continuous", "prismatic")]
+    words = {str(j.get("name")): _name_words(str(j.get("name"))) for j in joints}
+    if not any(w & set(BASE_WORDS) for w in words.values()):
+        return {}
+    out = {}
+    for j in joints:
+        name = str(j.get("name"))
+        hit = [w for w in NON_ARM_WORDS if w in words[name]]
+        if hit and j.find("mimic") is None:
+            out[name] = f"{hit[0]}: not part of the arm"
+    return out
+
+
+def _default_locks(urdf: Path, entry: ArmEntry | None) -> tuple[dict[str, float], dict[str, str]]:
+    """(locked joints {joint: value [rad or m]}, why) a name loads with by default: its catalog
+    entry's, and a mobile manipulator's non-arm joints (:func:`non_arm_joints`) at rest."""
+    locked = dict(entry.locked_joints) if entry is not None else {}
+    reasons = non_arm_joints(urdf)
+    reasons = {j: why for j, why in reasons.items() if j not in locked}
+    rest = {str(j.get("name")): _rest(j) for j in ET.parse(urdf).getroot().findall("joint")}
+    locked.update({j: rest[j] for j in reasons})
+    return locked, reasons
 
 
 def _erd_loader_urdf(name: str) -> tuple[str, bool]:
@@ -234,8 +326,10 @@ def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:
     """A :class:`Robot` from a URDF path, a catalog arm name, or an example-robot-data name.
 
     Keyword arguments are those of :func:`~boundtrack.model.load.load_urdf`. For catalog arms,
-    ``locked_joints`` defaults to the arm's (e.g. the Panda's fingers); pass ``locked_joints={}``
-    to keep every joint. ``package_dirs`` defaults to example-robot-data's folders.
+    ``locked_joints`` defaults to the arm's (e.g. the Panda's fingers), for mobile manipulators
+    to their non-arm joints (module docstring); pass ``locked_joints={}`` to keep every joint
+    (mimic followers are held all the same). ``package_dirs`` defaults to example-robot-data's
+    folders.
     """
     text = str(name_or_path)
     urdf, name, entry, root = _locate(text)
@@ -243,11 +337,13 @@ def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:
         named = {} if name is None else {"name": name}
         return load_urdf(urdf, **named, **kwargs)  # type: ignore[arg-type]
     kw = dict(kwargs)
-    if entry is not None and kw.get("locked_joints") is None:
-        kw["locked_joints"] = dict(entry.locked_joints)
+    reasons: dict[str, str] = {}
+    if kw.get("locked_joints") is None:
+        kw["locked_joints"], reasons = _default_locks(urdf, entry)
     if kw.get("package_dirs") is None:
         kw["package_dirs"] = [str(root.parent.parent), str(root)]
     robot = load_urdf(urdf, name=text, **kw)  # type: ignore[arg-type]
+    robot.lock_reasons = {j: why for j, why in reasons.items() if j in robot.locked_joints}
     if entry is not None and entry.srdf and entry.posture:
         robot.home = _home(robot, root / entry.srdf, entry.posture, urdf)
     return robot
@@ -272,6 +368,47 @@ class ArmInfo:
     units: list[str] = field(default_factory=list)
     #: ``"joint = value unit (why)"`` per locked joint (mimic followers name their leader).
     locked: list[str] = field(default_factory=list)
+    #: Dry (Coulomb) friction F_c per joint [N.m or N].
+    coulomb: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: The URDF's mimic joints, all held: {follower: (leader, multiplier, offset)}.
+    mimic: dict[str, tuple[str, float, float]] = field(default_factory=dict)
+    #: Why a joint is locked where the name rule of :func:`non_arm_joints` locked it.
+    lock_reasons: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def notes(self) -> str:
+        """Friction, mimic and locked joints in a few words (``boundtrack robots``), e.g.
+        ``"f_v <= 2 N.m.s/rad, f_c <= 1 N.m; locked: 2 wheel, torso, 2 head"``."""
+        rotary = [u != "m" for u in self.units] or [True] * self.dof
+        parts = []
+        for what, values, units in (("f_v", self.friction, ("N.m.s/rad", "N.s/m")),
+                                    ("f_c", self.coulomb, ("N.m", "N"))):
+            if values.size and np.any(values > 0):
+                i = int(np.argmax(values))
+                parts.append(f"{what} <= {values[i]:.3g} {units[0] if rotary[i] else units[1]}")
+        text = ", ".join(parts) or "no friction"
+        leaders: dict[str, list[str]] = {}
+        for follower, m in self.mimic.items():
+            leaders.setdefault(m[0], []).append(follower)
+        if leaders:
+            text += "; mimic: " + ", ".join(
+                f"{f[0]} follows {lead}" if len(f) == 1 else f"{len(f)} joints follow {lead}"
+                for lead, f in leaders.items())
+        by_word: dict[str, int] = {}
+        for why in self.lock_reasons.values():
+            word = why.split(":", 1)[0]
+            by_word[word] = by_word.get(word, 0) + 1
+        held = set(self.mimic) | {m[0] for m in self.mimic.values()} | set(self.lock_reasons)
+        named = [j for j in self.locked_joints if j not in held]
+        counted = [w if n == 1 else f"{n} {w}" for w, n in by_word.items()]
+        if named or counted:
+            text += "; locked: " + ", ".join(named + counted) + (" joints" if counted else "")
+        return text
+
+    @property
+    def summary(self) -> str:
+        """The description, then :attr:`notes` in brackets."""
+        return f"{self.description} [{self.notes}]"
 
 
 def arm_info(name: str) -> ArmInfo:
@@ -283,7 +420,8 @@ def arm_info(name: str) -> ArmInfo:
         effort_limit=r.effort_limit.copy(), velocity_limit=r.velocity_limit.copy(),
         lower=r.lower.copy(), upper=r.upper.copy(), friction=r.friction.copy(),
         locked_joints=dict(r.locked_joints), source=r.source, units=r.position_units,
-        locked=r.locked_labels(),
+        locked=r.locked_labels(), coulomb=np.asarray(r.coulomb, dtype=float).copy(),
+        mimic=dict(r.mimic), lock_reasons=dict(r.lock_reasons),
     )
 
 

@@ -74,6 +74,9 @@ class Robot:
     mimic: dict[str, tuple[str, float, float]] = field(default_factory=dict)
     #: Unit of each locked joint's value ("rad" or "m").
     locked_units: dict[str, str] = field(default_factory=dict)
+    #: Why a locked joint is locked, where it is not a mimic group's (e.g. "wheel: not part of
+    #: the arm"); shown by :meth:`locked_labels`.
+    lock_reasons: dict[str, str] = field(default_factory=dict)
     #: A reference posture (joint angles [rad or m]), e.g. from the arm's SRDF; None if unknown.
     home: np.ndarray | None = None
     #: Dry (Coulomb) friction F_c per joint [N.m or N] (``<dynamics friction>``); None: none.
@@ -250,6 +253,8 @@ class Robot:
                 label += f" (mimics {leader}: {mult:g} x {leader} + {off:g})"
             elif any(m[0] == j for m in self.mimic.values()):
                 label += " (leads mimic joints, held with them)"
+            elif j in self.lock_reasons:
+                label += f" ({self.lock_reasons[j]})"
             out.append(label)
         return out
 
