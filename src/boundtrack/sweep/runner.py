@@ -360,6 +360,7 @@ def run_sweep(
     members = factory.all()
     inputs = spec.inputs()  # checked again by every batch (evaluate_batch)
     store = SweepStore(out, fingerprint_of(inputs), spec.name, len(members), inputs)
+    store.check()  # a folder of other inputs is refused before its lock is touched
     with store.locked():
         store.open()
         done = store.done()

@@ -109,9 +109,9 @@ class SweepStore:
             os.close(fd)  # releases the lock
 
     # -- state ----------------------------------------------------------------------------------
-    def open(self) -> None:
-        """Check (or write) ``sweep.json``, remove temporary files an interrupted write left, and
-        check every part's fingerprint (:meth:`done`) before ``sweep.json`` is written."""
+    def check(self) -> None:
+        """Refuse a folder holding results of other inputs, touching nothing (not even the
+        lock): ``sweep.json`` and every readable part must record this sweep's fingerprint."""
         _pandas()  # the sweep extra, checked (and imported) before any member is computed
         meta_path = self.out / "sweep.json"
         if meta_path.is_file():
@@ -122,6 +122,14 @@ class SweepStore:
             old = old if isinstance(old, dict) else {}
             if old.get("fingerprint") != self.fingerprint:
                 raise ConfigError(self._refusal(old, f"{meta_path}"))
+        for f in self.part_files():
+            self._read_members(f, set_aside=False)
+
+    def open(self) -> None:
+        """Check (or write) ``sweep.json``, remove temporary files an interrupted write left, and
+        check every part's fingerprint (:meth:`done`) before ``sweep.json`` is written."""
+        self.check()
+        meta_path = self.out / "sweep.json"
         self.parts.mkdir(parents=True, exist_ok=True)
         for tmp in self.parts.glob(".part-*"):
             with contextlib.suppress(FileNotFoundError):
@@ -160,15 +168,17 @@ class SweepStore:
     def part_files(self) -> list[Path]:
         return sorted(self.parts.glob("part-*.parquet"))
 
-    def _read_members(self, f: Path) -> list[int] | None:
+    def _read_members(self, f: Path, set_aside: bool = True) -> list[int] | None:
         """The members of part ``f``, after checking the fingerprint it records; None when the
-        part cannot be read (it is then moved aside and said so)."""
+        part cannot be read (then, with ``set_aside``, it is moved aside and said so)."""
         _, pq = _arrow()
         try:
             part = pq.ParquetFile(f)
             recorded = json.loads((part.schema_arrow.metadata or {}).get(META_KEY, b"{}"))
             ids = part.read(columns=["member"]).column("member").to_pylist()
         except (OSError, ValueError, KeyError) as exc:  # pyarrow's errors derive from these
+            if not set_aside:
+                return None
             aside = f.with_name(f"corrupt-{f.name}")
             os.replace(f, aside)
             self.notes.append(

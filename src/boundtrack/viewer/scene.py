@@ -109,14 +109,17 @@ class Scene:
 def _playback_times(run: Run, speed: float, fps: float) -> tuple[np.ndarray, np.ndarray]:
     """(key frame numbers, run times [s]) of the animation: frame k plays at k / fps seconds."""
     play = run.duration / speed
-    n = int(np.floor(play * fps + 1e-9))
+    count = play * fps
+    # too many frames (speed 1e-300 asks for 1e300) are refused below, never allocated
+    n = int(np.floor(count + 1e-9)) if count <= MAX_FRAMES else MAX_FRAMES
     frames = np.arange(n + 1, dtype=float)
-    if play * fps - n > 1e-6:
-        frames = np.append(frames, play * fps)  # the last sample, between two frames
+    if count - n > 1e-6:
+        frames = np.append(frames, count)  # the last sample, between two frames
     if frames.size > MAX_FRAMES:
         raise InputError(
-            f"the replay would hold {frames.size} animation frames ({run.duration:g} s at speed "
-            f"{speed:g}, {fps:g} frames/s); the limit is {MAX_FRAMES}: lower fps or raise speed"
+            f"the replay would hold {max(count + 1, frames.size):.6g} animation frames "
+            f"({run.duration:g} s at speed {speed:g}, {fps:g} frames/s); the limit is "
+            f"{MAX_FRAMES}: lower fps or raise speed"
         )
     return frames, run.t[0] + speed * frames / fps
 
