@@ -708,7 +708,7 @@ BAD_EXPERIMENTS = {
     "unknown_robot": (
         _edit(**{"robot.name": "r2d2"}),
         bt.UnknownNameError,
-        ("unknown robot 'r2d2'", "known: direct_drive_2dof"),
+        ("unknown robot 'r2d2'", "known: ", "direct_drive_2dof, ", "panda, "),
     ),
     "missing_urdf": (
         _edit(**{"robot.name": None, "robot.path": "missing.urdf"}),

@@ -515,7 +515,7 @@ def read_toml(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{p}: not a UTF-8 text file ({exc})") from exc
     except RecursionError:
-        raise ConfigError(f"{p}: arrays or tables nested too deeply to read; an {kind} file "
+        raise ConfigError(f"{p}: arrays or tables nested too deeply to read; a file of this kind "
                           "needs at most a few levels") from None
     except OSError as exc:  # unreadable: permissions, a folder, an I/O error
         raise ConfigError(f"{p}: cannot be read ({exc.strerror or exc})") from None

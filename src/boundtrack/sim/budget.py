@@ -28,7 +28,7 @@ def check_samples(duration: float, rate: float, n: int, *, what: str = "control"
     samples = duration * rate + 1.0
     if duration * rate < 1.0 - 1e-9:
         raise InputError(
-            f"a run of {duration:g} s at a {what} rate of {rate:g} Hz is shorter than one period "
+            f"a run of {duration:g} s with a {what} rate of {rate:g} Hz is shorter than one period "
             f"({1.0 / rate:g} s) and would record nothing of the tracking: give a duration of at "
             f"least {1.0 / rate:g} s or a rate of at least {1.0 / duration:g} Hz"
         )
@@ -37,7 +37,7 @@ def check_samples(duration: float, rate: float, n: int, *, what: str = "control"
         fits = (MAX_RUN_BYTES / run_bytes(1.0, n, members) - 1.0) / rate
         many = f"{members} members x " if members > 1 else ""
         raise InputError(
-            f"a run of {duration:g} s at a {what} rate of {rate:g} Hz records {many}"
+            f"a run of {duration:g} s with a {what} rate of {rate:g} Hz records {many}"
             f"{samples:.3g} samples x {n} joints, {need / 2**30:.3g} GiB (at most "
             f"{MAX_RUN_BYTES / 2**30:g} GiB); the largest duration that fits at this rate is "
             f"{fits:.3g} s: shorten the duration or lower the rate"
