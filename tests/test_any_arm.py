@@ -135,10 +135,19 @@ def test_track_reports_an_exceeded_limit(tmp_path: Path,
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(ARMS))
 def test_every_catalog_arm_tracks_its_default_experiment(name: str) -> None:
+    from boundtrack.analysis.metrics import unconverged
+
     ex = bt.default_experiment(name)
-    cert = bt.certify(ex.controller(), ex.trajectory, ex.duration, margin=ex.margin)
+    cert = bt.certify(ex.controller(), ex.trajectory, ex.duration, margin=ex.margin,
+                      within_limits=ex.within_limits)
     assert cert.certified
     run = ex.run()
     bound = np.array([j.bound for j in cert.joints])
     assert np.all(np.max(np.abs(run.tau), axis=0) < bound)
-    assert np.max(np.abs(run.e[-1])) < 0.02  # [rad] after 10 s, from a 0.1 rad start
+    if ex.within_limits:  # the certificate covers the run only inside the limits
+        assert np.all(run.q >= ex.robot.lower) and np.all(run.q <= ex.robot.upper)
+    # each joint ends within 0.02 [rad] after 10 s from a 0.1 rad start, or track warns of it
+    # (dry friction the feedback cannot push: xarm7, z1, the TIAGo arms)
+    warned = " ".join(unconverged(run))
+    for i, j in enumerate(ex.robot.joint_names):
+        assert abs(run.e[-1, i]) < 0.02 or f"joint {j!r} did not converge" in warned, j
