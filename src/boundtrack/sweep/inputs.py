@@ -24,7 +24,7 @@ import importlib.metadata
 import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -34,8 +34,14 @@ from .._io import file_sha256
 from .._version import __version__
 from ..model.catalog import urdf_file
 
-if TYPE_CHECKING:
-    from .spec import SweepSpec
+
+class SweptSetting(Protocol):
+    """What :func:`sweep_inputs` reads of a sweep (a :class:`~boundtrack.sweep.spec.SweepSpec`):
+    its parsed tables, its file's path and its setup (robot, trajectory)."""
+
+    raw: dict[str, Any]
+    path: str
+    setup: Any
 
 #: Inputs: {name: {"sha256": hex digest, or "version": text, "path": where it was read}}.
 Inputs = dict[str, dict[str, str]]
@@ -71,7 +77,7 @@ def package_versions() -> dict[str, str]:
     }
 
 
-def sweep_inputs(spec: SweepSpec) -> Inputs:
+def sweep_inputs(spec: SweptSetting) -> Inputs:
     """Everything the results of ``spec``'s members depend on (see the module docstring)."""
     text = json.dumps(spec.raw, sort_keys=True, default=str)
     inputs: Inputs = {
