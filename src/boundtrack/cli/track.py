@@ -20,22 +20,10 @@ from .plot import plot_runs
 
 
 def run(args: argparse.Namespace) -> int:
-
-
     ex = load(args)  # the trajectory is checked against the limits there
-    robot, g = ex.robot, ex.gains
-    print(f"{robot.name}: {robot.nv} DOF, {ex.controller_name} controller, {ex.mode} "
-          + (f"at {ex.rate:g} Hz" if ex.mode == "sampled" else "time (LSODA)")
-          + f", {ex.duration:g} s, trajectory {ex.trajectory.describe()['type']}")
+    robot = ex.robot
+    _print_setting(ex)
     eff = robot.effort_units
-    eff_label = robot.effort_label
-    print(f"  K_p [{eff_label}]  = {np.array2string(g.kp, precision=4)}")
-    print(f"  K_d [{eff_label}]  = {np.array2string(g.kd, precision=4)}")
-    print(f"  K_e, K_xi  = {np.array2string(g.ke, precision=3)}, "
-          f"{np.array2string(g.kxi, precision=3)};  U [1/s] = {np.array2string(g.u, precision=4)}")
-    if ex.within_limits:
-        print("  certified within the joint limits (the torque bound holds while q stays inside "
-              "the position limits)" + (f", since {ex.region_note}" if ex.region_note else ""))
     out = args.out or Path("results/track") / f"{ex.name}.npz"
     check_output(out, "--out", suffix=".npz")  # every output path, before the work
     if args.write_config is not None:
@@ -100,6 +88,22 @@ def run(args: argparse.Namespace) -> int:
             for j, p, lim, u in over
         ) + " (certify the setting first: boundtrack certify, or set clip = true)")
     return 0
+
+
+def _print_setting(ex) -> None:  # noqa: ANN001
+    """The experiment's first lines: arm, controller, simulation, gains, certified region."""
+    robot, g = ex.robot, ex.gains
+    print(f"{robot.name}: {robot.nv} DOF, {ex.controller_name} controller, {ex.mode} "
+          + (f"at {ex.rate:g} Hz" if ex.mode == "sampled" else "time (LSODA)")
+          + f", {ex.duration:g} s, trajectory {ex.trajectory.describe()['type']}")
+    eff_label = robot.effort_label
+    print(f"  K_p [{eff_label}]  = {np.array2string(g.kp, precision=4)}")
+    print(f"  K_d [{eff_label}]  = {np.array2string(g.kd, precision=4)}")
+    print(f"  K_e, K_xi  = {np.array2string(g.ke, precision=3)}, "
+          f"{np.array2string(g.kxi, precision=3)};  U [1/s] = {np.array2string(g.u, precision=4)}")
+    if ex.within_limits:
+        print("  certified within the joint limits (the torque bound holds while q stays inside "
+              "the position limits)" + (f", since {ex.region_note}" if ex.region_note else ""))
 
 
 def _report(ex, result, m, written: list[Path]) -> dict[str, object]:  # noqa: ANN001
