@@ -206,9 +206,12 @@ def _default_locks(urdf: Path, entry: ArmEntry | None) -> tuple[dict[str, float]
     """(locked joints {joint: value [rad or m]}, why) a name loads with by default: its catalog
     entry's, and a mobile manipulator's non-arm joints (:func:`non_arm_joints`) at rest."""
     locked = dict(entry.locked_joints) if entry is not None else {}
-    reasons = non_arm_joints(urdf)
+    try:
+        reasons = non_arm_joints(urdf)
+        rest = {str(j.get("name")): _rest(j) for j in ET.parse(urdf).getroot().findall("joint")}
+    except (ET.ParseError, ValueError):  # an unreadable file: load_urdf says what is wrong
+        return locked, {}
     reasons = {j: why for j, why in reasons.items() if j not in locked}
-    rest = {str(j.get("name")): _rest(j) for j in ET.parse(urdf).getroot().findall("joint")}
     locked.update({j: rest[j] for j in reasons})
     return locked, reasons
 
