@@ -333,6 +333,36 @@ def _sigterm_as_interrupt():  # type: ignore[no-untyped-def]
 # -- the sweep -----------------------------------------------------------------------------------
 
 
+def _store_rows(source, store: SweepStore, total: int, todo: int, name: str,  # noqa: ANN001
+                progress: bool) -> int:
+    """Write each batch of rows ``source`` yields as a part, with a progress bar; on Ctrl-C or
+    SIGTERM say how many members are saved and how to go on. Returns the members computed."""
+    bar = tqdm(total=total, initial=total - todo, unit="member", desc=name, disable=not progress,
+               mininterval=0.5, smoothing=0.1, file=sys.stderr)
+    computed = 0
+    restore = _sigterm_as_interrupt()
+    try:
+        for rows in source:
+            store.write_part(rows)
+            computed += len(rows)
+            bar.update(len(rows))
+    except KeyboardInterrupt:
+        bar.close()
+        left = todo - computed
+        print(
+            f"boundtrack sweep: stopped with {total - left} of {total} members "
+            f"saved in {store.out}; run the same command to compute the other {left}",
+            file=sys.stderr,
+        )
+        raise
+    finally:
+        source.close()  # stops the worker processes or cancels the cluster's tasks now
+        bar.close()
+        if restore is not None:
+            signal.signal(signal.SIGTERM, restore)
+    return computed
+
+
 def run_sweep(
     spec: SweepSpec,
     out: str | os.PathLike[str],
@@ -368,42 +398,12 @@ def run_sweep(
             print(f"boundtrack sweep: {note}", file=sys.stderr)
         todo = [m for m in members if m.index not in done]
         batches = batches_of(members, spec.batch_size, done)
-        bar = tqdm(
-            total=len(members),
-            initial=len(members) - len(todo),
-            unit="member",
-            desc=spec.name,
-            disable=not progress,
-            mininterval=0.5,
-            smoothing=0.1,
-            file=sys.stderr,
-        )
-        computed = 0
-        restore = _sigterm_as_interrupt()
         source = (
             _run_dask(spec, batches, scheduler, inputs)
             if scheduler is not None
             else _run_local(spec, batches, workers, inputs)
         )
-        try:
-            for rows in source:
-                store.write_part(rows)
-                computed += len(rows)
-                bar.update(len(rows))
-        except KeyboardInterrupt:
-            bar.close()
-            left = len(todo) - computed
-            print(
-                f"boundtrack sweep: stopped with {len(members) - left} of {len(members)} members "
-                f"saved in {store.out}; run the same command to compute the other {left}",
-                file=sys.stderr,
-            )
-            raise
-        finally:
-            source.close()  # stops the worker processes or cancels the cluster's tasks now
-            bar.close()
-            if restore is not None:
-                signal.signal(signal.SIGTERM, restore)
+        computed = _store_rows(source, store, len(members), len(todo), spec.name, progress)
         table = store.table()
         missing = sorted(set(m.index for m in members) - set(table["member"].tolist()))
         if missing:  # pragma: no cover - every batch above wrote its part
