@@ -259,6 +259,22 @@ def _floor(shapes: list[_Drawn], poses: np.ndarray) -> float:
     return float(min(_extent([shapes[j]], poses[:1, [j]])[0, 2] for j in fixed))
 
 
+def _replayable(run: Run | str | os.PathLike[str]) -> Run:
+    """The run (loaded from a path), refused when it has fewer than two samples or non-finite
+    joint angles."""
+    if not isinstance(run, Run):
+        run = load_run(run)
+    if run.t.size < 2 or not run.duration > 0:
+        raise InputError("the run has fewer than two samples in time; there is nothing to replay")
+    bad = ~np.all(np.isfinite(run.q), axis=1)
+    if bad.any():
+        raise InputError(
+            f"the run's joint angles q are not finite from t = {run.t[np.argmax(bad)]:g} s on; "
+            "it cannot be replayed"
+        )
+    return run
+
+
 def build_scene(
     run: Run | str | os.PathLike[str],
     *,
@@ -284,18 +300,9 @@ def build_scene(
     normal of the motion's plane for a planar arm, else from the front right, a little above, as
     near as shows the whole box).
     """
-    if not isinstance(run, Run):
-        run = load_run(run)
+    run = _replayable(run)
     speed = check_number(speed, "speed", "run s per playback s", lower=0.0, strict=True)
     fps = check_number(fps, "fps", "frames/s", lower=0.0, strict=True)
-    if run.t.size < 2 or not run.duration > 0:
-        raise InputError("the run has fewer than two samples in time; there is nothing to replay")
-    bad = ~np.all(np.isfinite(run.q), axis=1)
-    if bad.any():
-        raise InputError(
-            f"the run's joint angles q are not finite from t = {run.t[np.argmax(bad)]:g} s on; "
-            "it cannot be replayed"
-        )
     has_desired = bool(np.all(np.isfinite(run.q_des)))
     ghost = bool(ghost and has_desired)
     robot = robot_for_run(run, robot, package_dirs)
