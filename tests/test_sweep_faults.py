@@ -220,7 +220,7 @@ def test_random_kills_and_edits_never_mix_two_models(tmp_path: Path) -> None:
 
     kills = refusals = finished = edits = 0
     next_edit, pending = 3, False  # pending: inputs edited under parts, not yet refused
-    for _ in range(80):
+    for _ in range(300):  # until 20 kills: on a fast machine many starts finish first
         if kills >= 20 and edits >= 3 and not pending:
             break
         if kills >= next_edit and not pending and _parts(out):  # toggle one input
@@ -232,7 +232,7 @@ def test_random_kills_and_edits_never_mix_two_models(tmp_path: Path) -> None:
             next_edit, pending = kills + rng.randint(2, 5), True
         before = _parts(out)
         proc = _start(path, out)
-        time.sleep(rng.uniform(1.0, 7.0))
+        time.sleep(rng.uniform(0.3, 5.0))  # [s] before the kill: import, resume, batches
         if proc.poll() is None:
             proc.send_signal(rng.choice([signal.SIGKILL, signal.SIGTERM]))
             kills += 1
