@@ -126,6 +126,18 @@ class Trajectory(ABC):
         """Per joint, an upper bound of |d^3 q_di / dt^3| over all t [rad/s^3]; None if unknown."""
         return None
 
+    def jerk_many(self, t: np.ndarray) -> np.ndarray | None:
+        """Rows of the jerk d^3 q_d / dt^3 at each time in ``t`` (len(t), dof) [rad/s^3]; None
+        if the family does not give it."""
+        return None
+
+    def derivative_bounds(self, t0: np.ndarray, t1: np.ndarray) -> np.ndarray | None:
+        """Upper bounds of |q̈d|, |d^3 q_d / dt^3| and |d^4 q_d / dt^4| over each interval
+        [t0_k, t1_k] [s] (0 <= t0_k <= t1_k), shape (len(t0), 3, dof) [rad/s^2, rad/s^3,
+        rad/s^4]; None if the family does not give them (with :meth:`jerk_many` they bound
+        q̇d and q̈d over short intervals to second order)."""
+        return None
+
     def bounds(self, duration: float, spacing: float | None = None) -> TrajectoryBounds:
         """Guaranteed bounds of Eq. (9) on [0, ``duration``] (see :class:`TrajectoryBounds`).
 
@@ -195,6 +207,66 @@ def _ramp_constants() -> tuple[float, float, float]:
 
 
 _PHI1, _PHI2, _PHI3 = _ramp_constants()
+
+
+#: f^(j)(u) / exp(-u^3) for f = exp(-u^3), j = 1..5, as (power, coefficient) pairs.
+_RAMP_POLYS = (
+    ((2, -3.0),),
+    ((4, 9.0), (1, -6.0)),
+    ((6, -27.0), (3, 54.0), (0, -6.0)),
+    ((8, 81.0), (5, -324.0), (2, 180.0)),
+    ((10, -243.0), (7, 1620.0), (4, -2160.0), (1, 360.0)),
+)
+
+
+class _RangeMax:
+    """sup over [u0, u1] (u >= 0) of |f^(j)(u)|, j = 1..4, f = exp(-u^3), from a table on a
+    grid of step 1e-4 on [0, 4.5] (a sparse table answers each interval in O(1)) plus step x
+    sup |f^(j+1)| for the points between grid nodes; beyond 4.5 every |f^(j)| is < 1e-30."""
+
+    STEP, END = 1e-4, 4.5
+
+    def __init__(self) -> None:
+        u = np.arange(0.0, self.END + self.STEP / 2, self.STEP)
+        ex = np.exp(-(u**3))
+        vals = [np.abs(sum(c * u**k for k, c in poly)) * ex for poly in _RAMP_POLYS]
+        self.slope = [float(np.max(v)) * 1.001 for v in vals[1:]]  # sup |f^(j+1)|, j = 1..4
+        self.levels = []
+        for v in vals[:4]:
+            table = [v]
+            while 2 ** len(table) <= v.size:
+                prev, k = table[-1], 2 ** (len(table) - 1)
+                table.append(np.maximum(prev[:-k], prev[k:]))
+            self.levels.append(table)
+
+    def sup(self, j: int, u0: np.ndarray, u1: np.ndarray) -> np.ndarray:
+        table = self.levels[j - 1]
+        last = table[0].size - 1
+        i0 = np.clip(np.floor(u0 / self.STEP).astype(int), 0, last)
+        i1 = np.clip(np.ceil(u1 / self.STEP).astype(int), 0, last)
+        k = np.floor(np.log2(np.maximum(i1 - i0 + 1, 1))).astype(int)
+        out = np.empty(u0.shape)
+        for level in np.unique(k):
+            sel = k == level
+            t = table[level]
+            out[sel] = np.maximum(t[i0[sel]], t[i1[sel] - 2**level + 1])
+        return out + self.STEP * self.slope[j - 1] + 1e-30
+
+
+_RAMP_RANGE = _RangeMax()
+
+
+def _sup_trig(w: np.ndarray, t0: np.ndarray, t1: np.ndarray, cosine: bool) -> np.ndarray:
+    """sup over [t0, t1] of |sin(w t)| (or |cos(w t)|): 1 if a peak lies inside, else the
+    larger end (|sin| has no other local maximum)."""
+    shift = 0.0 if cosine else -0.5 * np.pi
+    x0, x1 = w * t0 + shift, w * t1 + shift  # peaks of |sin(x - shift)| at x = m pi
+    lo, hi = np.minimum(x0, x1), np.maximum(x0, x1)
+    peak = np.ceil(lo / np.pi - 1e-12) * np.pi <= hi + 1e-12
+    f = np.cos if cosine else np.sin
+    ends = np.maximum(np.abs(f(w * t0)), np.abs(f(w * t1)))
+    return np.where(peak, 1.0, np.minimum(ends * (1 + 1e-12) + 1e-15, 1.0))
+
 
 #: Up to this many joints RampedSinusoid.evaluate works on Python floats (faster than numpy).
 _SCALAR_PATH_MAX_DOF = 12
@@ -276,6 +348,40 @@ class RampedSinusoid(Trajectory):
         return (b * w**3 + 3 * b * w**2 * a ** (1 / 3) * _PHI1 + 3 * b * w * a ** (2 / 3) * _PHI2
                 + (np.abs(self.ramp) + b) * a * _PHI3)
 
+    def jerk_many(self, t: np.ndarray) -> np.ndarray:
+        """d^3 q_d / dt^3 = g''' s + 3 g'' s' + 3 g' s'' + g s''' (g = A + B sin(w t), s = 1 -
+        exp(-a t^3)) [rad/s^3], rows per time."""
+        t = np.asarray(t, dtype=float)[:, None]
+        a, w, amp = self.rate, self.omega, self.amplitude
+        ex = np.exp(-a * t**3)
+        s = 1.0 - ex
+        s1 = 3.0 * a * t**2 * ex
+        s2 = (6.0 * a * t - 9.0 * a**2 * t**4) * ex
+        s3 = (27.0 * a**3 * t**6 - 54.0 * a**2 * t**3 + 6.0 * a) * ex
+        sn, cs = np.sin(w * t), np.cos(w * t)
+        g = self.ramp + amp * sn
+        return (-amp * w**3 * cs * s - 3.0 * amp * w**2 * sn * s1 + 3.0 * amp * w * cs * s2
+                + g * s3)
+
+    def derivative_bounds(self, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
+        """q^(k) = sum_j C(k, j) g^(k-j) s^(j), each factor bounded over the interval: g^(m)
+        through the sup of |sin| or |cos| of w t there (exact), s = 1 - exp(-a t^3) by
+        1 - exp(-a t1^3) and s^(j) = -a^(j/3) f^(j)(a^(1/3) t) (f = exp(-u^3)) by a table of
+        |f^(j)|: the ramp's derivatives vanish after a few seconds instead of keeping their
+        peak, and near the peak they are not overestimated."""
+        t0 = np.asarray(t0, dtype=float)[:, None] * np.ones(self.dof)
+        t1 = np.asarray(t1, dtype=float)[:, None] * np.ones(self.dof)
+        a, w, b = self.rate, np.abs(self.omega), np.abs(self.amplitude)
+        c3 = a ** (1.0 / 3.0)
+        s = [1.0 - np.exp(-a * t1**3)]
+        for j in range(1, 5):
+            s.append(a ** (j / 3.0) * _RAMP_RANGE.sup(j, c3 * t0, c3 * t1))
+        g = [np.abs(self.ramp) + b * _sup_trig(w, t0, t1, cosine=False)]
+        for m in range(1, 5):
+            g.append(b * w**m * _sup_trig(w, t0, t1, cosine=m % 2 == 1))
+        out = [sum(math.comb(k, j) * g[k - j] * s[j] for j in range(k + 1)) for k in (2, 3, 4)]
+        return np.stack(out, axis=1) * (1 + 1e-12)
+
     def describe(self) -> dict[str, object]:
         return {
             "type": "ramped_sinusoid",
@@ -332,6 +438,17 @@ class Sinusoid(Trajectory):
     def jerk_bound(self) -> np.ndarray:
         """|A| w^3 (exact)."""
         return np.abs(self.amplitude) * np.abs(self.omega) ** 3
+
+    def jerk_many(self, t: np.ndarray) -> np.ndarray:
+        """-A w^3 cos(w t + phi) [rad/s^3], rows per time."""
+        arg = self.omega * np.asarray(t, dtype=float)[:, None] + self.phase
+        return -self.amplitude * self.omega**3 * np.cos(arg)
+
+    def derivative_bounds(self, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
+        """|A| w^k, k = 2, 3, 4 (exact over any interval long enough; valid on all)."""
+        k = np.arange(2, 5)[:, None]
+        one = np.abs(self.amplitude) * np.abs(self.omega) ** k
+        return np.broadcast_to(one, (np.asarray(t0).size, 3, self.dof)).copy()
 
     def describe(self) -> dict[str, object]:
         return {

@@ -1,0 +1,306 @@
+"""The trigonometric structure of an arm's dynamics, as bounds over boxes of joint angles.
+
+Every entry of M(q) is a trigonometric polynomial of degree <= 2 in each revolute angle (the
+kinetic energy is quadratic in the body velocities, each linear in the cos and sin of each joint
+angle), G(q) one of degree <= 1, and the Christoffel symbols Gamma_ijk = (dM_ij/dq_k + dM_ik/dq_j
+- dM_jk/dq_i) / 2 are again of degree <= 2. So M and G are known exactly from their values on a
+grid of 5 angles per joint: their Fourier coefficients c_a (modes a in {-2..2} per joint), by an
+FFT (a prismatic joint enters as a quadratic in its travel, from 3 samples of its stroke).
+:class:`Spectrum` turns them into bounds valid over a whole region or over a box:
+
+- sup |f| <= sum_a |c_a|, sup |d f / dq_l| <= sum_a |c_a| |a_l| and sup |d^2 f / dq_l dq_k| <=
+  sum_a |c_a| |a_l a_k| (everywhere);
+- over a box phi +- w, with d_a = c_a exp(i a.phi): each exp(i a.dphi) lies on an arc of
+  half-angle x = sum_l |a_l| w_l, so in the disc of centre cos(x') and radius sin(x'),
+  x' = min(x, pi / 2); f and its second derivatives are then enclosed by sums whose centres keep
+  the modes' cancellations (:meth:`Spectrum.disc`).
+
+Coordinates. Along a chain of revolute joints with parallel axes (each turning a whole turn in the
+region) the search uses the cumulative angles phi = T q (:func:`parallel_map`), on which the
+torques of the joints beyond depend alone; T is unimodular, so phi covers the same torus.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pinocchio as pin
+
+from ..model.robot import Robot
+from .chain import Chain, parallel
+
+#: A revolute joint's whole turn: slightly more than [-pi, pi], so that every angle (mod 2 pi)
+#: is inside it despite pi's rounding.
+TURN = 3.1415926535898
+#: Turns a sum of non-negative terms rounded to nearest into an upper bound (fewer than 60
+#: roundings of at most 2^-53 each).
+UP = 1.0 + 1e-13
+
+
+def parallel_map(ch: Chain, whole_turn: np.ndarray) -> np.ndarray:
+    """The integer matrix T of the coordinates phi = T q the search uses: along a chain of
+    revolute joints with parallel axes, each turning a whole turn in the region, the cumulative
+    angles phi_c = phi_parent +- q_c (the orientation of the bodies they carry, on which the
+    torques of the joints beyond depend alone); the other coordinates are kept. T is
+    unimodular, so phi covers the same torus of configurations."""
+    n = len(ch.idx)
+    T = np.eye(n, dtype=int)
+    model = ch.model
+    for j in range(1, ch.njoints):
+        p = int(model.parents[j])
+        i = ch.idx[j]
+        if p == 0 or not (ch.revolute[j] and ch.revolute[p]):
+            continue
+        if not (whole_turn[i] and whole_turn[ch.idx[p]]):
+            continue
+        axis = np.asarray(model.jointPlacements[j].rotation) @ ch.axes[j]
+        if not parallel(axis, ch.axes[p]):
+            continue
+        sign = 1 if float(axis @ ch.axes[p]) > 0 else -1
+        T[i] = T[ch.idx[p]]
+        T[i, i] += sign
+    return T
+
+
+# --------------------------------------------------------------------------------------------
+# curvature bounds from the Fourier coefficients of G and M
+# --------------------------------------------------------------------------------------------
+
+
+def _axis_rule(revolute: bool, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(sample points, sup |d/dq| and sup |d^2/dq^2| of each basis function) of one coordinate:
+    5 angles and the modes 0, 1, 2, -2, -1 (FFT order) for a revolute joint; 3 points of the
+    stroke and 1, s, s^2 (s = (q - mid) / half in [-1, 1]) for a prismatic one."""
+    if revolute:
+        k = np.array([0.0, 1.0, 2.0, -2.0, -1.0])
+        return 2.0 * np.pi * np.arange(5) / 5.0 - np.pi, np.abs(k), k**2
+    mid, half = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-12)
+    return (np.array([mid - half, mid, mid + half]), np.array([0.0, 1.0, 2.0]) / half,
+            np.array([0.0, 0.0, 2.0]) / half**2)
+
+
+def _to_coefficients(values: np.ndarray, axis: int, revolute: bool) -> np.ndarray:
+    """Samples along ``axis`` turned into basis coefficients (see :func:`_axis_rule`)."""
+    if revolute:
+        return np.fft.fft(values, axis=axis) / 5.0
+    v = np.moveaxis(values, axis, 0)
+    out = np.stack((v[1], 0.5 * (v[2] - v[0]), 0.5 * (v[2] + v[0]) - v[1]))
+    return np.moveaxis(out, 0, axis)
+
+
+def _derivative(coef: np.ndarray, axis: int, revolute: bool, half: float) -> np.ndarray:
+    """Coefficients of the derivative along ``axis`` (i k c_k; or (c1, 2 c2, 0) / half)."""
+    if revolute:
+        shape = [1] * coef.ndim
+        shape[axis] = 5
+        return coef * (1j * np.array([0.0, 1.0, 2.0, -2.0, -1.0]).reshape(shape))
+    c = np.moveaxis(coef, axis, 0)
+    out = np.stack((c[1], 2.0 * c[2], np.zeros_like(c[0]))) / half
+    return np.moveaxis(out, 0, axis)
+
+
+class Spectrum:
+    """Fourier-coefficient bounds of G, M and Gamma of one arm (module doc) in the search's
+    coordinates phi = T q (:func:`parallel_map`), per joint i:
+
+    ``Hg[i]``, ``Hm[i, j]``, ``HG[i, j, k]`` (n, n): bounds of |d^2 / dphi_l dphi_k| of G_i,
+    M_ij, Gamma_ijk; ``Dm[i, j]``, ``DG[i, j, k]`` (n,): of |d / dphi_l| of M_ij, Gamma_ijk;
+    ``Mabs[i, j]``, ``Gabs[i, j, k]``, ``Gsup[i]``: of |M_ij|, |Gamma_ijk|, |G_i| (each valid for
+    every configuration of the region; SI units). ``relevant[i, l]``: whether tau_i depends on
+    phi_l (beyond ``leak[i]``, a bound of the change of tau_i when all the others turn, given
+    the trajectory's largest |q̇d| ``vmax`` and |q̈d| ``amax``)."""
+
+    def __init__(self, robot: Robot, lo: np.ndarray, hi: np.ndarray, vary: np.ndarray,
+                 T: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> None:
+        n = robot.nv
+        axes = [int(k) for k in np.flatnonzero(vary)]
+        rev = robot.revolute
+        rules = [_axis_rule(bool(rev[k]), lo[k], hi[k]) for k in axes]
+        shape = tuple(len(r[0]) for r in rules)
+        base = np.where(rev & (lo == -TURN), 0.0, 0.5 * (lo + hi))
+        grid = list(itertools.product(*[r[0] for r in rules])) or [()]
+        Tinv = np.rint(np.linalg.inv(T)).astype(int)
+        model, data = robot.model, robot.model.createData()
+        G = np.empty((len(grid), n))
+        M = np.empty((len(grid), n, n))
+        for s, point in enumerate(grid):
+            phi = base.copy()
+            phi[axes] = point
+            q = robot.configuration(Tinv @ phi)
+            G[s] = pin.computeGeneralizedGravity(model, data, q)
+            upper = np.triu(pin.crba(model, data, q))
+            M[s] = upper + np.triu(upper, 1).T
+        CG, CM = G.reshape(shape + (n,)), M.reshape(shape + (n, n))
+        for a, k in enumerate(axes):
+            CG = _to_coefficients(CG, a, bool(rev[k]))
+            CM = _to_coefficients(CM, a, bool(rev[k]))
+        self.n, self.axes, self.shape, self.T = n, axes, shape, T
+        self._rev = [bool(rev[k]) for k in axes]
+        self._half = [max(0.5 * (hi[k] - lo[k]), 1e-12) for k in axes]
+        d1, d2, moving = self._weights(rules)
+        self._fill(CG, CM, d1, d2)
+        self._relevance(CG, CM, moving, vmax, amax)
+        self.modes = self._modes(CG, CM, amax) if all(self._rev) else None
+
+    def _weights(self, rules: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per coefficient (flattened) and coordinate: sup |d/dphi| (N, n), the pair weights
+        sup |d^2 / dphi_l dphi_k| (N, n, n) of its basis function, and whether it varies
+        along each coordinate (N, n)."""
+        n = self.n
+        N = int(np.prod(self.shape)) if self.shape else 1
+        d1, d2 = np.zeros((N, n)), np.zeros((N, n, n))
+        moving = np.zeros((N, n), dtype=bool)
+        idx = (np.array(list(itertools.product(*[range(s) for s in self.shape])))
+               if self.shape else np.zeros((1, 0), dtype=int))
+        for a, k in enumerate(self.axes):
+            d1[:, k] = rules[a][1][idx[:, a]]
+            moving[:, k] = idx[:, a] != 0
+        for a, k in enumerate(self.axes):
+            d2[:, k, :] = d1[:, k, None] * d1
+            d2[:, k, k] = rules[a][2][idx[:, a]]
+        return d1, d2, moving
+
+    def _dM(self, CM: np.ndarray) -> np.ndarray:
+        """Coefficients of dM_jk / dq_l as [..., j, k, l], with d/dq_l = sum_m T[m, l]
+        d/dphi_m."""
+        n, nd = self.n, len(self.shape)
+        dq = np.zeros(CM.shape[:nd] + (n, n, n), dtype=complex)
+        for a, m in enumerate(self.axes):
+            d = _derivative(CM, a, self._rev[a], self._half[a])
+            for k in np.flatnonzero(self.T[m]):
+                dq[..., k] += self.T[m, k] * d
+        return dq
+
+    def _christoffel(self, dq: np.ndarray, i: int) -> np.ndarray:
+        """Coefficients of Gamma_ijk = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2 as [..., j, k]."""
+        nd = len(self.shape)
+        row = dq[..., i, :, :]  # dM_ij / dq_k as [..., j, k]
+        return 0.5 * (row + np.swapaxes(row, nd, nd + 1) - dq[..., :, :, i])
+
+    def _fill(self, CG: np.ndarray, CM: np.ndarray, d1: np.ndarray, d2: np.ndarray) -> None:
+        n = self.n
+        N = d1.shape[0]
+        pair = d2.reshape(N, n * n)
+        aG = np.abs(CG).reshape(N, n)
+        aM = np.abs(CM).reshape(N, n, n)
+        self.Gsup = aG.sum(axis=0)
+        self.Hg = (aG.T @ pair).reshape(n, n, n)
+        self.Mabs = aM.sum(axis=0)
+        self.Hm = (aM.reshape(N, n * n).T @ pair).reshape(n, n, n, n)
+        self.Dm = (aM.reshape(N, n * n).T @ d1).reshape(n, n, n)
+        self.Gabs = np.zeros((n, n, n))
+        self.DG = np.zeros((n, n, n, n))
+        self.HG = np.zeros((n, n, n, n, n))
+        self._agam = np.zeros((n, N, n, n))
+        dq = self._dM(CM)
+        for i in range(n):
+            ag = np.abs(self._christoffel(dq, i)).reshape(N, n * n)
+            self._agam[i] = ag.reshape(N, n, n)
+            self.Gabs[i] = ag.sum(axis=0).reshape(n, n)
+            self.DG[i] = (ag.T @ d1).reshape(n, n, n)
+            self.HG[i] = (ag.T @ pair).reshape(n, n, n, n)
+        slack = 1.0 + 1e-9  # the FFT's rounding (module doc)
+        for name in ("Gsup", "Hg", "Mabs", "Hm", "Dm", "Gabs", "DG", "HG"):
+            setattr(self, name, getattr(self, name) * slack)
+
+    def _relevance(self, CG: np.ndarray, CM: np.ndarray, moving: np.ndarray,
+                   vmax: np.ndarray, amax: np.ndarray) -> None:
+        """relevant[i, l] and leak[i] (class doc): a coordinate is left out of joint i's search
+        when the coefficients that vary along it weigh less than 1e-13 of |tau_i|'s scale."""
+        n = self.n
+        N = moving.shape[0]
+        aG = np.abs(CG).reshape(N, n)
+        aM = np.abs(CM).reshape(N, n, n)
+        weight = aG + aM @ amax + np.einsum("injk,j,k->ni", self._agam, vmax, vmax)  # (N, n)
+        total = weight.sum(axis=0)
+        per = moving.T.astype(float) @ weight  # [l, i]: weight of the coefficients moving along l
+        self.relevant = (per.T > 1e-13 * total[:, None])
+        self.leak = 2.0 * np.sum(np.where(self.relevant, 0.0, per.T), axis=1) * (1 + 1e-9)
+        del self._agam
+
+    def _modes(self, CG: np.ndarray, CM: np.ndarray, amax: np.ndarray) -> list[tuple]:
+        """Per joint i, the Fourier modes of G_i and M_ij that matter: (modes alpha (N_i, n),
+        coefficients (N_i, 1 + n) of G_i, M_i1..M_in, the summed moduli of the modes left out
+        (1 + n,) and of their second derivatives (1 + n, n, n), and -a_l a_k for l <= k),
+        keeping the largest modes until what is left out weighs < 1e-5 of the total (weight
+        |g_a| + sum_j |m_a^j| max|q̈dj|): what is left out is added to the bounds."""
+        n = self.n
+        N = int(np.prod(self.shape)) if self.shape else 1
+        freq = np.array([0, 1, 2, -2, -1])
+        idx = (np.array(list(itertools.product(*[range(s) for s in self.shape])))
+               if self.shape else np.zeros((1, 0), dtype=int))
+        alpha = np.zeros((N, n), dtype=int)
+        for a, k in enumerate(self.axes):
+            alpha[:, k] = freq[idx[:, a]]
+        out = []
+        for i in range(n):
+            coef = np.concatenate((CG[..., i].reshape(N, 1), CM[..., i, :].reshape(N, n)), axis=1)
+            weight = np.abs(coef[:, 0]) + np.abs(coef[:, 1:]) @ amax
+            order = np.argsort(weight)[::-1]
+            cum = np.cumsum(weight[order])
+            total = cum[-1] if cum.size else 0.0
+            keep = order[: int(np.searchsorted(cum, (1.0 - 1e-5) * total)) + 1]
+            left = np.ones(N, dtype=bool)
+            left[keep] = False
+            tail = np.abs(coef[left]).sum(axis=0) * (1 + 1e-9)
+            pair = np.abs(alpha[left, :, None] * alpha[left, None, :]).astype(float)
+            tail2 = np.einsum("mc,mlk->clk", np.abs(coef[left]), pair) * (1 + 1e-9)
+            a = alpha[keep].astype(float)
+            lo, hi = np.triu_indices(n)
+            out.append((a, coef[keep], tail, tail2, -(a[:, lo] * a[:, hi])))
+        return out
+
+    def disc(self, i: int, phi: np.ndarray, w: np.ndarray, qdd: np.ndarray, sa: np.ndarray,
+             friction: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Over the boxes phi +- w, for the accelerations ``qdd`` (B, n) (within ``sa`` (B, n)
+        of the modes left out): sup |G_i + sum_j M_ij q̈dj + friction|, sup |sum_j M_ij q̈dj +
+        friction|, each coordinate's share of the first's spread, and bounds of its second
+        derivatives |d^2 / dphi_l dphi_k| (B, n, n).
+        With d_a = c_a exp(i a.phi), each exp(i a.dphi) lies on an arc of half-angle
+        x = |a|.w, so in the disc of centre cos(x') and radius sin(x'), x' = min(x, pi / 2);
+        the sums keep the modes' cancellations in their centres."""
+        alpha, coef, tail, tail2, pairs = self.modes[i]
+        n = self.n
+        turn = np.exp(1j * (phi @ alpha.T))
+        dg = coef[:, 0] * turn  # G_i's modes
+        dm = (qdd @ coef[:, 1:].T) * turn  # those of sum_j M_ij q̈dj
+        d = dg + dm
+        half = np.minimum(w @ np.abs(alpha).T, 0.5 * np.pi)
+        cos, sin = np.cos(half), np.sin(half) * (1 + 1e-15)
+        size = np.abs(d)
+        dk, dr = d.real * cos, size * sin
+        value = (np.abs(dk.sum(axis=1) + friction) + dr.sum(axis=1) + tail[0]
+                 + sa @ tail[1:]) * UP
+        inertia = (np.abs((dm.real * cos).sum(axis=1) + friction)
+                   + (np.abs(dm) * sin).sum(axis=1) + sa @ tail[1:]) * UP
+        share = (size @ np.abs(alpha)) * w  # each coordinate's part of the spread
+        upper = np.abs(dk @ pairs) + dr @ np.abs(pairs)
+        lo, hi = np.triu_indices(n)
+        hess = np.empty((phi.shape[0], n, n))
+        hess[:, lo, hi] = upper
+        hess[:, hi, lo] = upper
+        hess = (hess + tail2[0] + np.einsum("bj,jlk->blk", sa, tail2[1:])) * UP
+        return value, inertia, share, hess
+
+    def second(self, joint: np.ndarray, sv: np.ndarray, sa: np.ndarray, sj: np.ndarray,
+               ss: np.ndarray | None, fv: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Per box (its joint, and the sups over its time interval of |q̇d|, |q̈d|, |jerk|,
+        |snap| (B, n), or ss None): bounds of |d^2 tau / dq dq| (B, n, n), |d^2 tau / dt dq|
+        (B, n), |d^2 tau / dt^2| (B,) and |d tau / dt| (B,) over the box."""
+        vv = sv[:, :, None] * sv[:, None, :]
+        Hqq = (self.Hg[joint] + np.einsum("bj,bjlk->blk", sa, self.Hm[joint])
+               + np.einsum("bjk,bjklm->blm", vv, self.HG[joint]))
+        Hqt = (np.einsum("bj,bjl->bl", sj, self.Dm[joint])
+               + 2.0 * np.einsum("bj,bk,bjkl->bl", sv, sa, self.DG[joint]))
+        ga = self.Gabs[joint]
+        rows = np.arange(joint.size)
+        lips = (np.einsum("bj,bj->b", sj, self.Mabs[joint])
+                + 2.0 * np.einsum("bj,bk,bjk->b", sv, sa, ga) + fv[joint] * sa[rows, joint])
+        if ss is None:
+            return Hqq, Hqt, None, lips
+        Htt = (np.einsum("bj,bj->b", ss, self.Mabs[joint])
+               + 2.0 * np.einsum("bj,bk,bjk->b", sa, sa, ga)
+               + 2.0 * np.einsum("bj,bk,bjk->b", sv, sj, ga)
+               + fv[joint] * sj[rows, joint])
+        return Hqq, Hqt, Htt, lips

@@ -1,0 +1,769 @@
+"""A tight, guaranteed bound of each joint's feedforward torque (the model part of Eq. (15)).
+
+For each joint i, :func:`tight_feedforward_bound` bounds from above
+
+    F_i = max over t in [0, T] and q in the region of |tau_i(q, t)|,
+    tau_i = M_i(q) q̈d(t) + C_i(q, q̇d(t)) q̇d(t) + G_i(q) + f_vi q̇di(t) [+ F_ci tanh(q̇di / v_s)]
+
+(the region: every configuration, or the joint-limit box) and reports the best value found, with
+the configuration and the time that reach it, so the bound's slack is visible.
+
+How: a branch and bound over boxes of z = (phi, t) (phi the joint coordinates, as cumulative
+angles along chains of parallel axes: :mod:`~boundtrack.analysis.spectrum`). Each box's upper
+bound is the smallest of four, all guaranteed:
+
+1. *Taylor's theorem* about the box's centre c (half-widths w):
+   |tau_i(c + d)| <= |tau_i(c)| + sum_l |g_l| w_l + 1/2 sum_lk H_lk w_l w_k, with tau_i(c) and
+   its gradient g from Pinocchio (``computeRNEADerivatives``: dtau/dq, dtau/dv and M, so
+   d tau / dt = dtau/dv q̈d + M jerk + f_v q̈d) and H_lk >= |d^2 tau_i / dz_l dz_k| over the box:
+   in the joint coordinates from the Fourier coefficients of G and M
+   (:class:`~boundtrack.analysis.spectrum.Spectrum`, over the box where the modes' cancellations
+   count, else everywhere), in time from the trajectory's derivatives over the time interval
+   (:meth:`~boundtrack.control.trajectories.Trajectory.derivative_bounds`: q̈d, jerk, snap) and
+   the coefficients' sums. Second order: it is what closes the gap near a maximum.
+2. *The coefficient bound*: sup |G_i| + sum_j sup |M_ij| |q̈dj| + sum_jk sup |Gamma_ijk|
+   |q̇dj| |q̇dk| + f_vi |q̇di| (+ F_ci), each sup a sum of coefficients' moduli, the trajectory's
+   over the time interval. Over whole turns the phases are free and it is close to the maximum.
+3. *Gravity from the lever*: sup |G_i| over the box from the first moment of mass joint i
+   carries, as a ball summed from the leaves up (each joint turns the whole moment below it
+   once; the method of :mod:`~boundtrack.analysis.gravity_box`, vectorized over boxes), plus the
+   coefficient bound of the rest. First order, tight for wide boxes of the joint-limit box.
+4. *The Fourier disc*: the modes of G_i + M_i q̈d(tc) turned by the box's centre, each within the
+   disc that holds the arc its phase sweeps (:meth:`~boundtrack.analysis.spectrum.Spectrum.disc`).
+
+The lower bound of a box is |tau_i(c)|, a value the arm attains. For each joint the boxes with
+the largest upper bounds are split in half along the variable that contributes most to the bound
+in use, a batch at a time; a box whose upper bound is within ``rtol`` of the best value is
+settled (its bound kept). A box where tau_i keeps its sign and the gradient cannot vanish
+(|g_l| > sum_k H_lk w_k) holds its maximum on a face: dropped when a neighbouring box holds that
+face (a maximum inside the region has zero gradient), else replaced by the face on the region's
+boundary. A joint is done when no unsettled box is left: its bound is then at most (1 + rtol)
+times a value attained. The bound is guaranteed whatever the budget (``max_boxes``,
+``time_limit``): when it runs out the largest open upper bound is reported (``converged`` says
+so). Finally the best points are evaluated again by Pinocchio's ``rnea`` and polished by a local
+search (L-BFGS-B over q and t).
+
+Structure used: joint i's torque does not depend on joints on other branches of the tree, nor on
+the root joints that turn about the gravity axis through their own origins (a vertical first
+joint: the torques do not change when the whole arm turns about the vertical), nor, beyond a
+chain of parallel axes, on the angles of that chain other than their sum; those coordinates are
+held fixed (the Fourier coefficients confirm it, and any dependence left, below 1e-13 of the
+torque's scale, is added to the bound). A revolute joint's region is a whole turn (its torque is
+2 pi periodic) unless the joint-limit box is asked for; a prismatic joint's is its stroke.
+
+Rounding, outward. The combinations above are evaluated in IEEE double precision with rounding to
+nearest; each bound is a sum and product of fewer than 60 non-negative terms, each rounding by
+at most u = 2^-53 relative, so multiplying it by 1 + 1e-13 (> 1 + 60u) makes it an upper bound
+of its exact value. Pinocchio's values and derivatives and the Fourier coefficients (an FFT of
+Pinocchio samples) carry floating-point errors of order n u times the magnitude of the terms
+summed; every value and derivative is widened by 1e-10 times a bound of that magnitude (the
+coefficient bound of |tau_i| over the whole run, :attr:`TightBound.scale`), several orders above
+those errors. NumPy is used instead of an arbitrary-precision ball library: python-flint 0.6
+(arb balls) installs here from its wheel and costs about 0.07 us per ball operation from Python,
+but an RNEA with derivatives in 7 joints takes thousands of them plus the interpreter's work
+(~1 ms a box), against ~5 us for Pinocchio's ``computeRNEADerivatives`` and vector operations on
+whole batches of boxes; the search visits hundreds of thousands of boxes on a 6-joint arm.
+"""
+
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..control.trajectories import Trajectory
+from ..errors import InputError
+from ..model.dynamics import feedforward_friction
+from ..model.robot import Robot
+from .chain import Chain, chain, parallel
+from .spectrum import TURN, UP, Spectrum, parallel_map
+
+#: Relative gap between the bound and the best value found at which a joint is done.
+RTOL = 0.02
+#: Boxes evaluated in all at most (the bound stays guaranteed when the budget runs out).
+MAX_BOXES = 3_000_000
+#: Wall time allowed to the branch and bound [s] (the bound stays guaranteed beyond it).
+TIME_LIMIT = 60.0
+#: Boxes split per batch (2 x this many evaluated in one pass).
+BATCH = 512
+#: Relative allowance for Pinocchio's and the FFT's floating-point errors (module doc).
+ALLOWANCE = 1e-10
+
+ALL = "all configurations"
+LIMITS = "the joint-limit box (q inside the position limits)"
+
+
+@dataclass(frozen=True)
+class TightBound:
+    """Per joint: the certified bound of the feedforward torque [N.m or N], the best value found
+    (attained at ``where_q`` [rad or m], ``where_t`` [s]) and how the search went."""
+
+    bound: np.ndarray
+    attained: np.ndarray
+    where_q: np.ndarray
+    where_t: np.ndarray
+    converged: np.ndarray
+    boxes: int
+    seconds: float
+    rtol: float
+    region: str
+    #: A bound of |tau_i| from the Fourier coefficients alone (the scale of the allowances).
+    scale: np.ndarray
+    #: False when the trajectory has no analytic jerk bound (its time steps use an estimate).
+    time_guaranteed: bool = True
+
+    @property
+    def ratio(self) -> np.ndarray:
+        """bound / attained per joint (1 = exact; inf when nothing above 0 was found)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.attained > 0, self.bound / self.attained,
+                            np.where(self.bound > 0, np.inf, 1.0))
+
+
+def region_box(robot: Robot, within_limits: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """The joint coordinates certified [rad or m]: a whole turn for each revolute joint (or,
+    ``within_limits``, its position limits unless they span a whole turn) and the stroke of
+    each prismatic joint."""
+    rev = robot.revolute
+    lo, hi = np.asarray(robot.lower, float).copy(), np.asarray(robot.upper, float).copy()
+    turn = rev & (~np.asarray(within_limits, bool) | robot.full_circle
+                  | ~np.isfinite(lo) | ~np.isfinite(hi))
+    lo[turn], hi[turn] = -TURN, TURN
+    bad = [robot.joint_names[i] for i in range(robot.nv)
+           if not (np.isfinite(lo[i]) and np.isfinite(hi[i]) and lo[i] <= hi[i])]
+    if bad:
+        raise InputError(
+            f"{robot.name}: joint(s) {', '.join(bad)} have no finite position range [m]; give "
+            "prismatic joints <limit lower=... upper=...> (their stroke enters the bound)"
+        )
+    return lo, hi
+
+
+def free_joints(ch: Chain) -> set[int]:
+    """Joint ids whose angle no torque depends on: revolute joints from the root down whose
+    axes lie on one line along gravity (each turns about the vertical through its own origin,
+    and so do all its ancestors, so no body's velocity, acceleration or gravity in its own frame
+    depends on those angles)."""
+    model = ch.model
+    g = np.asarray(model.gravity.linear, dtype=float)
+    if not np.linalg.norm(g) > 0:
+        return set()
+    down = g / np.linalg.norm(g)
+    free: set[int] = set()
+    for j in range(1, ch.njoints):
+        p = int(model.parents[j])
+        if not ch.revolute[j] or (p != 0 and p not in free):
+            continue
+        d = ch.direction_in(j, 0)
+        if d is None or not parallel(d, down):
+            continue
+        t = np.array(model.jointPlacements[j].translation, dtype=float)
+        if p != 0 and np.linalg.norm(np.cross(ch.axes[p], t)) > 1e-12:
+            continue  # the origin must lie on the parent's axis line
+        free.add(j)
+    return free
+
+
+def relevant(ch: Chain) -> np.ndarray:
+    """(nv, nv) bool: [i, k] when joint i's torque may depend on joint k's coordinate."""
+    n = len(ch.idx)
+    out = np.zeros((n, n), dtype=bool)
+    free = free_joints(ch)
+    for i in ch.idx:
+        for k in ch.idx:
+            on_path = k in ch.ancestors[i] or i in ch.ancestors[k]
+            out[ch.idx[i], ch.idx[k]] = on_path and k not in free
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# gravity over a box, from the first moment of the mass each joint carries
+# --------------------------------------------------------------------------------------------
+
+
+def _turn(c: np.ndarray, r: np.ndarray, axis: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+          delta: np.ndarray, sign: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """A ball (centres (B, 3), radii (B,)) turned about ``axis`` by sign q, q within delta of
+    theta (cos, sin of theta): the arc a point sweeps lies in the ball of centre
+    c_par + cos(d') R c_perp and radius sin(d') |c_perp|, d' = min(delta, pi / 2) (the chord's
+    midpoint ball; the circle's centre beyond pi / 2)."""
+    along = c @ axis
+    par = along[:, None] * axis
+    perp = c - par
+    turned = perp * cos[:, None] + (sign * sin)[:, None] * np.cross(axis, perp)
+    half = np.minimum(delta, 0.5 * np.pi)
+    size = np.linalg.norm(perp, axis=1)
+    out = par + np.cos(half)[:, None] * turned
+    return out, (r + np.sin(half) * size * (1 + 1e-15) + 4e-15 * np.linalg.norm(c, axis=1)) * UP
+
+
+class _Levers:
+    """|G_i| over boxes of q, the way :mod:`~boundtrack.analysis.gravity_box` bounds it: the
+    first moment of mass L_i of the bodies joint i carries, as a ball summed from the leaves up
+    (each joint turns the whole moment below it once), then the moment a_i x L_i carried up to
+    the world through joint i and its ancestors, G_i = -g . (a_i x L_i); joints turning about
+    the vertical leave g . u unchanged. Vectorized over boxes; first order in the box size,
+    tight for wide boxes where Taylor's bound is not."""
+
+    def __init__(self, ch: Chain, robot: Robot) -> None:
+        model = ch.model
+        self.ch, self.n = ch, robot.nv
+        self.g = np.asarray(model.gravity.linear, dtype=float)
+        self.gnorm = float(np.linalg.norm(self.g))
+        self.ids = {ch.idx[j]: j for j in ch.idx}
+        self.children = {j: [c for c in ch.idx if model.parents[c] == j] for j in ch.idx}
+        self.mass = {j: ch.total_mass(j) for j in ch.idx}
+        self.own = {j: float(model.inertias[j].mass) * np.asarray(model.inertias[j].lever)
+                    for j in ch.idx}
+        self.t = {j: np.asarray(model.jointPlacements[j].translation, dtype=float)
+                  for j in ch.idx}
+        self.P = {j: np.asarray(model.jointPlacements[j].rotation, dtype=float) for j in ch.idx}
+        down = self.g / self.gnorm if self.gnorm > 0 else np.zeros(3)
+        self.level = {j: bool(ch.revolute[j]) and (d := ch.direction_in(j, 0)) is not None
+                      and self.gnorm > 0 and parallel(d, down) for j in ch.idx}
+        self.factor = {j: ch.gravity_factor(j) for j in ch.idx}
+
+    def _moment(self, j: int, theta: np.ndarray, delta: np.ndarray,
+                cs: dict[int, tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+        """The ball of L_j (first moment of sub(j) about o_j, frame j), from the leaves up."""
+        ch = self.ch
+        centre = np.broadcast_to(self.own[j], (theta.shape[0], 3)).copy()
+        radius = np.zeros(theta.shape[0])
+        for c in self.children[j]:
+            lc, rc = self._moment(c, theta, delta, cs)
+            k = ch.idx[c]
+            shift = np.broadcast_to(self.mass[c] * self.t[c], lc.shape)
+            if ch.revolute[c]:
+                lc, rc = _turn(lc, rc, ch.axes[c], *cs[k], delta[:, k])
+            else:
+                axis = self.P[c] @ ch.axes[c]
+                shift = shift + self.mass[c] * theta[:, k, None] * axis
+                rc = rc + self.mass[c] * delta[:, k]
+            centre = centre + lc @ self.P[c].T + shift
+            radius = radius + rc
+        return centre, radius
+
+    def bound(self, i: int, theta: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """sup over the boxes theta +- delta (B, n) [rad or m] of |G_i| [N.m or N]."""
+        ch = self.ch
+        j = self.ids[i]
+        cs = {k: (np.cos(theta[:, k]), np.sin(theta[:, k])) for k in range(self.n)}
+        if ch.revolute[j]:
+            lc, r = self._moment(j, theta, delta, cs)
+            u = np.cross(ch.axes[j], lc)
+            lever = self.gnorm * self.factor[j] * (np.linalg.norm(u, axis=1) + r)
+        else:
+            u = np.broadcast_to(self.mass[j] * ch.axes[j], (theta.shape[0], 3)).copy()
+            r = np.zeros(theta.shape[0])
+            lever = np.full(theta.shape[0], self.gnorm * self.factor[j] * self.mass[j])
+        k = j
+        while k != 0:
+            if ch.revolute[k]:
+                if self.level[k]:
+                    u = _turn(u, np.zeros_like(r), ch.axes[k], *cs[ch.idx[k]],
+                              np.zeros_like(r))[0]
+                else:
+                    u, r = _turn(u, r, ch.axes[k], *cs[ch.idx[k]], delta[:, ch.idx[k]])
+            u = u @ self.P[k].T
+            k = int(ch.model.parents[k])
+        ball = np.abs(u @ self.g) + self.gnorm * r
+        return np.minimum(lever, ball) * UP
+
+
+# --------------------------------------------------------------------------------------------
+# one box: Taylor's bound
+# --------------------------------------------------------------------------------------------
+
+
+class _Problem:
+    """One arm, trajectory and region: values and gradients at box centres (Pinocchio) and
+    the Taylor bound of each box (module doc)."""
+
+    def __init__(self, robot: Robot, trajectory: Trajectory, duration: float,
+                 within_limits: bool, coulomb: bool) -> None:
+        self.robot, self.trajectory, self.duration = robot, trajectory, float(duration)
+        n = self.n = robot.nv
+        self.ch = chain(robot)
+        qlo, qhi = region_box(robot, within_limits)
+        self.lo, self.hi = np.append(qlo, 0.0), np.append(qhi, self.duration)
+        whole = robot.revolute & (qlo == -TURN) & (qhi == TURN)
+        self.periodic = np.append(whole, False)
+        self.T = parallel_map(self.ch, whole)
+        self.Tinv = np.rint(np.linalg.inv(self.T)).astype(int)
+        tb = trajectory.bounds(self.duration)
+        self.time_guaranteed = bool(tb.jerk_guaranteed)
+        self.global_sups = (tb.qd_abs, tb.qdd_abs, tb.jerk)
+        vary_q = relevant(self.ch).any(axis=0)
+        vary = np.array([bool(np.any(vary_q[self.T[m] != 0])) for m in range(n)])
+        self.curv = Spectrum(robot, qlo, qhi, vary, self.T, tb.qd_abs, tb.qdd_abs)
+        self.rel = self.curv.relevant
+        probe = np.array([0.0])
+        self.second_order_t = (trajectory.derivative_bounds(probe, probe) is not None
+                               and trajectory.jerk_many(probe) is not None)
+        self.fv = np.asarray(robot.friction, dtype=float)
+        self.fc = (np.asarray(robot.coulomb, dtype=float) if coulomb and robot.has_coulomb
+                   else np.zeros(n))
+        self.coulomb = bool(np.any(self.fc))
+        c = self.curv
+        vd, ad, _ = self.global_sups
+        self.scale = (c.Gsup + c.Mabs @ ad + np.einsum("ijk,j,k->i", c.Gabs, vd, vd)
+                      + self.fv * vd + self.fc)
+        self.eps = ALLOWANCE * (self.scale + 1e-300) + c.leak
+        self.model, self.data = robot.model, robot.model.createData()
+        self.levers = _Levers(self.ch, robot)
+        self.absTinv = np.abs(self.Tinv)
+
+    def points(self, zc: np.ndarray, joint: np.ndarray, v: np.ndarray, a: np.ndarray,
+               jerk: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """tau_i (without dry friction) and its gradient in (q, t) at the box centres."""
+        n, model, data = self.n, self.model, self.data
+        q = self.robot.configuration(zc[:, :n] @ self.Tinv.T)
+        f = np.empty(zc.shape[0])
+        g = np.zeros((zc.shape[0], n + 1))
+        for b in range(zc.shape[0]):
+            i = joint[b]
+            pin.computeRNEADerivatives(model, data, q[b], v[b], a[b])
+            f[b] = data.tau[i]
+            g[b, :n] = data.dtau_dq[i]
+            if jerk is not None:
+                row = np.concatenate((data.M[:i, i], data.M[i, i:]))
+                g[b, n] = data.dtau_dv[i] @ a[b] + row @ jerk[b]
+        rows = np.arange(zc.shape[0])
+        f += self.fv[joint] * v[rows, joint]
+        g[:, n] += self.fv[joint] * a[rows, joint]
+        g[:, :n] = g[:, :n] @ self.Tinv  # d/dphi_m = sum_k d/dq_k dq_k/dphi_m
+        return f, g
+
+    def to_q(self, z: np.ndarray) -> np.ndarray:
+        """Points (phi, t) as (q, t)."""
+        out = np.array(z, dtype=float, copy=True)
+        out[..., :self.n] = z[..., :self.n] @ self.Tinv.T
+        return out
+
+    def to_phi(self, z: np.ndarray) -> np.ndarray:
+        """Points (q, t) as (phi, t), whole-turn coordinates wrapped into [-pi, pi]."""
+        out = np.array(z, dtype=float, copy=True)
+        phi = z[..., :self.n] @ self.T.T
+        turn = self.periodic[:self.n]
+        phi[..., turn] = np.mod(phi[..., turn] + np.pi, 2.0 * np.pi) - np.pi
+        out[..., :self.n] = phi
+        return out
+
+    def sups(self, tc: np.ndarray, h: np.ndarray, v: np.ndarray, a: np.ndarray,
+             jerk: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        """sup |q̇d|, |q̈d|, |jerk|, |snap| (or None) over the time boxes (B, n) each: the
+        trajectory's bounds over the interval, or the value at the centre plus h times the
+        next derivative's bound where that is smaller."""
+        hh = h[:, None]
+        if self.second_order_t:
+            local = self.trajectory.derivative_bounds(np.maximum(tc - h, 0.0), tc + h)
+            ss = local[:, 2]
+            sj = np.minimum(local[:, 1], np.abs(jerk) + hh * ss)
+            sa = np.minimum(local[:, 0], np.abs(a) + hh * sj)
+        else:
+            _, qdd_abs, jerk = self.global_sups
+            sa = np.broadcast_to(qdd_abs, v.shape)
+            sj, ss = np.broadcast_to(jerk, v.shape), None
+        return np.abs(v) + hh * sa, sa, sj, ss
+
+    def disc_bound(self, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray, v: np.ndarray,
+                   a: np.ndarray, sv: np.ndarray, sa: np.ndarray, sj: np.ndarray) -> np.ndarray:
+        """The Fourier disc (:meth:`~boundtrack.analysis.spectrum.Spectrum.disc`) at the boxes'
+        centre times plus how far the accelerations move over the time interval (sum_j
+        sup|M_ij| h sup|jerk_j|), the Coriolis term (sum_jk sup|Gamma_ijk| sup|q̇dj| sup|q̇dk|),
+        the friction's change and the dry friction; also each variable's share and the
+        second-derivative bounds (B, n, n). Returns (bound of |tau_i|, bound of |tau_i - G_i|,
+        shares, second-derivative bounds)."""
+        n, c = self.n, self.curv
+        out, inertia = np.empty(zc.shape[0]), np.empty(zc.shape[0])
+        share = np.zeros_like(zc)
+        hess = np.empty((zc.shape[0], n, n))
+        h = zw[:, n]
+        rows = np.arange(zc.shape[0])
+        for i in np.unique(joint):
+            sel = np.flatnonzero(joint == i)
+            out[sel], inertia[sel], share[sel, :n], hess[sel] = c.disc(
+                int(i), zc[sel, :n], zw[sel, :n], a[sel], sa[sel], self.fv[i] * v[sel, i])
+        share[:, n] = h * (np.einsum("bj,bj->b", c.Mabs[joint], sj)
+                           + self.fv[joint] * sa[rows, joint])
+        # the accelerations' change over the time interval, and the Coriolis terms
+        hess += (np.einsum("bj,bjlk->blk", h[:, None] * sj, c.Hm[joint])
+                 + np.einsum("bjk,bjklm->blm", sv[:, :, None] * sv[:, None, :], c.HG[joint]))
+        rest = (share[:, n] + np.einsum("bjk,bj,bk->b", c.Gabs[joint], sv, sv)
+                + self.fc[joint] + self.eps[joint])
+        return out + rest, inertia + rest, share, hess
+
+    def gravity_split(self, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray,
+                      sv: np.ndarray, sa: np.ndarray, rest: np.ndarray | None) -> np.ndarray:
+        """|tau_i| <= sup|G_i| over the box (:class:`_Levers`, on the box of q that holds the
+        box of phi) + a bound of the rest: the coefficient bound without G, or ``rest`` (the
+        Fourier disc of tau_i - G_i) where smaller."""
+        n = self.n
+        theta = zc[:, :n] @ self.Tinv.T
+        delta = zw[:, :n] @ self.absTinv.T
+        grav = np.empty(zc.shape[0])
+        for i in np.unique(joint):
+            sel = np.flatnonzero(joint == i)
+            grav[sel] = self.levers.bound(int(i), theta[sel], delta[sel])
+        others = self.coefficient_bound(joint, sv, sa) - self.curv.Gsup[joint]
+        return grav + (others if rest is None else np.minimum(others, rest))
+
+    def coefficient_bound(self, joint: np.ndarray, sv: np.ndarray, sa: np.ndarray
+                          ) -> np.ndarray:
+        """|tau_i| <= sup|G_i| + sum_j sup|M_ij| |q̈dj| + sum_jk sup|Gamma_ijk| |q̇dj| |q̇dk| +
+        f_vi |q̇di| + F_ci, each sup the sum of the coefficients' moduli (any q) and the
+        trajectory's over the box's time interval."""
+        c = self.curv
+        rows = np.arange(joint.size)
+        return (c.Gsup[joint] + np.einsum("bj,bj->b", c.Mabs[joint], sa)
+                + np.einsum("bjk,bj,bk->b", c.Gabs[joint], sv, sv)
+                + self.fv[joint] * sv[rows, joint] + self.fc[joint] + self.eps[joint])
+
+    def bounds(self, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(lower, upper, split variable, rising) per box: |tau_i| at the centre less its
+        allowance, Taylor's upper bound, the variable that contributes most to it, and per
+        variable the direction (+1, -1; 0 if unknown) in which |tau_i| strictly increases over
+        the whole box."""
+        n = self.n
+        tc, h, w = zc[:, n], zw[:, n], zw[:, :n]
+        _, v, a = self.trajectory.evaluate_many(tc)
+        jerk = self.trajectory.jerk_many(tc) if self.second_order_t else None
+        sv, sa, sj, ss = self.sups(tc, h, v, a, jerk)
+        f, g = self.points(zc, joint, v, a, jerk)
+        Hqq, Hqt, Htt, lips = self.curv.second(joint, sv, sa, sj, ss, self.fv)
+        disc = rest = None
+        if self.curv.modes is not None:
+            disc, rest, disc_share, hess = self.disc_bound(zc, zw, joint, v, a, sv, sa, sj)
+            Hqq = np.minimum(Hqq, hess)
+        eps = self.eps[joint]
+        gq, gt = np.abs(g[:, :n]) + eps[:, None], np.abs(g[:, n]) + eps
+        Hw = np.einsum("blk,bk->bl", Hqq, w)
+        share = np.empty_like(zc)
+        share[:, :n] = gq * w + 0.5 * w * Hw
+        radius = np.empty_like(zc)
+        radius[:, :n] = Hw + Hqt * h[:, None] + eps[:, None]
+        if Htt is not None:
+            cross = np.einsum("bl,bl->b", Hqt, w) * h
+            share[:, :n] += 0.5 * Hqt * w * h[:, None]
+            share[:, n] = gt * h + 0.5 * Htt * h**2 + 0.5 * cross
+            radius[:, n] = np.einsum("bl,bl->b", Hqt, w) + Htt * h + eps
+        else:
+            share[:, n] = lips * h
+            radius[:, n] = np.inf
+        slack = share.sum(axis=1) * UP
+        lo, hi = f - eps - slack, f + eps + slack
+        centre = f
+        if self.coulomb:
+            rows = np.arange(zc.shape[0])
+            vs, fc = self.robot.coulomb_velocity, self.fc[joint]
+            spread = h * sa[rows, joint]
+            lo = lo + fc * np.tanh((v[rows, joint] - spread) / vs)
+            hi = hi + fc * np.tanh((v[rows, joint] + spread) / vs)
+            centre = f + fc * np.tanh(v[rows, joint] / vs)
+            radius[:, n] = np.inf  # the dry term's slope in time is not bounded here
+        upper = np.maximum(np.abs(lo), np.abs(hi))
+        # the smallest of three bounds; split along what widens the one that is used
+        coef = self.coefficient_bound(joint, sv, sa)
+        upper = np.minimum(upper, coef)
+        split_gravity = self.gravity_split(zc, zw, joint, sv, sa, rest)
+        use = split_gravity < upper
+        upper = np.where(use, split_gravity, upper)
+        if disc is not None:
+            share[use] = disc_share[use]  # the lever's radius grows with the same widths
+            use = disc < upper
+            upper = np.where(use, disc, upper)
+            share[use] = disc_share[use]
+        lower = np.abs(centre) - eps
+        sign = np.where(lo > 0, 1.0, np.where(hi < 0, -1.0, 0.0))
+        rising = np.where((np.abs(g) > radius) & (zw > 0), np.sign(g) * sign[:, None], 0.0)
+        return lower, upper * UP, np.argmax(share, axis=1), rising
+
+
+# --------------------------------------------------------------------------------------------
+# branch and bound
+# --------------------------------------------------------------------------------------------
+
+
+def _monotone(zc: np.ndarray, zw: np.ndarray, rising: np.ndarray, lo: np.ndarray,
+              hi: np.ndarray, periodic: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(drop, face) for boxes where |tau_i| strictly increases along some variable: the box's
+    maximum lies on its face in that direction. If that face is inside the region (or on the
+    seam of a whole turn) a neighbouring box holds it: the box is dropped (a maximum inside the
+    region has zero derivative there, so it lies in no such box). Else the box is replaced by
+    its face on the region's boundary (``face``: the variables to collapse, +1 / -1)."""
+    # Splitting keeps every box that touches the boundary with its top >= hi exactly (see
+    # _split), and a float top < hi means the exact top is below hi too: a neighbour holds it.
+    inside_up = (zc + zw < hi) | periodic
+    inside_down = (zc - zw > lo) | periodic
+    drop = np.any(((rising > 0) & inside_up) | ((rising < 0) & inside_down), axis=1)
+    face = np.where(drop[:, None], 0.0, rising)
+    return drop, face
+
+
+def _collapse(zc: np.ndarray, zw: np.ndarray, face: np.ndarray, lo: np.ndarray,
+              hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes replaced by their faces on the region's boundary (zero width there)."""
+    zc, zw = zc.copy(), zw.copy()
+    up, down = face > 0, face < 0
+    zc[up] = np.broadcast_to(hi, zc.shape)[up]
+    zc[down] = np.broadcast_to(lo, zc.shape)[down]
+    zw[up | down] = 0.0
+    return zc, zw
+
+
+def _split(zc: np.ndarray, zw: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two halves of each box along variable k: half-widths w/2 plus the rounding of the
+    new centres (2.3e-16 |centre| >= 2u |centre|), so the halves cover the box exactly and the
+    upper half's top is never below the parent's."""
+    rows = np.arange(zc.shape[0])
+    half = zw[rows, k] * 0.5
+    c2, w2 = np.repeat(zc, 2, axis=0), np.repeat(zw, 2, axis=0)
+    sign = np.tile([-1.0, 1.0], zc.shape[0])
+    kk = np.repeat(k, 2)
+    r2 = np.arange(c2.shape[0])
+    c2[r2, kk] = c2[r2, kk] + sign * np.repeat(half, 2)
+    w2[r2, kk] = np.repeat(half, 2) + 2.3e-16 * np.abs(c2[r2, kk]) + 1e-300
+    return c2, w2
+
+
+def _evaluate(prob: _Problem, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray,
+              parent_upper: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Bound new boxes, drop those whose maximum lies in a neighbour, replace those whose
+    maximum lies on the region's boundary by that face (bounded in turn). Returns the boxes
+    kept (centres, half-widths, joints, upper bounds, split variables) and every box bounded
+    (centres, joints, lower bounds), whose centres are attained values."""
+    kept, seen = [], []
+    while zc.shape[0]:  # each pass collapses at least one variable of the boxes it moves
+        low, up, split, rising = prob.bounds(zc, zw, joint)
+        up = np.minimum(up, parent_upper)  # a box lies inside its parent
+        seen.append((zc, joint, low))
+        drop, face = _monotone(zc, zw, rising, prob.lo, prob.hi, prob.periodic)
+        move = ~drop & np.any(face != 0, axis=1)
+        keep = ~drop & ~move
+        kept.append((zc[keep], zw[keep], joint[keep], up[keep], split[keep]))
+        zc, zw = _collapse(zc[move], zw[move], face[move], prob.lo, prob.hi)
+        joint, parent_upper = joint[move], up[move]
+    k = [np.concatenate(p) for p in zip(*kept)]
+    s = [np.concatenate(p) for p in zip(*seen)]
+    return (*k, *s)
+
+
+@dataclass
+class _Search:
+    """The state of the branch and bound: open boxes, per-joint best values and settled bounds."""
+
+    zc: np.ndarray
+    zw: np.ndarray
+    joint: np.ndarray
+    upper: np.ndarray
+    split: np.ndarray
+    best: np.ndarray
+    best_z: np.ndarray
+    settled: np.ndarray
+    evaluated: int = 0
+
+    def take(self, lower: np.ndarray, zc: np.ndarray, joint: np.ndarray) -> None:
+        """Raise the best values with attained ones (the lower bounds of new boxes)."""
+        self.evaluated += lower.size
+        for j in np.unique(joint):
+            sel = np.flatnonzero(joint == j)
+            b = sel[np.argmax(lower[sel])]
+            if lower[b] > self.best[j]:
+                self.best[j], self.best_z[j] = lower[b], zc[b]
+
+    def settle(self, rtol: float) -> None:
+        """Close the open boxes whose upper bound is within rtol of their joint's best value."""
+        done = self.upper <= self.best[self.joint] * (1.0 + rtol)
+        if done.any():
+            np.maximum.at(self.settled, self.joint[done], self.upper[done])
+            self._keep(~done)
+
+    def _keep(self, keep: np.ndarray) -> None:
+        self.zc, self.zw, self.joint = self.zc[keep], self.zw[keep], self.joint[keep]
+        self.upper, self.split = self.upper[keep], self.split[keep]
+
+    def pop(self, count: int) -> tuple[np.ndarray, ...]:
+        """Open boxes (removed): for each joint with open boxes, its count / joints boxes with
+        the largest upper bounds, so that a joint whose bound converges slowly does not hold
+        back the others."""
+        joints = np.unique(self.joint)
+        quota = max(1, count // max(joints.size, 1))
+        pick = []
+        for j in joints:
+            sel = np.flatnonzero(self.joint == j)
+            if sel.size > quota:
+                sel = sel[np.argpartition(-self.upper[sel], quota - 1)[:quota]]
+            pick.append(sel)
+        pick = np.concatenate(pick)
+        key = self.upper
+        out = (self.zc[pick], self.zw[pick], self.joint[pick], self.upper[pick],
+               self.split[pick])
+        keep = np.ones(key.size, dtype=bool)
+        keep[pick] = False
+        self._keep(keep)
+        return out
+
+    def push(self, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray, upper: np.ndarray,
+             split: np.ndarray) -> None:
+        self.zc, self.zw = np.vstack((self.zc, zc)), np.vstack((self.zw, zw))
+        self.joint = np.concatenate((self.joint, joint))
+        self.upper = np.concatenate((self.upper, upper))
+        self.split = np.concatenate((self.split, split))
+
+    def open_max(self, n: int) -> np.ndarray:
+        out = np.full(n, -np.inf)
+        if self.upper.size:
+            np.maximum.at(out, self.joint, self.upper)
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# attained values, and the search
+# --------------------------------------------------------------------------------------------
+
+
+def feedforward_at(robot: Robot, trajectory: Trajectory, z: np.ndarray, coulomb: bool = False
+                   ) -> np.ndarray:
+    """The feedforward torques (B, n) by Pinocchio's RNEA at the points z (B, n + 1) =
+    (joint coordinates [rad or m], time [s])."""
+    z = np.atleast_2d(np.asarray(z, dtype=float))
+    n = robot.nv
+    _, v, a = trajectory.evaluate_many(z[:, n])
+    q = robot.configuration(z[:, :n])
+    pool = pin.ModelPool(robot.model, 1)
+    tau = pin.rneaInParallel(1, pool, np.ascontiguousarray(q.T), np.ascontiguousarray(v.T),
+                             np.ascontiguousarray(a.T)).T
+    return tau + feedforward_friction(robot, v, coulomb)
+
+
+def _polish(robot: Robot, trajectory: Trajectory, lo: np.ndarray, hi: np.ndarray,
+            coulomb: bool, joint: int, start: np.ndarray, iterations: int = 60
+            ) -> tuple[float, np.ndarray]:
+    """Local maximization of |feedforward_joint| over (q, t) in the region from ``start``
+    (L-BFGS-B, finite differences); returns the value Pinocchio gives at the point found."""
+    from scipy.optimize import minimize
+
+    def negative(z: np.ndarray) -> float:
+        return -abs(float(feedforward_at(robot, trajectory, z, coulomb)[0, joint]))
+
+    res = minimize(negative, np.clip(start, lo, hi), method="L-BFGS-B",
+                   bounds=list(zip(lo, hi)), options={"maxiter": iterations})
+    z = np.clip(res.x, lo, hi)
+    return -negative(z), z
+
+
+def _best_points(robot: Robot, trajectory: Trajectory, lo: np.ndarray, hi: np.ndarray,
+                 coulomb: bool, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint i, |feedforward_i| by Pinocchio at ``points[i]``, raised by a local search
+    from there: (values, points)."""
+    n = robot.nv
+    tau = feedforward_at(robot, trajectory, points, coulomb)
+    values, where = np.abs(tau[np.arange(n), np.arange(n)]), points.copy()
+    for i in range(n):
+        value, z = _polish(robot, trajectory, lo, hi, coulomb, i, points[i])
+        if value > values[i]:
+            values[i], where[i] = value, z
+    return values, where
+
+
+def _start(prob: _Problem, coulomb: bool, samples: int, seed: int, starts: int = 2
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint, the best value found from ``samples`` random points of the region (and of
+    time) by local searches from the ``starts`` best of them: (values, points)."""
+    rng = np.random.default_rng(seed)
+    z = rng.uniform(prob.lo, prob.hi, size=(samples, prob.lo.size))
+    tau = np.abs(feedforward_at(prob.robot, prob.trajectory, z, coulomb))
+    order = np.argsort(tau, axis=0)[::-1]
+    values, where = np.zeros(prob.n), np.zeros((prob.n, prob.lo.size))
+    for k in range(starts):
+        v, w = _best_points(prob.robot, prob.trajectory, prob.lo, prob.hi, coulomb,
+                            z[order[k]])
+        better = v > values
+        values[better], where[better] = v[better], w[better]
+    return values, where
+
+
+def _initial_boxes(prob: _Problem, pieces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per joint, the region cut into ``pieces`` time slices; the coordinates its torque does
+    not depend on held at the middle of their range (zero width)."""
+    n, lo, hi = prob.n, prob.lo, prob.hi
+    mid = 0.5 * (lo + hi)
+    wid = np.maximum(hi - mid, mid - lo) * (1 + 1e-15) + 1e-300
+    edges = np.linspace(lo[n], hi[n], pieces + 1)
+    zc, zw, joint = [], [], []
+    for i in range(n):
+        w = wid.copy()
+        w[:n][~prob.rel[i]] = 0.0
+        for k in range(pieces):
+            c2, w2 = mid.copy(), w.copy()
+            c2[n] = 0.5 * (edges[k] + edges[k + 1])
+            w2[n] = max(edges[k + 1] - c2[n], c2[n] - edges[k]) * (1 + 1e-15) + 1e-300
+            zc.append(c2)
+            zw.append(w2)
+            joint.append(i)
+    return np.array(zc), np.array(zw), np.array(joint, dtype=int)
+
+
+def tight_feedforward_bound(
+    robot: Robot,
+    trajectory: Trajectory,
+    duration: float,
+    *,
+    within_limits: bool = False,
+    coulomb: bool = False,
+    rtol: float = RTOL,
+    max_boxes: int = MAX_BOXES,
+    time_limit: float = TIME_LIMIT,
+    batch: int = BATCH,
+    samples: int = 16384,
+    seed: int = 0,
+) -> TightBound:
+    """Per joint, a guaranteed and tight bound of |M_i q̈d + C_i(q, q̇d) q̇d + G_i + f_vi q̇di|
+    (+ F_ci tanh(q̇di / v_s) with ``coulomb``) over t in [0, ``duration``] [s] and q in the
+    region (every configuration, or ``within_limits`` the joint-limit box) [N.m or N], with the
+    best value found and where (module doc). ``rtol``: the relative gap at which a joint is
+    done; ``max_boxes`` and ``time_limit`` [s]: the budget (the bound stays guaranteed when it
+    runs out, only less tight)."""
+    if trajectory.dof != robot.nv:
+        raise InputError(f"the trajectory has {trajectory.dof} joints, {robot.name} has "
+                         f"{robot.nv}: give one value per joint")
+    if not (np.isfinite(duration) and duration > 0):
+        raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
+    if not (0.0 < rtol < 1.0):
+        raise InputError(f"rtol must be a fraction in (0, 1), got {rtol!r}")
+    start = _time.perf_counter()
+    prob = _Problem(robot, trajectory, duration, within_limits, coulomb)
+    n = prob.n
+    best, best_q = _start(prob, coulomb, samples, seed)
+    best_z = prob.to_phi(best_q)
+    zc, zw, joint = _initial_boxes(prob, max(1, int(np.ceil(duration / 0.5))))
+    zc, zw, joint, up, split, seen_z, seen_j, seen_low = _evaluate(
+        prob, zc, zw, joint, np.full(joint.size, np.inf))
+    s = _Search(zc=zc, zw=zw, joint=joint, upper=up, split=split, best=best.copy(),
+                best_z=best_z.copy(), settled=np.full(n, -np.inf))
+    s.take(seen_low, seen_z, seen_j)
+    s.settle(rtol)
+    while (s.upper.size and s.evaluated < max_boxes
+           and _time.perf_counter() - start < time_limit):
+        pc, pw, pj, pu, pk = s.pop(batch)
+        cc, cw = _split(pc, pw, pk)
+        cc, cw, cj, up, split, seen_z, seen_j, seen_low = _evaluate(
+            prob, cc, cw, np.repeat(pj, 2), np.repeat(pu, 2))
+        s.take(seen_low, seen_z, seen_j)
+        s.push(cc, cw, cj, up, split)
+        s.settle(rtol)
+    open_max = s.open_max(n)
+    bound = np.maximum(np.maximum(s.settled, open_max), s.best) * UP
+    attained, where = _best_points(robot, trajectory, prob.lo, prob.hi, coulomb,
+                                   prob.to_q(s.best_z))
+    return TightBound(
+        bound=bound, attained=attained, where_q=where[:, :n],
+        where_t=where[:, n], converged=~np.isfinite(open_max), boxes=int(s.evaluated),
+        seconds=_time.perf_counter() - start, rtol=rtol,
+        region=LIMITS if within_limits else ALL, scale=prob.scale,
+        time_guaranteed=prob.time_guaranteed,
+    )
