@@ -39,6 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
+from .dynamics import plant_friction
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -765,13 +766,12 @@ def _check_mass_matrix(robot: Robot, problems: list[str]) -> None:
                     + _singular_culprit(robot, M, null)
                 )
                 return
-            # the plant of Eq. (1), friction included (as dynamics.forward_dynamics applies it)
-            fric = robot.friction
+            # the plant of Eq. (1), viscous and dry friction included (as the simulators apply it)
             acc = [
-                pin.aba(model, data, q, s * speed, s * effort - fric * s * speed)
+                pin.aba(model, data, q, s * speed, s * effort - plant_friction(robot, s * speed))
                 for s in (0.0, 1.0, -1.0)
             ]
-            torque = pin.rnea(model, data, q, speed, np.ones(n)) + fric * speed
+            torque = pin.rnea(model, data, q, speed, np.ones(n)) + plant_friction(robot, speed)
         if not (np.all(np.isfinite(acc)) and np.all(np.isfinite(torque))):
             problems.append(
                 f"{robot.source}: the dynamics {at} are not finite at the velocity and effort "
