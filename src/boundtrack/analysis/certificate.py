@@ -66,7 +66,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import minimize
 
 from ..control.law import Gains, TrackingController
 from ..control.saturation import Saturation
@@ -303,6 +302,8 @@ class Attained:
 def attained(robot: Robot, samples: int = 200, seed: int = 0, polish: int = 1) -> Attained:
     """Sample configurations uniformly in the joint limits (a whole turn for full-circle joints),
     then locally maximize each quantity from the best sample (L-BFGS-B, ``polish`` starts)."""
+    from scipy.optimize import minimize  # slow to import: only when a search runs
+
     rng = np.random.default_rng(seed)
     lo, hi = _box(robot)
     n = robot.nv
