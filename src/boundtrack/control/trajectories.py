@@ -21,6 +21,7 @@ naming the joint and the time.
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import math
 import os
@@ -31,7 +32,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
 
 from .._checks import check_keys, check_number
 from ..errors import ConfigError, InputError, TrajectoryError
@@ -196,17 +196,18 @@ def _per_joint(name: str, fields: dict[str, object]) -> dict[str, np.ndarray]:
     return arrays
 
 
+@functools.cache
 def _ramp_constants() -> tuple[float, float, float]:
-    """sup over u >= 0 of |d^k/du^k exp(-u^3)|, k = 1, 2, 3 (scale-free; raised by 0.1 %)."""
+    """sup over u >= 0 of |d^k/du^k exp(-u^3)|, k = 1, 2, 3 (scale-free; raised by 0.1 %).
+
+    Computed on first use (a 4e5-point table costs tens of ms, which ``import boundtrack``
+    should not pay) and kept."""
     u = np.linspace(0.0, 4.0, 400_001)  # beyond u = 4 every term is below 1e-20
     ex = np.exp(-(u**3))
     d1 = 3 * u**2 * ex
     d2 = np.abs(9 * u**4 - 6 * u) * ex
     d3 = np.abs(-27 * u**6 + 54 * u**3 - 6) * ex
     return tuple(float(np.max(d)) * 1.001 for d in (d1, d2, d3))  # type: ignore[return-value]
-
-
-_PHI1, _PHI2, _PHI3 = _ramp_constants()
 
 
 #: f^(j)(u) / exp(-u^3) for f = exp(-u^3), j = 1..5, as (power, coefficient) pairs.
@@ -253,7 +254,10 @@ class _RangeMax:
         return out + self.STEP * self.slope[j - 1] + 1e-30
 
 
-_RAMP_RANGE = _RangeMax()
+@functools.cache
+def _ramp_range() -> _RangeMax:
+    """The table of :class:`_RangeMax`, built on first use (not at import) and kept."""
+    return _RangeMax()
 
 
 def _sup_trig(w: np.ndarray, t0: np.ndarray, t1: np.ndarray, cosine: bool) -> np.ndarray:
@@ -345,8 +349,9 @@ class RampedSinusoid(Trajectory):
         """|q'''| <= |B| w^3 + 3 |B| w^2 |s'| + 3 |B| w |s''| + (|A| + |B|) |s'''| with
         sup |s^(k)| = a^(k/3) sup_u |d^k/du^k exp(-u^3)| (0 <= s <= 1)."""
         b, w, a = np.abs(self.amplitude), np.abs(self.omega), self.rate
-        return (b * w**3 + 3 * b * w**2 * a ** (1 / 3) * _PHI1 + 3 * b * w * a ** (2 / 3) * _PHI2
-                + (np.abs(self.ramp) + b) * a * _PHI3)
+        phi1, phi2, phi3 = _ramp_constants()
+        return (b * w**3 + 3 * b * w**2 * a ** (1 / 3) * phi1 + 3 * b * w * a ** (2 / 3) * phi2
+                + (np.abs(self.ramp) + b) * a * phi3)
 
     def jerk_many(self, t: np.ndarray) -> np.ndarray:
         """d^3 q_d / dt^3 = g''' s + 3 g'' s' + 3 g' s'' + g s''' (g = A + B sin(w t), s = 1 -
@@ -373,9 +378,10 @@ class RampedSinusoid(Trajectory):
         t1 = np.asarray(t1, dtype=float)[:, None] * np.ones(self.dof)
         a, w, b = self.rate, np.abs(self.omega), np.abs(self.amplitude)
         c3 = a ** (1.0 / 3.0)
+        table = _ramp_range()
         s = [1.0 - np.exp(-a * t1**3)]
         for j in range(1, 5):
-            s.append(a ** (j / 3.0) * _RAMP_RANGE.sup(j, c3 * t0, c3 * t1))
+            s.append(a ** (j / 3.0) * table.sup(j, c3 * t0, c3 * t1))
         g = [np.abs(self.ramp) + b * _sup_trig(w, t0, t1, cosine=False)]
         for m in range(1, 5):
             g.append(b * w**m * _sup_trig(w, t0, t1, cosine=m % 2 == 1))
@@ -556,6 +562,8 @@ class SplineTrajectory(Trajectory):
         self.joint_names = list(joint_names) if joint_names is not None else None
         zero = np.zeros(self.dof)
         bc = ([(1, zero), (2, zero)], [(1, zero), (2, zero)])
+        from scipy.interpolate import make_interp_spline  # 0.2-0.6 s: only when a spline is built
+
         self._spline = make_interp_spline(t, p, k=5, bc_type=bc)
         self._d1 = self._spline.derivative(1)
         self._d2 = self._spline.derivative(2)
