@@ -248,7 +248,10 @@ class Spectrum:
             tail2 = np.einsum("mc,mlk->clk", np.abs(coef[left]), pair) * (1 + 1e-9)
             a = alpha[keep].astype(float)
             lo, hi = np.triu_indices(n)
-            out.append((a, coef[keep], tail, tail2, -(a[:, lo] * a[:, hi])))
+            # the FFT's samples start at -pi: f(phi) = sum_a c_a exp(i a.(phi + pi)), so the
+            # coefficients of exp(i a.phi) are c_a (-1)^(sum_l a_l)
+            sign = np.where(alpha[keep].sum(axis=1) % 2 == 0, 1.0, -1.0)
+            out.append((a, coef[keep] * sign[:, None], tail, tail2, -(a[:, lo] * a[:, hi])))
         return out
 
     def disc(self, i: int, phi: np.ndarray, w: np.ndarray, qdd: np.ndarray, sa: np.ndarray,
