@@ -63,6 +63,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -75,6 +76,9 @@ from ..model.dynamics import coriolis_matrix, gravity, mass_matrix
 from ..model.robot import Robot
 from .chain import Chain, chain, parallel
 from .gravity_box import cached_gravity_bound
+
+if TYPE_CHECKING:
+    from .tight import TightBound
 
 #: The regions a certificate covers: every configuration, or the box of the position limits.
 ALL_REGION = "all configurations"
@@ -385,6 +389,8 @@ class Certificate:
     notes: list[str] = field(default_factory=list)
     #: The configurations the certificate covers: :data:`ALL_REGION` or :data:`LIMITS_REGION`.
     region: str = ALL_REGION
+    #: With the tight method: the search, per joint (bound, best attained value and where).
+    tight: TightBound | None = None
 
     @property
     def certified(self) -> bool:
@@ -423,7 +429,11 @@ class Certificate:
             "time_guaranteed": self.time_guaranteed,
             "joints": [j.__dict__ | {"slack": j.slack} for j in self.joints],
             "trajectory_bounds": self.trajectory_bounds.to_dict(),
-        }
+        } | ({"tight": tight_dict(self.tight, self.joint_names)} if self.tight else {})
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.joint for j in self.joints]
 
 
 def feedforward_bound(
@@ -435,10 +445,13 @@ def feedforward_bound(
     spacing: float | None = None,
     *,
     within_limits: bool = False,
+    coulomb: bool = False,
 ) -> tuple[np.ndarray, ModelBounds, TrajectoryBounds]:
     """Per joint, a guaranteed bound of |M_i q̈d + C_i(q, q̇d) q̇d + G_i + f_vi q̇di| over all q (or,
     ``within_limits``, the q inside the position limits) and t in [0, duration] [N.m or N] (step 3
-    of the module docstring, without the feedback term). A given ``mb`` sets the region."""
+    of the module docstring, without the feedback term). A given ``mb`` sets the region.
+    ``coulomb``: the law compensates the arm's dry friction, F_ci tanh(q̇di / v_s), whose size is
+    at most F_ci tanh(max |q̇di| / v_s) (tanh increases) and is added."""
     check_dof(trajectory, robot)
     mb = mb or model_bounds(robot, within_limits=within_limits)
     tb = tb or trajectory.bounds(duration, spacing)
@@ -450,7 +463,86 @@ def feedforward_bound(
     h = float(t[1] - t[0])
     L = mb.M @ tb.jerk + 2.0 * np.einsum("ijk,j,k->i", mb.Gamma, tb.qdd_abs, tb.qd_abs) \
         + fv * tb.qdd_abs
-    return F.max(axis=0) + 0.5 * h * L + mb.G, mb, tb
+    dry = (robot.coulomb * np.tanh(tb.qd_abs / robot.coulomb_velocity)
+           if coulomb and robot.has_coulomb else 0.0)
+    return F.max(axis=0) + 0.5 * h * L + mb.G + dry, mb, tb
+
+
+def tight_dict(tb: TightBound, names: list[str]) -> dict[str, object]:
+    """The tight search as plain data: per joint the certified feedforward bound, the best value
+    attained, where (q [rad or m], t [s]), their ratio and whether the search converged."""
+    return {
+        "region": tb.region, "seconds": tb.seconds, "boxes": tb.boxes, "rtol": tb.rtol,
+        "time_guaranteed": tb.time_guaranteed,
+        "joints": [{"joint": name, "bound": float(tb.bound[i]), "attained": float(tb.attained[i]),
+                    "ratio": float(tb.ratio[i]), "converged": bool(tb.converged[i]),
+                    "where_q": tb.where_q[i].tolist(), "where_t": float(tb.where_t[i])}
+                   for i, name in enumerate(names)],
+    }
+
+
+#: The ways the feedforward part of Eq. (15) is bounded: ``analytic`` (fast, loose) and
+#: ``tight`` (a branch and bound, :mod:`~boundtrack.analysis.tight`; slower, close to the maxima).
+METHODS = ("analytic", "tight")
+
+TIGHT_METHOD = (
+    "tight bound: a branch and bound over boxes of (q, t) with guaranteed Taylor, Fourier and "
+    "lever bounds (boundtrack.analysis.tight), per joint the smaller of it and the analytic bound "
+    "(both guaranteed)"
+)
+
+
+@dataclass(frozen=True)
+class Feedforward:
+    """The per-joint bound of the feedforward part of Eq. (15) [N.m or N] a certificate uses, and
+    how it was obtained: ``analytic`` is the analytic bound; with ``method="tight"`` ``value`` is
+    the smaller of it and the tight one, and ``tight`` holds the search (best attained values,
+    where, ratio)."""
+
+    value: np.ndarray
+    analytic: np.ndarray
+    model_bounds: ModelBounds
+    trajectory_bounds: TrajectoryBounds
+    method: str = "analytic"
+    tight: TightBound | None = None
+
+    @property
+    def description(self) -> str:
+        return TIGHT_METHOD if self.method == "tight" else METHOD
+
+
+def bound_feedforward(
+    robot: Robot,
+    trajectory: Trajectory,
+    duration: float,
+    *,
+    method: str = "analytic",
+    within_limits: bool = False,
+    coulomb: bool = False,
+    spacing: float | None = None,
+    time_limit: float | None = None,
+    rtol: float | None = None,
+) -> Feedforward:
+    """The feedforward bound of a certificate by ``method`` (:data:`METHODS`) over every
+    configuration (or ``within_limits`` the joint-limit box) and t in [0, ``duration``] [s];
+    ``coulomb`` when the law compensates dry friction. ``time_limit`` [s]: the tight search's wall
+    time (its bound stays guaranteed when it runs out, only less tight); ``rtol``: the relative
+    gap between bound and best attained value at which it stops (default
+    :data:`~boundtrack.analysis.tight.RTOL`)."""
+    if method not in METHODS:
+        raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing,
+                                   within_limits=within_limits, coulomb=coulomb)
+    if method == "analytic":
+        return Feedforward(value=ff, analytic=ff, model_bounds=mb, trajectory_bounds=tb)
+    from .tight import RTOL, TIME_LIMIT, tight_feedforward_bound
+
+    tight = tight_feedforward_bound(
+        robot, trajectory, duration, within_limits=within_limits, coulomb=coulomb,
+        time_limit=TIME_LIMIT if time_limit is None else time_limit,
+        rtol=RTOL if rtol is None else rtol)
+    return Feedforward(value=np.minimum(ff, tight.bound), analytic=ff, model_bounds=mb,
+                       trajectory_bounds=tb, method="tight", tight=tight)
 
 
 def feedforward_terms(robot: Robot, trajectory: Trajectory, duration: float, mb: ModelBounds,
@@ -509,6 +601,10 @@ def certify(
     spacing: float | None = None,
     with_attained: bool = False,
     within_limits: bool = False,
+    method: str = "analytic",
+    feedforward: Feedforward | None = None,
+    time_limit: float | None = None,
+    rtol: float | None = None,
 ) -> Certificate:
     """Certify that Eq. (14) keeps |tau_i| below tau_iM on [0, ``duration``] [s] (module doc).
 
@@ -516,12 +612,20 @@ def certify(
     strictly below tau_iM). ``with_attained`` also samples the configuration maxima to show how
     tight the analytic bounds are. ``within_limits`` certifies only the runs whose q stays
     inside the position limits, with gravity bounded over that box (:attr:`Certificate.region`).
+    ``method``: how the feedforward part is bounded (:data:`METHODS`; ``"tight"`` also reports
+    the best attained values, :attr:`Certificate.tight`; ``time_limit`` [s] and ``rtol``: its
+    search's budget and tolerance, :func:`bound_feedforward`). A ``feedforward`` from
+    :func:`bound_feedforward` for the same arm, trajectory, duration and region is reused
+    (the gains do not enter it).
     """
     if not (0.0 <= margin < 1.0):
         raise InputError(f"margin must be a fraction in [0, 1), got {margin!r}")
     robot = controller.robot
-    ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing,
-                                   within_limits=within_limits)
+    fw = feedforward or bound_feedforward(
+        robot, trajectory, duration, method=method, within_limits=within_limits,
+        coulomb=bool(getattr(controller, "compensate_coulomb", False)), spacing=spacing,
+        time_limit=time_limit, rtol=rtol)
+    ff, mb, tb = fw.value, fw.model_bounds, fw.trajectory_bounds
     p = float(controller.saturation.p)
     fb = (controller.gains.kp + controller.gains.kd) * p
     m_row, kc = mb.m_row, mb.k_c
@@ -544,9 +648,10 @@ def certify(
         ))
     return Certificate(
         robot=robot.name, joints=joints, margin=margin, trajectory_bounds=tb, model_bounds=mb,
-        saturation=controller.saturation.name, p=p,
+        saturation=controller.saturation.name, p=p, method=fw.description,
         attained=attained(robot) if with_attained else None,
-        time_guaranteed=tb.jerk_guaranteed, region=mb.region,
+        time_guaranteed=tb.jerk_guaranteed and (fw.tight is None or fw.tight.time_guaranteed),
+        region=mb.region, tight=fw.tight,
     )
 
 
@@ -560,6 +665,8 @@ def design_gains(
     spacing: float | None = None,
     against: str = "bound",
     within_limits: bool = False,
+    method: str = "analytic",
+    feedforward: Feedforward | None = None,
 ) -> Gains:
     """The largest gains keeping the certified bound <= (1 - margin) tau_iM on every joint.
 
@@ -569,7 +676,9 @@ def design_gains(
     between joints too). ``against="eq16"`` designs against the printed right-hand side of
     Eq. (16) (its four feedforward terms maximized separately, never smaller than the certified
     bound) instead of the certified bound (``"bound"``). ``within_limits`` designs against the
-    certificate over the joint-limit box (:func:`certify`). Raises :class:`CheckFailed` naming
+    certificate over the joint-limit box (:func:`certify`). ``method`` and ``feedforward``: the
+    feedforward bound designed against, as in :func:`certify` (the tight bound leaves more room,
+    so larger gains). Raises :class:`CheckFailed` naming
     the joints whose feedforward alone leaves no room, the term that takes it and what would
     help.
     """
@@ -584,8 +693,10 @@ def design_gains(
             f"controller {controller.name!r} uses an unbounded saturation "
             f"({controller.saturation.name}): no gain keeps Eq. (16); use a bounded one"
         )
-    ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing,
-                                   within_limits=within_limits)
+    fw = feedforward or bound_feedforward(
+        robot, trajectory, duration, method=method, within_limits=within_limits,
+        coulomb=bool(getattr(controller, "compensate_coulomb", False)), spacing=spacing)
+    ff, mb, tb = fw.value, fw.model_bounds, fw.trajectory_bounds
     if against == "eq16":
         ff = (mb.m_row * tb.qdd_norm + mb.k_c * tb.qd_norm**2 + mb.G
               + robot.friction * tb.qd_abs)

@@ -186,6 +186,15 @@ def add_certify(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-a
                    "<experiment>_designed.toml)")
     p.add_argument("--attained", action="store_true",
                    help="also sample configurations to show how tight the bounds are")
+    p.add_argument("--method", choices=("analytic", "tight"), default="analytic",
+                   help="how the model part of the bound is obtained: 'analytic' (default; "
+                   "triangle inequality along the tree, in milliseconds) or 'tight' (a branch "
+                   "and bound over (q, t), up to --time-limit; reports per joint the bound, the "
+                   "best value the arm attains, where, and their ratio; --design then recovers "
+                   "the slack as gain)")
+    p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                   help="with --method tight: the search's wall time (default 60 s); the bound "
+                   "stays guaranteed when it runs out, only less tight")
     p.add_argument("--json", type=Path, default=None, help="also write the certificate as JSON")
     p.set_defaults(duration=None)
 

@@ -10,7 +10,13 @@ from pathlib import Path
 import numpy as np
 
 from .._io import check_output, write_text_atomic
-from ..analysis.certificate import attained, certify, design_gains, proposition1
+from ..analysis.certificate import (
+    attained,
+    bound_feedforward,
+    certify,
+    design_gains,
+    proposition1,
+)
 from ..errors import CheckFailed, InputError
 from .experiment_args import load
 
@@ -36,6 +42,8 @@ def _print_certificate(cert, ex) -> None:  # noqa: ANN001
           "'bound' = max over t of the feedforward bound + (kp+kd)p, the certified value "
           "(<= Eq. (16)):")
     print(cert.table())
+    if cert.tight is not None:
+        _print_tight(cert.tight, ex)
     if cert.attained is not None:
         a, mb = cert.attained, cert.model_bounds
         print(f"tightness (sampled maxima inside the limits, {a.samples} samples + local search):")
@@ -45,10 +53,25 @@ def _print_certificate(cert, ex) -> None:  # noqa: ANN001
                   f"{mb.k_c[i]:.4g}")
 
 
+def _print_tight(tb, ex) -> None:  # noqa: ANN001
+    """Per joint: the tight feedforward bound, the best value attained, where, and the ratio."""
+    robot = ex.robot
+    state = "converged" if tb.converged.all() else (
+        "budget reached on " + ", ".join(j for j, c in zip(robot.joint_names, tb.converged)
+                                        if not c) + " (the bound holds, less tight)")
+    print(f"tight bound of the feedforward part over {tb.region}: {tb.boxes} boxes in "
+          f"{tb.seconds:.1f} s, {state}; per joint the certified bound, the best value the arm "
+          "attains (at q, t) and their ratio:")
+    w = max(8, *(len(j) for j in robot.joint_names)) + 2
+    print(f"  {'joint':<{w}}{'bound':>10}{'attained':>10}{'ratio':>8}  unit  at t [s]  at q "
+          "[rad or m]")
+    for i, j in enumerate(robot.joint_names):
+        q = np.array2string(tb.where_q[i], precision=3, separator=", ", max_line_width=200)
+        print(f"  {j:<{w}}{tb.bound[i]:>10.4f}{tb.attained[i]:>10.4f}{tb.ratio[i]:>8.4f}  "
+              f"{robot.effort_units[i]:<4}  {tb.where_t[i]:>8.3f}  {q}")
+
+
 def run(args: argparse.Namespace) -> int:
-
-
-
     ex = load(args)
     margin = args.margin
     if margin is None:
@@ -60,9 +83,17 @@ def run(args: argparse.Namespace) -> int:
         check_output(args.json, "--json", suffix=".json")
     if args.design:
         check_output(out, "--out", suffix=".toml")
+    limit = args.time_limit
+    if limit is not None and not (np.isfinite(limit) and limit > 0):
+        raise InputError(f"--time-limit must be a positive number of seconds, got {limit}")
     ctrl = ex.controller()
+    # the feedforward bound does not depend on the gains: one search serves the certificate,
+    # the design and the designed gains' certificate
+    fw = bound_feedforward(ex.robot, ex.trajectory, ex.duration, method=args.method,
+                           within_limits=ex.within_limits, time_limit=limit,
+                           coulomb=bool(getattr(ctrl, "compensate_coulomb", False)))
     cert = certify(ctrl, ex.trajectory, ex.duration, margin=margin, with_attained=args.attained,
-                   within_limits=ex.within_limits)
+                   within_limits=ex.within_limits, feedforward=fw)
     _print_certificate(cert, ex)
     at = cert.attained or attained(ex.robot, samples=60, polish=0)
     q0, v0 = ex.initial_state()
@@ -76,12 +107,13 @@ def run(args: argparse.Namespace) -> int:
     if args.design:
         gains = design_gains(ctrl, ex.trajectory, ex.duration, margin=margin,
                              per_joint=not args.uniform, against="eq16" if args.eq16 else "bound",
-                             within_limits=ex.within_limits)
+                             within_limits=ex.within_limits, feedforward=fw)
         designed = replace(ex, gains=gains, margin=margin)
         check = certify(designed.controller(), ex.trajectory, ex.duration, margin=margin,
-                        within_limits=ex.within_limits)
+                        within_limits=ex.within_limits, feedforward=fw)
         how = ("one factor for all joints" if args.uniform else "per joint") + (
-            ", against the printed Eq. (16)" if args.eq16 else "")
+            ", against the printed Eq. (16)" if args.eq16 else "") + (
+            ", on the tight bound" if fw.method == "tight" and not args.eq16 else "")
         header = (f"gains designed by boundtrack certify --design ({how}, margin "
                   f"{100 * margin:g} %) from {ex.source}\nlargest K_p, K_d keeping each joint's "
                   + ("Eq. (16) right-hand side" if args.eq16 else "certified bound")
