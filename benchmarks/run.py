@@ -47,7 +47,8 @@ from timing import side_by_side, wall  # noqa: E402
 
 import boundtrack as bt  # noqa: E402
 
-SECTIONS = ("tick", "throughput", "reproduce", "chains", "batch", "sweep", "certify")
+SECTIONS = ("tick", "throughput", "reproduce", "chains", "batch", "sweep", "certify",
+            "certificate")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -512,6 +513,74 @@ def bench_certify(cfg: dict[str, object]) -> dict[str, object]:
 
 
 # ---------------------------------------------------------------------------------------------
+# (g) the tight certificate against the analytic one, and what its slack buys as gain
+
+
+def bench_certificate(cfg: dict[str, object]) -> dict[str, object]:
+    """Per example: both feedforward bounds with their wall times, each over the best value the
+    arm attains (found by the tight search and its local polish); the gains designed on each
+    and the RMS error of the designed runs (the experiment's own simulator)."""
+    from dataclasses import replace
+
+    from boundtrack.analysis.certificate import bound_feedforward, design_gains
+    from boundtrack.analysis.metrics import rms_norm
+    from boundtrack.experiment.config import load_experiment
+
+    out: dict[str, object] = {"arms": {}}
+    targets = []
+    for name in ("paper_2dof", "ur5", "panda"):
+        ex = load_experiment(EXAMPLES / f"{name}.toml")
+        ctrl = ex.controller()
+        args = dict(within_limits=ex.within_limits,
+                    coulomb=bool(getattr(ctrl, "compensate_coulomb", False)))
+        t0 = time.perf_counter()
+        analytic = bound_feedforward(ex.robot, ex.trajectory, ex.duration, **args)
+        t_analytic = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        tight = bound_feedforward(ex.robot, ex.trajectory, ex.duration, method="tight", **args)
+        t_tight = time.perf_counter() - t0
+        best = tight.tight.attained
+        row: dict[str, object] = {
+            "region": tight.tight.region, "joints": ex.robot.joint_names,
+            "attained": best, "where_q": tight.tight.where_q, "where_t": tight.tight.where_t,
+            "analytic_bound": analytic.value, "analytic_seconds": t_analytic,
+            "analytic_ratio": analytic.value / best,
+            "tight_search_bound": tight.tight.bound, "tight_bound": tight.value,
+            "tight_seconds": t_tight, "tight_ratio": tight.value / best,
+            "tight_converged": tight.tight.converged, "tight_boxes": tight.tight.boxes,
+        }
+        margin = ex.margin or 0.05
+        runs = {}
+        for label, fw in (("analytic", analytic), ("tight", tight)):
+            gains = design_gains(ctrl, ex.trajectory, ex.duration, margin=margin,
+                                 within_limits=ex.within_limits, feedforward=fw)
+            run = replace(ex, gains=gains).run()
+            runs[label] = {"kp": gains.kp, "kd": gains.kd, "rms_norm_rad": rms_norm(run)}
+        row["designed"] = runs
+        row["designed_margin"] = margin
+        row["kp_ratio_tight_over_analytic"] = runs["tight"]["kp"] / runs["analytic"]["kp"]
+        row["rms_ratio_tight_over_analytic"] = (runs["tight"]["rms_norm_rad"]
+                                                / runs["analytic"]["rms_norm_rad"])
+        out["arms"][name] = row
+        label = {"paper_2dof": "2-DOF arm", "ur5": "UR5", "panda": "Panda"}[name]
+        targets += [
+            _target(f"tight certificate, {label}: worst bound / attained", float(
+                np.max(tight.value / best)), "<=", 1.10),
+            _target(f"tight certificate, {label}: wall time [s]", t_tight, "<=", 60.0),
+        ]
+        if name != "paper_2dof":
+            ratio = float(row["rms_ratio_tight_over_analytic"])
+            targets.append(_target(f"designed on the tight bound, {label}: RMS / RMS designed "
+                                   "on the analytic one", ratio, "<=", 1.0))
+        print(f"  {name}: analytic {t_analytic:.2f} s, worst ratio "
+              f"{np.max(analytic.value / best):.3f}; tight {t_tight:.1f} s, worst ratio "
+              f"{np.max(tight.value / best):.3f}; RMS designed tight/analytic "
+              f"{row['rms_ratio_tight_over_analytic']:.3f}", flush=True)
+    out["targets"] = targets
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
 # table, targets, main
 
 
@@ -528,6 +597,7 @@ BENCHES: dict[str, Callable[[dict[str, object]], dict[str, object]]] = {
     "batch": bench_batch,
     "sweep": bench_sweep,
     "certify": bench_certify,
+    "certificate": bench_certificate,
 }
 
 CONFIGS = {
