@@ -253,3 +253,22 @@ def test_design_against_the_printed_eq16(paper_ctrl: bt.TrackingController) -> N
         assert j.eq16 == pytest.approx(j.tau_max, rel=1e-8)
     with pytest.raises(bt.CheckFailed, match="joint1"):  # 116 N.m of feedforward terms > 114
         design_gains(paper_ctrl, tr, 10.0, margin=0.05, against="eq16")
+
+
+def test_proposition1_names_the_gain_and_speed_at_which_it_would_hold(
+        paper_ctrl: bt.TrackingController) -> None:
+    """T1 is affine in min K_d and in ||q̇d||max: at the values reported it is zero."""
+    prop = proposition1(paper_ctrl, 5.041, 0.1951, 0.1957)
+    assert not prop.holds
+    # hand computation: T1 = 0.5/3 + 0.2 (1/3)^2 - 0.1957 x 5.041 (a2/2)^2
+    a2 = prop.alpha2
+    assert prop.t1 == pytest.approx(0.5 / 3 + 0.2 / 9 - 0.1957 * 5.041 * (a2 / 2) ** 2, rel=1e-12)
+    g = paper_ctrl.gains
+    s = prop.kd_needed / float(np.min(g.kd))
+    raised = bt.make_controller("liu_zhu", paper_ctrl.robot, g.scaled(kd=s))
+    assert proposition1(raised, 5.041, 0.1951, 0.1957).t1 == pytest.approx(0.0, abs=1e-12)
+    slower = proposition1(paper_ctrl, prop.qd_norm_allowed, 0.1951, 0.1957)
+    assert slower.t1 == pytest.approx(0.0, abs=1e-12)
+    text = prop.describe()
+    assert "sufficient condition" in text and "may still converge" in text
+    assert f"{prop.kd_needed:.4g}" in text and "rad/s" in text

@@ -743,19 +743,35 @@ class Proposition1:
     eta: float
     t1: float
     eta_max: float
+    #: The gains' smallest K_d entry and the trajectory's ||q̇d||max [rad/s] the estimate used.
+    kd_min: float = float("nan")
+    qd_norm: float = float("nan")
+    #: The smallest K_d entry [N.m] (N on prismatic joints) at which Eq. (26) would hold at eta.
+    kd_needed: float = float("nan")
+    #: The largest ||q̇d||max [rad/s] at which it would hold at eta, with the gains as they are.
+    qd_norm_allowed: float = float("nan")
 
     @property
     def holds(self) -> bool:
         return self.t1 > 0
 
     def describe(self) -> str:
-        verdict = "holds" if self.holds else "does not hold"
-        reach = (f"it holds for initial states with ||(e, ė)|| <= {self.eta_max:.4g}"
-                 if self.eta_max > 0 else "it holds for no eta > 0 (not even small errors)")
+        head = (f"Proposition 1, Eq. (26) (ESTIMATE: k_c = {self.k_c:.4g} sampled from ||C(q, x)||/"
+                f"||x||): T1 = {self.t1:.4g} at eta = {self.eta:.4g} rad, rad/s (the initial "
+                f"||(e, ė)||; alpha1 = {self.alpha1:.4g}, alpha2 = {self.alpha2:.4g})")
+        if self.holds:
+            reach = (f"up to ||(e, ė)|| = {self.eta_max:.4g}" if np.isfinite(self.eta_max)
+                     else "from any initial error")
+            return (f"{head} -> holds: this sufficient condition guarantees that the tracking "
+                    f"error converges to zero from initial states {reach}")
+        reach = (f"; it holds for initial states with ||(e, ė)|| <= {self.eta_max:.4g}"
+                 if self.eta_max > 0 else "")
         return (
-            f"Proposition 1, Eq. (26) (ESTIMATE: k_c = {self.k_c:.4g} sampled from ||C(q, x)||/"
-            f"||x||): T1 = {self.t1:.4g} at eta = {self.eta:.4g} (alpha1 = {self.alpha1:.4g}, "
-            f"alpha2 = {self.alpha2:.4g}) -> {verdict}; {reach}"
+            f"{head} -> not met. It is a sufficient condition for convergence, not a necessary "
+            "one: the run may still converge (boundtrack track shows whether it does)"
+            f"{reach}. It would hold at this eta with the smallest K_d >= {self.kd_needed:.4g} "
+            f"(today {self.kd_min:.4g}), or a trajectory with ||q̇d||max <= "
+            f"{self.qd_norm_allowed:.4g} rad/s (today {self.qd_norm:.4g})"
         )
 
 
@@ -788,4 +804,11 @@ def proposition1(
             mid = np.sqrt(lo * hi)
             lo, hi = (mid, hi) if t1(mid)[0] > 0 else (lo, mid)
         eta_max = lo
-    return Proposition1(k_c=k_c, alpha1=a1, alpha2=a2, eta=eta, t1=val, eta_max=eta_max)
+    # T1 is affine in k_dm and in ||q̇d||M: the values at which it crosses zero at this eta
+    gain = fvm * (a1 / kxM) ** 2
+    coriolis = k_c * (a2 / kxm) ** 2
+    kd_needed = max((coriolis * qd_norm_max - gain) * kxM / a1, 0.0)
+    allowed = (kdm * a1 / kxM + gain) / coriolis if coriolis > 0 else float("inf")
+    return Proposition1(k_c=k_c, alpha1=a1, alpha2=a2, eta=eta, t1=val, eta_max=eta_max,
+                        kd_min=kdm, qd_norm=float(qd_norm_max), kd_needed=float(kd_needed),
+                        qd_norm_allowed=float(allowed))
