@@ -9,6 +9,10 @@ zoomed inset of the sub-degree tail (where the controllers differ), with the +-0
 the adjusting time; Fig. 3 draws q_d dashed over q, with the error beneath; Fig. 5 draws the two
 bounded laws over L-O's (whose transient would otherwise cover them) and labels +-tau_iM. The
 legends sit outside the panels, so they cover no data.
+
+The margins are fixed (:func:`_margins`, in inches, room for the widest tick labels, the
+two-line joint labels, the title and the legend row) rather than found by a layout engine, so each
+figure is drawn once, when it is written.
 """
 
 from __future__ import annotations
@@ -27,6 +31,9 @@ from .study import FIG2_ERROR_GAINS, LABELS, Study
 
 COLORS = {"liu_zhu": "tab:blue", "msc": "tab:green", "loria_ortega": "tab:red"}
 DPI = 130  # [dots per inch] of the PNG figures
+#: Margins [in]: left of the panels (tick labels and two-line y labels), right, above (title)
+#: and below (time label and one legend row); gap between stacked panels.
+LEFT, RIGHT, TOP, BOTTOM, GAP = 0.9, 0.15, 0.4, 0.8, 0.15
 #: The tail a zoomed inset shows: from when every curve is within this many degrees for good.
 TAIL_DEG = 0.25
 #: Fig. 5 draws the controllers in this order: L-O's first, the bounded laws over it.
@@ -34,11 +41,30 @@ FIG5_ORDER = ("loria_ortega", "msc", "liu_zhu")
 FIG5_ZOOM = 0.05  # [s] the right column of Fig. 5
 
 
+def _margins(fig, left: float = LEFT, right: float = RIGHT, top: float = TOP,  # type: ignore[no-untyped-def]
+             bottom: float = BOTTOM, hspace: float = GAP, wspace: float = 0.0) -> None:
+    """Place the figure's grid of panels with these margins and gaps [in]."""
+    width, height = fig.get_size_inches()
+    grid = fig.axes[0].get_subplotspec().get_gridspec()
+    nrows, ncols = grid.get_geometry()
+    inner_h, inner_w = height - top - bottom, width - left - right
+    mean_h = (inner_h - (nrows - 1) * hspace) / nrows  # subplots_adjust: gaps / mean size
+    mean_w = (inner_w - (ncols - 1) * wspace) / ncols
+    fig.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height,
+                        top=1 - top / height, hspace=hspace / mean_h, wspace=wspace / mean_w)
+
+
+def _suptitle(fig, title: str) -> None:  # type: ignore[no-untyped-def]
+    """The figure's title, 0.08 in below its top edge (in the top margin, above the panels)."""
+    fig.suptitle(title, y=1 - 0.08 / fig.get_size_inches()[1], va="top")
+
+
 def fig1() -> Any:
     """Fig. 1: arctan(sigma x) for sigma = 1, 3, 10, and tanh x."""
     plt = pyplot()
     x = np.linspace(-3, 3, 1201)
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    _margins(fig, left=0.8, bottom=0.55)
     atan, tanh = get_saturation("atan"), get_saturation("tanh")
     for s, ls in ((1.0, "-"), (3.0, "--"), (10.0, "-.")):
         ax.plot(x, atan(x, np.full_like(x, s)), ls, label=rf"$\arctan(\sigma x)$, $\sigma = {s:g}$")
@@ -61,10 +87,10 @@ def _two_joint_plot(title: str, symbol: str, ratios: tuple[float, ...] = (1.0,))
     the mathtext of the first panel's quantity, with ``{j}`` for the joint's index."""
     plt = pyplot()
     fig, axes = plt.subplots(2 * len(ratios), 1, figsize=(7.4, 3.9 * sum(ratios) + 1.0),
-                             sharex=True, layout="constrained",
-                             gridspec_kw={"height_ratios": list(ratios) * 2})
+                             sharex=True, gridspec_kw={"height_ratios": list(ratios) * 2})
+    _margins(fig)
     groups = [axes[: len(ratios)], axes[len(ratios):]]
-    fig.suptitle(title)
+    _suptitle(fig, title)
     for j, (group, tag) in enumerate(zip(groups, ("(a) 1st joint", "(b) 2nd joint"))):
         group[0].set_ylabel(f"{tag}\n{symbol.format(j=j + 1)} [deg]")
         for ax in group:
@@ -76,8 +102,8 @@ def _two_joint_plot(title: str, symbol: str, ratios: tuple[float, ...] = (1.0,))
 def _legend_below(fig, axes) -> None:  # type: ignore[no-untyped-def]
     """One legend for the figure, below the panels (it covers no data)."""
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 4),
-               fontsize=8, frameon=False)
+    fig.legend(handles, labels, loc="lower center", ncols=min(len(labels), 4), fontsize=8,
+               frameon=False)
 
 
 def _tail_inset(ax, curves: list[tuple[np.ndarray, np.ndarray, dict[str, Any]]]) -> Any:  # type: ignore[no-untyped-def]
@@ -144,7 +170,7 @@ def fig3(run: Run) -> Any:
         low.axhline(0.0, color="0.5", lw=0.6)
         low.set_ylabel(f"$e_{j + 1}$ [deg]")
     handles = [h for ax in groups[0] for h in ax.get_legend_handles_labels()[0]]
-    fig.legend(handles=handles, loc="outside lower center", ncols=3, fontsize=8, frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncols=3, fontsize=8, frameon=False)
     return fig
 
 
@@ -175,8 +201,9 @@ def fig5(runs: dict[str, Run], effort_limit: np.ndarray) -> Any:
     """
     plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(10.5, 6.8), sharex="col", sharey="row",
-                             layout="constrained", gridspec_kw={"width_ratios": [2.2, 1]})
-    fig.suptitle(f"Fig. 5  Comparison of torque inputs (right: the first {1e3 * FIG5_ZOOM:g} ms)")
+                             gridspec_kw={"width_ratios": [2.2, 1]})
+    _margins(fig, wspace=0.2)
+    _suptitle(fig, f"Fig. 5  Comparison of torque inputs (right: the first {1e3 * FIG5_ZOOM:g} ms)")
     order = [n for n in FIG5_ORDER if n in runs] + [n for n in runs if n not in FIG5_ORDER]
     widths = {"msc": 2.4}
     for j in range(2):
@@ -199,7 +226,7 @@ def fig5(runs: dict[str, Run], effort_limit: np.ndarray) -> Any:
     handles = [line([], [], color=COLORS.get(n), lw=widths.get(n, 1.0), label=LABELS.get(n, n))
                for n in runs]  # in the paper's order
     handles.append(line([], [], color="k", ls=":", lw=1.0, label=r"$\pm\tau_{iM}$ (limits)"))
-    fig.legend(handles=handles, loc="outside lower center", ncols=4, fontsize=8, frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncols=4, fontsize=8, frameon=False)
     return fig
 
 
