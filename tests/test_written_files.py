@@ -5,6 +5,7 @@ URDF for a catalog arm of the same name."""
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import re
 import shutil
@@ -20,6 +21,8 @@ from boundtrack import viewer
 from boundtrack.cli.main import main
 from boundtrack.experiment.config import load_experiment
 from boundtrack.sim.run import RUN_ARRAYS, load_run
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 ROOT = Path(__file__).resolve().parent.parent
 URDF = ROOT / "models" / "direct_drive_2dof.urdf"
@@ -179,7 +182,7 @@ BAD_OUTPUTS = {
 WORK = {
     "track": "boundtrack.experiment.config.Experiment.run",
     "reproduce": "boundtrack.paper.study.run_study",
-    "certify": "boundtrack.analysis.certificate.certify",
+    "certify": "boundtrack.cli.certify.bound_feedforward",
     "view": "boundtrack.viewer.build_scene",
     "sweep": "boundtrack.sweep.runner.member_factory",
 }
@@ -272,3 +275,35 @@ def test_a_full_disk_after_reproduce_keeps_the_folder(tmp_path, monkeypatch, cap
         assert load_run(kept / "runs" / "liu_zhu.npz").t[-1] == pytest.approx(0.05)
     finally:
         shutil.rmtree(kept)
+
+
+@pytest.mark.parametrize("option,name", [("--json", "cert.json"), ("--out", "designed.toml")])
+def test_a_full_disk_after_certify_keeps_the_result(option, name, tmp_path, monkeypatch, capsys):
+    import errno
+
+    import boundtrack.cli.certify as certify_cli
+
+    real = certify_cli.write_text_atomic
+
+    def full_disk(path, text):  # type: ignore[no-untyped-def]
+        if Path(path).parent == tmp_path:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        return real(path, text)
+
+    monkeypatch.setattr(certify_cli, "write_text_atomic", full_disk)
+    out = tmp_path / name
+    args = ["certify", str(EXAMPLES / "paper_2dof.toml"), option, str(out)]
+    assert main(args + (["--design"] if option == "--out" else [])) == 3
+    err = capsys.readouterr().err
+    found = re.search(rf"{re.escape(name)}: could not be written \(No space left on device\), "
+                      r"so the \w[\w ]* went to (\S+) instead", err)
+    assert found, err
+    kept = Path(found.group(1))
+    try:
+        assert kept.parent == Path(tempfile.gettempdir()) and not out.exists()
+        if option == "--json":
+            assert json.loads(kept.read_text())["certified"] is True
+        else:  # the kept file still finds its URDF and loads
+            assert load_experiment(kept).robot.name == "direct_drive_2dof"
+    finally:
+        kept.unlink()

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import check_output, write_text_atomic
+from .._io import check_output, write_or_keep, write_text_atomic
 from ..analysis.certificate import (
     attained,
     bound_feedforward,
@@ -103,7 +103,8 @@ def run(args: argparse.Namespace) -> int:
     print(prop.describe())
     if args.json is not None:
         doc = cert.to_dict() | {"proposition1_estimate": prop.__dict__}
-        write_text_atomic(args.json, json.dumps(doc, indent=2, default=float))
+        text = json.dumps(doc, indent=2, default=float)
+        write_or_keep(args.json, lambda p: write_text_atomic(p, text), "certificate")
     if args.design:
         gains = design_gains(ctrl, ex.trajectory, ex.duration, margin=margin,
                              per_joint=not args.uniform, against="eq16" if args.eq16 else "bound",
@@ -118,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
                   f"{100 * margin:g} %) from {ex.source}\nlargest K_p, K_d keeping each joint's "
                   + ("Eq. (16) right-hand side" if args.eq16 else "certified bound")
                   + " <= (1 - margin) tau_M, k_p/k_d ratios kept")
-        write_text_atomic(out, designed.to_toml(header, relative_to=Path(out).parent))
+        write_or_keep(out, lambda p: write_text_atomic(
+            p, designed.to_toml(header, relative_to=Path(p).parent)), "designed experiment")
         print(f"designed gains ({how}, margin {100 * margin:g} %):")
         eff_label = ex.robot.effort_label
         print(f"  K_p [{eff_label}] = {np.array2string(gains.kp, precision=5)}")
