@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -84,3 +86,28 @@ def test_cli_rejects_bad_duration(tmp_path, capsys):
     assert cli.main(["reproduce", "--out", str(tmp_path), "--duration", "-1"]) == 2
     err = capsys.readouterr().err
     assert "--duration" in err and "Traceback" not in err
+
+
+def _imported_after(code: str) -> set[str]:
+    """The heavy dependencies in sys.modules after running ``code`` in a fresh interpreter."""
+    heavy = ("scipy", "pinocchio", "matplotlib", "matplotlib.pyplot", "numba", "pandas")
+    probe = f"{code}\nimport sys\nprint(' '.join(m for m in {heavy!r} if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         check=True, timeout=300).stdout
+    return set(out.split())
+
+
+def test_import_boundtrack_loads_the_library_on_first_use():
+    assert _imported_after("import boundtrack") == set()
+    names = _imported_after("import boundtrack as bt\nfrom boundtrack import simulate\n"
+                            "assert all(getattr(bt, n) is not None for n in bt.__all__)\n"
+                            "assert bt.metrics.rms and bt.sim.continuous and simulate")
+    assert {"scipy", "pinocchio"} <= names
+
+
+def test_reproduce_draws_without_pyplot(tmp_path):
+    names = _imported_after(
+        "from boundtrack.cli.main import main\n"
+        f"assert main(['reproduce', '--out', {str(tmp_path)!r}, '--duration', '0.05', "
+        "'--no-progress']) == 0")
+    assert "matplotlib" in names and "matplotlib.pyplot" not in names
