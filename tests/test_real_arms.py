@@ -386,3 +386,27 @@ def test_default_offset_is_in_each_joints_unit(tmp_path: Path) -> None:
         qd0 = ex.trajectory.evaluate(0.0)[0]
         np.testing.assert_allclose(qd0, [0.0, 0.0, upper / 2], atol=1e-12)
         np.testing.assert_allclose(ex.q0 - qd0, [-0.1, -0.1, -d], atol=1e-12)
+
+
+def test_lock_on_the_command_line_adds_to_the_arms_own_locks(tmp_path: Path, capsys) -> None:
+    import tomllib
+
+    from boundtrack.cli.main import main as cli
+
+    out = tmp_path / "panda.toml"
+    assert cli(["track", "--robot", "panda", "--lock", "panda_joint7=0.25", "--duration", "0.05",
+                "--out", str(tmp_path / "run.npz"), "--write-config", str(out),
+                "--no-progress"]) == 0
+    locked = tomllib.loads(out.read_text())["robot"]["locked_joints"]
+    assert locked == {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0,
+                      "panda_joint7": 0.25}
+    ex = bt.load_experiment(out)
+    assert ex.robot.nv == 6 and "panda_joint7" not in ex.robot.joint_names
+    # the written file loads the same arm; a lock given to a file joins the file's own
+    capsys.readouterr()
+    assert cli(["certify", str(out), "--lock", "panda_joint6=1.5"]) == 2
+    assert "the trajectory has 6 joints, robot panda has 5" in capsys.readouterr().err
+    assert cli(["certify", "--robot", "ur5", "--lock", "wrist_9=0"]) == 2
+    assert "cannot lock joint 'wrist_9': no such joint" in capsys.readouterr().err
+    assert cli(["certify", "--robot", "ur5", "--lock", "0.5"]) == 2
+    assert "--lock needs joint=value pairs" in capsys.readouterr().err

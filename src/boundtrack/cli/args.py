@@ -78,6 +78,9 @@ def add_experiment_arguments(p: argparse.ArgumentParser, robot_help: str) -> Non
                    help="override the effort limits tau_M [N.m, N for prismatic joints]: one "
                    "number for every joint, a list 50,50,20, or joint=value pairs "
                    "shoulder=50,elbow=20 (joints left out keep their URDF limit)")
+    p.add_argument("--lock", type=joint_values, default=None, metavar="JOINT=VALUE",
+                   help="hold joints fixed [rad or m], besides those the arm locks by default "
+                   "(the Panda's fingers): joint=value pairs wrist_3_joint=0,elbow_joint=1.2")
     p.add_argument("--within-limits", action="store_true",
                    help="certify only configurations inside the joint limits (gravity bounded "
                    "over the position-limit box; TOML [certify] within_limits = true). The "

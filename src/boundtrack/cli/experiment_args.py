@@ -9,14 +9,19 @@ from pathlib import Path
 from .._checks import check_number
 from ..control.trajectories import check_limits
 from ..errors import InputError
-from ..experiment.config import default_experiment, experiment_from_dict, load_experiment, read_toml
+from ..experiment.config import (
+    default_experiment,
+    experiment_from_dict,
+    load_experiment,
+    read_toml,
+    robot_arguments,
+)
+from ..model.catalog import default_locks
 
 
 def load(args: argparse.Namespace):  # noqa: ANN201
     """The experiment named by ``args.config`` / ``args.robot``, with command-line overrides;
     its trajectory is checked against the robot's limits over the duration that will run."""
-
-
     if args.config is None and args.robot is None:
         raise InputError("an experiment is needed: give an experiment file (EXPERIMENT.toml) or "
                          "--robot NAME (boundtrack robots lists the names)")
@@ -27,15 +32,27 @@ def load(args: argparse.Namespace):  # noqa: ANN201
     if duration is not None:
         check_number(duration, "--duration", "s", lower=0.0, strict=True)
     effort = getattr(args, "effort_limit", None)
+    lock = getattr(args, "lock", None)
+    if lock is not None and not isinstance(lock, dict):
+        raise InputError(f"--lock needs joint=value pairs [rad or m], e.g. "
+                         f"wrist_3_joint=0,elbow_joint=1.2; got {lock!r}")
     if args.config is not None:
         # checked at the file's duration unless --duration replaces it
-        if effort is None:
+        if effort is None and lock is None:
             ex = load_experiment(args.config, check=duration is None)
-        else:  # as if the file's [robot] table said effort_limit = ...
+        else:  # as if the file's [robot] table said effort_limit = ..., locked_joints = ...
             p = Path(args.config)
             data = read_toml(p, "experiment")
             if isinstance(data.get("robot"), dict):
-                data["robot"] = dict(data["robot"], effort_limit=effort)
+                table = dict(data["robot"])
+                if effort is not None:
+                    table["effort_limit"] = effort
+                if lock is not None:
+                    target, _ = robot_arguments(table, str(p), p.parent)
+                    held = table.get("locked_joints")
+                    table["locked_joints"] = (dict(held) if isinstance(held, dict)
+                                              else default_locks(target)) | lock
+                data["robot"] = table
             ex = experiment_from_dict(data, where=str(p), base=p.parent, name=p.stem,
                                       check=duration is None)
         if duration is not None:
@@ -44,7 +61,7 @@ def load(args: argparse.Namespace):  # noqa: ANN201
     box = bool(getattr(args, "within_limits", False))
     if args.config is None:  # checks the limits
         ex = default_experiment(args.robot, duration=float(duration or 10.0), effort_limit=effort,
-                                within_limits=True if box else None)
+                                within_limits=True if box else None, lock=lock)
     elif box:
         ex = replace(ex, within_limits=True)
     if getattr(args, "mode", None):

@@ -81,7 +81,7 @@ from ..control.trajectories import (
     spline_from_csv,
 )
 from ..errors import CheckFailed, ConfigError, InputError, ModelError, UnknownNameError
-from ..model.catalog import is_robot_name, resolve
+from ..model.catalog import default_locks, is_robot_name, resolve
 from ..model.dynamics import mass_matrix
 from ..model.robot import Robot
 from ..sim.modes import SIMULATORS, Setting
@@ -628,7 +628,8 @@ def default_gains(robot: Robot, trajectory: Trajectory, duration: float,
 
 def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
                        effort_limit: object = None,
-                       within_limits: bool | None = None) -> Experiment:
+                       within_limits: bool | None = None,
+                       lock: dict[str, float] | None = None) -> Experiment:
     """A sensible experiment for any arm, from its limits alone (``track --robot NAME``).
 
     ``effort_limit`` (with a name) overrides tau_M as in :func:`~boundtrack.model.load.load_urdf`
@@ -636,7 +637,9 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     URDF limit); it is kept in the experiment's [robot] table. ``within_limits``: certify the
     gains over the joint-limit box (True), over all configurations (False), or (None) over all
     configurations unless that leaves no torque for feedback even at 1/32 of the speed, then
-    within the limits, saying so in :attr:`Experiment.region_note`.
+    within the limits, saying so in :attr:`Experiment.region_note`. ``lock`` (with a name):
+    joints {joint: value [rad or m]} held fixed besides those the arm locks by default (the
+    Panda's fingers); kept in the [robot] table's locked_joints.
 
     The trajectory is :func:`default_trajectory` (slowed down if the feedforward would leave no
     room), gains :func:`default_gains` (certified with a 10 % margin), the arm starts
@@ -646,7 +649,11 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     gives for the friction of light joints (at most 64; a joint that needs more is refused with
     a :class:`~boundtrack.errors.ModelError` saying how to lock it or lower its friction).
     """
-    override = {} if effort_limit is None else {"effort_limit": effort_limit}
+    override: dict[str, Any] = {} if effort_limit is None else {"effort_limit": effort_limit}
+    if lock:
+        if not isinstance(name_or_robot, str):
+            raise InputError("lock= goes with an arm's name; load the Robot with locked_joints")
+        override["locked_joints"] = default_locks(name_or_robot) | dict(lock)
     if override and not isinstance(name_or_robot, str):
         raise InputError("effort_limit= goes with an arm's name; a Robot has its limits already")
     robot = resolve(name_or_robot, **override) if isinstance(name_or_robot, str) else name_or_robot

@@ -325,6 +325,13 @@ def is_robot_name(name_or_path: str | os.PathLike[str]) -> bool:
         return False
 
 
+def default_locks(name_or_path: str | os.PathLike[str]) -> dict[str, float]:
+    """The joints {joint: value [rad or m]} :func:`resolve` locks by default for a name or path
+    (none for a URDF path or boundtrack's own models)."""
+    urdf, _, entry, root = _locate(str(name_or_path))
+    return {} if root is None else _default_locks(urdf, entry)[0]
+
+
 def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:
     """A :class:`Robot` from a URDF path, a catalog arm name, or an example-robot-data name.
 
