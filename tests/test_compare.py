@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import boundtrack as bt
-from boundtrack.analysis.compare import cases, compare, write_comparison
 from boundtrack.cli.main import main
+from boundtrack.experiment.compare import cases, compare, write_comparison
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_2dof.toml"
 PANDA = PAPER.with_name("panda.toml")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..analysis.compare import (
+from ..experiment.compare import (
     BASELINES,
     DEFAULT_OFFSETS,
     check_reference,

@@ -39,15 +39,15 @@ import numpy as np
 from .._checks import check_number
 from .._io import write_text_atomic
 from .._plotting import pyplot, save_figure
+from ..analysis import metrics
+from ..analysis.certificate import certify, design_gains
 from ..control.law import CONTROLLERS, Gains, TrackingController, make_controller
 from ..control.saturation import get_saturation
 from ..errors import ConfigError, InputError, SimulationError
-from ..experiment.config import Experiment
 from ..model.dynamics import mass_matrix
 from ..sim.run import Run
 from ..sim.sampled import simulate_sampled
-from . import metrics
-from .certificate import certify, design_gains
+from .config import Experiment
 
 #: Initial offsets of the sweep [rad, or m on prismatic joints], clipped to the joint limits.
 DEFAULT_OFFSETS = (0.1, 0.5, 1.0, 2.0)
