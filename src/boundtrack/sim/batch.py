@@ -317,12 +317,7 @@ def simulate_batch(
     check_samples(duration, rate, n)  # the shared reference and summaries
     n_ticks = max(1, int(round(duration * rate)))
     n_hist = n_ticks + 1
-    if record and 5 * B * n_hist * n * 8 > MAX_RECORD_BYTES:
-        raise InputError(
-            f"recording {B} members x {n_hist} ticks x {n} joints needs "
-            f"{5 * B * n_hist * n * 8 / 2**30:.1f} GiB; pass record=False to keep only the "
-            "summaries (final state, RMS, peak torque), or split the batch"
-        )
+    _check_record(B, n_hist, n, record)
     s = _sorted_setting(controller, members)
     modes = [m.filter_init if m.filter_init is not None else filter_init for m in s.members]
     tick = Tick(Law(s.controllers, clip=clip, num_threads=nt), trajectory, rate,
@@ -354,18 +349,33 @@ def simulate_batch(
         if stop is not None and stop.any():
             out.alive &= ~stop
             out.any_dead = True
-        if out.any_dead:  # stopped members stay at their last good state
-            alive = out.alive
-            q[~alive], v[~alive] = q_keep[~alive], v_keep[~alive]
-            q_keep[alive], v_keep[alive] = q[alive], v[alive]
-            if not alive.any():
-                break
+        if out.any_dead and not _hold_stopped(out.alive, q, v, q_keep, v_keep):
+            break
         if progress is not None and k % 1000 == 0:
             progress(float(t_out[k]))
     final_q = np.where(out.alive[:, None], q, q_keep)
     final_v = np.where(out.alive[:, None], v, v_keep)
     return _result(s, controller, trajectory, tick, plant, out, messages, t_out, q_des, qd_des,
                    final_q, final_v, q_init, v_init, filter_init, clip, metadata)
+
+
+def _check_record(B: int, n_hist: int, n: int, record: bool) -> None:
+    """Refuse a recording larger than :data:`MAX_RECORD_BYTES` (five (B, ticks, n) arrays)."""
+    if record and 5 * B * n_hist * n * 8 > MAX_RECORD_BYTES:
+        raise InputError(
+            f"recording {B} members x {n_hist} ticks x {n} joints needs "
+            f"{5 * B * n_hist * n * 8 / 2**30:.1f} GiB; pass record=False to keep only the "
+            "summaries (final state, RMS, peak torque), or split the batch"
+        )
+
+
+def _hold_stopped(alive: np.ndarray, q: np.ndarray, v: np.ndarray, q_keep: np.ndarray,
+                  v_keep: np.ndarray) -> bool:
+    """Stopped members stay at their last good state (in place); the others' states are kept
+    as their last good ones. False when no member is left running."""
+    q[~alive], v[~alive] = q_keep[~alive], v_keep[~alive]
+    q_keep[alive], v_keep[alive] = q[alive], v[alive]
+    return bool(alive.any())
 
 
 def _initial(members: list[BatchMember], key: str, unit: str, n: int, B: int) -> np.ndarray:
