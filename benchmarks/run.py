@@ -5,10 +5,11 @@
     python benchmarks/run.py --only tick,batch --out /tmp/results.json
     python benchmarks/run.py --update        # also rewrite the tracked benchmarks/results.json
 
-Sections: ``tick``, ``throughput``, ``reproduce``, ``chains``, ``batch``, ``sweep``,
-``certify``. Every comparison (tick / rnea, simulation / bare loop, batch / one by one) is a
-ratio of two workloads timed in alternation in this process (median of repeats), because the
-machine is shared and absolute times drift; absolute times are recorded beside them. The
+Sections: ``tick``, ``throughput``, ``reproduce``, ``startup``, ``chains``, ``batch``,
+``sweep``, ``certify``. Every comparison (tick / rnea, simulation / bare loop, batch / one by
+one) is a ratio of two workloads timed in alternation in this process (median of repeats),
+because the machine is shared and absolute times drift; absolute times are recorded beside them
+(``startup`` times commands, the reproduce command and ``import boundtrack``, in alternation). The
 absolute targets (wall seconds of reproduce, of the UR5 run and of certify; batched member-steps
 per second) are reported as measured, with the load average at the start and the end of the run.
 Nothing here is a test: the targets are reported as met or missed, never asserted.
@@ -47,7 +48,7 @@ from timing import side_by_side, wall  # noqa: E402
 
 import boundtrack as bt  # noqa: E402
 
-SECTIONS = ("tick", "throughput", "reproduce", "chains", "batch", "sweep", "certify",
+SECTIONS = ("tick", "throughput", "reproduce", "startup", "chains", "batch", "sweep", "certify",
             "certificate")
 
 
@@ -139,6 +140,90 @@ def bench_reproduce(cfg: dict[str, object]) -> dict[str, object]:
         "targets": [
             _target("reproduce: three 10 s simulations [s]", seconds, "<=", 1.0),
             _target("reproduce: worst RMS change, 10x tighter tolerance", worst, "<=", 1e-3),
+        ],
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# (c') `boundtrack reproduce` as a user runs it: warm, first run after install, beside the import
+
+
+def _command_seconds(cmd: list[str], env: dict[str, str] | None = None,
+                     cwd: Path | None = None) -> float:
+    """Wall time [s] of one run of ``cmd`` (output discarded; a failure is an error)."""
+    t0 = time.perf_counter()
+    subprocess.run(cmd, env=env, cwd=cwd, check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def _fresh_install(root: Path) -> dict[str, str]:
+    """A copy of the boundtrack package under ``root`` as a fresh install has it: no bytecode,
+    no numba cache (numba caches beside the sources), an empty matplotlib config folder (no font
+    cache); the environment that runs it (third-party bytecode, compiled by pip, is kept)."""
+    import shutil
+
+    import boundtrack
+
+    src = Path(boundtrack.__file__).resolve().parent
+    pkg = root / "site" / "boundtrack"
+    shutil.copytree(src, pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    if not (pkg / "models").exists():  # package data of an install; the checkout keeps it apart
+        (pkg / "models").symlink_to(bt.model_path("direct_drive_2dof").parent)
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("NUMBA_CACHE_DIR", "PYTHONPYCACHEPREFIX", "MPLCONFIGDIR")}
+    env.update(PYTHONPATH=str(root / "site"), MPLCONFIGDIR=str(root / "mpl"))
+    return env
+
+
+def bench_startup(cfg: dict[str, object]) -> dict[str, object]:
+    """Wall time of the `boundtrack reproduce` command (console script, --no-progress) beside
+    `python -c "import boundtrack"` and a bare interpreter, timed in alternation (medians);
+    and its first run after install: a fresh copy of the package (its .py files only, so
+    boundtrack's bytecode and numba's cache are built) with an empty MPLCONFIGDIR (matplotlib
+    builds its font cache). The first run without any bytecode at all (``pip install
+    --no-compile``: numpy, scipy, matplotlib compiled too) is recorded beside it."""
+    exe = Path(sys.executable).with_name("boundtrack")
+    repeats = int(cfg["startup_repeats"])
+    warm: dict[str, list[float]] = {"reproduce": [], "import": [], "interpreter": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = str(Path(tmp) / "paper")
+        cases = {
+            "reproduce": [str(exe), "reproduce", "--out", out, "--no-progress"],
+            "import": [sys.executable, "-c", "import boundtrack"],
+            "interpreter": [sys.executable, "-c", "pass"],
+        }
+        _command_seconds(cases["reproduce"])  # bytecode, numba and font caches in place
+        for _ in range(repeats):
+            for name, cmd in cases.items():
+                warm[name].append(_command_seconds(cmd))
+    first: list[float] = []
+    no_bytecode: list[float] = []
+    module = [sys.executable, "-m", "boundtrack.cli", "reproduce", "--no-progress"]
+    for k in range(int(cfg["first_run_repeats"])):
+        with tempfile.TemporaryDirectory() as tmp:
+            root = Path(tmp)
+            env = _fresh_install(root)
+            first.append(_command_seconds(module + ["--out", str(root / "a")], env, cwd=root))
+        if k == 0:
+            with tempfile.TemporaryDirectory() as tmp:
+                root = Path(tmp)
+                env = _fresh_install(root)
+                env["PYTHONPYCACHEPREFIX"] = str(root / "pyc")  # an empty bytecode cache
+                no_bytecode.append(_command_seconds(module + ["--out", str(root / "a")], env,
+                                                    cwd=root))
+    med = {name: float(np.median(v)) for name, v in warm.items()}
+    first_s = float(np.median(first))
+    return {
+        "command": "boundtrack reproduce --out DIR --no-progress",
+        "wall_seconds_warm": warm,
+        "median_seconds_warm": med,
+        "reproduce_minus_import_warm": med["reproduce"] - med["import"],
+        "wall_seconds_first_run": first,
+        "wall_seconds_first_run_no_bytecode": no_bytecode,
+        "targets": [
+            _target("reproduce command, warm wall time [s]", med["reproduce"], "<=", 1.5),
+            _target("reproduce command, first run after install [s]", first_s, "<=", 4.0),
         ],
     }
 
@@ -593,6 +678,7 @@ BENCHES: dict[str, Callable[[dict[str, object]], dict[str, object]]] = {
     "tick": bench_tick,
     "throughput": bench_throughput,
     "reproduce": bench_reproduce,
+    "startup": bench_startup,
     "chains": bench_chains,
     "batch": bench_batch,
     "sweep": bench_sweep,
@@ -603,10 +689,12 @@ BENCHES: dict[str, Callable[[dict[str, object]], dict[str, object]]] = {
 CONFIGS = {
     "full": dict(repeats=7, micro_repeats=41, micro_target=0.004, wall_repeats=3,
                  throughput_duration=10.0, chain_sizes=[2, 3, 4, 6, 8, 12, 16, 20, 25, 30],
-                 batch_size=1000, batch_duration=0.5, batch_alone=20, sweep_members=48),
+                 batch_size=1000, batch_duration=0.5, batch_alone=20, sweep_members=48,
+                 startup_repeats=5, first_run_repeats=3),
     "quick": dict(repeats=3, micro_repeats=9, micro_target=0.004, wall_repeats=1,
                   throughput_duration=2.0, chain_sizes=[2, 6, 12, 30], batch_size=200,
-                  batch_duration=0.2, batch_alone=5, sweep_members=12),
+                  batch_duration=0.2, batch_alone=5, sweep_members=12,
+                  startup_repeats=2, first_run_repeats=1),
 }
 
 
