@@ -323,16 +323,7 @@ def build_scene(
     if paths and has_desired:
         ee["desired"] = kin.path(run.q_des[idx])
     paths = bool(paths)
-    few = idx[np.unique(np.linspace(0, idx.size - 1, min(idx.size, BOX_SAMPLES)).astype(int))]
-    sampled = np.concatenate([kin.placements(q[few]) for q in arms.values()] + list(poses.values()))
-    box = _extent(shapes, sampled)
-    box = np.array([np.minimum(box[0], np.min([p.min(axis=0) for p in ee.values()], axis=0)),
-                    np.maximum(box[1], np.max([p.max(axis=0) for p in ee.values()], axis=0))])
-    floor = _floor(shapes, sampled)
-    # the view's direction from the motion's shape: visual origins and the tool's path
-    origins = np.vstack([sampled[:, :, :3, 3].reshape(-1, 3)] + list(ee.values()))
-    points = np.vstack([_world_points(shapes, pose) for pose in poses.values()] + list(ee.values()))
-    target, cam = _frame_camera(box, points, origins, camera)
+    box, floor, target, cam = _framing(shapes, kin, arms, poses, ee, idx, camera)
 
     recorder = SceneRecorder()
     vis = meshcat.Visualizer(window=recorder)
@@ -360,6 +351,25 @@ def build_scene(
         box=box,
         floor=floor,
     )
+
+
+def _framing(shapes: list[_Drawn], kin: _Kinematics, arms: dict[str, np.ndarray],
+             poses: dict[str, np.ndarray], ee: dict[str, np.ndarray], idx: np.ndarray,
+             camera: Sequence[float] | None) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+    """(bounding box [m] of every visual and path over the run, the floor's height [m], the
+    camera's target and position [m]): the box from the animation frames and up to
+    :data:`BOX_SAMPLES` of the path samples ``idx``; the view's direction from the motion's
+    shape (visual origins and the tool's path)."""
+    few = idx[np.unique(np.linspace(0, idx.size - 1, min(idx.size, BOX_SAMPLES)).astype(int))]
+    sampled = np.concatenate([kin.placements(q[few]) for q in arms.values()] + list(poses.values()))
+    box = _extent(shapes, sampled)
+    box = np.array([np.minimum(box[0], np.min([p.min(axis=0) for p in ee.values()], axis=0)),
+                    np.maximum(box[1], np.max([p.max(axis=0) for p in ee.values()], axis=0))])
+    floor = _floor(shapes, sampled)
+    origins = np.vstack([sampled[:, :, :3, 3].reshape(-1, 3)] + list(ee.values()))
+    points = np.vstack([_world_points(shapes, pose) for pose in poses.values()] + list(ee.values()))
+    target, cam = _frame_camera(box, points, origins, camera)
+    return box, floor, target, cam
 
 
 def _set_view(
