@@ -6,6 +6,7 @@ Exit statuses (boundtrack.cli.main): 0 success, 1 a certificate or check did not
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -386,3 +387,14 @@ def test_track_divergence_exits_3_and_keeps_the_data(tmp_path, capsys):
     assert run.success is False and "diverged" in run.message
     assert 0 < run.t[-1] < 2.0 and np.isfinite(run.q).all()
     assert f"saved to {out}" in captured.out
+
+
+def test_a_reader_that_goes_away_ends_the_command_silently() -> None:
+    """``boundtrack certify ... | head -1``: no error message, no traceback, status 141."""
+    exe = Path(sys.executable).with_name("boundtrack")
+    read, write = os.pipe()
+    os.close(read)  # the reader is gone before the first line
+    proc = subprocess.run([str(exe), "certify", "--robot", "direct_drive_2dof"], stdout=write,
+                          stderr=subprocess.PIPE, text=True, check=False)
+    os.close(write)
+    assert proc.returncode == 141 and proc.stderr == "", proc.stderr

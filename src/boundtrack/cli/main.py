@@ -1,14 +1,16 @@
 """The ``boundtrack`` command: parse (:mod:`boundtrack.cli.args`), run one command module.
 
 Exit statuses: 0 success; 1 a certificate or check did not hold; 2 bad input (file, key, gain,
-name); 3 a simulation or other run-time failure; 130 interrupted (Ctrl-C). Errors print one line
-per problem and no traceback unless ``--debug`` is given.
+name); 3 a simulation or other run-time failure; 130 interrupted (Ctrl-C); 141 the reader of
+the output went away (``boundtrack robots | head``), silently. Errors print one line per problem
+and no traceback unless ``--debug`` is given.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -22,6 +24,8 @@ from .args import build_parser as build_parser_of
 COMMANDS = {name: name for name in PARSERS}
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_RUNTIME, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+#: 128 + SIGPIPE, what a shell reports for a command whose reader closed the pipe.
+EXIT_PIPE_CLOSED = 141
 
 
 def command_module(name: str):  # noqa: ANN201
@@ -46,6 +50,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         run = getattr(args, "func", None) or command_module(args.command).run
         status = run(args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's last flush
+    except BrokenPipeError:
+        # the reader stopped reading (head, less): nothing to tell it; later writes, and the
+        # interpreter's last flush, go nowhere instead of failing again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_PIPE_CLOSED
     except BaseException as exc:  # noqa: BLE001 (every failure ends here, as a status)
         if args.debug or isinstance(exc, SystemExit):
             raise
