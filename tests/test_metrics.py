@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+from pathlib import Path
+
 import numpy as np
 
+import boundtrack as bt
 from boundtrack.analysis import metrics
 from boundtrack.sim.run import Run
 
@@ -56,3 +60,19 @@ def test_peak_torque():
     t = np.linspace(0, 1, 11)
     tau = np.stack([np.linspace(-5, 3, 11), np.linspace(1, 2, 11)], axis=1)
     np.testing.assert_array_equal(metrics.peak_torque(_run(t, np.zeros((11, 2)), tau)), [5, 2])
+
+
+def test_table_says_never_and_none_instead_of_nan(arm2) -> None:  # noqa: ANN001
+    """A run too short to settle, with a joint whose error never crosses zero: words, no nan,
+    each explained under the table."""
+    ex = bt.load_experiment(Path(__file__).resolve().parents[1] / "examples" / "paper_2dof.toml")
+    run = replace(ex, duration=0.3).run()
+    m = metrics.evaluate(run)
+    assert np.isnan(m.adjusting_time).all()
+    text = m.table(run.joint_names)
+    assert "nan" not in text
+    rows = text.splitlines()
+    assert all(" never " in r for r in rows[1:3])
+    assert "'never': not within the run" in text
+    assert m.overshoot[0] == 0.0 and rows[1].split()[2] == "none"
+    assert "'none': e_i never crossed zero" in text

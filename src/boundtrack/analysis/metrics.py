@@ -105,6 +105,12 @@ def peak_torque(run: Run) -> np.ndarray:
     return np.max(np.abs(run.tau), axis=0)
 
 
+#: How the table shows an adjusting time that does not exist (|e_i| leaves the band until the
+#: end) and an overshoot of zero (e_i never crosses zero).
+NEVER = "never"
+NO_OVERSHOOT = "none"
+
+
 @dataclass(frozen=True)
 class Metrics:
     """All metrics of one run (SI: rad or m per joint, seconds, N.m or N)."""
@@ -134,17 +140,24 @@ class Metrics:
             metre = units[i] == "m"
             pos = (lambda x: f"{x:.4g} m") if metre else (lambda x: f"{np.rad2deg(x):.4f} deg")
             eff = "N" if metre else "N.m"
+            settle = self.adjusting_time[i]
+            settle_text = f"{settle:.3f}" if np.isfinite(settle) else NEVER
+            over = pos(self.overshoot[i]) if self.overshoot[i] > 0 else NO_OVERSHOOT
             rows.append(
-                f"{j:<{w}}{self.adjusting_time[i]:>11.3f}{pos(self.overshoot[i]):>16}"
+                f"{j:<{w}}{settle_text:>11}{over:>16}"
                 f"{pos(self.rms[i]):>16}{f'{self.peak_torque[i]:.3f} {eff}':>16}"
                 f"{pos(self.final_error[i]):>17}"
             )
-        if self.band is not None and "m" in units:
+        if self.band is not None:
             bands = ", ".join(
                 f"{b:g} m" if u == "m" else f"{np.rad2deg(b):g} deg"
                 for u, b in sorted(set(zip(units, self.band.tolist())))
             )
-            rows.append(f"adjust: time after which |e_i| stays within its band ({bands})")
+            rows.append(f"adjust: time after which |e_i| stays within its band ({bands}); "
+                        f"'{NEVER}': not within the run")
+        if not np.all(self.overshoot > 0):
+            rows.append(f"overshoot: largest error past zero; '{NO_OVERSHOOT}': e_i never "
+                        "crossed zero")
         if "m" in units:
             rows.append(f"RMS of ||e||: {self.rms_norm:.4g} (rad and m together)")
         else:

@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tqdm import tqdm
-
+from .._progress import progress_bar
 from ..experiment.compare import (
     BASELINES,
     DEFAULT_OFFSETS,
@@ -25,8 +24,8 @@ def run(args: argparse.Namespace) -> int:
     sweep = args.offsets or list(DEFAULT_OFFSETS)
     print(f"{ex.robot.name}: {ex.duration:g} s sampled at {ex.rate:g} Hz, the experiment's "
           f"initial error and offsets {', '.join(f'{d:g}' for d in sweep)}")
-    bar = tqdm(total=(len(BASELINES) + 1) * (len(sweep) + 1), unit="run",
-               disable=args.no_progress, leave=False)
+    bar = progress_bar((len(BASELINES) + 1) * (len(sweep) + 1), "runs", desc=ex.name,
+                       disable=args.no_progress, leave=False)
 
     def progress(done: int, total: int) -> None:
         bar.total = total

@@ -9,9 +9,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from .._io import check_output, write_or_keep, write_text_atomic
+from .._progress import progress_bar
 from ..analysis import metrics
 from ..analysis.certificate import certify
 from ..errors import CheckFailed, SimulationError
@@ -32,9 +32,9 @@ def run(args: argparse.Namespace) -> int:
         check_output(out.parent, "--plot (next to the run file)", kind="folder")
     if args.json is not None:
         check_output(args.json, "--json", suffix=".json")
-    bar = tqdm(total=round(ex.duration, 3), unit="sim s", disable=args.no_progress,
-               mininterval=0.25, leave=False,
-               bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} simulated s [{elapsed}]")
+    bar = progress_bar(round(ex.duration, 3), "simulated s", disable=args.no_progress,
+                       desc=ex.name, mininterval=0.25, leave=False,
+                       bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} simulated s [{elapsed}]")
 
     def progress(t: float) -> None:
         bar.update(round(t, 3) - bar.n)

@@ -39,9 +39,8 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 
-from tqdm import tqdm
-
 from .._io import check_output
+from .._progress import progress_bar
 from .._version import __version__
 from ..errors import BoundtrackError, InputError, MissingDependencyError
 from .budget import check_size
@@ -337,8 +336,8 @@ def _store_rows(source, store: SweepStore, total: int, todo: int, name: str,  # 
                 progress: bool) -> int:
     """Write each batch of rows ``source`` yields as a part, with a progress bar; on Ctrl-C or
     SIGTERM say how many members are saved and how to go on. Returns the members computed."""
-    bar = tqdm(total=total, initial=total - todo, unit="member", desc=name, disable=not progress,
-               mininterval=0.5, smoothing=0.1, file=sys.stderr)
+    bar = progress_bar(total, "members", initial=total - todo, desc=name,
+                       disable=not progress, mininterval=0.5, smoothing=0.1, file=sys.stderr)
     computed = 0
     restore = _sigterm_as_interrupt()
     try:

@@ -1,0 +1,51 @@
+"""Progress: a bar on a terminal, plain lines (no carriage returns) in pipes and logs."""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+from pathlib import Path
+
+from boundtrack._progress import Lines, progress_bar
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_plain_lines_off_a_terminal_a_bar_on_one() -> None:
+    log = io.StringIO()
+    bar = progress_bar(10.0, "simulated s", desc="ur5", file=log)
+    assert isinstance(bar, Lines)
+    bar.update(4.0)
+    bar.set_description("msc")
+    bar.update(6.0)
+    bar.close()
+    bar.close()  # once only
+    lines = log.getvalue().splitlines()
+    assert lines[0] == "ur5: started: 10 simulated s"
+    assert lines[1] == "msc: at 4 simulated s of 10 simulated s"
+    assert lines[2].startswith("msc: finished in ") and lines[2].endswith(" s")
+    assert len(lines) == 3 and "\r" not in log.getvalue()
+    term = _Terminal()
+    bar = progress_bar(10.0, "simulated s", file=term)
+    assert not isinstance(bar, Lines)
+    bar.update(5.0)
+    bar.close()
+    assert "\r" in term.getvalue()
+    quiet = io.StringIO()
+    progress_bar(10.0, "s", file=quiet, disable=True).close()
+    assert quiet.getvalue() == ""
+
+
+def test_track_in_a_pipe_prints_lines_not_a_bar(tmp_path: Path) -> None:
+    exe = Path(sys.executable).with_name("boundtrack")
+    proc = subprocess.run([str(exe), "track", "--robot", "direct_drive_2dof", "--duration",
+                           "0.2", "--out", str(tmp_path / "run.npz")], capture_output=True,
+                          text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert "\r" not in proc.stderr
+    assert "direct_drive_2dof: started: 0.2 simulated s" in proc.stderr
+    assert "direct_drive_2dof: finished in " in proc.stderr
