@@ -398,3 +398,51 @@ def test_a_reader_that_goes_away_ends_the_command_silently() -> None:
                           stderr=subprocess.PIPE, text=True, check=False)
     os.close(write)
     assert proc.returncode == 141 and proc.stderr == "", proc.stderr
+
+
+@pytest.mark.parametrize("command", sorted(__import__("boundtrack.cli.args",
+                                                       fromlist=["EPILOGS"]).EPILOGS))
+def test_help_ends_with_examples_that_parse_and_the_exit_statuses(command, capsys) -> None:
+    import shlex
+
+    from boundtrack.cli.args import EPILOGS
+
+    with pytest.raises(SystemExit) as stop:
+        cli.main([command, "--help"])
+    assert stop.value.code == 0
+    text = capsys.readouterr().out
+    tail = text[text.index("examples:"):]
+    examples, statuses = EPILOGS[command]
+    assert len(examples) >= 2 and "exit status:" in tail
+    for line in examples + statuses:
+        assert f"  {line}\n" in tail
+    parser = cli.build_parser()
+    for example in examples:
+        words = shlex.split(example)
+        assert words[:2] == ["boundtrack", command]
+        assert parser.parse_args(words[1:]).command == command  # every option exists
+
+
+def test_robots_json_gives_every_limit_with_its_unit(capsys) -> None:
+    import json
+
+    assert cli.main(["robots", "--json"]) == 0
+    arms = json.loads(capsys.readouterr().out)
+    two = next(a for a in arms if a["name"] == "direct_drive_2dof")
+    assert [j["effort_limit"] for j in two["joints"]] == [120.0, 20.0]  # the URDF's
+    assert {j["effort_unit"] for j in two["joints"]} == {"N.m"}
+    assert [j["friction"] for j in two["joints"]] == [2.5, 0.2]
+    assert cli.main(["robots", "ur5", "--json"]) == 0
+    ur5 = json.loads(capsys.readouterr().out)
+    assert ur5["dof"] == 6 and ur5["urdf"].endswith(".urdf")
+
+
+def test_quiet_prints_nothing_on_stdout(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "run.npz"
+    assert cli.main(["track", "--robot", "direct_drive_2dof", "--duration", "0.2", "--out",
+                     str(out), "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == "" and out.exists()
+    assert "did not converge" in captured.err  # warnings stay
+    assert cli.main(["certify", "--robot", "direct_drive_2dof", "-q"]) == 0
+    assert capsys.readouterr().out == ""

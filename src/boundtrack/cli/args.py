@@ -210,6 +210,8 @@ def add_robots(sub: argparse._SubParsersAction) -> None:
         "arms of example-robot-data), each with its DOF and per-joint limits.",
     )
     p.add_argument("name", nargs="?", help="show one arm's joints in detail")
+    p.add_argument("--json", action="store_true",
+                   help="print the list (or the one arm) as JSON, every limit with its unit")
 
 
 def add_view(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -340,11 +342,6 @@ def add_plot(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "velocity error, one file per figure, in each joint's units (rad or m, N.m or N). "
         "Several runs of one arm are drawn on the same panels. Files: <stem>_<figure>.<format> "
         f"for the figures {', '.join(FIGURES)}.",
-        epilog="examples:\n"
-        "  boundtrack plot results/track/ur5.npz\n"
-        "  boundtrack plot results/paper_2dof/runs/*.npz --out figures --format svg\n"
-        "exit status: 0 figures written; 2 a file that is not a run, or runs of different arms",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("runs", nargs="+", type=Path, metavar="RUN.npz", help="saved run file(s)")
     p.add_argument("--out", type=Path, default=None,
@@ -374,6 +371,68 @@ def add_compare(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-a
     p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
 
 
+#: Per command: example commands, and what each exit status means for it (the end of --help).
+EPILOGS: dict[str, tuple[list[str], list[str]]] = {
+    "reproduce": (["boundtrack reproduce",
+                   "boundtrack reproduce --out paper --view",
+                   "boundtrack reproduce --duration 2 --no-progress"],
+                  ["0 tables, figures and runs written", "2 a bad --out or --duration",
+                   "3 a run failed or a file could not be written (the results are kept in "
+                   "the temp folder)"]),
+    "track": (["boundtrack track examples/ur5.toml --plot",
+               "boundtrack track --robot panda --json panda.json",
+               "boundtrack track --robot ur5 --write-config my.toml --duration 5"],
+              ["0 the run kept every torque inside its effort limit",
+               "1 a torque went over its limit (the run is saved)",
+               "2 bad input (file, key, name, value)",
+               "3 the simulation diverged (the run up to there is saved)"]),
+    "certify": (["boundtrack certify examples/paper_2dof.toml",
+                 "boundtrack certify examples/ur5.toml --method tight",
+                 "boundtrack certify my.toml --design --out my_designed.toml"],
+                ["0 every joint certified (or, with --design, gains written)",
+                 "1 some joint not certified, or with --design no gains can be (the message "
+                 "names the joint and what takes its torque)",
+                 "2 bad input (file, key, name, value)"]),
+    "robots": (["boundtrack robots", "boundtrack robots ur5", "boundtrack robots --json"],
+               ["0 listed", "2 an unknown name (the closest known ones are suggested)"]),
+    "view": (["boundtrack view results/track/ur5.npz --open",
+              "boundtrack view results/track/ur5.npz --html ur5.html",
+              "boundtrack view results/track/ur5.npz --screenshot ur5.png --size 1280x720"],
+             ["0 served until Ctrl-C (or --serve-for), or the page / screenshot written",
+              "2 not a run, or a bad option", "3 the browser for --screenshot is missing"]),
+    "sweep": (["boundtrack sweep examples/sweep_error_gains.toml",
+               "boundtrack sweep examples/sweep_robust_2dof.toml --workers 0",
+               "boundtrack sweep s.toml --scheduler tcp://127.0.0.1:8786 --out results/dask"],
+              ["0 every member computed and the report written",
+               "2 a bad sweep file, or --out holds a sweep of other inputs",
+               "3 a missing optional dependency or an unreachable scheduler",
+               "130 interrupted: the members saved are kept; run it again to go on"]),
+    "plot": (["boundtrack plot results/track/ur5.npz",
+              "boundtrack plot results/paper_2dof/runs/*.npz --out figures --format svg"],
+             ["0 figures written", "2 a file that is not a run, or runs of different arms"]),
+    "compare": (["boundtrack compare examples/ur5.toml",
+                 "boundtrack compare examples/paper_2dof.toml --offsets 0.1,1 --out cmp"],
+                ["0 the table and the figure written", "2 bad input",
+                 "3 a run failed or a file could not be written"]),
+}
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Wraps descriptions as usual; keeps the epilog's lines (examples, exit statuses)."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if text.startswith("examples:"):
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
+
+
+def epilog(name: str) -> str:
+    """The end of ``boundtrack NAME --help``: examples and exit statuses."""
+    examples, statuses = EPILOGS[name]
+    return ("examples:\n" + "".join(f"  {e}\n" for e in examples) + "exit status:\n"
+            + "".join(f"  {s}\n" for s in statuses))
+
+
 #: Subcommand name -> the function adding its parser (the module ``boundtrack.cli.<name>`` runs it).
 PARSERS = {
     "reproduce": add_reproduce,
@@ -395,7 +454,13 @@ def build_parser(extra: dict[str, object] | None = None) -> argparse.ArgumentPar
     )
     parser.add_argument("--version", action="version", version=f"boundtrack {__version__}")
     parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
+    parser.set_defaults(quiet=False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for add in {**PARSERS, **(extra or {})}.values():
         add(sub)  # type: ignore[operator]
+    for name, p in sub.choices.items():
+        p.add_argument("-q", "--quiet", action="store_true",
+                       help="print nothing but warnings and errors (no report, no progress)")
+        if name in EPILOGS:
+            p.epilog, p.formatter_class = epilog(name), _HelpFormatter
     return parser

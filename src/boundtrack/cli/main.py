@@ -9,10 +9,11 @@ and no traceback unless ``--debug`` is given.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from ..errors import BoundtrackError
 from .args import PARSERS
@@ -47,9 +48,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_BAD_INPUT
+    if args.quiet and hasattr(args, "no_progress"):
+        args.no_progress = True
     try:
         run = getattr(args, "func", None) or command_module(args.command).run
-        status = run(args)
+        with _quiet(args.quiet):
+            status = run(args)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's last flush
     except BrokenPipeError:
         # the reader stopped reading (head, less): nothing to tell it; later writes, and the
@@ -64,6 +68,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"boundtrack {args.command}: {line}", file=sys.stderr)
         return code
     return int(status or 0)
+
+
+@contextlib.contextmanager
+def _quiet(on: bool) -> Iterator[None]:
+    """With ``on``, what the command prints on stdout goes nowhere (warnings and errors are on
+    stderr and stay)."""
+    if not on:
+        yield
+        return
+    with open(os.devnull, "w") as sink, contextlib.redirect_stdout(sink):
+        yield
 
 
 def describe_failure(exc: BaseException) -> tuple[list[str], int]:

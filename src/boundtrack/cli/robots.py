@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import json
 
 import numpy as np
 
-from ..model.catalog import ARMS, arm_info, list_arms
+from ..model.catalog import ARMS, ArmInfo, arm_info, list_arms
 
 
 def _fmt(values: object, units: list[str] | None = None, linear: str = "") -> str:
@@ -19,9 +20,41 @@ def _fmt(values: object, units: list[str] | None = None, linear: str = "") -> st
                     + (linear if u == "m" else "") for x, u in zip(arr, units))
 
 
+def _as_dict(info: ArmInfo, detail: bool) -> dict[str, object]:
+    """One arm as plain data, every limit per joint with its unit."""
+    effort = ["N" if u == "m" else "N.m" for u in info.units]
+    doc: dict[str, object] = {"name": info.name, "dof": info.dof, "description": info.description}
+    joints = []
+    for i, j in enumerate(info.joint_names):
+        metre = info.units[i] == "m"
+        joints.append({
+            "name": j, "type": "prismatic" if metre else "revolute",
+            "effort_limit": float(info.effort_limit[i]), "effort_unit": effort[i],
+            "velocity_limit": float(info.velocity_limit[i]),
+            "velocity_unit": "m/s" if metre else "rad/s",
+            "lower": _number(info.lower[i]), "upper": _number(info.upper[i]),
+            "position_unit": info.units[i],
+            "friction": float(info.friction[i]),
+            "friction_unit": "N.s/m" if metre else "N.m.s/rad",
+        })
+    doc["joints"] = joints
+    if detail:
+        doc |= {"urdf": info.source, "locked_joints": dict(info.locked_joints),
+                "locked": list(info.locked)}
+    return doc
+
+
+def _number(x: float) -> float | None:
+    """A limit as JSON: None for an unlimited (continuous) joint."""
+    return float(x) if np.isfinite(x) else None
+
+
 def run(args: argparse.Namespace) -> int:
-
-
+    if args.json:
+        infos = [arm_info(args.name)] if args.name else list_arms()
+        doc = _as_dict(infos[0], True) if args.name else [_as_dict(i, False) for i in infos]
+        print(json.dumps(doc, indent=2))
+        return 0
     if args.name:
         info = arm_info(args.name)
         print(f"{info.name}: {info.description} ({info.dof} DOF)")
