@@ -446,3 +446,9 @@ def test_quiet_prints_nothing_on_stdout(tmp_path: Path, capsys) -> None:
     assert "did not converge" in captured.err  # warnings stay
     assert cli.main(["certify", "--robot", "direct_drive_2dof", "-q"]) == 0
     assert capsys.readouterr().out == ""
+
+
+def test_install_hint_works_from_an_index_and_from_a_checkout() -> None:
+    text = str(bt.errors.MissingDependencyError("dask", "sweep"))
+    assert "pip install 'boundtrack[sweep]' (from a package index)" in text
+    assert "pip install '.[sweep]' (in a checkout of boundtrack)" in text

@@ -97,7 +97,8 @@ class MissingDependencyError(BoundtrackError):
         self.package = package
         self.extra = extra
         super().__init__(
-            f"{package} is not installed; install it with: pip install 'boundtrack[{extra}]'"
+            f"{package} is not installed; install it with pip install 'boundtrack[{extra}]' "
+            f"(from a package index) or pip install '.[{extra}]' (in a checkout of boundtrack)"
         )
 
 

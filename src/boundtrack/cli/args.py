@@ -299,7 +299,8 @@ def add_sweep(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg
         description="Simulate and score every member of SWEEP.toml (gains, initial errors, model "
         "errors, payload, encoder effects, control rate) and write DIR/results.parquet, "
         "DIR/summary.md and plots. An interrupted sweep resumes where it stopped when run "
-        "again with the same --out. Needs: pip install 'boundtrack[sweep]'.",
+        "again with the same --out. Needs the sweep extra: pip install 'boundtrack[sweep]' "
+        "(from a package index) or pip install '.[sweep]' (in a checkout).",
     )
     p.add_argument("file", type=Path, metavar="SWEEP.toml", help="the sweep file")
     p.add_argument(
