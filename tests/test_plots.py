@@ -407,3 +407,120 @@ def test_many_joint_distributions_are_a_grid_with_a_colour_legend(monkeypatch):
         lim = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)[i]
         assert label.get_text() == rf"$\tau_{{{i + 1}M}} = {lim:g}$ N.m"
         assert ax.get_ylim()[1] >= 1.15 * lim  # the label above its line is inside the panel
+
+
+@pytest.mark.parametrize("name, label", [
+    ("kp.quill", "$K_{p,3}$ [N]"),
+    ("kd.j1", "$K_{d,1}$ [N.m]"),
+    ("ke.quill", "$K_{e,3}$ [1/m]"),
+    ("kxi.quill", r"$K_{\xi,3}$ [s/m]"),
+    ("q0.quill", "$q_{0,3}$ [m]"),
+    ("e0.j2", "$e_{0,2}$ [rad]"),
+    ("u.quill", "$U_{3}$ [1/s]"),
+    ("noise", r"noise $\sigma$ [rad; m on quill]"),
+    ("kp", "$K_{p}$ [N.m; N on quill]"),
+])
+def test_a_prismatic_joints_axes_are_in_newtons_and_metres(name, label):
+    from boundtrack.sweep.report import parameter_label
+
+    assert parameter_label(name, ["j1", "j2", "quill"], {"quill"}) == label
+    assert parameter_label("ke", ["slide"], {"slide"}) == "$K_{e}$ [1/m]"  # prismatic only
+
+
+def _table_of(spec, joints: list[str], effort_limit: list[float]):  # noqa: ANN001, ANN202
+    """A SweepResult of ``spec``'s grid (liu_zhu, two samples per point), member k with RMS
+    ||e|| = 0.001 (k + 1) rad and peak |tau_j| = 10 (j + 1) + k; every member certified."""
+    import itertools
+
+    import pandas as pd
+
+    from boundtrack.sweep.runner import SweepResult
+
+    grid = [a for a in spec.grid if a.name != "controller"]
+    rows, k = [], 0
+    for g, values in enumerate(itertools.product(*(a.values for a in grid))):
+        for s in range(2):
+            row = {"member": k, "grid_index": g, "sample": s, "controller": "liu_zhu",
+                   "ok": True, "certified": True, "rms_norm": 0.001 * (k + 1)}
+            row |= {a.name: v for a, v in zip(grid, values)}
+            row |= {f"rms.{j}": 0.0 for j in joints}
+            row |= {f"peak_tau.{j}": 10.0 * (i + 1) + k for i, j in enumerate(joints)}
+            rows.append(row)
+            k += 1
+    return SweepResult(spec=spec, out=Path("."), table=pd.DataFrame(rows),
+                       effort_limit=effort_limit)
+
+
+SWEEP_SCARA = f"""
+[sweep]
+name = "scara_gains"
+samples = 2
+[setup]
+robot = {{ path = "{DATA / 'scara.urdf'}" }}
+duration = 0.5
+[setup.trajectory]
+type = "ramped_sinusoid"
+offset = [0.0, 0.0, 0.1]
+amplitude = [0.2, 0.2, 0.02]
+omega = 1.0
+[base]
+kp = [4.0, 2.0, 10.0]
+kd = [1.0, 0.5, 2.0]
+[grid.kp]
+j2 = [1.0, 2.0, 3.0]
+quill = [5.0, 10.0, 20.0]
+[random]
+mass_error = {{ uniform = [-0.1, 0.1] }}
+"""
+
+
+def test_sweep_figures_of_a_prismatic_joint_are_in_newtons(monkeypatch):
+    """scara.urdf's quill is prismatic: its K_p and its peak force in N, tau_M = 100 N."""
+    import tomllib
+    from types import SimpleNamespace
+
+    from boundtrack.sweep import parse_sweep
+    from boundtrack.sweep.report import plot_distributions, plot_heatmap
+
+    joints = ["j1", "j2", "quill"]
+    spec = parse_sweep(tomllib.loads(SWEEP_SCARA), path="t.toml")
+    result = _table_of(spec, joints, [40.0, 20.0, 100.0])
+    figs = _capture(monkeypatch)
+    plot_heatmap(result, Path("h.png"))
+    plot_distributions(result, SimpleNamespace(joints=joints), Path("."))
+    heat, rms, torque = figs
+    assert heat.axes[0].get_xlabel() == "$K_{p,2}$ [N.m]"
+    assert heat.axes[0].get_ylabel() == "$K_{p,3}$ [N]"
+    assert "$K_{p,3}$ [N]" in heat.texts[0].get_text()  # the title names both axes
+    assert not [p for p in heat.axes[0].patches if str(p.get_gid()).startswith("paper")]
+    assert "$K_{p,2}$ [N.m] · $K_{p,3}$ [N]" in rms.axes[0].get_xlabel()
+    j1, _, quill = torque.axes
+    assert j1.get_ylabel() == r"peak $|\tau_{1}|$ [N.m]"
+    assert quill.get_ylabel() == r"peak $|\tau_{3}|$ [N]"
+    assert [t.get_text() for t in quill.texts] == [r"$\tau_{3M} = 100$ N"]
+    assert "peak torque (force) per joint" in torque.texts[0].get_text()
+
+
+def test_the_paper_sweeps_heatmap_marks_the_papers_own_error_gains(monkeypatch):
+    """examples/sweep_error_gains.toml: K_e = K_xi = diag{3, 2} (Table 2) outlined, Fig. 2's
+    diag{2, 1} and diag{5, 1.5} dashed, with a legend; not on a sweep of another plane."""
+    from boundtrack.sweep import load_sweep
+    from boundtrack.sweep.report import PAPER_MARKS, paper_points, plot_heatmap
+
+    spec = load_sweep(Path(__file__).parent.parent / "examples" / "sweep_error_gains.toml")
+    result = _table_of(spec, ["joint1", "joint2"], [120.0, 20.0])
+    assert sorted(paper_points(result, "ke.joint1", "ke.joint2")) == [
+        (2.0, 1.0, "fig2"), (3.0, 2.0, "table2"), (5.0, 1.5, "fig2")]
+    figs = _capture(monkeypatch)
+    plot_heatmap(result, Path("h.png"))
+    (fig,) = figs
+    marks = {(p.get_gid(), p.get_x() + p.get_width() / 2, p.get_y() + p.get_height() / 2)
+             for p in fig.axes[0].patches if str(p.get_gid()).startswith("paper")}
+    # cells (column, row): K_e,1 in 1..6, K_e,2 in 1, 1.5, ..., 3
+    assert {(g, round(x, 6), round(y, 6)) for g, x, y in marks} == {
+        ("paper:table2", 2.0, 2.0), ("paper:fig2", 1.0, 0.0), ("paper:fig2", 4.0, 1.0)}
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert legend == [PAPER_MARKS["table2"][0], PAPER_MARKS["fig2"][0]]
+    # the paper's K_p = diag{4.5, 4} in the K_p plane of the same arm: one point, Table 2's
+    assert paper_points(result, "kp.joint1", "kp.joint2") == [(4.5, 4.0, "table2")]
+    assert paper_points(result, "ke.joint1", "encoder_counts") == []

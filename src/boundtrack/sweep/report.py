@@ -18,20 +18,26 @@
   boxes coloured by controller) of RMS ||e|| and of each joint's peak |tau_i| (with tau_iM; up
   to three columns of joints) over the random draws of each setting, when the sweep draws model
   errors or noise. Axes are labelled with the parameters' symbols and units
-  (:func:`parameter_label`: ``kp.joint1`` is $K_{p,1}$ [N.m]).
+  (:func:`parameter_label`: ``kp.joint1`` is $K_{p,1}$ [N.m], [N] on a prismatic joint, whose
+  positions are in m: ``ke.<joint>`` [1/m], ``q0.<joint>`` [m]). On a sweep of the paper's arm
+  and trajectory, the heatmap marks the paper's own settings in its plane
+  (:func:`paper_points`): Table 2's K_e = K_xi = diag{3, 2} and Fig. 2's other two.
 
-Angles are reported in degrees (the paper's unit), torques in N.m.
+Angles are reported in degrees (the paper's unit), torques in N.m (forces in N).
 """
 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Collection, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from .._io import write_text_atomic
 from .._plotting import pyplot, save_figure
+from ..paper import study as paper
+from .evaluate import context
 from .result import SweepResult
 from .spec import GAINS, PARAMETERS, MemberFactory
 
@@ -375,15 +381,37 @@ def _plain(text: str) -> str:
     return text.replace("$", r"\$")
 
 
-def parameter_label(name: str, joints: list[str] | tuple[str, ...] = ()) -> str:
+def linear_unit(unit: str) -> str:
+    """A revolute joint's unit as a prismatic joint has it: torques in N instead of N.m,
+    positions in m instead of rad (``1/rad`` -> ``1/m``, ``s/rad`` -> ``s/m``)."""
+    return unit.replace("N.m", "N").replace("rad", "m")
+
+
+def _unit(p, part: str, joints: Sequence[str], prismatic: Collection[str]) -> str:  # type: ignore[no-untyped-def]
+    """The unit of parameter ``p`` on joint ``part`` (or on every joint, for a parameter given
+    once for all): its own on revolute joints, :func:`linear_unit` on prismatic ones."""
+    linear = linear_unit(p.unit)
+    if linear == p.unit or not prismatic:
+        return p.unit
+    if part:
+        return linear if part in prismatic else p.unit
+    named = [j for j in joints if j in prismatic]
+    if joints and len(named) == len(joints):
+        return linear
+    return f"{p.unit}; {linear} on {', '.join(_plain(j) for j in named or sorted(prismatic))}"
+
+
+def parameter_label(name: str, joints: Sequence[str] = (), prismatic: Collection[str] = ()) -> str:
     """A grid axis or perturbation column as a plot label with its unit: ``kp.joint1`` ->
-    ``$K_{p,1}$ [N.m]`` (the joint's index in ``joints``), ``encoder_counts`` ->
-    ``encoder [counts/rev]``, ``mass_error.link2`` -> ``mass error, link2 (relative)``."""
+    ``$K_{p,1}$ [N.m]`` (the joint's index in ``joints``; [N] when ``joint1`` is one of the
+    ``prismatic`` joints, whose positions are in m), ``encoder_counts`` -> ``encoder
+    [counts/rev]``, ``mass_error.link2`` -> ``mass error, link2 (relative)``."""
     param, _, part = name.partition(".")
     p = PARAMETERS.get(param)
     if p is None:
         return _plain(name)
-    unit = f" [{p.unit}]" if p.unit else (" (relative)" if param.endswith("_error") else "")
+    unit = _unit(p, part, joints, prismatic)
+    unit = f" [{unit}]" if unit else (" (relative)" if param.endswith("_error") else "")
     if param in SYMBOLS:
         letter, sub = SYMBOLS[param]
         index = str(list(joints).index(part) + 1) if part in joints else ""
@@ -402,6 +430,13 @@ def parameter_label(name: str, joints: list[str] | tuple[str, ...] = ()) -> str:
 def _joints(table) -> list[str]:  # type: ignore[no-untyped-def]
     """The arm's joints, in order, from the table's per-joint RMS columns."""
     return [c.removeprefix("rms.") for c in table.columns if c.startswith("rms.")]
+
+
+def prismatic_joints(result: SweepResult) -> frozenset[str]:
+    """The names of the sweep arm's prismatic joints (forces in N, positions in m), from the
+    robot the sweep ran on (its process's context, built by the runner)."""
+    robot = context(result.spec).robot
+    return frozenset(j for j, rev in zip(robot.joint_names, robot.revolute) if not rev)
 
 
 def _heat_panels(t, xcol: str, ycol: str, xs, ys) -> list[tuple[str, np.ndarray, np.ndarray]]:  # type: ignore[no-untyped-def]
@@ -429,6 +464,77 @@ def _ink(rgba) -> str:  # type: ignore[no-untyped-def]
     """Black or white, whichever reads on a cell of colour ``rgba`` (by its luminance)."""
     r, g, b = rgba[:3]
     return "k" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "w"
+
+
+#: How the paper's own settings are drawn on a heatmap: (legend label, outline style).
+PAPER_MARKS = {
+    "table2": ("the paper's setting (Table 2, Figs. 3-5)", {"ls": "-", "lw": 2.6}),
+    "fig2": ("the paper's other Fig. 2 error gains", {"ls": (0, (2.5, 1.5)), "lw": 1.8}),
+}
+PAPER_COLOR = "tab:red"
+
+
+def _paper_value(col: str, joints: Sequence[str], error_gains: tuple[float, float]) -> float | None:
+    """The paper's value of column ``col`` (``kp.<joint>``, ``ke``, ...) with these K_e = K_xi;
+    None for a column the paper does not set, or sets differently on its two joints when the
+    column holds one value for both."""
+    param, _, part = col.partition(".")
+    values = {"kp": paper.KP, "kd": paper.KD, "u": paper.U, "ke": error_gains,
+              "kxi": error_gains}.get(param)
+    if values is None or len(joints) != len(values):
+        return None
+    if part:
+        return float(values[list(joints).index(part)]) if part in joints else None
+    return float(values[0]) if len(set(values)) == 1 else None
+
+
+def paper_points(result: SweepResult, xcol: str, ycol: str) -> list[tuple[float, float, str]]:
+    """The paper's own settings in the plane of grid axes (``xcol``, ``ycol``): (x, y, kind),
+    kind ``"table2"`` for the setting of Table 2 and Figs. 3-5 (K_p = diag{4.5, 4}, K_d =
+    diag{1.5, 0.5}, U = diag{500, 500}, K_e = K_xi = diag{3, 2}) and ``"fig2"`` for Fig. 2's
+    other error gains (diag{2, 1}, diag{5, 1.5}). Only for a sweep of the paper's arm and
+    trajectory, and only on axes of the gains (K_p, K_d, U, K_e, K_xi)."""
+    setup = result.spec.setup
+    if Path(setup.robot).stem != "direct_drive_2dof" or setup.trajectory.get("type") != "paper":
+        return []
+    joints = _joints(result.table)
+    points: dict[tuple[float, float], str] = {}
+    for eg in paper.FIG2_ERROR_GAINS:
+        x, y = _paper_value(xcol, joints, eg), _paper_value(ycol, joints, eg)
+        if x is not None and y is not None:
+            kind = "table2" if eg == paper.ERROR_GAINS else "fig2"
+            points[(x, y)] = "table2" if points.get((x, y)) == "table2" else kind
+    return [(x, y, kind) for (x, y), kind in points.items()]
+
+
+def _cell_position(value: float, values: np.ndarray) -> float | None:
+    """Where ``value`` lies on a heatmap axis of cells at the sorted ``values`` (cell index,
+    interpolated between cells); None outside them."""
+    if not values[0] <= value <= values[-1]:
+        return None
+    return float(np.interp(value, values, np.arange(len(values))))
+
+
+def _mark_paper_points(fig, axs, points, xs, ys) -> None:  # type: ignore[no-untyped-def]
+    """Outline the cells of the paper's settings on every panel (a marker between cells), with
+    a legend below the panels."""
+    plt = pyplot()
+    drawn: dict[str, object] = {}
+    for x, y, kind in points:
+        j, i = _cell_position(x, xs), _cell_position(y, ys)
+        if i is None or j is None:
+            continue  # outside the swept range
+        label, style = PAPER_MARKS[kind]
+        for ax in axs:
+            ax.add_patch(plt.Rectangle((j - 0.46, i - 0.46), 0.92, 0.92, fill=False,
+                                       edgecolor=PAPER_COLOR, zorder=4, gid=f"paper:{kind}",
+                                       **style))
+        drawn[kind] = plt.Rectangle((0, 0), 1, 1, fill=False, edgecolor=PAPER_COLOR, label=label,
+                                    **style)
+    if drawn:
+        handles = [drawn[k] for k in PAPER_MARKS if k in drawn]
+        fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8,
+                   frameon=False)
 
 
 def _heat_grid(panels, xs, ys, labels: tuple[str, str]):  # type: ignore[no-untyped-def]
@@ -506,10 +612,13 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
     t = result.table
     xs, ys = np.sort(t[xcol].unique()), np.sort(t[ycol].unique())
     panels = _heat_panels(t, xcol, ycol, xs, ys)
-    labels = (parameter_label(xcol, _joints(t)), parameter_label(ycol, _joints(t)))
+    joints, prismatic = _joints(t), prismatic_joints(result)
+    labels = (parameter_label(xcol, joints, prismatic), parameter_label(ycol, joints, prismatic))
     small = len(xs) < 3 and len(ys) < 3
     fig = (_bar_panels if small else _heat_grid)(panels, xs, ys, labels)
-    others = [parameter_label(a.name, _joints(t)) for a in result.spec.grid
+    if not small:
+        _mark_paper_points(fig, fig.axes[: len(panels)], paper_points(result, xcol, ycol), xs, ys)
+    others = [parameter_label(a.name, joints, prismatic) for a in result.spec.grid
               if a.name not in (xcol, ycol, "controller")]
     pooled = (["the random draws"] if result.spec.samples > 1 else []) + others
     fig.suptitle(
@@ -538,7 +647,8 @@ def _box_groups(result: SweepResult, t) -> tuple[list[tuple[str, str, object]], 
         label = _plain(str(first["controller"])) + "\n" + " · ".join(
             _fmt(first[c]) for c in cols)
         out.append((label, str(first["controller"]), sub))
-    names = " · ".join(parameter_label(c, _joints(t)) for c in cols)
+    prismatic = prismatic_joints(result)
+    names = " · ".join(parameter_label(c, _joints(t), prismatic) for c in cols)
     return out, f"setting: controller, {names}"
 
 
@@ -601,6 +711,7 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
     files = [save_figure(fig, out / "dist_rms.png", DPI)]
 
     joints = factory.joints
+    prismatic = prismatic_joints(result)
     lim = np.asarray(result.effort_limit, dtype=float)
     fig = plt.figure(layout="constrained")
     axs, ncols = _torque_panels(fig, len(joints))
@@ -611,11 +722,13 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
         ax.axhline(lim[i], color="k", ls="--", lw=1.0)
         low, high = ax.get_ylim()
         ax.set_ylim(low, max(high, 1.15 * lim[i]))  # room for the tau_M label above its line
-        ax.text(0.99, lim[i], rf"$\tau_{{{i + 1}M}} = {lim[i]:g}$ N.m",
+        unit = "N" if j in prismatic else "N.m"  # a prismatic joint's effort is a force
+        ax.text(0.99, lim[i], rf"$\tau_{{{i + 1}M}} = {lim[i]:g}$ {unit}",
                 transform=ax.get_yaxis_transform(), ha="right", va="bottom", fontsize=8)
         ax.set_title(f"{_plain(j)}", fontsize=9, loc="left")
-        ax.set_ylabel(rf"peak $|\tau_{{{i + 1}}}|$ [N.m]")
-    fig.suptitle(f"{_plain(spec.name)}: peak torque per joint over the draws "
+        ax.set_ylabel(rf"peak $|\tau_{{{i + 1}}}|$ [{unit}]")
+    what = ("force" if prismatic >= set(joints) else "torque (force)") if prismatic else "torque"
+    fig.suptitle(f"{_plain(spec.name)}: peak {what} per joint over the draws "
                  r"($\tau_M$ dashed)")
     _colour_legend(fig, groups)
     files.append(save_figure(fig, out / "dist_peak_torque.png", DPI))
