@@ -23,6 +23,7 @@ torques of the joints beyond depend alone; T is unimodular, so phi covers the sa
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
@@ -68,16 +69,16 @@ def parallel_map(ch: Chain, whole_turn: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-def _axis_rule(revolute: bool, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(sample points, sup |d/dq| and sup |d^2/dq^2| of each basis function) of one coordinate:
-    5 angles and the modes 0, 1, 2, -2, -1 (FFT order) for a revolute joint; 3 points of the
-    stroke and 1, s, s^2 (s = (q - mid) / half in [-1, 1]) for a prismatic one."""
+def _axis_rule(revolute: bool, lo: float, hi: float) -> tuple[np.ndarray, ...]:
+    """(sample points, sup |d/dq|, sup |d^2/dq^2| and sup |d^3/dq^3| of each basis function) of
+    one coordinate: 5 angles and the modes 0, 1, 2, -2, -1 (FFT order) for a revolute joint; 3
+    points of the stroke and 1, s, s^2 (s = (q - mid) / half in [-1, 1]) for a prismatic one."""
     if revolute:
         k = np.array([0.0, 1.0, 2.0, -2.0, -1.0])
-        return 2.0 * np.pi * np.arange(5) / 5.0 - np.pi, np.abs(k), k**2
+        return 2.0 * np.pi * np.arange(5) / 5.0 - np.pi, np.abs(k), k**2, np.abs(k) ** 3
     mid, half = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-12)
     return (np.array([mid - half, mid, mid + half]), np.array([0.0, 1.0, 2.0]) / half,
-            np.array([0.0, 0.0, 2.0]) / half**2)
+            np.array([0.0, 0.0, 2.0]) / half**2, np.zeros(3))
 
 
 def _to_coefficients(values: np.ndarray, axis: int, revolute: bool) -> np.ndarray:
@@ -106,7 +107,9 @@ class Spectrum:
 
     ``Hg[i]``, ``Hm[i, j]``, ``HG[i, j, k]`` (n, n): bounds of |d^2 / dphi_l dphi_k| of G_i,
     M_ij, Gamma_ijk; ``Dm[i, j]``, ``DG[i, j, k]`` (n,): of |d / dphi_l| of M_ij, Gamma_ijk;
-    ``Mabs[i, j]``, ``Gabs[i, j, k]``, ``Gsup[i]``: of |M_ij|, |Gamma_ijk|, |G_i| (each valid for
+    ``Mabs[i, j]``, ``Gabs[i, j, k]``, ``Gsup[i]``: of |M_ij|, |Gamma_ijk|, |G_i|;
+    ``T3g[i]``, ``T3m[i, j]`` (n, n, n): of |d^3 / dphi_l dphi_k dphi_m| of G_i, M_ij, and
+    ``T3c[i]`` of that of sum_jk Gamma_ijk q̇dj q̇dk whenever |q̇dj| <= ``vmax[j]`` (each valid for
     every configuration of the region; SI units). ``relevant[i, l]``: whether tau_i depends on
     phi_l (beyond ``leak[i]``, a bound of the change of tau_i when all the others turn, given
     the trajectory's largest |q̇d| ``vmax`` and |q̈d| ``amax``)."""
@@ -138,15 +141,18 @@ class Spectrum:
         self.n, self.axes, self.shape, self.T = n, axes, shape, T
         self._rev = [bool(rev[k]) for k in axes]
         self._half = [max(0.5 * (hi[k] - lo[k]), 1e-12) for k in axes]
-        d1, d2, moving = self._weights(rules)
-        self._fill(CG, CM, d1, d2)
+        d1, d2, d3, moving = self._weights(rules)
+        self._fill(CG, CM, d1, d2, d3, vmax)
         self._relevance(CG, CM, moving, vmax, amax)
         self.modes = self._modes(CG, CM, amax) if all(self._rev) else None
 
-    def _weights(self, rules: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _weights(self, rules: list) -> tuple:
         """Per coefficient (flattened) and coordinate: sup |d/dphi| (N, n), the pair weights
-        sup |d^2 / dphi_l dphi_k| (N, n, n) of its basis function, and whether it varies
-        along each coordinate (N, n)."""
+        sup |d^2 / dphi_l dphi_k| (N, n, n) and the triple weights sup |d^3 / dphi_l dphi_k
+        dphi_m| (N, n, n, n) of its basis function (a product of one function per coordinate:
+        the sups of the derivatives of each factor, of the order its coordinate appears; a
+        function of a slice of coefficients, so that they are made a slice at a time), and
+        whether it varies along each coordinate (N, n)."""
         n = self.n
         N = int(np.prod(self.shape)) if self.shape else 1
         d1, d2 = np.zeros((N, n)), np.zeros((N, n, n))
@@ -159,7 +165,23 @@ class Spectrum:
         for a, k in enumerate(self.axes):
             d2[:, k, :] = d1[:, k, None] * d1
             d2[:, k, k] = rules[a][2][idx[:, a]]
-        return d1, d2, moving
+        r2 = np.zeros((N, n))
+        r3 = np.zeros((N, n))
+        for a, k in enumerate(self.axes):
+            r2[:, k], r3[:, k] = rules[a][2][idx[:, a]], rules[a][3][idx[:, a]]
+
+        def d3(rows: slice) -> np.ndarray:
+            """The triple weights (rows, n, n, n) of the coefficients ``rows``."""
+            e1, e2, e3 = d1[rows], r2[rows], r3[rows]
+            out = e1[:, :, None, None] * e1[:, None, :, None] * e1[:, None, None, :]
+            for k in self.axes:
+                for m in range(n):  # k twice, m once
+                    if m != k:
+                        out[:, k, k, m] = out[:, k, m, k] = out[:, m, k, k] = e2[:, k] * e1[:, m]
+                out[:, k, k, k] = e3[:, k]
+            return out
+
+        return d1, d2, d3, moving
 
     def _dM(self, CM: np.ndarray) -> np.ndarray:
         """Coefficients of dM_jk / dq_l as [..., j, k, l], with d/dq_l = sum_m T[m, l]
@@ -178,7 +200,8 @@ class Spectrum:
         row = dq[..., i, :, :]  # dM_ij / dq_k as [..., j, k]
         return 0.5 * (row + np.swapaxes(row, nd, nd + 1) - dq[..., :, :, i])
 
-    def _fill(self, CG: np.ndarray, CM: np.ndarray, d1: np.ndarray, d2: np.ndarray) -> None:
+    def _fill(self, CG: np.ndarray, CM: np.ndarray, d1: np.ndarray, d2: np.ndarray,
+              d3: Callable[[slice], np.ndarray], vmax: np.ndarray) -> None:
         n = self.n
         N = d1.shape[0]
         pair = d2.reshape(N, n * n)
@@ -194,14 +217,26 @@ class Spectrum:
         self.HG = np.zeros((n, n, n, n, n))
         self._agam = np.zeros((n, N, n, n))
         dq = self._dM(CM)
+        coriolis = np.zeros((N, n))  # per coefficient, sum_jk |Gamma_ijk's| vmax_j vmax_k
+        vv = np.outer(vmax, vmax).reshape(n * n)
         for i in range(n):
             ag = np.abs(self._christoffel(dq, i)).reshape(N, n * n)
             self._agam[i] = ag.reshape(N, n, n)
             self.Gabs[i] = ag.sum(axis=0).reshape(n, n)
             self.DG[i] = (ag.T @ d1).reshape(n, n, n)
             self.HG[i] = (ag.T @ pair).reshape(n, n, n, n)
+            coriolis[:, i] = ag @ vv
+        T3g, T3m, T3c = np.zeros((n, n**3)), np.zeros((n * n, n**3)), np.zeros((n, n**3))
+        for start in range(0, N, 2048):
+            rows = slice(start, min(N, start + 2048))
+            triple = d3(rows).reshape(-1, n**3)
+            T3g += aG[rows].T @ triple
+            T3m += aM[rows].reshape(-1, n * n).T @ triple
+            T3c += coriolis[rows].T @ triple
+        self.T3g, self.T3c = T3g.reshape(n, n, n, n), T3c.reshape(n, n, n, n)
+        self.T3m = T3m.reshape(n, n, n, n, n)
         slack = 1.0 + 1e-9  # the FFT's rounding (module doc)
-        for name in ("Gsup", "Hg", "Mabs", "Hm", "Dm", "Gabs", "DG", "HG"):
+        for name in ("Gsup", "Hg", "Mabs", "Hm", "Dm", "Gabs", "DG", "HG", "T3g", "T3m", "T3c"):
             setattr(self, name, getattr(self, name) * slack)
 
     def _relevance(self, CG: np.ndarray, CM: np.ndarray, moving: np.ndarray,
@@ -290,20 +325,45 @@ class Spectrum:
                ss: np.ndarray | None, fv: np.ndarray) -> tuple[np.ndarray, ...]:
         """Per box (its joint, and the sups over its time interval of |q̇d|, |q̈d|, |jerk|,
         |snap| (B, n), or ss None): bounds of |d^2 tau / dq dq| (B, n, n), |d^2 tau / dt dq|
-        (B, n), |d^2 tau / dt^2| (B,) and |d tau / dt| (B,) over the box."""
-        vv = sv[:, :, None] * sv[:, None, :]
-        Hqq = (self.Hg[joint] + np.einsum("bj,bjlk->blk", sa, self.Hm[joint])
-               + np.einsum("bjk,bjklm->blm", vv, self.HG[joint]))
-        Hqt = (np.einsum("bj,bjl->bl", sj, self.Dm[joint])
-               + 2.0 * np.einsum("bj,bk,bjkl->bl", sv, sa, self.DG[joint]))
-        ga = self.Gabs[joint]
-        rows = np.arange(joint.size)
-        lips = (np.einsum("bj,bj->b", sj, self.Mabs[joint])
-                + 2.0 * np.einsum("bj,bk,bjk->b", sv, sa, ga) + fv[joint] * sa[rows, joint])
-        if ss is None:
-            return Hqq, Hqt, None, lips
-        Htt = (np.einsum("bj,bj->b", ss, self.Mabs[joint])
-               + 2.0 * np.einsum("bj,bk,bjk->b", sa, sa, ga)
-               + 2.0 * np.einsum("bj,bk,bjk->b", sv, sj, ga)
-               + fv[joint] * sj[rows, joint])
+        (B, n), |d^2 tau / dt^2| (B,) and |d tau / dt| (B,) over the box. (The boxes of each
+        joint are contracted together: matrix products instead of per-box copies of the
+        coefficient sums.)"""
+        n, B = self.n, joint.size
+        Hqq, Hqt = np.empty((B, n, n)), np.empty((B, n))
+        lips = np.empty(B)
+        Htt = None if ss is None else np.empty(B)
+        for i in np.unique(joint):
+            sel = np.flatnonzero(joint == i)
+            v, a, j = sv[sel], sa[sel], sj[sel]
+            va = (v[:, :, None] * a[:, None, :]).reshape(-1, n * n)
+            Hqq[sel] = self.Hg[i] + self.moving_hessian(i, a, v)
+            Hqt[sel] = j @ self.Dm[i] + 2.0 * (va @ self.DG[i].reshape(n * n, n))
+            ga = self.Gabs[i].reshape(n * n)
+            lips[sel] = j @ self.Mabs[i] + 2.0 * (va @ ga) + fv[i] * a[:, i]
+            if Htt is not None:
+                aa = (a[:, :, None] * a[:, None, :]).reshape(-1, n * n)
+                vj = (v[:, :, None] * j[:, None, :]).reshape(-1, n * n)
+                Htt[sel] = (ss[sel] @ self.Mabs[i] + 2.0 * (aa @ ga) + 2.0 * (vj @ ga)
+                            + fv[i] * j[:, i])
         return Hqq, Hqt, Htt, lips
+
+    def moving_hessian(self, i: int, acc: np.ndarray, sv: np.ndarray) -> np.ndarray:
+        """For joint i: sum_j Hm[i, j] acc_j + sum_jk HG[i, j, k] sv_j sv_k (B, n, n), a bound
+        of |d^2 / dphi^2| of sum_j M_ij x_j + sum_jk Gamma_ijk y_j y_k when |x| <= acc and
+        |y| <= sv (B, n)."""
+        n = self.n
+        vv = (sv[:, :, None] * sv[:, None, :]).reshape(-1, n * n)
+        return (acc @ self.Hm[i].reshape(n, n * n)
+                + vv @ self.HG[i].reshape(n * n, n * n)).reshape(-1, n, n)
+
+    def third(self, joint: np.ndarray, sa: np.ndarray) -> np.ndarray:
+        """Per box (its joint and the sups of |q̈d| over its time interval (B, n)): bounds of
+        |d^3 tau / dphi_l dphi_k dphi_m| (B, n, n, n) over the box at any of its times:
+        ``T3g + sum_j T3m[j] sup|q̈dj| + T3c`` (|q̇d| within the ``vmax`` of the spectrum)."""
+        n = self.n
+        out = np.empty((joint.size, n, n, n))
+        for i in np.unique(joint):
+            sel = np.flatnonzero(joint == i)
+            out[sel] = (self.T3g[i] + self.T3c[i]
+                        + (sa[sel] @ self.T3m[i].reshape(n, n**3)).reshape(-1, n, n, n))
+        return out
