@@ -99,6 +99,8 @@ MAX_BOXES = 3_000_000
 TIME_LIMIT = 60.0
 #: Boxes split per batch (2 x this many evaluated in one pass).
 BATCH = 512
+#: Seconds between local searches from the best box centres found meanwhile.
+POLISH_EVERY = 2.0
 #: Relative allowance for Pinocchio's and the FFT's floating-point errors (module doc).
 ALLOWANCE = 1e-10
 #: Step of the finite differences of Pinocchio's gradients that give the Hessian at a box's
@@ -838,20 +840,54 @@ def feedforward_at(robot: Robot, trajectory: Trajectory, z: np.ndarray, coulomb:
     return tau + feedforward_friction(robot, v, coulomb)
 
 
+def _value_and_gradient(robot: Robot, trajectory: Trajectory, coulomb: bool, joint: int,
+                        data: pin.Data, z: np.ndarray) -> tuple[float, np.ndarray]:
+    """feedforward_joint at z = (joint coordinates, time) and its gradient in z: Pinocchio's
+    RNEA derivatives in q, and d tau / dt = dtau/dv q̈d + M jerk (+ friction) in t (central
+    differences in t when the trajectory gives no jerk)."""
+    n, i = robot.nv, joint
+    _, v, a = trajectory.evaluate(float(z[n]))
+    q = robot.configuration(z[None, :n])[0]
+    pin.computeRNEADerivatives(robot.model, data, q, v, a)
+    grad = np.empty(n + 1)
+    grad[:n] = data.dtau_dq[i]
+    value = float(data.tau[i]) + float(robot.friction[i]) * v[i]
+    jerk = trajectory.jerk_many(np.array([float(z[n])]))
+    if jerk is not None:
+        row = np.concatenate((data.M[:i, i], data.M[i, i:]))
+        grad[n] = data.dtau_dv[i] @ a + row @ jerk[0] + float(robot.friction[i]) * a[i]
+    if coulomb and robot.has_coulomb:
+        vs, fc = robot.coulomb_velocity, float(robot.coulomb[i])
+        value += fc * np.tanh(v[i] / vs)
+        if jerk is not None:
+            grad[n] += fc / vs * a[i] / np.cosh(v[i] / vs) ** 2
+    if jerk is None:
+        dt = 1e-6
+        up = feedforward_at(robot, trajectory, np.append(z[:n], z[n] + dt)[None], coulomb)
+        down = feedforward_at(robot, trajectory, np.append(z[:n], z[n] - dt)[None], coulomb)
+        grad[n] = (up[0, i] - down[0, i]) / (2 * dt)
+    return value, grad
+
+
 def _polish(robot: Robot, trajectory: Trajectory, lo: np.ndarray, hi: np.ndarray,
-            coulomb: bool, joint: int, start: np.ndarray, iterations: int = 60
+            coulomb: bool, joint: int, start: np.ndarray, iterations: int = 200
             ) -> tuple[float, np.ndarray]:
     """Local maximization of |feedforward_joint| over (q, t) in the region from ``start``
-    (L-BFGS-B, finite differences); returns the value Pinocchio gives at the point found."""
+    (L-BFGS-B on Pinocchio's derivatives); returns the value Pinocchio's RNEA gives at the
+    point found."""
     from scipy.optimize import minimize
 
-    def negative(z: np.ndarray) -> float:
-        return -abs(float(feedforward_at(robot, trajectory, z, coulomb)[0, joint]))
+    data = robot.model.createData()
 
-    res = minimize(negative, np.clip(start, lo, hi), method="L-BFGS-B",
+    def negative(z: np.ndarray) -> tuple[float, np.ndarray]:
+        value, grad = _value_and_gradient(robot, trajectory, coulomb, joint, data, z)
+        sign = 1.0 if value >= 0 else -1.0
+        return -sign * value, -sign * grad
+
+    res = minimize(negative, np.clip(start, lo, hi), method="L-BFGS-B", jac=True,
                    bounds=list(zip(lo, hi)), options={"maxiter": iterations})
     z = np.clip(res.x, lo, hi)
-    return -negative(z), z
+    return abs(float(feedforward_at(robot, trajectory, z[None], coulomb)[0, joint])), z
 
 
 def _best_points(robot: Robot, trajectory: Trajectory, lo: np.ndarray, hi: np.ndarray,
@@ -868,21 +904,33 @@ def _best_points(robot: Robot, trajectory: Trajectory, lo: np.ndarray, hi: np.nd
     return values, where
 
 
-def _start(prob: _Problem, coulomb: bool, samples: int, seed: int, starts: int = 2
+def _start(prob: _Problem, coulomb: bool, samples: int, seed: int, starts: int = 8
            ) -> tuple[np.ndarray, np.ndarray]:
     """Per joint, the best value found from ``samples`` random points of the region (and of
-    time) by local searches from the ``starts`` best of them: (values, points)."""
+    time) by local searches from the ``starts`` best of them for that joint: (values,
+    points)."""
     rng = np.random.default_rng(seed)
     z = rng.uniform(prob.lo, prob.hi, size=(samples, prob.lo.size))
     tau = np.abs(feedforward_at(prob.robot, prob.trajectory, z, coulomb))
     order = np.argsort(tau, axis=0)[::-1]
     values, where = np.zeros(prob.n), np.zeros((prob.n, prob.lo.size))
-    for k in range(starts):
+    for k in range(min(starts, samples)):
         v, w = _best_points(prob.robot, prob.trajectory, prob.lo, prob.hi, coulomb,
                             z[order[k]])
         better = v > values
         values[better], where[better] = v[better], w[better]
     return values, where
+
+
+def _polish_best(prob: _Problem, coulomb: bool, s: _Search, polished: np.ndarray) -> None:
+    """A local search from each joint's best box centre that has risen since the last one
+    (``polished``, updated): a higher best value settles more boxes."""
+    for i in np.flatnonzero(s.best > polished):
+        value, z = _polish(prob.robot, prob.trajectory, prob.lo, prob.hi, coulomb, int(i),
+                           prob.to_q(s.best_z[i]))
+        if value > s.best[i]:
+            s.best[i], s.best_z[i] = value, prob.to_phi(z)
+        polished[i] = s.best[i]
 
 
 def _initial_boxes(prob: _Problem, pieces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -945,6 +993,8 @@ def tight_feedforward_bound(
                 best_z=best_z.copy(), settled=np.full(n, -np.inf))
     s.take(seen_low, seen_z, seen_j)
     s.settle(rtol)
+    polished = s.best.copy()
+    next_polish = _time.perf_counter() + POLISH_EVERY
     while (s.upper.size and s.evaluated < max_boxes
            and _time.perf_counter() - start < time_limit):
         pc, pw, pj, pu, pk = s.pop(batch)
@@ -953,6 +1003,9 @@ def tight_feedforward_bound(
             prob, cc, cw, np.repeat(pj, 2), np.repeat(pu, 2))
         s.take(seen_low, seen_z, seen_j)
         s.push(cc, cw, cj, up, split)
+        if _time.perf_counter() > next_polish:
+            _polish_best(prob, coulomb, s, polished)
+            next_polish = _time.perf_counter() + POLISH_EVERY
         s.settle(rtol)
     open_max = s.open_max(n)
     bound = np.maximum(np.maximum(s.settled, open_max), s.best) * UP
