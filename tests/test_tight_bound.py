@@ -235,7 +235,7 @@ def test_sound_on_a_random_tree(tmp_path: Path, seed: int, prismatic: bool) -> N
     path = tmp_path / "tree.urdf"
     path.write_text(random_tree_urdf(seed, prismatic))
     robot = bt.load_robot(path)
-    check_sound(robot, tree_trajectory(), 4.0, time_limit=4.0)
+    check_sound(robot, tree_trajectory(), 4.0, time_limit=2.0)
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])
@@ -243,7 +243,7 @@ def test_sound_on_the_example_arms_short_search(name: str) -> None:
     """A short search (its bound is guaranteed whatever the budget; looser, not wrong)."""
     ex = load_experiment(EXAMPLES / f"{name}.toml")
     check_sound(ex.robot, ex.trajectory, ex.duration, within_limits=ex.within_limits,
-                time_limit=4.0)
+                time_limit=2.0)
 
 
 @pytest.mark.slow
