@@ -499,6 +499,9 @@ def test_sweep_figures_of_a_prismatic_joint_are_in_newtons(monkeypatch):
     assert quill.get_ylabel() == r"peak $|\tau_{3}|$ [N]"
     assert [t.get_text() for t in quill.texts] == [r"$\tau_{3M} = 100$ N"]
     assert "peak torque (force) per joint" in torque.texts[0].get_text()
+    # ||e|| sums rad and m on this arm: SI, not degrees
+    assert rms.axes[0].get_ylabel() == r"RMS $\|e\|$ [rad, m]"
+    assert heat.axes[-1].get_ylabel() == r"mean RMS $\|e\|$ [rad, m]"  # the colour bar
 
 
 def test_the_paper_sweeps_heatmap_marks_the_papers_own_error_gains(monkeypatch):

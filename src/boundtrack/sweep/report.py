@@ -83,8 +83,9 @@ def _settings(result: SweepResult):  # type: ignore[no-untyped-def]
     )
     if cols:
         frame = frame.join(g[cols].first())
-    frame["rms_mean"] *= DEG
-    frame["rms_worst"] *= DEG
+    scale = rms_unit(result)[0]
+    frame["rms_mean"] *= scale
+    frame["rms_worst"] *= scale
     return frame, cols
 
 
@@ -121,13 +122,14 @@ def sensitivity(result: SweepResult, factory: MemberFactory) -> list[dict[str, o
     combined over the controller's settings. ``rho_rms`` (``rho_abs``, ``rho_torque``) is the
     median over settings of Spearman's rank correlation of x (of |x|, for inputs on both sides of
     0) with RMS ||e|| (of x with max_i peak |tau_i| / tau_iM). ``levels`` is the mean RMS ||e||
-    [deg] at each value of a grid axis or a random choice, else in the lower, middle and upper
-    third of a setting's members, averaged over settings.
+    (:func:`rms_unit`) at each value of a grid axis or a random choice, else in the lower,
+    middle and upper third of a setting's members, averaged over settings.
     """
     t = result.table
     rows: list[dict[str, object]] = []
     ok = t[t["ok"]]
     grid_cols = [a.name for a in result.spec.grid if a.name in t.columns]
+    scale = rms_unit(result)[0]
     for col, kind in perturbation_inputs(result, factory):
         held = [c for c in grid_cols if c not in (col, "controller")]
         for ctrl, by_ctrl in ok.groupby("controller", sort=False):
@@ -139,7 +141,7 @@ def sensitivity(result: SweepResult, factory: MemberFactory) -> list[dict[str, o
             stats = []
             for _, sub in by_ctrl.groupby(held, sort=False) if held else [((), by_ctrl)]:
                 x = sub[col].to_numpy(dtype=float)
-                rms = sub["rms_norm"].to_numpy(dtype=float) * DEG
+                rms = sub["rms_norm"].to_numpy(dtype=float) * scale
                 ratio = sub["peak_ratio"].to_numpy(dtype=float)
                 if len(x) < 2 or np.ptp(x) == 0:
                     continue
@@ -191,7 +193,9 @@ def summary_markdown(result: SweepResult, factory: MemberFactory) -> str:
     lines += _md_best(result)
     lines += _md_limits(result, factory)
     lines += _md_sensitivity(result, factory)
-    lines += ["", "Units: angles in degrees, torques in N.m; results.parquet holds radians (SI)."]
+    lines += ["", ("Units: RMS ‖e‖ in rad and m (the arm has a prismatic joint), torques in N.m, "
+                   "forces in N" if prismatic_joints(result) else
+                   "Units: angles in degrees, torques in N.m") + "; results.parquet holds SI."]
     return "\n".join(lines) + "\n"
 
 
@@ -235,10 +239,11 @@ def _md_best(result: SweepResult) -> list[str]:
     lines: list[str] = []
     settings, cols = _settings(result)
     cert = settings[settings["certified"] & settings["ok"]].sort_values("rms_mean")
+    unit = rms_unit(result)[1]
     head = cols + [
         "certified",
-        "mean RMS ‖e‖ [deg]",
-        "worst RMS ‖e‖ [deg]",
+        f"mean RMS ‖e‖ [{unit}]",
+        f"worst RMS ‖e‖ [{unit}]",
         "max peak/τ_M",
         "limit hit",
     ]
@@ -327,7 +332,7 @@ def _md_sensitivity(result: SweepResult, factory: MemberFactory) -> list[str]:
             "ρ(x, RMS)",
             "ρ(\\|x\\|, RMS)",
             "ρ(x, peak/τ_M)",
-            "mean RMS ‖e‖ [deg]",
+            f"mean RMS ‖e‖ [{rms_unit(result)[1]}]",
             "levels",
         ]
         lines += _md_table(
@@ -439,8 +444,16 @@ def prismatic_joints(result: SweepResult) -> frozenset[str]:
     return frozenset(j for j, rev in zip(robot.joint_names, robot.revolute) if not rev)
 
 
-def _heat_panels(t, xcol: str, ycol: str, xs, ys) -> list[tuple[str, np.ndarray, np.ndarray]]:  # type: ignore[no-untyped-def]
-    """Per controller: (name, mean RMS ||e|| [deg] on the (y, x) grid, all certified)."""
+def rms_unit(result: SweepResult) -> tuple[float, str]:
+    """(factor from SI, unit) of RMS ||e||: degrees on an arm of revolute joints (the paper's
+    unit), SI on one with a prismatic joint (the norm then sums rad and m)."""
+    return (1.0, "rad, m") if prismatic_joints(result) else (DEG, "deg")
+
+
+def _heat_panels(t, xcol: str, ycol: str, xs, ys, scale: float = DEG  # type: ignore[no-untyped-def]
+                 ) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Per controller: (name, mean RMS ||e|| on the (y, x) grid times ``scale`` (from SI),
+    all certified)."""
     panels = []
     for ctrl in dict.fromkeys(t["controller"]):
         sub = t[t["controller"] == ctrl]
@@ -448,7 +461,7 @@ def _heat_panels(t, xcol: str, ycol: str, xs, ys) -> list[tuple[str, np.ndarray,
         cert = np.zeros_like(grid, dtype=bool)
         for (xv, yv), g in sub.groupby([xcol, ycol]):
             i, j = int(np.searchsorted(ys, yv)), int(np.searchsorted(xs, xv))
-            grid[i, j] = float(g["rms_norm"].mean()) * DEG
+            grid[i, j] = float(g["rms_norm"].mean()) * scale
             cert[i, j] = bool(g["certified"].all())
         panels.append((str(ctrl), grid, cert))
     return panels
@@ -537,7 +550,7 @@ def _mark_paper_points(fig, axs, points, xs, ys) -> None:  # type: ignore[no-unt
                    frameon=False)
 
 
-def _heat_grid(panels, xs, ys, labels: tuple[str, str]):  # type: ignore[no-untyped-def]
+def _heat_grid(panels, xs, ys, labels: tuple[str, str], unit: str = "deg"):  # type: ignore[no-untyped-def]
     """One heatmap per controller, cells numbered, uncertified cells hatched."""
     plt = pyplot()
     values = np.concatenate([g.ravel() for _, g, _ in panels])
@@ -562,11 +575,11 @@ def _heat_grid(panels, xs, ys, labels: tuple[str, str]):  # type: ignore[no-unty
         ax.set_xlabel(labels[0])
         ax.set_title(_plain(ctrl))
     axs[0][0].set_ylabel(labels[1])  # shared: once, so labels of panels never collide
-    fig.colorbar(im, ax=axs[0].tolist(), label=r"mean RMS $\|e\|$ [deg]")
+    fig.colorbar(im, ax=axs[0].tolist(), label=rf"mean RMS $\|e\|$ [{unit}]")
     return fig
 
 
-def _bar_panels(panels, xs, ys, labels: tuple[str, str]):  # type: ignore[no-untyped-def]
+def _bar_panels(panels, xs, ys, labels: tuple[str, str], unit: str = "deg"):  # type: ignore[no-untyped-def]
     """Fewer than three values on each axis: grouped bars (x values, one bar per y value) per
     controller instead of a heatmap of a few cells; uncertified bars hatched."""
     plt = pyplot()
@@ -591,7 +604,7 @@ def _bar_panels(panels, xs, ys, labels: tuple[str, str]):  # type: ignore[no-unt
         ax.set_title(_plain(ctrl))
         ax.grid(alpha=0.3, axis="y")
         ax.margins(y=0.12)
-    axs[0][0].set_ylabel(r"mean RMS $\|e\|$ [deg]")
+    axs[0][0].set_ylabel(rf"mean RMS $\|e\|$ [{unit}]")
     handles, names = axs[0][0].get_legend_handles_labels()
     fig.legend(handles, names, loc="outside lower center", ncols=len(ys), fontsize=8,
                frameon=False)
@@ -599,7 +612,8 @@ def _bar_panels(panels, xs, ys, labels: tuple[str, str]):  # type: ignore[no-unt
 
 
 def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
-    """Mean RMS ||e|| [deg] over two grid axes, one panel per controller.
+    """Mean RMS ||e|| [deg; rad, m with a prismatic joint] over two grid axes, one panel per
+    controller.
 
     Each cell is the mean over the random draws (and any other grid axis) at that point; a
     hatched cell has a member that Eq. (16) does not certify. With fewer than three values on
@@ -611,11 +625,12 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
     xcol, ycol = axes_xy
     t = result.table
     xs, ys = np.sort(t[xcol].unique()), np.sort(t[ycol].unique())
-    panels = _heat_panels(t, xcol, ycol, xs, ys)
+    scale, unit = rms_unit(result)
+    panels = _heat_panels(t, xcol, ycol, xs, ys, scale)
     joints, prismatic = _joints(t), prismatic_joints(result)
     labels = (parameter_label(xcol, joints, prismatic), parameter_label(ycol, joints, prismatic))
     small = len(xs) < 3 and len(ys) < 3
-    fig = (_bar_panels if small else _heat_grid)(panels, xs, ys, labels)
+    fig = (_bar_panels if small else _heat_grid)(panels, xs, ys, labels, unit=unit)
     if not small:
         _mark_paper_points(fig, fig.axes[: len(panels)], paper_points(result, xcol, ycol), xs, ys)
     others = [parameter_label(a.name, joints, prismatic) for a in result.spec.grid
@@ -702,8 +717,9 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
     groups, xlabel = _box_groups(result, t)
     width = max(6.0, 0.85 * len(groups) + 2.0)
     fig, ax = plt.subplots(figsize=(width, 4.6), layout="constrained")
-    _boxes(ax, groups, lambda sub: sub["rms_norm"] * DEG)
-    ax.set_ylabel(r"RMS $\|e\|$ [deg]")
+    scale, unit = rms_unit(result)
+    _boxes(ax, groups, lambda sub: sub["rms_norm"] * scale)
+    ax.set_ylabel(rf"RMS $\|e\|$ [{unit}]")
     ax.set_xlabel(xlabel)
     ax.set_title(f"{_plain(spec.name)}: RMS of the tracking error over the {spec.samples} "
                  "draws per setting")
