@@ -997,7 +997,9 @@ def tight_feedforward_bound(
     next_polish = _time.perf_counter() + POLISH_EVERY
     while (s.upper.size and s.evaluated < max_boxes
            and _time.perf_counter() - start < time_limit):
-        pc, pw, pj, pu, pk = s.pop(batch)
+        # up to 1/16 of the open boxes a batch (each pass copies them all once), at most
+        # 16 batches (~1 s of work past the time limit)
+        pc, pw, pj, pu, pk = s.pop(min(max(batch, s.upper.size // 16), 16 * batch))
         cc, cw = _split(pc, pw, pk)
         cc, cw, cj, up, split, seen_z, seen_j, seen_low = _evaluate(
             prob, cc, cw, np.repeat(pj, 2), np.repeat(pu, 2))
