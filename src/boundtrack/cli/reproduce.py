@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from tqdm import tqdm
@@ -17,9 +20,24 @@ from ..paper.table2 import side_by_side, write_tables
 OUTPUT_FILES = ("table2.csv", "table2.md", *(f"fig{i}.png" for i in range(1, 6)))
 
 
+@contextmanager
+def _uncompiled() -> Iterator[None]:
+    """The simulations without numba's kernels, unless BOUNDTRACK_NUMBA says otherwise: for
+    the study's five 10 s runs numba's import and kernel load (~0.4 s; its compilation, ~0.6 s,
+    on a first run) cost more than the kernels save (~0.03 s), and the right-hand side without
+    them (2 joints, on Python floats) gives the same numbers."""
+    key = "BOUNDTRACK_NUMBA"
+    if key in os.environ:
+        yield
+        return
+    os.environ[key] = "0"
+    try:
+        yield
+    finally:
+        os.environ.pop(key, None)
+
+
 def run(args: argparse.Namespace) -> int:
-
-
     duration = paper.DURATION if args.duration is None else float(args.duration)
     check_number(duration, "--duration", "s", lower=0.0, strict=True)
     out: Path = args.out
@@ -47,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
         bar.update(0)
 
     try:
-        study = paper.run_study(duration=duration, progress=progress)
+        with _uncompiled():
+            study = paper.run_study(duration=duration, progress=progress)
     finally:
         bar.close()
     rows = study.rows()

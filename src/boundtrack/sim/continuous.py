@@ -12,6 +12,7 @@ grid (1 kHz default).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -38,6 +39,14 @@ METHODS: Registry[type] = Registry(
 )
 
 
+#: Without the compiled kernel, up to this many joints the right-hand side runs the kernel's
+#: operations on Python floats: a third of the cost of numpy's calls on arrays this small.
+SCALAR_MAX_DOF = 12
+#: The kernels' saturation codes as functions of one float (sat(k x) = f(k x)).
+_SCALAR_SATURATIONS: dict[int, Callable[[float], float]] = {
+    0: math.atan, 1: math.tanh, 2: lambda x: x}
+
+
 @dataclass(frozen=True)
 class Tolerances:
     """Integrator tolerances (relative, absolute [rad, rad/s]) on the state [q, q̇, rho]."""
@@ -51,7 +60,10 @@ class ClosedLoop:
 
     The torque is the one :class:`~boundtrack.sim.tick.Law` of every simulator (so a subclass's
     own law and any saturation are honoured); its compiled path, where the Law takes it, runs
-    the same operations in :func:`~boundtrack.sim.kernels.rhs_feedback`.
+    the same operations in :func:`~boundtrack.sim.kernels.rhs_feedback`. Where the kernel would
+    apply but is off (no numba, or ``BOUNDTRACK_NUMBA=0``), an arm of up to
+    :data:`SCALAR_MAX_DOF` joints runs those operations in that order on Python floats, giving
+    the kernel's numbers.
     """
 
     def __init__(
@@ -66,12 +78,20 @@ class ClosedLoop:
         self._model, self._data, self._friction = robot.model, robot.data, robot.friction
         self._identity_chart = robot.identity_chart  # q is theta: no configuration map
         self._kernel = None
+        self._joints: tuple[tuple[float, ...], ...] | None = None
         if self.law.compiled and not robot.has_coulomb and self.law.fc is None:
             g = controller.gains
             self._kernel = kernels.compiled("rhs")
             self._p = np.ascontiguousarray(
                 np.vstack([g.u, g.ke, g.kxi, g.kp, g.kd, robot.friction, robot.effort_limit]))
             self._flags = kernels.flags(int(self.law.code[0]), True, clip)
+        elif (code := kernels.saturation_code(self.law.saturation)) is not None and (
+                self.law.kind == "numpy" and robot.identity_chart and not robot.has_coulomb
+                and robot.nv <= SCALAR_MAX_DOF):
+            g = controller.gains
+            self._sat = _SCALAR_SATURATIONS[code]
+            self._joints = tuple(zip(*(np.asarray(x, dtype=float).tolist() for x in (
+                g.u, g.ke, g.kxi, g.kp, g.kd, robot.friction, robot.effort_limit))))
 
     def signals(self, t: float, y: np.ndarray) -> tuple[np.ndarray, ...]:
         """(q_d, q̇d, e, xi, tau) at state ``y``."""
@@ -102,6 +122,8 @@ class ClosedLoop:
         n = self.n
         theta, v = y[:n], y[n : 2 * n]
         qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
+        if self._joints is not None:
+            return self._scalar(theta, v, y, qd, qd_dot, qd_ddot)
         if self._kernel is not None:  # the same operations, compiled
             tau = pin.rnea(self._model, self._data, theta, qd_dot, qd_ddot)
             out = np.empty(3 * n)
@@ -116,6 +138,26 @@ class ClosedLoop:
         tau = self.law.torque(q, e, xi, qd_dot, qd_ddot)
         a = pin.aba(self._model, self._data, q, v, tau - plant_friction(self.robot, v))
         return np.concatenate((v, a, xi))
+
+    def _scalar(self, theta: np.ndarray, v: np.ndarray, y: np.ndarray, qd: np.ndarray,
+                qd_dot: np.ndarray, qd_ddot: np.ndarray) -> np.ndarray:
+        """dy/dt by :func:`~boundtrack.sim.kernels.rhs_feedback`'s operations, in its order, on
+        Python floats."""
+        n, sat = self.n, self._sat
+        tau = pin.rnea(self._model, self._data, theta, qd_dot, qd_ddot).tolist()
+        ys, qs, vd = y.tolist(), qd.tolist(), qd_dot.tolist()
+        xis = []
+        for i, (u, ke, kxi, kp, kd, fv, lim) in enumerate(self._joints):  # type: ignore[arg-type]
+            e = qs[i] - ys[i]
+            xi = u * (e - ys[2 * n + i])
+            t = tau[i] + fv * vd[i]
+            t = t + (kp * sat(ke * e) + kd * sat(kxi * xi))
+            if self.clip:
+                t = min(max(t, -lim), lim)
+            tau[i] = t - fv * ys[n + i]
+            xis.append(xi)
+        a = pin.aba(self._model, self._data, theta, v, np.array(tau))
+        return np.array(ys[n : 2 * n] + a.tolist() + xis)
 
 
 def simulate(
