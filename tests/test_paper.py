@@ -106,8 +106,89 @@ def test_import_boundtrack_loads_the_library_on_first_use():
 
 
 def test_reproduce_draws_without_pyplot(tmp_path):
+    # in-process (as where no fork is used): matplotlib without pyplot
     names = _imported_after(
+        "import boundtrack.paper.background as bg\n"
+        "bg.available = lambda: False\n"
         "from boundtrack.cli.main import main\n"
-        f"assert main(['reproduce', '--out', {str(tmp_path)!r}, '--duration', '0.05', "
+        f"assert main(['reproduce', '--out', {str(tmp_path / 'a')!r}, '--duration', '0.05', "
         "'--no-progress']) == 0")
     assert "matplotlib" in names and "matplotlib.pyplot" not in names
+    # drawn in the forked process: the command's own process imports no matplotlib at all
+    names = _imported_after(
+        "import boundtrack.paper.background as bg\n"
+        "assert bg.available()\n"
+        "from boundtrack.cli.main import main\n"
+        f"assert main(['reproduce', '--out', {str(tmp_path / 'b')!r}, '--duration', '0.05', "
+        "'--no-progress']) == 0")
+    assert "matplotlib" not in names and "scipy" in names
+
+
+@pytest.fixture(scope="module")
+def short_study():
+    return paper.run_study(duration=0.3)
+
+
+def test_figures_drawn_in_the_background_are_those_drawn_in_process(short_study):
+    from boundtrack.paper import background, figures
+
+    runs = figures.study_runs(short_study)
+    here = dict(figures.render_figures(runs.items()))
+    assert list(here) == list(figures.FIGURE_RUNS)  # fig1 first, fig2 when its runs are in
+    drawing = background.FigureProcess()
+    try:
+        for key, run in runs.items():
+            drawing.send(key, run)
+        assert drawing.pngs() == here
+    finally:
+        drawing.close()
+
+
+def test_figures_wait_for_the_runs_they_show(short_study):
+    from boundtrack.paper import figures
+
+    runs = figures.study_runs(short_study)
+    drawn = []
+
+    def arrivals():
+        for key, run in runs.items():
+            drawn.append(("run", key))
+            yield key, run
+
+    for name, _ in figures.render_figures(arrivals()):
+        drawn.append(("fig", name))
+    for name, keys in figures.FIGURE_RUNS.items():
+        at = drawn.index(("fig", name))
+        assert all(drawn.index(("run", k)) < at for k in keys), (name, drawn)
+    assert drawn[0] == ("fig", "fig1")
+    with pytest.raises(ValueError, match="without"):
+        list(figures.render_figures(iter([("liu_zhu", runs["liu_zhu"])])))
+
+
+def test_a_drawing_failure_in_the_background_is_raised(short_study, monkeypatch):
+    from boundtrack.paper import background, figures
+
+    def broken(run):  # noqa: ANN001, ANN202
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(figures, "fig3", broken)  # before the fork: the process inherits it
+    drawing = background.FigureProcess()
+    try:
+        for key, run in figures.study_runs(short_study).items():
+            drawing.send(key, run)
+        with pytest.raises(RuntimeError, match="drawing the figures failed: .*No space"):
+            drawing.pngs()  # not an OSError: the disk is not at fault
+        with pytest.raises(RuntimeError):
+            drawing.pngs()  # the same, again
+    finally:
+        drawing.close()
+    assert drawing._process.exitcode is not None  # ended, not left behind
+
+
+def test_a_study_that_stops_ends_the_drawing(short_study):
+    from boundtrack.paper import background
+
+    drawing = background.FigureProcess()
+    drawing.send("liu_zhu", short_study.runs["liu_zhu"])
+    drawing.close()  # as when a run fails or Ctrl-C: no figures wanted
+    assert drawing._process.exitcode is not None

@@ -12,12 +12,16 @@ legends sit outside the panels, so they cover no data.
 
 The margins are fixed (:func:`_margins`, in inches, room for the widest tick labels, the
 two-line joint labels, the title and the legend row) rather than found by a layout engine, so each
-figure is drawn once, when it is written.
+figure is drawn once, when it is written. :func:`render_figures` draws each figure as soon as
+the runs it shows exist (``boundtrack reproduce`` does so in a second process while the runs
+simulate, :mod:`boundtrack.paper.background`).
 """
 
 from __future__ import annotations
 
+import io
 import os
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +31,19 @@ from .._plotting import pyplot, save_figure
 from ..analysis.metrics import PAPER_BAND
 from ..control.saturation import get_saturation
 from ..sim.run import Run
-from .study import FIG2_ERROR_GAINS, LABELS, Study
+from .study import CONTROLLERS, ERROR_GAINS, FIG2_ERROR_GAINS, LABELS, Study
+
+#: A run of the study by its key in :func:`~boundtrack.paper.study.run_study`'s ``done``: the
+#: controller's name (Table 2's runs) or Fig. 2's error gains (its other two).
+RunKey = str | tuple[float, float]
+#: The runs each figure shows, in the order :func:`render_figures` draws them when all are there.
+FIGURE_RUNS: dict[str, tuple[RunKey, ...]] = {
+    "fig1": (),
+    "fig3": ("liu_zhu",),
+    "fig4": CONTROLLERS,
+    "fig5": CONTROLLERS,
+    "fig2": ("liu_zhu", *(eg for eg in FIG2_ERROR_GAINS if eg != ERROR_GAINS)),
+}
 
 COLORS = {"liu_zhu": "tab:blue", "msc": "tab:green", "loria_ortega": "tab:red"}
 DPI = 130  # [dots per inch] of the PNG figures
@@ -230,15 +246,56 @@ def fig5(runs: dict[str, Run], effort_limit: np.ndarray) -> Any:
     return fig
 
 
+def draw(name: str, runs: dict[RunKey, Run]) -> Any:
+    """Figure ``name`` ("fig1" ... "fig5") from the study's runs by key (:data:`RunKey`; those
+    of :data:`FIGURE_RUNS` at least)."""
+    if name == "fig1":
+        return fig1()
+    table = {c: runs[c] for c in CONTROLLERS if c in runs}
+    if name == "fig2":
+        return fig2({eg: runs["liu_zhu" if eg == ERROR_GAINS else eg] for eg in FIG2_ERROR_GAINS})
+    if name == "fig3":
+        return fig3(runs["liu_zhu"])
+    if name == "fig4":
+        return fig4(table)
+    limit = np.array(runs["liu_zhu"].metadata["effort_limit"], dtype=float)
+    return fig5(table, limit)
+
+
+def study_runs(study: Study) -> dict[RunKey, Run]:
+    """The study's runs by key (:data:`RunKey`)."""
+    return {**study.runs, **{eg: r for eg, r in study.fig2_runs.items() if eg != ERROR_GAINS}}
+
+
+def png_bytes(fig: Any, dpi: int = DPI) -> bytes:
+    """The figure as PNG at ``dpi`` (what :func:`~boundtrack._plotting.save_figure` writes)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
+def render_figures(runs: Iterable[tuple[RunKey, Run]]) -> Iterator[tuple[str, bytes]]:
+    """(name, PNG) of fig1 ... fig5, each drawn as soon as the runs it shows have come from
+    ``runs`` ((key, run) pairs in any order): fig1 before the first run is taken."""
+    have: dict[RunKey, Run] = {}
+    todo = dict(FIGURE_RUNS)
+    arrivals = iter(runs)
+    while todo:
+        for name in [n for n, keys in todo.items() if all(k in have for k in keys)]:
+            del todo[name]
+            yield name, png_bytes(draw(name, have))
+        if todo:
+            try:
+                key, run = next(arrivals)
+            except StopIteration:
+                missing = sorted({str(k) for keys in todo.values() for k in keys} - set(map(
+                    str, have)))
+                raise ValueError(f"the study's runs ended without {', '.join(missing)}") from None
+            have[key] = run
+
+
 def write_figures(study: Study, out_dir: str | os.PathLike[str]) -> list[Path]:
     """fig1.png ... fig5.png of the study into ``out_dir``."""
     out = Path(out_dir)
-    limit = np.array(study.runs["liu_zhu"].metadata["effort_limit"], dtype=float)
-    figures = {
-        "fig1": fig1(),
-        "fig2": fig2(study.fig2_runs),
-        "fig3": fig3(study.runs["liu_zhu"]),
-        "fig4": fig4(study.runs),
-        "fig5": fig5(study.runs, limit),
-    }
-    return [save_figure(fig, out / f"{name}.png", DPI) for name, fig in figures.items()]
+    runs = study_runs(study)
+    return [save_figure(draw(f"fig{k}", runs), out / f"fig{k}.png", DPI) for k in range(1, 6)]

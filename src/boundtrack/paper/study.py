@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,8 +21,10 @@ from ..control.law import Gains, make_controller
 from ..control.trajectories import paper_trajectory
 from ..model.catalog import load_robot
 from ..model.robot import Robot
-from ..sim.continuous import Tolerances, simulate
 from ..sim.run import Run
+
+if TYPE_CHECKING:  # the simulator (and scipy) is imported by the runs, not with the setting
+    from ..sim.continuous import Tolerances
 
 DURATION = 10.0  # [s]
 KP = (4.5, 4.0)  # [N.m]
@@ -107,11 +110,14 @@ def run_paper(
     *,
     error_gains: tuple[float, float] | None = None,
     duration: float = DURATION,
-    tolerances: Tolerances = Tolerances(),
+    tolerances: Tolerances | None = None,
     robot: Robot | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> Run:
-    """Simulate one controller of the study as printed."""
+    """Simulate one controller of the study as printed (``tolerances``: the simulator's
+    defaults, rtol 1e-9 and atol 1e-11, unless given)."""
+    from ..sim.continuous import Tolerances, simulate
+
     robot = robot or load_robot("direct_drive_2dof")
     ctrl = make_controller(controller, robot, paper_gains(robot, controller, error_gains))
     return simulate(
@@ -122,7 +128,7 @@ def run_paper(
         v0=np.zeros(2),
         filter_init="zero",
         clip=False,
-        tolerances=tolerances,
+        tolerances=tolerances or Tolerances(),
         progress=progress,
         metadata={"study": "Liu & Zhu 2009, Table 2 / Figs. 1-5"},
     )
@@ -158,17 +164,26 @@ class Study:
 
 def run_study(
     duration: float = DURATION,
-    tolerances: Tolerances = Tolerances(),
+    tolerances: Tolerances | None = None,
     progress: Callable[[str, float], None] | None = None,
+    done: Callable[[str | tuple[float, float], Run], None] | None = None,
 ) -> Study:
-    """All simulations of the study (the Fig. 2 run with K_e = diag{3, 2} is liu_zhu's own)."""
+    """All simulations of the study (the Fig. 2 run with K_e = diag{3, 2} is liu_zhu's own),
+    Table 2's first. ``done(key, run)`` is called as each run ends: key the controller's name
+    for Table 2's runs, the error gains for Fig. 2's others."""
     robot = load_robot("direct_drive_2dof")
 
     def tick(label: str) -> Callable[[float], None] | None:
         return None if progress is None else (lambda t: progress(label, t))
 
+    def ended(key: str | tuple[float, float], run: Run) -> Run:
+        if done is not None:
+            done(key, run)
+        return run
+
     runs = {
-        c: run_paper(c, duration=duration, tolerances=tolerances, robot=robot, progress=tick(c))
+        c: ended(c, run_paper(c, duration=duration, tolerances=tolerances, robot=robot,
+                              progress=tick(c)))
         for c in CONTROLLERS
     }
     fig2: dict[tuple[float, float], Run] = {}
@@ -176,12 +191,12 @@ def run_study(
         if eg == ERROR_GAINS:
             fig2[eg] = runs["liu_zhu"]
         else:
-            fig2[eg] = run_paper(
+            fig2[eg] = ended(eg, run_paper(
                 "liu_zhu",
                 error_gains=eg,
                 duration=duration,
                 tolerances=tolerances,
                 robot=robot,
                 progress=tick(f"liu_zhu K_e={eg}"),
-            )
+            ))
     return Study(runs=runs, fig2_runs=fig2)
