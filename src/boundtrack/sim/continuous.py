@@ -12,6 +12,7 @@ grid (1 kHz default).
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -254,13 +255,20 @@ def _integrate(solver: OdeSolver, loop: ClosedLoop, t_out: np.ndarray, y0: np.nd
     y_out = np.empty((t_out.size, y0.size))
     y_out[0] = y0
     k, steps, failure = 1, 0, ""
+    n = loop.n
+    grid = t_out.tolist()  # bisect on floats: the step's own work is a few microseconds
     while solver.status == "running":
         msg = solver.step()
         steps += 1
-        failure = _failure(solver, solver.y, msg, loop, steps, max_velocity, max_steps)
-        if failure:
-            break
-        j = int(np.searchsorted(t_out, solver.t, side="right"))
+        ys = solver.y.tolist()
+        # the usual step at a glance (a nan or inf anywhere makes the sum so); any other is
+        # looked at by _failure, which also says what is wrong
+        if not (max(map(abs, ys[n : 2 * n])) <= max_velocity and math.isfinite(sum(ys))
+                and steps < max_steps and solver.status != "failed"):
+            failure = _failure(solver, solver.y, msg, loop, steps, max_velocity, max_steps)
+            if failure:
+                break
+        j = bisect.bisect_right(grid, solver.t)
         if j > k:
             y_out[k:j] = solver.dense_output()(t_out[k:j]).T
             k = j
