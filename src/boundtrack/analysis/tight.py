@@ -41,6 +41,13 @@ bound is the smallest of five, all guaranteed:
    sign, so near a maximum its only slack is third order in the widths, where bound 1 has
    |H| w^2 / 2.
 
+For a joint whose torque is mostly gravity and whose search is still far from settled after a
+fifth of the time limit, a second search over q alone runs in turns with it
+(:class:`_GravitySearch`): per box of q, sup|G_i| (bounds 1, 3 and 5 on G_i alone) plus a
+bound of tau_i - G_i at every time (the inertial term's maximum on a time grid at the box's
+centre, plus first-order terms); one dimension fewer and no time, so it gets close faster where
+gravity dominates. Each joint's result is the smaller of the two bounds.
+
 The lower bound of a box is |tau_i(c)|, a value the arm attains. For each joint the boxes with
 the largest upper bounds are split in half along the variable that contributes most to the bound
 in use, a batch at a time; a box whose upper bound is within ``rtol`` of the best value is
@@ -101,6 +108,15 @@ TIME_LIMIT = 60.0
 BATCH = 512
 #: Seconds between local searches from the best box centres found meanwhile.
 POLISH_EVERY = 2.0
+#: Joints whose coefficient bound of |G_i| is above this share of that of |tau_i| also get the
+#: search over q alone (:class:`_GravitySearch`), in turns with the main one, when after
+#: GRAVITY_AFTER of the time limit their open bound is still above (1 + GRAVITY_GAP) times
+#: their best value.
+GRAVITY_SHARE = 0.25
+GRAVITY_AFTER = 0.2
+GRAVITY_GAP = 0.1
+#: Points of the time grid on which that search takes the inertial term's maximum.
+TIME_GRID = 1001
 #: Relative allowance for Pinocchio's and the FFT's floating-point errors (module doc).
 ALLOWANCE = 1e-10
 #: Step of the finite differences of Pinocchio's gradients that give the Hessian at a box's
@@ -478,12 +494,15 @@ class _Problem:
             out[sel] = vv @ self.curv.Gabs[i].reshape(n * n)
         return out
 
-    def bounds(self, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray
+    def bounds(self, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray,
+               target: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(lower, upper, split variable, rising) per box: |tau_i| at the centre less its
         allowance, the smallest of the upper bounds (module doc), the variable that contributes
         most to the one used, and per variable the direction (+1, -1; 0 if unknown) in which
-        |tau_i| strictly increases over the whole box."""
+        |tau_i| strictly increases over the whole box. With ``target`` (per box), bound 5 (the
+        costliest) is computed only where it may come below it (the level that settles a
+        box)."""
         n = self.n
         tc, h, w = zc[:, n], zw[:, n], zw[:, :n]
         _, v, a = self.trajectory.evaluate_many(tc)
@@ -517,7 +536,8 @@ class _Problem:
         # the cubic bound, where it may be the smallest (its remainder alone is below the rest)
         T3 = self.curv.third(joint, sa)
         R3 = np.einsum("blkm,bl,bk,bm->b", T3, w, w, w) / 6.0 * UP
-        try_ = np.flatnonzero(np.abs(f) + R3 + time_part < upper)
+        level = upper if target is None else np.minimum(upper, target)
+        try_ = np.flatnonzero(np.abs(f) + R3 + time_part < level)
         if try_.size:
             k = try_
             H, E = self.hessians(zc[k], zw[k], joint[k], v[k], a[k], g[k], T3[k], Hqq[k])
@@ -731,14 +751,16 @@ def _split(zc: np.ndarray, zw: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, n
 
 
 def _evaluate(prob: _Problem, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray,
-              parent_upper: np.ndarray) -> tuple[np.ndarray, ...]:
+              parent_upper: np.ndarray, target: np.ndarray | None = None
+              ) -> tuple[np.ndarray, ...]:
     """Bound new boxes, drop those whose maximum lies in a neighbour, replace those whose
     maximum lies on the region's boundary by that face (bounded in turn). Returns the boxes
     kept (centres, half-widths, joints, upper bounds, split variables) and every box bounded
     (centres, joints, lower bounds), whose centres are attained values."""
     kept, seen = [], []
     while zc.shape[0]:  # each pass collapses at least one variable of the boxes it moves
-        low, up, split, rising = prob.bounds(zc, zw, joint)
+        low, up, split, rising = prob.bounds(
+            zc, zw, joint, None if target is None else target[joint])
         up = np.minimum(up, parent_upper)  # a box lies inside its parent
         seen.append((zc, joint, low))
         drop, face = _monotone(zc, zw, rising, prob.lo, prob.hi, prob.periodic)
@@ -818,6 +840,184 @@ class _Search:
         out = np.full(n, -np.inf)
         if self.upper.size:
             np.maximum.at(out, self.joint, self.upper)
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# gravity-dominated joints: a search over q alone
+# --------------------------------------------------------------------------------------------
+
+
+class _GravitySearch:
+    """For joints whose torque is mostly gravity: max over q of sup|G_i| + a bound of the rest at
+    every time, a branch and bound over boxes of phi alone (no time; cheap per box).
+
+    For q in a box Q (centre c, half-widths w) and any t, |tau_i(q, t)| <= |G_i(q)| + |tau_i - G_i|,
+    and |tau_i - G_i| <= |M_i(c) q̈d(t) + f_vi q̇di(t)| + sum_j |M_ij(q) - M_ij(c)| A_j + |sum_jk
+    Gamma_ijk q̇dj q̇dk| + F_ci <= ``rest(Q)`` = max_k |M_i(c) q̈d(t_k) + f_vi q̇di(t_k)| + h / 2
+    (sum_j |M_ij(c)| J_j + f_vi A_i) + sum_j (eps + sum_l Dm_ijl w_l) A_j + sum_jk Gabs_ijk V_j V_k
+    + F_ci, with t_k a grid of step h on [0, T] (every t is within h / 2 of one, and the slope of
+    M_i(c) q̈d + f_vi q̇di is at most the h / 2 term's bracket), A, V, J the trajectory's guaranteed
+    bounds of |q̈d|, |q̇d|, |jerk| over [0, T] and M(c) from CRBA (its error, and the grid values'
+    1e-12, within eps). sup_Q |G_i| is the smallest of three: bound 5 on G_i alone (its Hessian at c
+    by finite differences of Pinocchio's gravity derivatives, the remainder from the Fourier sums
+    ``T3g``), bound 1 on G_i (``Hg``), and the lever (:class:`_Levers`). So every box's sup|G_i| +
+    rest(Q) bounds |tau_i| over Q x [0, T], and the largest over the boxes left (or settled) bounds
+    F_i. A box is settled when that is within rtol of the largest centre value |G_i(c)| + rest at
+    zero width seen (the search converges to max_q of that surrogate, which exceeds F_i by about the
+    rest's slack)."""
+
+    def __init__(self, prob: _Problem) -> None:
+        self.p = prob
+        tb = prob.global_sups
+        self.V, self.A, self.J = (np.asarray(x, float) for x in tb)
+        self.model, self.data = prob.model, prob.model.createData()
+        t = np.linspace(0.0, prob.duration, TIME_GRID)
+        self.dt = float(t[1] - t[0])
+        _, self.v_grid, self.a_grid = prob.trajectory.evaluate_many(t)
+        n = prob.n
+        self.top, self.settled = np.zeros(n), np.full(n, -np.inf)
+        self.zc, self.zw = np.zeros((0, n)), np.zeros((0, n))
+        self.joint, self.up = np.zeros(0, dtype=int), np.zeros(0)
+        self.split, self.started = np.zeros(0, dtype=int), np.zeros(n, dtype=bool)
+
+    def centres(self, zc: np.ndarray, joint: np.ndarray) -> tuple[np.ndarray, ...]:
+        """G_i, its phi-gradient and the row M_i at the centres (Pinocchio)."""
+        p, n = self.p, self.p.n
+        q = p.robot.configuration(zc @ p.Tinv.T)
+        G, dG, M = np.empty(joint.size), np.empty((joint.size, n)), np.empty((joint.size, n))
+        for b in range(joint.size):
+            i = joint[b]
+            dG[b] = pin.computeGeneralizedGravityDerivatives(self.model, self.data, q[b])[i]
+            G[b] = self.data.g[i]
+            m = pin.crba(self.model, self.data, q[b])
+            M[b] = np.concatenate((m[:i, i], m[i, i:]))
+        return G, dG @ p.Tinv, M, q
+
+    def hessians(self, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray, q: np.ndarray,
+                 dG: np.ndarray, T3: np.ndarray, Hg: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The Hessian of G_i at the centres and its error (as :meth:`_Problem.hessians`)."""
+        p, n = self.p, self.p.n
+        B = zc.shape[0]
+        H, E = np.zeros((B, n, n)), np.zeros((B, n, n))
+        bb, mm = np.nonzero(zw > 0)
+        if bb.size:
+            mid = 0.5 * (p.lo[:n] + p.hi[:n])
+            sign = np.where(zc[bb, mm] > mid[mm], -1.0, 1.0)
+            qm = p.robot.configuration((zc[bb] @ p.Tinv.T)
+                                       + (sign * FD_STEP)[:, None] * p.Tinv.T[mm])
+            rows = np.empty((bb.size, n))
+            for r in range(bb.size):
+                rows[r] = pin.computeGeneralizedGravityDerivatives(self.model, self.data,
+                                                                   qm[r])[joint[bb[r]]]
+            diff = (rows @ p.Tinv - dG[bb]) / (sign * FD_STEP)[:, None]
+            H[bb, :, mm] = diff
+            eps = p.eps[joint]
+            E[bb, :, mm] = (0.5 * FD_STEP * T3[bb, :, mm, mm] + 2.0 * eps[bb, None] / FD_STEP
+                            + 1e-10 * Hg[bb].sum(axis=2) + 1e-12 * np.abs(diff)) * UP
+        both = (zw > 0)[:, :, None] & (zw > 0)[:, None, :]
+        H = np.where(both, 0.5 * (H + np.swapaxes(H, 1, 2)), 0.0)
+        E = np.where(both, 0.5 * (E + np.swapaxes(E, 1, 2)) * UP, 0.0)
+        return H, E
+
+    def bounds(self, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray,
+               target: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(surrogate value at the centre, upper bound, split variable) per box; bound 5 only
+        where it may come below ``target`` (per box) when given."""
+        p, n, c = self.p, self.p.n, self.p.curv
+        G, dG, M, q = self.centres(zc, joint)
+        eps = p.eps[joint]
+        Hg, T3 = c.Hg[joint], c.T3g[joint]
+        # rest(Q): the inertial, Coriolis and friction terms at every time
+        slope = np.einsum("bjl,bl->bj", c.Dm[joint], zw)
+        vv = np.outer(self.V, self.V).reshape(n * n)
+        still = c.Gabs[joint].reshape(-1, n * n) @ vv + p.fc[joint]
+        # max over the time grid of |M_i(c) q̈d + f_vi q̇di|, plus half a step times its slope
+        grid = np.abs(M @ self.a_grid.T + p.fv[joint, None] * self.v_grid[:, joint].T)
+        between = 0.5 * self.dt * (np.abs(M) @ self.J + p.fv[joint] * self.A[joint])
+        rest0 = ((grid.max(axis=1) * (1 + 1e-12) + between + eps * (1.0 + self.A.sum()))
+                 * UP + still)
+        rest = (rest0 + slope @ self.A) * UP
+        # sup |G_i| over the box: bound 1, the lever, bound 5
+        taylor = (np.abs(G) + eps + ((np.abs(dG) + eps[:, None]) * zw).sum(axis=1)
+                  + 0.5 * np.einsum("blk,bl,bk->b", Hg, zw, zw)) * UP
+        theta, delta = zc @ p.Tinv.T, zw @ p.absTinv.T
+        lever = np.empty(joint.size)
+        for i in np.unique(joint):
+            sel = np.flatnonzero(joint == i)
+            lever[sel] = p.levers.bound(int(i), theta[sel], delta[sel])
+        grav = np.minimum(taylor, lever)
+        share = zw * (np.abs(dG) + 0.5 * np.einsum("blk,bk->bl", Hg, zw))
+        R3 = np.einsum("blkm,bl,bk,bm->b", T3, zw, zw, zw) / 6.0 * UP
+        level = grav if target is None else np.minimum(grav, target - rest)
+        k = np.flatnonzero(np.abs(G) + R3 < level)
+        if k.size:
+            H, E = self.hessians(zc[k], zw[k], joint[k], q[k], dG[k], T3[k], Hg[k])
+            zero = np.zeros(k.size)
+            lo, hi, cshare, _ = p.cubic(G[k], np.column_stack((dG[k], zero)), H, E, T3[k],
+                                        R3[k], np.zeros((k.size, n)), zero, zw[k], zero,
+                                        eps[k])
+            cub = np.maximum(np.abs(lo), np.abs(hi)) * UP
+            use = cub < grav[k]
+            grav[k[use]] = cub[use]
+            share[k[use]] = cshare[use, :n]
+        share = share + 0.25 * zw * (np.abs(dG) + 0.5 * np.einsum("blk,bk->bl", Hg, zw))
+        share += zw * (c.Dm[joint].transpose(0, 2, 1) @ self.A)  # the rest's slopes
+        share[zw <= 0] = -1.0
+        return np.abs(G) + rest0, (grav + rest) * UP, np.argmax(share, axis=1)
+
+    def begin(self, joint: int, best: np.ndarray) -> None:
+        """Add joint ``joint``'s whole region as one box (``best``: its attained values)."""
+        p, n = self.p, self.p.n
+        mid = 0.5 * (p.lo[:n] + p.hi[:n])
+        wid = np.maximum(p.hi[:n] - mid, mid - p.lo[:n]) * (1 + 1e-15) + 1e-300
+        zc, zw = mid[None].copy(), np.where(p.rel[joint], wid, 0.0)[None]
+        j = np.array([joint])
+        low, up, split = self.bounds(zc, zw, j)
+        self.started[joint] = True
+        self.top[joint] = max(self.top[joint], best[joint], low[0])
+        self._push(zc, zw, j, up, split)
+
+    def _push(self, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray, up: np.ndarray,
+              split: np.ndarray) -> None:
+        self.zc, self.zw = np.vstack((self.zc, zc)), np.vstack((self.zw, zw))
+        self.joint = np.concatenate((self.joint, joint))
+        self.up, self.split = np.concatenate((self.up, up)), np.concatenate((self.split, split))
+
+    def step(self, best: np.ndarray, rtol: float, batch: int) -> None:
+        """Settle the boxes within rtol of their joint's best value, then split the largest
+        (up to ``batch`` per joint)."""
+        np.maximum(self.top, best, out=self.top)
+        done = self.up <= self.top[self.joint] * (1.0 + rtol)
+        np.maximum.at(self.settled, self.joint[done], self.up[done])
+        keep = ~done
+        if self.joint.size and not keep.all():
+            self.zc, self.zw, self.joint = self.zc[keep], self.zw[keep], self.joint[keep]
+            self.up, self.split = self.up[keep], self.split[keep]
+        if not self.joint.size:
+            return
+        joints = np.unique(self.joint)
+        quota = max(1, max(batch, self.joint.size // 16) // joints.size)
+        order = np.concatenate([sel[np.argsort(-self.up[sel])[:quota]] for sel in
+                                (np.flatnonzero(self.joint == i) for i in joints)])
+        keep = np.ones(self.joint.size, dtype=bool)
+        keep[order] = False
+        cc, cw = _split(self.zc[order], self.zw[order], self.split[order])
+        cj, cu = np.repeat(self.joint[order], 2), np.repeat(self.up[order], 2)
+        self.zc, self.zw, self.joint = self.zc[keep], self.zw[keep], self.joint[keep]
+        self.up, self.split = self.up[keep], self.split[keep]
+        low, cup, csplit = self.bounds(cc, cw, cj)
+        np.maximum.at(self.top, cj, low)
+        self._push(cc, cw, cj, np.minimum(cup, cu), csplit)
+
+    def result(self) -> np.ndarray:
+        """Per joint, the bound found (inf for joints not searched)."""
+        n = self.p.n
+        out = np.full(n, np.inf)
+        open_max = np.full(n, -np.inf)
+        if self.joint.size:
+            np.maximum.at(open_max, self.joint, self.up)
+        out[self.started] = np.maximum(self.settled, open_max)[self.started]
         return out
 
 
@@ -995,14 +1195,23 @@ def tight_feedforward_bound(
     s.settle(rtol)
     polished = s.best.copy()
     next_polish = _time.perf_counter() + POLISH_EVERY
+    heavy = prob.curv.Gsup > GRAVITY_SHARE * prob.scale  # joints whose torque is mostly gravity
+    gs = _GravitySearch(prob)
     while (s.upper.size and s.evaluated < max_boxes
            and _time.perf_counter() - start < time_limit):
+        if _time.perf_counter() - start > GRAVITY_AFTER * time_limit:
+            # joints still far from settled get the search over q alone, one step a pass
+            far = heavy & (s.open_max(n) > (1.0 + GRAVITY_GAP) * s.best)
+            for i in np.flatnonzero(far & ~gs.started):
+                gs.begin(int(i), s.best)
+            if gs.joint.size:
+                gs.step(s.best, rtol, batch)
         # up to 1/16 of the open boxes a batch (each pass copies them all once), at most
         # 16 batches (~1 s of work past the time limit)
         pc, pw, pj, pu, pk = s.pop(min(max(batch, s.upper.size // 16), 16 * batch))
         cc, cw = _split(pc, pw, pk)
         cc, cw, cj, up, split, seen_z, seen_j, seen_low = _evaluate(
-            prob, cc, cw, np.repeat(pj, 2), np.repeat(pu, 2))
+            prob, cc, cw, np.repeat(pj, 2), np.repeat(pu, 2), s.best * (1.0 + rtol))
         s.take(seen_low, seen_z, seen_j)
         s.push(cc, cw, cj, up, split)
         if _time.perf_counter() > next_polish:
@@ -1011,11 +1220,13 @@ def tight_feedforward_bound(
         s.settle(rtol)
     open_max = s.open_max(n)
     bound = np.maximum(np.maximum(s.settled, open_max), s.best) * UP
+    bound = np.minimum(bound, np.maximum(gs.result(), s.best) * UP)
     attained, where = _best_points(robot, trajectory, prob.lo, prob.hi, coulomb,
                                    prob.to_q(s.best_z))
     return TightBound(
         bound=bound, attained=attained, where_q=where[:, :n],
-        where_t=where[:, n], converged=~np.isfinite(open_max), boxes=int(s.evaluated),
+        where_t=where[:, n], converged=~np.isfinite(open_max) | (bound <= attained * (1 + rtol)),
+        boxes=int(s.evaluated),
         seconds=_time.perf_counter() - start, rtol=rtol,
         region=LIMITS if within_limits else ALL, scale=prob.scale,
         time_guaranteed=prob.time_guaranteed,
