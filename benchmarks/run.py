@@ -178,18 +178,29 @@ def _fresh_install(root: Path) -> dict[str, str]:
 
 def bench_startup(cfg: dict[str, object]) -> dict[str, object]:
     """Wall time of the `boundtrack reproduce` command (console script, --no-progress) beside
-    `python -c "import boundtrack"` and a bare interpreter, timed in alternation (medians);
+    the same command drawing its figures in-process after the runs, `python -c "import
+    boundtrack"` and a bare interpreter, timed in alternation (medians);
     and its first run after install: a fresh copy of the package (its .py files only, so
     boundtrack's bytecode and numba's cache are built) with an empty MPLCONFIGDIR (matplotlib
     builds its font cache). The first run without any bytecode at all (``pip install
     --no-compile``: numpy, scipy, matplotlib compiled too) is recorded beside it."""
     exe = Path(sys.executable).with_name("boundtrack")
     repeats = int(cfg["startup_repeats"])
-    warm: dict[str, list[float]] = {"reproduce": [], "import": [], "interpreter": []}
+    warm: dict[str, list[float]] = {"reproduce": [], "reproduce_in_process": [], "import": [],
+                                    "interpreter": []}
+    background = subprocess.run(
+        [sys.executable, "-c", "import boundtrack.paper.background as b; print(b.available())"],
+        check=True, capture_output=True, text=True).stdout.strip() == "True"
     with tempfile.TemporaryDirectory() as tmp:
         out = str(Path(tmp) / "paper")
+        # the same command with the figures drawn after the runs, in its own process: what
+        # drawing them in a second process meanwhile gains, under this load
+        in_process = ("import boundtrack.paper.background as b; b.available = lambda: False; "
+                      "from boundtrack.cli.main import main; "
+                      f"raise SystemExit(main(['reproduce', '--out', {out!r}, '--no-progress']))")
         cases = {
             "reproduce": [str(exe), "reproduce", "--out", out, "--no-progress"],
+            "reproduce_in_process": [sys.executable, "-c", in_process],
             "import": [sys.executable, "-c", "import boundtrack"],
             "interpreter": [sys.executable, "-c", "pass"],
         }
@@ -216,6 +227,8 @@ def bench_startup(cfg: dict[str, object]) -> dict[str, object]:
     first_s = float(np.median(first))
     return {
         "command": "boundtrack reproduce --out DIR --no-progress",
+        "figures": "drawn in a second process while the runs simulate" if background
+                   else "drawn in-process after the runs (no fork here)",
         "wall_seconds_warm": warm,
         "median_seconds_warm": med,
         "reproduce_minus_import_warm": med["reproduce"] - med["import"],
