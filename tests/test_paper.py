@@ -192,3 +192,18 @@ def test_a_study_that_stops_ends_the_drawing(short_study):
     drawing.send("liu_zhu", short_study.runs["liu_zhu"])
     drawing.close()  # as when a run fails or Ctrl-C: no figures wanted
     assert drawing._process.exitcode is not None
+
+
+def test_a_drawing_process_that_died_is_reported_not_a_broken_pipe(short_study):
+    from boundtrack.paper import background
+
+    drawing = background.FigureProcess()
+    try:
+        drawing._process.kill()
+        drawing._process.join()
+        for key, run in short_study.runs.items():
+            drawing.send(key, run)  # to nobody: no BrokenPipeError (exit 141, silently)
+        with pytest.raises(RuntimeError, match="ended without them"):
+            drawing.pngs()
+    finally:
+        drawing.close()

@@ -13,6 +13,7 @@ are drawn in-process after the runs.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import sys
@@ -45,17 +46,19 @@ class FigureProcess:
         self._result: tuple[str, Any] | None = None
 
     def send(self, key: RunKey, run: Run) -> None:
-        """One run of the study, as it ends."""
-        self._conn.send((key, run))
+        """One run of the study, as it ends (to a process that has died, nothing: :meth:`pngs`
+        says so; a broken pipe here would read as the command's reader gone away)."""
+        with contextlib.suppress(OSError):
+            self._conn.send((key, run))
 
     def pngs(self) -> dict[str, bytes]:
         """{"fig1": PNG, ...}, once every run is sent (waits for the drawing to end); the
         drawing's error, if it failed (an OSError as a RuntimeError: it is not the disk's)."""
         if self._result is None:
-            self._conn.send(None)  # no more runs
             try:
+                self._conn.send(None)  # no more runs
                 self._result = self._conn.recv()
-            except EOFError:
+            except (EOFError, OSError):
                 self._result = ("error", RuntimeError(
                     f"the process drawing the figures ended without them (exit status "
                     f"{self._wait()})"))
