@@ -40,12 +40,9 @@ METHODS: Registry[type] = Registry(
 )
 
 
-#: Without the compiled kernel, up to this many joints the right-hand side runs the kernel's
-#: operations on Python floats: a third of the cost of numpy's calls on arrays this small.
+#: Without the compiled kernel, up to this many joints the right-hand side runs the kernel's own
+#: source on Python floats: a third of the cost of numpy's calls on arrays this small.
 SCALAR_MAX_DOF = 12
-#: The kernels' saturation codes as functions of one float (sat(k x) = f(k x)).
-_SCALAR_SATURATIONS: dict[int, Callable[[float], float]] = {
-    0: math.atan, 1: math.tanh, 2: lambda x: x}
 
 
 @dataclass(frozen=True)
@@ -79,7 +76,7 @@ class ClosedLoop:
         self._model, self._data, self._friction = robot.model, robot.data, robot.friction
         self._identity_chart = robot.identity_chart  # q is theta: no configuration map
         self._kernel = None
-        self._joints: tuple[tuple[float, ...], ...] | None = None
+        self._floats: list[list[float]] | None = None
         if self.law.compiled and not robot.has_coulomb and self.law.fc is None:
             g = controller.gains
             self._kernel = kernels.compiled("rhs")
@@ -88,11 +85,11 @@ class ClosedLoop:
             self._flags = kernels.flags(int(self.law.code[0]), True, clip)
         elif (code := kernels.saturation_code(self.law.saturation)) is not None and (
                 self.law.kind == "numpy" and robot.identity_chart and not robot.has_coulomb
-                and robot.nv <= SCALAR_MAX_DOF):
-            g = controller.gains
-            self._sat = _SCALAR_SATURATIONS[code]
-            self._joints = tuple(zip(*(np.asarray(x, dtype=float).tolist() for x in (
-                g.u, g.ke, g.kxi, g.kp, g.kd, robot.friction, robot.effort_limit))))
+                and self.law.fc is None and robot.nv <= SCALAR_MAX_DOF):
+            g = controller.gains  # the kernel's parameter rows, as lists of floats
+            self._floats = [np.asarray(x, dtype=float).tolist() for x in (
+                g.u, g.ke, g.kxi, g.kp, g.kd, robot.friction, robot.effort_limit)]
+            self._flags = kernels.flags(code, True, clip)
 
     def signals(self, t: float, y: np.ndarray) -> tuple[np.ndarray, ...]:
         """(q_d, q̇d, e, xi, tau) at state ``y``."""
@@ -123,7 +120,7 @@ class ClosedLoop:
         n = self.n
         theta, v = y[:n], y[n : 2 * n]
         qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
-        if self._joints is not None:
+        if self._floats is not None:
             return self._scalar(theta, v, y, qd, qd_dot, qd_ddot)
         if self._kernel is not None:  # the same operations, compiled
             tau = pin.rnea(self._model, self._data, theta, qd_dot, qd_ddot)
@@ -142,23 +139,15 @@ class ClosedLoop:
 
     def _scalar(self, theta: np.ndarray, v: np.ndarray, y: np.ndarray, qd: np.ndarray,
                 qd_dot: np.ndarray, qd_ddot: np.ndarray) -> np.ndarray:
-        """dy/dt by :func:`~boundtrack.sim.kernels.rhs_feedback`'s operations, in its order, on
-        Python floats."""
-        n, sat = self.n, self._sat
+        """dy/dt by :func:`~boundtrack.sim.kernels.rhs_feedback` itself, not compiled, on
+        Python floats (the same operations in the same order as the compiled kernel)."""
+        n = self.n
         tau = pin.rnea(self._model, self._data, theta, qd_dot, qd_ddot).tolist()
-        ys, qs, vd = y.tolist(), qd.tolist(), qd_dot.tolist()
-        xis = []
-        for i, (u, ke, kxi, kp, kd, fv, lim) in enumerate(self._joints):  # type: ignore[arg-type]
-            e = qs[i] - ys[i]
-            xi = u * (e - ys[2 * n + i])
-            t = tau[i] + fv * vd[i]
-            t = t + (kp * sat(ke * e) + kd * sat(kxi * xi))
-            if self.clip:
-                t = min(max(t, -lim), lim)
-            tau[i] = t - fv * ys[n + i]
-            xis.append(xi)
-        a = pin.aba(self._model, self._data, theta, v, np.array(tau))
-        return np.array(ys[n : 2 * n] + a.tolist() + xis)
+        out = [0.0] * (3 * n)
+        kernels.rhs_feedback(tau, y.tolist(), qd.tolist(), qd_dot.tolist(), self._floats, out,
+                             self._flags)
+        out[n : 2 * n] = pin.aba(self._model, self._data, theta, v, np.array(tau)).tolist()
+        return np.array(out)
 
 
 def simulate(

@@ -90,19 +90,21 @@ def rhs_feedback(tau, y, qd, vd, p, out, flags):  # noqa: ANN001, ANN201
     y = [q | q̇ | rho]: e = q_d - q, xi = U (e - rho), tau = (rnea + F_v q̇d) + feedback, clipped
     when asked, then the plant's net torque tau - F_v q̇ for ABA. ``tau`` holds rnea(q, q̇d, q̈d)
     on entry and the net torque on return; ``out`` (3 nv) receives q̇ and xi in its first and last
-    thirds. ``p`` rows: u, ke, kxi, kp, kd, F_v, tau_max.
+    thirds. ``p`` rows: u, ke, kxi, kp, kd, F_v, tau_max. Compiled, on arrays; or as it is, on
+    Python lists of floats (the continuous simulator without numba, for a few joints: a third of
+    numpy's cost on arrays this small), giving the same numbers.
     """
-    n = qd.shape[0]
+    n = len(qd)
     sat = flags & 3
     for i in range(n):
         e = qd[i] - y[i]
-        xi = p[0, i] * (e - y[2 * n + i])
-        t = tau[i] + p[5, i] * vd[i]
-        t = t + feedback_entry(e, xi, p[1, i], p[2, i], p[3, i], p[4, i], sat)
+        xi = p[0][i] * (e - y[2 * n + i])
+        t = tau[i] + p[5][i] * vd[i]
+        t = t + feedback_entry(e, xi, p[1][i], p[2][i], p[3][i], p[4][i], sat)
         if flags & 8:
-            t = clip_entry(t, p[6, i])
+            t = clip_entry(t, p[6][i])
         v = y[n + i]
-        tau[i] = t - p[5, i] * v
+        tau[i] = t - p[5][i] * v
         out[i] = v
         out[2 * n + i] = xi
 
