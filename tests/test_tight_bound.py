@@ -99,9 +99,11 @@ def test_two_dof_bound_equals_the_printed_closed_form_maxima(arm2: bt.Robot,
     assert tb.converged.all()
     np.testing.assert_allclose(tb.bound, exact, rtol=1e-6)
     np.testing.assert_allclose(tb.attained, exact, rtol=1e-6)
-    # the certificate built on it, at the same tolerance
+    # the certificate built on it, as certify --method tight gives it (the search is cheap on
+    # this arm, so it is tightened down to 1e-6 by itself)
     ctrl = bt.make_controller("liu_zhu", arm2, paper_gains)
-    cert = certify(ctrl, traj, 10.0, method="tight", rtol=1e-8)
+    cert = certify(ctrl, traj, 10.0, method="tight")
+    assert cert.tight.rtol <= 1e-6
     fb = (ctrl.gains.kp + ctrl.gains.kd) * ctrl.saturation.p
     np.testing.assert_allclose([j.bound for j in cert.joints], exact + fb, rtol=1e-6)
 

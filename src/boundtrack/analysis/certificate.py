@@ -62,7 +62,7 @@ found over sampled q and directions x, and a2 depends on the radius eta of the i
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -481,6 +481,12 @@ def tight_dict(tb: TightBound, names: list[str]) -> dict[str, object]:
     }
 
 
+#: Without a given rtol, :func:`bound_feedforward` tightens the tolerance a hundredfold while the
+#: searches so far and the next (estimated at twice the last) fit in this share of the time
+#: limit, down to :data:`REFINE_RTOL`.
+REFINE_SHARE = 0.1
+REFINE_RTOL = 1e-7
+
 #: The ways the feedforward part of Eq. (15) is bounded: ``analytic`` (fast, loose) and
 #: ``tight`` (a branch and bound, :mod:`~boundtrack.analysis.tight`; slower, close to the maxima).
 METHODS = ("analytic", "tight")
@@ -528,7 +534,8 @@ def bound_feedforward(
     ``coulomb`` when the law compensates dry friction. ``time_limit`` [s]: the tight search's wall
     time (its bound stays guaranteed when it runs out, only less tight); ``rtol``: the relative
     gap between bound and best attained value at which it stops (default
-    :data:`~boundtrack.analysis.tight.RTOL`)."""
+    :data:`~boundtrack.analysis.tight.RTOL`, tightened while the search stays cheap:
+    :data:`REFINE_SHARE`)."""
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing,
@@ -537,10 +544,21 @@ def bound_feedforward(
         return Feedforward(value=ff, analytic=ff, model_bounds=mb, trajectory_bounds=tb)
     from .tight import RTOL, TIME_LIMIT, tight_feedforward_bound
 
-    tight = tight_feedforward_bound(
-        robot, trajectory, duration, within_limits=within_limits, coulomb=coulomb,
-        time_limit=TIME_LIMIT if time_limit is None else time_limit,
-        rtol=RTOL if rtol is None else rtol)
+    limit = TIME_LIMIT if time_limit is None else time_limit
+    tol = RTOL if rtol is None else rtol
+    spent, boxes = 0.0, 0
+    while True:
+        tight = tight_feedforward_bound(robot, trajectory, duration, within_limits=within_limits,
+                                        coulomb=coulomb, time_limit=limit - spent, rtol=tol)
+        last = tight.seconds
+        spent, boxes = spent + last, boxes + tight.boxes
+        tight = replace(tight, seconds=spent, boxes=boxes)  # the searches together
+        # without a given rtol, a search that settles in a small share of its time is run again
+        # a hundred times tighter (a 2-DOF arm settles in a tenth of a second: why stop at 2 %?)
+        if rtol is not None or not tight.converged.all() or tol <= REFINE_RTOL \
+                or spent + 2.0 * last > REFINE_SHARE * limit:
+            break
+        tol /= 100.0
     return Feedforward(value=np.minimum(ff, tight.bound), analytic=ff, model_bounds=mb,
                        trajectory_bounds=tb, method="tight", tight=tight)
 
