@@ -630,7 +630,7 @@ def bench_certificate(cfg: dict[str, object]) -> dict[str, object]:
         ex = load_experiment(EXAMPLES / f"{name}.toml")
         ctrl = ex.controller()
         args = dict(within_limits=ex.within_limits,
-                    coulomb=bool(getattr(ctrl, "compensate_coulomb", False)))
+                    coulomb=ctrl.compensate_coulomb)
         t0 = time.perf_counter()
         analytic = bound_feedforward(ex.robot, ex.trajectory, ex.duration, **args)
         t_analytic = time.perf_counter() - t0

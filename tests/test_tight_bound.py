@@ -327,4 +327,4 @@ def test_cli_certify_unknown_method(capsys: pytest.CaptureFixture[str]) -> None:
     assert "choose from 'analytic', 'tight'" in capsys.readouterr().err
     assert main(["certify", str(EXAMPLES / "paper_2dof.toml"), "--method", "tight",
                  "--time-limit", "-1"]) == 2
-    assert "--time-limit must be a positive number of seconds" in capsys.readouterr().err
+    assert "--time-limit [s] must be a positive finite number, got -1.0" in capsys.readouterr().err

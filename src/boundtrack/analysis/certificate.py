@@ -641,7 +641,7 @@ def certify(
     robot = controller.robot
     fw = feedforward or bound_feedforward(
         robot, trajectory, duration, method=method, within_limits=within_limits,
-        coulomb=bool(getattr(controller, "compensate_coulomb", False)), spacing=spacing,
+        coulomb=controller.compensate_coulomb, spacing=spacing,
         time_limit=time_limit, rtol=rtol)
     ff, mb, tb = fw.value, fw.model_bounds, fw.trajectory_bounds
     p = float(controller.saturation.p)
@@ -713,7 +713,7 @@ def design_gains(
         )
     fw = feedforward or bound_feedforward(
         robot, trajectory, duration, method=method, within_limits=within_limits,
-        coulomb=bool(getattr(controller, "compensate_coulomb", False)), spacing=spacing)
+        coulomb=controller.compensate_coulomb, spacing=spacing)
     ff, mb, tb = fw.value, fw.model_bounds, fw.trajectory_bounds
     if against == "eq16":
         ff = (mb.m_row * tb.qdd_norm + mb.k_c * tb.qd_norm**2 + mb.G

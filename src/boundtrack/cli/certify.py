@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._checks import check_number
 from .._io import check_output, write_or_keep, write_text_atomic
 from ..analysis.certificate import (
     attained,
@@ -84,14 +85,14 @@ def run(args: argparse.Namespace) -> int:
     if args.design:
         check_output(out, "--out", suffix=".toml")
     limit = args.time_limit
-    if limit is not None and not (np.isfinite(limit) and limit > 0):
-        raise InputError(f"--time-limit must be a positive number of seconds, got {limit}")
+    if limit is not None:
+        check_number(limit, "--time-limit", "s", lower=0.0, strict=True)
     ctrl = ex.controller()
     # the feedforward bound does not depend on the gains: one search serves the certificate,
     # the design and the designed gains' certificate
     fw = bound_feedforward(ex.robot, ex.trajectory, ex.duration, method=args.method,
                            within_limits=ex.within_limits, time_limit=limit,
-                           coulomb=bool(getattr(ctrl, "compensate_coulomb", False)))
+                           coulomb=ctrl.compensate_coulomb)
     cert = certify(ctrl, ex.trajectory, ex.duration, margin=margin, with_attained=args.attained,
                    within_limits=ex.within_limits, feedforward=fw)
     _print_certificate(cert, ex)

@@ -8,10 +8,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from tqdm import tqdm
-
 from .._checks import check_number
 from .._io import atomic_path, check_output, write_or_keep
+from .._progress import progress_bar
 from ..paper import background
 from ..paper import study as paper
 from ..paper.figures import FIGURE_RUNS, render_figures, study_runs
@@ -42,9 +41,9 @@ def _simulate(duration: float, quiet: bool, drawing: background.FigureProcess | 
               ) -> paper.Study:
     """The study's runs, with a progress bar; each sent to ``drawing`` as it ends."""
     n_runs = len(paper.CONTROLLERS) + sum(eg != paper.ERROR_GAINS for eg in paper.FIG2_ERROR_GAINS)
-    bar = tqdm(
-        total=round(n_runs * duration, 3),
-        unit="sim s",
+    bar = progress_bar(
+        round(n_runs * duration, 3),
+        "simulated s",
         disable=quiet,
         mininterval=0.25,
         bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} simulated s [{elapsed}<{remaining}]",
