@@ -501,12 +501,10 @@ TIGHT_METHOD = (
 @dataclass(frozen=True)
 class Feedforward:
     """The per-joint bound of the feedforward part of Eq. (15) [N.m or N] a certificate uses, and
-    how it was obtained: ``analytic`` is the analytic bound; with ``method="tight"`` ``value`` is
-    the smaller of it and the tight one, and ``tight`` holds the search (best attained values,
-    where, ratio)."""
+    how it was obtained: the analytic bound; with ``method="tight"`` the smaller of it and the
+    tight one, and ``tight`` holds the search (best attained values, where, ratio)."""
 
     value: np.ndarray
-    analytic: np.ndarray
     model_bounds: ModelBounds
     trajectory_bounds: TrajectoryBounds
     method: str = "analytic"
@@ -541,7 +539,7 @@ def bound_feedforward(
     ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing,
                                    within_limits=within_limits, coulomb=coulomb)
     if method == "analytic":
-        return Feedforward(value=ff, analytic=ff, model_bounds=mb, trajectory_bounds=tb)
+        return Feedforward(value=ff, model_bounds=mb, trajectory_bounds=tb)
     from .tight import RTOL, TIME_LIMIT, tight_feedforward_bound
 
     limit = TIME_LIMIT if time_limit is None else time_limit
@@ -559,7 +557,7 @@ def bound_feedforward(
                 or spent + 2.0 * last > REFINE_SHARE * limit:
             break
         tol /= 100.0
-    return Feedforward(value=np.minimum(ff, tight.bound), analytic=ff, model_bounds=mb,
+    return Feedforward(value=np.minimum(ff, tight.bound), model_bounds=mb,
                        trajectory_bounds=tb, method="tight", tight=tight)
 
 

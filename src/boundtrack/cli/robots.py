@@ -20,22 +20,26 @@ def _fmt(values: object, units: list[str] | None = None, linear: str = "") -> st
                     + (linear if u == "m" else "") for x, u in zip(arr, units))
 
 
+def _units(position_unit: str) -> tuple[str, str, str, str]:
+    """(position, velocity, effort, viscous friction) units of a joint whose position is in
+    ``position_unit`` ("m": prismatic, else revolute)."""
+    return (("m", "m/s", "N", "N.s/m") if position_unit == "m"
+            else ("rad", "rad/s", "N.m", "N.m.s/rad"))
+
+
 def _as_dict(info: ArmInfo, detail: bool) -> dict[str, object]:
     """One arm as plain data, every limit per joint with its unit."""
-    effort = ["N" if u == "m" else "N.m" for u in info.units]
     doc: dict[str, object] = {"name": info.name, "dof": info.dof, "description": info.description}
     joints = []
     for i, j in enumerate(info.joint_names):
-        metre = info.units[i] == "m"
+        pos, vel, eff, fric = _units(info.units[i])
         joints.append({
-            "name": j, "type": "prismatic" if metre else "revolute",
-            "effort_limit": float(info.effort_limit[i]), "effort_unit": effort[i],
-            "velocity_limit": float(info.velocity_limit[i]),
-            "velocity_unit": "m/s" if metre else "rad/s",
+            "name": j, "type": "prismatic" if pos == "m" else "revolute",
+            "effort_limit": float(info.effort_limit[i]), "effort_unit": eff,
+            "velocity_limit": float(info.velocity_limit[i]), "velocity_unit": vel,
             "lower": _number(info.lower[i]), "upper": _number(info.upper[i]),
-            "position_unit": info.units[i],
-            "friction": float(info.friction[i]),
-            "friction_unit": "N.s/m" if metre else "N.m.s/rad",
+            "position_unit": pos,
+            "friction": float(info.friction[i]), "friction_unit": fric,
         })
     doc["joints"] = joints
     if detail:
@@ -64,8 +68,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {'joint':<22}{'tau_M':>14}{'|qdot| <=':>14}{'range':>26}{'f_v':>18}")
         for i, j in enumerate(info.joint_names):
             lo, hi = info.lower[i], info.upper[i]
-            pos, vel, eff, fric = (("m", "m/s", "N", "N.s/m") if info.units[i] == "m"
-                                   else ("rad", "rad/s", "N.m", "N.m.s/rad"))
+            pos, vel, eff, fric = _units(info.units[i])
             limited = np.isfinite(lo) and np.isfinite(hi)
             rng = f"[{lo:.4g}, {hi:.4g}] {pos}" if limited else "continuous"
             print(f"  {j:<22}{f'{info.effort_limit[i]:g} {eff}':>14}"
