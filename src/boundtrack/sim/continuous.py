@@ -77,18 +77,17 @@ class ClosedLoop:
         self._identity_chart = robot.identity_chart  # q is theta: no configuration map
         self._kernel = None
         self._floats: list[list[float]] | None = None
+        g = controller.gains
+        # the kernel's parameter rows: u, ke, kxi, kp, kd, F_v, tau_max
+        rows = np.vstack([g.u, g.ke, g.kxi, g.kp, g.kd, robot.friction, robot.effort_limit])
         if self.law.compiled and not robot.has_coulomb and self.law.fc is None:
-            g = controller.gains
             self._kernel = kernels.compiled("rhs")
-            self._p = np.ascontiguousarray(
-                np.vstack([g.u, g.ke, g.kxi, g.kp, g.kd, robot.friction, robot.effort_limit]))
+            self._p = np.ascontiguousarray(rows)
             self._flags = kernels.flags(int(self.law.code[0]), True, clip)
         elif (code := kernels.saturation_code(self.law.saturation)) is not None and (
                 self.law.kind == "numpy" and robot.identity_chart and not robot.has_coulomb
                 and self.law.fc is None and robot.nv <= SCALAR_MAX_DOF):
-            g = controller.gains  # the kernel's parameter rows, as lists of floats
-            self._floats = [np.asarray(x, dtype=float).tolist() for x in (
-                g.u, g.ke, g.kxi, g.kp, g.kd, robot.friction, robot.effort_limit)]
+            self._floats = rows.astype(float).tolist()  # the same rows, as lists of floats
             self._flags = kernels.flags(code, True, clip)
 
     def signals(self, t: float, y: np.ndarray) -> tuple[np.ndarray, ...]:
