@@ -16,9 +16,11 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import queue
 import sys
 import threading
 import traceback
+from collections.abc import Iterator
 from typing import Any
 
 from ..sim.run import Run
@@ -87,20 +89,56 @@ def start() -> FigureProcess | None:
     return FigureProcess() if available() else None
 
 
+class _Inbox:
+    """The runs from the caller, read from the pipe by a thread of their own as they come.
+
+    Read only when a figure needs the next run, a run ~1 MB long would stay in the pipe (64 kB)
+    and hold the caller's :meth:`FigureProcess.send` (its next simulation) until this process
+    ends the figure it is drawing."""
+
+    def __init__(self, conn: Any) -> None:
+        self._conn = conn
+        self._items: queue.SimpleQueue[tuple[str, Any]] = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._read, name="boundtrack-figure-runs",
+                                        daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        try:
+            while True:
+                item = self._conn.recv()
+                self._items.put(("run", item))
+                if item is None:  # the caller's end of runs
+                    return
+        except BaseException as exc:  # noqa: BLE001 (raised where the runs are taken)
+            self._items.put(("error", exc))
+
+    def _take(self) -> Any:
+        kind, item = self._items.get()
+        if kind == "error":
+            raise item
+        return item
+
+    def runs(self) -> Iterator[Any]:
+        """(key, run) pairs until the caller's end of runs."""
+        while (item := self._take()) is not None:
+            yield item
+
+    def end(self) -> None:
+        """The caller's end of runs, after the last run the figures needed (none may follow)."""
+        if self._take() is not None:
+            raise RuntimeError("more runs than the figures show")
+
+
 def _serve(conn: Any, parent_end: Any) -> None:
     """The forked process: runs in, PNGs (or the error) out."""
     parent_end.close()  # so that this end sees EOF when the caller goes away
-
-    def runs():  # type: ignore[no-untyped-def]
-        while (item := conn.recv()) is not None:
-            yield item
-
     try:
         from .figures import render_figures
 
-        pngs = dict(render_figures(runs()))
-        if conn.recv() is not None:  # the caller's end of runs, after the last one needed
-            raise RuntimeError("more runs than the figures show")
+        inbox = _Inbox(conn)
+        pngs = dict(render_figures(inbox.runs()))
+        inbox.end()
         conn.send(("ok", pngs))
     except (KeyboardInterrupt, EOFError, BrokenPipeError):
         pass  # interrupted, or the caller is gone: nobody waits for the figures
