@@ -207,3 +207,27 @@ def test_a_drawing_process_that_died_is_reported_not_a_broken_pipe(short_study):
             drawing.pngs()
     finally:
         drawing.close()
+
+
+def test_sending_runs_does_not_wait_for_the_drawing(monkeypatch):
+    import time
+
+    from boundtrack.paper import background, figures
+
+    runs = figures.study_runs(paper.run_study(duration=3.0))  # ~0.4 MB each: more than a
+    drawn = figures.fig1  # socket's buffer holds, all together
+
+    def slow():  # noqa: ANN202
+        time.sleep(3.0)  # the first figure, drawn while every run is sent
+        return drawn()
+
+    monkeypatch.setattr(figures, "fig1", slow)  # before the fork: the process inherits it
+    drawing = background.FigureProcess()
+    try:
+        start = time.perf_counter()
+        for key, run in runs.items():
+            drawing.send(key, run)
+        assert time.perf_counter() - start < 1.5
+        assert set(drawing.pngs()) == set(figures.FIGURE_RUNS)
+    finally:
+        drawing.close()
