@@ -81,6 +81,18 @@ def pyplot() -> _Pyplot:
     return _PYPLOT
 
 
+#: zlib level of the PNGs written: the pixels of the default level (6) in about half its time
+#: (a quarter of a paper figure's drawing went to level 6), files 5-15 % larger.
+PNG_COMPRESS_LEVEL = 1
+
+
+def savefig_options(fmt: str) -> dict[str, Any]:
+    """The keyword arguments of ``Figure.savefig`` for format ``fmt`` ("png", "pdf", ...)."""
+    if fmt.lower().lstrip(".") == "png":
+        return {"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}}
+    return {}
+
+
 def save_figure(fig: Any, path: Path, dpi: int) -> Path:
     """Write ``fig`` to ``path`` (format from its suffix) atomically at ``dpi``, at the figure's
     own size.
@@ -90,7 +102,7 @@ def save_figure(fig: Any, path: Path, dpi: int) -> Path:
     (``bbox_inches="tight"`` would draw every figure once more).
     """
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi)
+        fig.savefig(tmp, dpi=dpi, **savefig_options(Path(path).suffix))
     if "matplotlib.pyplot" in sys.modules:  # a figure pyplot made: release it
         sys.modules["matplotlib.pyplot"].close(fig)
     return path

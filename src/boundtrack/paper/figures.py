@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .._plotting import pyplot, save_figure
+from .._plotting import pyplot, save_figure, savefig_options
 from ..analysis.metrics import PAPER_BAND
 from ..control.saturation import get_saturation
 from ..sim.run import Run
@@ -270,7 +270,7 @@ def study_runs(study: Study) -> dict[RunKey, Run]:
 def png_bytes(fig: Any, dpi: int = DPI) -> bytes:
     """The figure as PNG at ``dpi`` (what :func:`~boundtrack._plotting.save_figure` writes)."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
+    fig.savefig(buf, format="png", dpi=dpi, **savefig_options("png"))
     return buf.getvalue()
 
 
