@@ -300,7 +300,7 @@ def test_interrupted_run_save(tmp_path, monkeypatch, saved_run):
         fh.write(before[: len(before) // 2])
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(np, "savez_compressed", half_then_fail)
+    monkeypatch.setattr(np, "savez", half_then_fail)
     with pytest.raises(OSError, match="No space left"):
         run.save(target)
     assert target.read_bytes() == before
