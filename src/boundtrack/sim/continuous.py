@@ -89,6 +89,8 @@ class ClosedLoop:
                 and self.law.fc is None and robot.nv <= SCALAR_MAX_DOF):
             self._floats = rows.astype(float).tolist()  # the same rows, as lists of floats
             self._flags = kernels.flags(code, True, clip)
+            self._desired_at = 0.0  # [s] the time of _desired: q̇d, q̈d, and q_d, q̇d as floats
+            self._desired = self._desired_floats(0.0)
 
     def signals(self, t: float, y: np.ndarray) -> tuple[np.ndarray, ...]:
         """(q_d, q̇d, e, xi, tau) at state ``y``."""
@@ -118,9 +120,9 @@ class ClosedLoop:
         """dy/dt = [q̇, q̈ (Eq. (1) by ABA), rho' = xi] with the torque of :meth:`signals`."""
         n = self.n
         theta, v = y[:n], y[n : 2 * n]
-        qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
         if self._floats is not None:
-            return self._scalar(theta, v, y, qd, qd_dot, qd_ddot)
+            return self._scalar(t, theta, v, y)
+        qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
         if self._kernel is not None:  # the same operations, compiled
             tau = pin.rnea(self._model, self._data, theta, qd_dot, qd_ddot)
             out = np.empty(3 * n)
@@ -136,14 +138,24 @@ class ClosedLoop:
         a = pin.aba(self._model, self._data, q, v, tau - plant_friction(self.robot, v))
         return np.concatenate((v, a, xi))
 
-    def _scalar(self, theta: np.ndarray, v: np.ndarray, y: np.ndarray, qd: np.ndarray,
-                qd_dot: np.ndarray, qd_ddot: np.ndarray) -> np.ndarray:
+    def _desired_floats(self, t: float) -> tuple[np.ndarray, np.ndarray, list[float], list[float]]:
+        """(q̇d, q̈d, q_d as floats, q̇d as floats) at ``t`` [s]."""
+        qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
+        return qd_dot, qd_ddot, qd.tolist(), qd_dot.tolist()
+
+    def _scalar(self, t: float, theta: np.ndarray, v: np.ndarray, y: np.ndarray) -> np.ndarray:
         """dy/dt by :func:`~boundtrack.sim.kernels.rhs_feedback` itself, not compiled, on
-        Python floats (the same operations in the same order as the compiled kernel)."""
+        Python floats (the same operations in the same order as the compiled kernel).
+
+        q_d at the last time asked is kept: the integrator asks again at the same t for about
+        half the calls (its corrector iterations, its finite-difference Jacobian)."""
         n = self.n
+        if t != self._desired_at:
+            self._desired, self._desired_at = self._desired_floats(t), t
+        qd_dot, qd_ddot, qd_floats, qd_dot_floats = self._desired
         tau = pin.rnea(self._model, self._data, theta, qd_dot, qd_ddot).tolist()
         out = [0.0] * (3 * n)
-        kernels.rhs_feedback(tau, y.tolist(), qd.tolist(), qd_dot.tolist(), self._floats, out,
+        kernels.rhs_feedback(tau, y.tolist(), qd_floats, qd_dot_floats, self._floats, out,
                              self._flags)
         out[n : 2 * n] = pin.aba(self._model, self._data, theta, v, np.array(tau)).tolist()
         return np.array(out)
