@@ -48,6 +48,14 @@ bound of tau_i - G_i at every time (the inertial term's maximum on a time grid a
 centre, plus first-order terms); one dimension fewer and no time, so it gets close faster where
 gravity dominates. Each joint's result is the smaller of the two bounds.
 
+Before the search, each joint whose torque is mostly gravity gets a sixth, global bound:
+sup|G_i| over the region from gravity's lever, searched over the coordinates of the joints below
+i alone (:func:`~boundtrack.analysis.levers.lever_sup`: the joints above only turn the lever,
+so the region's dimensions above i drop out), plus :func:`rest_bound` of |tau_i - G_i| (the
+coefficient sums on a time grid, where the joints' accelerations do not all peak at once). A
+joint it already settles (within rtol of its best value) leaves the branch and bound at once;
+for the others it caps the result.
+
 The lower bound of a box is |tau_i(c)|, a value the arm attains. For each joint the boxes with
 the largest upper bounds are split in half along the variable that contributes most to the bound
 in use, a batch at a time; a box whose upper bound is within ``rtol`` of the best value is
@@ -96,6 +104,7 @@ from ..errors import InputError
 from ..model.dynamics import feedforward_friction
 from ..model.robot import Robot
 from .chain import Chain, chain, parallel
+from .levers import Levers, lever_sup
 from .spectrum import TURN, UP, Spectrum, parallel_map
 
 #: Relative gap between the bound and the best value found at which a joint is done.
@@ -117,6 +126,10 @@ GRAVITY_AFTER = 0.2
 GRAVITY_GAP = 0.1
 #: Points of the time grid on which that search takes the inertial term's maximum.
 TIME_GRID = 1001
+#: Share of the time limit given to gravity's lever over the joints below each joint (bound 6).
+LEVER_SHARE = 0.05
+#: Points of the time grid on which bound 6 takes the maximum of the coefficient sums.
+REST_GRID = 4001
 #: Relative allowance for Pinocchio's and the FFT's floating-point errors (module doc).
 ALLOWANCE = 1e-10
 #: Step of the finite differences of Pinocchio's gradients that give the Hessian at a box's
@@ -218,95 +231,6 @@ def relevant(ch: Chain) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-def _turn(c: np.ndarray, r: np.ndarray, axis: np.ndarray, cos: np.ndarray, sin: np.ndarray,
-          delta: np.ndarray, sign: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """A ball (centres (B, 3), radii (B,)) turned about ``axis`` by sign q, q within delta of
-    theta (cos, sin of theta): the arc a point sweeps lies in the ball of centre
-    c_par + cos(d') R c_perp and radius sin(d') |c_perp|, d' = min(delta, pi / 2) (the chord's
-    midpoint ball; the circle's centre beyond pi / 2)."""
-    along = c @ axis
-    par = along[:, None] * axis
-    perp = c - par
-    turned = perp * cos[:, None] + (sign * sin)[:, None] * np.cross(axis, perp)
-    half = np.minimum(delta, 0.5 * np.pi)
-    size = np.linalg.norm(perp, axis=1)
-    out = par + np.cos(half)[:, None] * turned
-    return out, (r + np.sin(half) * size * (1 + 1e-15) + 4e-15 * np.linalg.norm(c, axis=1)) * UP
-
-
-class _Levers:
-    """|G_i| over boxes of q, the way :mod:`~boundtrack.analysis.gravity_box` bounds it: the
-    first moment of mass L_i of the bodies joint i carries, as a ball summed from the leaves up
-    (each joint turns the whole moment below it once), then the moment a_i x L_i carried up to
-    the world through joint i and its ancestors, G_i = -g . (a_i x L_i); joints turning about
-    the vertical leave g . u unchanged. Vectorized over boxes; first order in the box size,
-    tight for wide boxes where Taylor's bound is not."""
-
-    def __init__(self, ch: Chain, robot: Robot) -> None:
-        model = ch.model
-        self.ch, self.n = ch, robot.nv
-        self.g = np.asarray(model.gravity.linear, dtype=float)
-        self.gnorm = float(np.linalg.norm(self.g))
-        self.ids = {ch.idx[j]: j for j in ch.idx}
-        self.children = {j: [c for c in ch.idx if model.parents[c] == j] for j in ch.idx}
-        self.mass = {j: ch.total_mass(j) for j in ch.idx}
-        self.own = {j: float(model.inertias[j].mass) * np.asarray(model.inertias[j].lever)
-                    for j in ch.idx}
-        self.t = {j: np.asarray(model.jointPlacements[j].translation, dtype=float)
-                  for j in ch.idx}
-        self.P = {j: np.asarray(model.jointPlacements[j].rotation, dtype=float) for j in ch.idx}
-        down = self.g / self.gnorm if self.gnorm > 0 else np.zeros(3)
-        self.level = {j: bool(ch.revolute[j]) and (d := ch.direction_in(j, 0)) is not None
-                      and self.gnorm > 0 and parallel(d, down) for j in ch.idx}
-        self.factor = {j: ch.gravity_factor(j) for j in ch.idx}
-
-    def _moment(self, j: int, theta: np.ndarray, delta: np.ndarray,
-                cs: dict[int, tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
-        """The ball of L_j (first moment of sub(j) about o_j, frame j), from the leaves up."""
-        ch = self.ch
-        centre = np.broadcast_to(self.own[j], (theta.shape[0], 3)).copy()
-        radius = np.zeros(theta.shape[0])
-        for c in self.children[j]:
-            lc, rc = self._moment(c, theta, delta, cs)
-            k = ch.idx[c]
-            shift = np.broadcast_to(self.mass[c] * self.t[c], lc.shape)
-            if ch.revolute[c]:
-                lc, rc = _turn(lc, rc, ch.axes[c], *cs[k], delta[:, k])
-            else:
-                axis = self.P[c] @ ch.axes[c]
-                shift = shift + self.mass[c] * theta[:, k, None] * axis
-                rc = rc + self.mass[c] * delta[:, k]
-            centre = centre + lc @ self.P[c].T + shift
-            radius = radius + rc
-        return centre, radius
-
-    def bound(self, i: int, theta: np.ndarray, delta: np.ndarray) -> np.ndarray:
-        """sup over the boxes theta +- delta (B, n) [rad or m] of |G_i| [N.m or N]."""
-        ch = self.ch
-        j = self.ids[i]
-        cs = {k: (np.cos(theta[:, k]), np.sin(theta[:, k])) for k in range(self.n)}
-        if ch.revolute[j]:
-            lc, r = self._moment(j, theta, delta, cs)
-            u = np.cross(ch.axes[j], lc)
-            lever = self.gnorm * self.factor[j] * (np.linalg.norm(u, axis=1) + r)
-        else:
-            u = np.broadcast_to(self.mass[j] * ch.axes[j], (theta.shape[0], 3)).copy()
-            r = np.zeros(theta.shape[0])
-            lever = np.full(theta.shape[0], self.gnorm * self.factor[j] * self.mass[j])
-        k = j
-        while k != 0:
-            if ch.revolute[k]:
-                if self.level[k]:
-                    u = _turn(u, np.zeros_like(r), ch.axes[k], *cs[ch.idx[k]],
-                              np.zeros_like(r))[0]
-                else:
-                    u, r = _turn(u, r, ch.axes[k], *cs[ch.idx[k]], delta[:, ch.idx[k]])
-            u = u @ self.P[k].T
-            k = int(ch.model.parents[k])
-        ball = np.abs(u @ self.g) + self.gnorm * r
-        return np.minimum(lever, ball) * UP
-
-
 # --------------------------------------------------------------------------------------------
 # one box: Taylor's bound
 # --------------------------------------------------------------------------------------------
@@ -347,7 +271,7 @@ class _Problem:
                       + self.fv * vd + self.fc)
         self.eps = ALLOWANCE * (self.scale + 1e-300) + c.leak
         self.model, self.data = robot.model, robot.model.createData()
-        self.levers = _Levers(self.ch, robot)
+        self.levers = Levers(self.ch, robot)
         self.absTinv = np.abs(self.Tinv)
         modes = self.curv.modes
         self.disc_joints = np.array([m[0].shape[0] <= DISC_MODES for m in modes] if modes
@@ -460,7 +384,7 @@ class _Problem:
 
     def gravity_split(self, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray,
                       sv: np.ndarray, sa: np.ndarray, rest: np.ndarray | None) -> np.ndarray:
-        """|tau_i| <= sup|G_i| over the box (:class:`_Levers`, on the box of q that holds the
+        """|tau_i| <= sup|G_i| over the box (:class:`~boundtrack.analysis.levers.Levers`, on the box of q that holds the
         box of phi) + a bound of the rest: the coefficient bound without G, or ``rest`` (the
         Fourier disc of tau_i - G_i) where smaller."""
         n = self.n
@@ -861,7 +785,7 @@ class _GravitySearch:
     bounds of |q̈d|, |q̇d|, |jerk| over [0, T] and M(c) from CRBA (its error, and the grid values'
     1e-12, within eps). sup_Q |G_i| is the smallest of three: bound 5 on G_i alone (its Hessian at c
     by finite differences of Pinocchio's gravity derivatives, the remainder from the Fourier sums
-    ``T3g``), bound 1 on G_i (``Hg``), and the lever (:class:`_Levers`). So every box's sup|G_i| +
+    ``T3g``), bound 1 on G_i (``Hg``), and the lever (:class:`~boundtrack.analysis.levers.Levers`). So every box's sup|G_i| +
     rest(Q) bounds |tau_i| over Q x [0, T], and the largest over the boxes left (or settled) bounds
     F_i. A box is settled when that is within rtol of the largest centre value |G_i(c)| + rest at
     zero width seen (the search converges to max_q of that surrogate, which exceeds F_i by about the
@@ -1024,6 +948,49 @@ class _GravitySearch:
 # --------------------------------------------------------------------------------------------
 # attained values, and the search
 # --------------------------------------------------------------------------------------------
+
+
+def rest_bound(prob: _Problem, points: int = REST_GRID) -> np.ndarray:
+    """Per joint, >= |tau_i - G_i| over the region and [0, T] [N.m or N]: the coefficient bound
+    without gravity (:meth:`_Problem.coefficient_bound`) at each time of a grid of step h,
+    sum_j sup|M_ij| |q̈dj(t)| + sum_jk sup|Gamma_ijk| |q̇dj(t)| |q̇dk(t)| + f_vi |q̇di(t)|, its
+    largest value plus h / 2 times its slope bound (sum_j sup|M_ij| J_j + sum_jk sup|Gamma_ijk|
+    (A_j V_k + V_j A_k) + f_vi A_i, with V, A, J the trajectory's guaranteed bounds of |q̇d|,
+    |q̈d|, |jerk| over [0, T]: between two grid points a function of slope <= L is at most the
+    larger end plus L h / 2); + F_ci and the allowance. Where the trajectory gives no
+    guaranteed jerk bound, the coefficient bound with V and A alone. The accelerations of the
+    joints do not all peak at once, which the grid sees and V, A do not."""
+    c, n = prob.curv, prob.n
+    V, A, J = prob.global_sups
+    Gabs = c.Gabs.reshape(n, n * n)
+    whole = c.Mabs @ A + Gabs @ np.outer(V, V).reshape(n * n) + prob.fv * V
+    if prob.time_guaranteed:
+        t = np.linspace(0.0, prob.duration, points)
+        _, v, a = prob.trajectory.evaluate_many(t)
+        v, a = np.abs(v), np.abs(a)
+        vv = (v[:, :, None] * v[:, None, :]).reshape(points, n * n)
+        grid = (a @ c.Mabs.T + vv @ Gabs.T + v * prob.fv) * (1 + 1e-12)
+        slope = (c.Mabs @ J + Gabs @ (np.outer(A, V) + np.outer(V, A)).reshape(n * n)
+                 + prob.fv * A)
+        whole = np.minimum(whole, grid.max(axis=0) + 0.5 * (t[1] - t[0]) * slope)
+    return (whole + prob.fc + prob.eps) * UP
+
+
+def _lever_rest(prob: _Problem, rtol: float, time_limit: float) -> np.ndarray:
+    """Per joint, >= F_i: sup|G_i| over the region from its lever (:func:`~boundtrack.analysis.
+    levers.lever_sup`, over the coordinates below i alone, searched to rtol / 2) plus
+    :func:`rest_bound` (module doc, bound 6), for the joints whose torque is mostly gravity
+    (inf for the others); ``time_limit`` [s] shared by them."""
+    n = prob.n
+    rest = rest_bound(prob)
+    grav = np.full(n, np.inf)
+    heavy = np.flatnonzero(prob.curv.Gsup > GRAVITY_SHARE * prob.scale)
+    end = _time.perf_counter() + time_limit
+    for k, i in enumerate(heavy):  # the time a joint leaves goes to the next ones
+        share = max(0.0, end - _time.perf_counter()) / (heavy.size - k)
+        grav[i], _ = lever_sup(prob.levers, int(i), prob.lo[:n], prob.hi[:n],
+                               rtol=0.5 * rtol, time_limit=share)
+    return (grav + rest) * UP
 
 
 def feedforward_at(robot: Robot, trajectory: Trajectory, z: np.ndarray, coulomb: bool = False
@@ -1195,6 +1162,10 @@ def tight_feedforward_bound(
     s.settle(rtol)
     polished = s.best.copy()
     next_polish = _time.perf_counter() + POLISH_EVERY
+    # gravity's lever plus the rest: joints it settles leave the branch and bound at once
+    outer = _lever_rest(prob, rtol, LEVER_SHARE * time_limit)
+    done = outer <= s.best * (1.0 + rtol)
+    s._keep(~done[s.joint])
     heavy = prob.curv.Gsup > GRAVITY_SHARE * prob.scale  # joints whose torque is mostly gravity
     gs = _GravitySearch(prob)
     while (s.upper.size and s.evaluated < max_boxes
@@ -1220,7 +1191,8 @@ def tight_feedforward_bound(
         s.settle(rtol)
     open_max = s.open_max(n)
     bound = np.maximum(np.maximum(s.settled, open_max), s.best) * UP
-    bound = np.minimum(bound, np.maximum(gs.result(), s.best) * UP)
+    bound = np.minimum(np.where(done, np.inf, bound), np.maximum(gs.result(), s.best) * UP)
+    bound = np.minimum(bound, np.maximum(outer, s.best) * UP)
     attained, where = _best_points(robot, trajectory, prob.lo, prob.hi, coulomb,
                                    prob.to_q(s.best_z))
     return TightBound(
