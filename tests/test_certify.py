@@ -71,15 +71,70 @@ def test_design_writes_certified_gains_as_toml(tmp_path: Path, capsys) -> None:
     assert cert.certified
     for j in cert.joints:  # per joint: each at the edge of the margin
         assert j.bound == pytest.approx(0.9 * j.tau_max, rel=1e-6)
-    np.testing.assert_allclose(ex.gains.kp / ex.gains.kd, [3.0, 8.0])  # ratios kept
+    base = load_experiment(EXAMPLES / "paper_2dof.toml").gains
+    np.testing.assert_allclose(ex.gains.kd / np.sqrt(ex.gains.kp),  # damping ratios kept
+                               base.kd / np.sqrt(base.kp), rtol=1e-9)
     assert main(["certify", str(out)]) == 0
+    assert main(["certify", str(EXAMPLES / "paper_2dof.toml"), "--design", "--margin", "0.1",
+                 "--keep", "ratio", "--out", str(out)]) == 0
+    ex = load_experiment(out)
+    np.testing.assert_allclose(ex.gains.kp / ex.gains.kd, [3.0, 8.0])  # ratios kept
+    for j in certify(ex.controller(), ex.trajectory, ex.duration, margin=0.1).joints:
+        assert j.bound == pytest.approx(0.9 * j.tau_max, rel=1e-6)
+    assert "k_p/k_d ratios kept" in out.read_text()
+
+
+@pytest.mark.parametrize("keep", ["damping", "ratio"])
+def test_design_fills_the_room_and_keeps_what_it_says(paper_ctrl: bt.TrackingController,
+                                                      keep: str) -> None:
+    """(1 - margin) tau_M = feedforward bound + (k_p + k_d) p on every joint, and k_d / sqrt(k_p)
+    (damping) or k_p / k_d (ratio) as in the user's gains, for gains scaled up and down."""
+    from boundtrack.analysis.certificate import bound_feedforward
+
+    tr = bt.paper_trajectory()
+    fw = bound_feedforward(paper_ctrl.robot, tr, 10.0)
+    p = paper_ctrl.saturation.p
+    for scale in (0.01, 1.0, 50.0):
+        g0 = paper_ctrl.gains
+        base = bt.Gains.for_robot(paper_ctrl.robot, kp=g0.kp * scale, kd=g0.kd * scale,
+                                  ke=g0.ke, kxi=g0.kxi, u=g0.u)
+        g = design_gains(paper_ctrl.replaced(gains=base), tr, 10.0, margin=0.05, keep=keep)
+        np.testing.assert_allclose(fw.value + (g.kp + g.kd) * p,
+                                   0.95 * paper_ctrl.robot.effort_limit, rtol=1e-8)
+        if keep == "damping":
+            np.testing.assert_allclose(g.kd / np.sqrt(g.kp), base.kd / np.sqrt(base.kp),
+                                       rtol=1e-9)
+        else:
+            np.testing.assert_allclose(g.kp / g.kd, base.kp / base.kd, rtol=1e-9)
+
+
+def test_design_keeping_damping_converges_faster_on_an_overdamped_joint() -> None:
+    """A unit inertia with k_d = 4 sqrt(k_p) (damping ratio 2): given four times the room,
+    keeping the damping ratio speeds the slowest mode up (its rate (k_d - sqrt(k_d^2 - 4 k_p))
+    / 2 grows as sqrt(k_p)); keeping k_p / k_d slows it down (rate -> k_p / k_d)."""
+    def slow_rate(kp: float, kd: float) -> float:
+        return (kd - np.sqrt(kd * kd - 4.0 * kp)) / 2.0
+
+    kp, kd, R = 1.0, 4.0, 20.0  # R = 4 (k_p + k_d)
+    x = 2.0 * R / (kd + np.sqrt(kd**2 + 4.0 * kp * R))
+    s = R / (kp + kd)
+    assert slow_rate(kp * x * x, kd * x) == pytest.approx(x * slow_rate(kp, kd))
+    assert slow_rate(kp * x * x, kd * x) > slow_rate(kp, kd) > slow_rate(kp * s, kd * s)
 
 
 def test_uniform_design_keeps_ratios_between_joints(paper_ctrl: bt.TrackingController) -> None:
-    g = design_gains(paper_ctrl, bt.paper_trajectory(), 10.0, margin=0.05, per_joint=False)
+    g = design_gains(paper_ctrl, bt.paper_trajectory(), 10.0, margin=0.05, per_joint=False,
+                     keep="ratio")
     s = g.kp / paper_ctrl.gains.kp
     np.testing.assert_allclose(g.kd / paper_ctrl.gains.kd, s)
     assert s[0] == pytest.approx(s[1])
+    g2 = design_gains(paper_ctrl, bt.paper_trajectory(), 10.0, margin=0.05, per_joint=False)
+    x = g2.kd / paper_ctrl.gains.kd  # one factor on K_d, its square on K_p
+    np.testing.assert_allclose(g2.kp / paper_ctrl.gains.kp, x**2)
+    assert x[0] == pytest.approx(x[1])
+    cert2 = certify(bt.make_controller("liu_zhu", paper_ctrl.robot, g2), bt.paper_trajectory(),
+                    10.0, margin=0.05)
+    assert max(j.bound / j.tau_max for j in cert2.joints) == pytest.approx(0.95, rel=1e-6)
     cert = certify(bt.make_controller("liu_zhu", paper_ctrl.robot, g), bt.paper_trajectory(),
                    10.0, margin=0.05)
     assert cert.certified

@@ -490,6 +490,9 @@ REFINE_RTOL = 1e-7
 #: The ways the feedforward part of Eq. (15) is bounded: ``analytic`` (fast, loose) and
 #: ``tight`` (a branch and bound, :mod:`~boundtrack.analysis.tight`; slower, close to the maxima).
 METHODS = ("analytic", "tight")
+#: What :func:`design_gains` keeps of the user's gains while it scales them: each joint's
+#: k_d / sqrt(k_p) (its damping ratio), or its k_p / k_d.
+KEEP = ("damping", "ratio")
 
 TIGHT_METHOD = (
     "tight bound: a branch and bound over boxes of (q, t) with guaranteed Taylor, Fourier and "
@@ -683,13 +686,19 @@ def design_gains(
     within_limits: bool = False,
     method: str = "analytic",
     feedforward: Feedforward | None = None,
+    keep: str = "damping",
 ) -> Gains:
     """The largest gains keeping the certified bound <= (1 - margin) tau_iM on every joint.
 
-    K_p and K_d of each joint are scaled by one factor, which keeps the user's ratio
-    k_pi / k_di (and K_e, K_xi, U unchanged): s_i = ((1 - margin) tau_iM - feedforward_i) /
-    ((k_pi + k_di) p). ``per_joint=False`` uses the smallest s_i on every joint (keeping the ratios
-    between joints too). ``against="eq16"`` designs against the printed right-hand side of
+    Each joint's feedback gets the room R_i = ((1 - margin) tau_iM - feedforward_i) / p, so that
+    k_pi + k_di = R_i (K_e, K_xi, U unchanged). ``keep="damping"`` (default) keeps the user's
+    k_di / sqrt(k_pi), the joint's damping ratio on any fixed inertia (friction aside): k_pi is
+    scaled by x_i^2 and k_di by x_i, x_i = 2 R_i / (k_di + sqrt(k_di^2 + 4 k_pi R_i)), so more
+    room raises the joint's bandwidth as sqrt(k_p) at the same damping ratio. ``keep="ratio"``
+    scales both by one factor s_i = R_i / (k_pi + k_di), keeping k_pi / k_di: the damping ratio
+    then grows as sqrt(s_i), and on a joint already damped past critical more room slows its
+    convergence. ``per_joint=False`` uses the smallest factor (x_i or s_i) on every joint
+    (keeping the ratios between joints too). ``against="eq16"`` designs against the printed right-hand side of
     Eq. (16) (its four feedforward terms maximized separately, never smaller than the certified
     bound) instead of the certified bound (``"bound"``). ``within_limits`` designs against the
     certificate over the joint-limit box (:func:`certify`). ``method`` and ``feedforward``: the
@@ -700,6 +709,8 @@ def design_gains(
     """
     if against not in ("bound", "eq16"):
         raise InputError(f"against must be 'bound' or 'eq16', got {against!r}")
+    if keep not in KEEP:
+        raise InputError(f"keep must be one of {', '.join(map(repr, KEEP))}, got {keep!r}")
     if not (0.0 <= margin < 1.0):
         raise InputError(f"margin must be a fraction in [0, 1), got {margin!r}")
     robot = controller.robot
@@ -728,10 +739,17 @@ def design_gains(
             + ("; or a smaller margin" if margin else "")
         )
     g = controller.gains
-    s = room / ((g.kp + g.kd) * p)
+    R = room / p
+    if keep == "ratio":
+        s = R / (g.kp + g.kd)
+        if not per_joint:
+            s = np.full_like(s, float(np.min(s)))
+        return Gains.for_robot(robot, kp=g.kp * s, kd=g.kd * s, ke=g.ke, kxi=g.kxi, u=g.u)
+    # k_p x^2 + k_d x = R: the root without cancellation (k_p = 0 allowed)
+    x = 2.0 * R / (g.kd + np.sqrt(g.kd**2 + 4.0 * g.kp * R))
     if not per_joint:
-        s = np.full_like(s, float(np.min(s)))
-    return Gains.for_robot(robot, kp=g.kp * s, kd=g.kd * s, ke=g.ke, kxi=g.kxi, u=g.u)
+        x = np.full_like(x, float(np.min(x)))
+    return Gains.for_robot(robot, kp=g.kp * x**2, kd=g.kd * x, ke=g.ke, kxi=g.kxi, u=g.u)
 
 
 # --------------------------------------------------------------------------------------------

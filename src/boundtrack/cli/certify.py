@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     if args.design:
         gains = design_gains(ctrl, ex.trajectory, ex.duration, margin=margin,
                              per_joint=not args.uniform, against="eq16" if args.eq16 else "bound",
-                             within_limits=ex.within_limits, feedforward=fw)
+                             within_limits=ex.within_limits, feedforward=fw, keep=args.keep)
         designed = replace(ex, gains=gains, margin=margin)
         check = certify(designed.controller(), ex.trajectory, ex.duration, margin=margin,
                         within_limits=ex.within_limits, feedforward=fw)
@@ -119,7 +119,9 @@ def run(args: argparse.Namespace) -> int:
         header = (f"gains designed by boundtrack certify --design ({how}, margin "
                   f"{100 * margin:g} %) from {ex.source}\nlargest K_p, K_d keeping each joint's "
                   + ("Eq. (16) right-hand side" if args.eq16 else "certified bound")
-                  + " <= (1 - margin) tau_M, k_p/k_d ratios kept")
+                  + " <= (1 - margin) tau_M, "
+                  + ("k_d/sqrt(k_p) (damping ratios) kept" if args.keep == "damping"
+                     else "k_p/k_d ratios kept"))
         write_or_keep(out, lambda p: write_text_atomic(
             p, designed.to_toml(header, relative_to=Path(p).parent)), "designed experiment")
         print(f"designed gains ({how}, margin {100 * margin:g} %):")
