@@ -13,6 +13,12 @@ from boundtrack.sim.sampled import SampledController, simulate_sampled
 CASES = [("liu_zhu", False), ("loria_nijmeijer", True), ("loria_ortega", False), ("msc", True)]
 
 
+@pytest.fixture(autouse=True)
+def _compiled_unless_asked(monkeypatch: pytest.MonkeyPatch) -> None:
+    """These tests choose the path themselves (numpy_path, BOUNDTRACK_NUMBA set inside them): a
+    BOUNDTRACK_NUMBA=0 in the caller's environment would leave no compiled path to compare."""
+    monkeypatch.delenv("BOUNDTRACK_NUMBA", raising=False)
+
 def numpy_path(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("BOUNDTRACK_NUMBA", "0")
     assert not kernels.enabled()
