@@ -128,6 +128,8 @@ GRAVITY_GAP = 0.1
 TIME_GRID = 1001
 #: Share of the time limit given to gravity's lever over the joints below each joint (bound 6).
 LEVER_SHARE = 0.05
+#: The lever's own tolerance, as a share of the search's rtol (the rest's slack adds to it).
+LEVER_RTOL = 0.1
 #: Points of the time grid on which bound 6 takes the maximum of the coefficient sums.
 REST_GRID = 4001
 #: Relative allowance for Pinocchio's and the FFT's floating-point errors (module doc).
@@ -978,18 +980,20 @@ def rest_bound(prob: _Problem, points: int = REST_GRID) -> np.ndarray:
 
 def _lever_rest(prob: _Problem, rtol: float, time_limit: float) -> np.ndarray:
     """Per joint, >= F_i: sup|G_i| over the region from its lever (:func:`~boundtrack.analysis.
-    levers.lever_sup`, over the coordinates below i alone, searched to rtol / 2) plus
+    levers.lever_sup`, over the coordinates below i alone, to LEVER_RTOL rtol) plus
     :func:`rest_bound` (module doc, bound 6), for the joints whose torque is mostly gravity
     (inf for the others); ``time_limit`` [s] shared by them."""
     n = prob.n
     rest = rest_bound(prob)
     grav = np.full(n, np.inf)
     heavy = np.flatnonzero(prob.curv.Gsup > GRAVITY_SHARE * prob.scale)
+    # fewest coordinates below first: the time a joint leaves goes to the next ones
+    heavy = sorted(heavy, key=lambda i: prob.levers.below(int(i)).size)
     end = _time.perf_counter() + time_limit
-    for k, i in enumerate(heavy):  # the time a joint leaves goes to the next ones
-        share = max(0.0, end - _time.perf_counter()) / (heavy.size - k)
+    for k, i in enumerate(heavy):
+        share = max(0.0, end - _time.perf_counter()) / (len(heavy) - k)
         grav[i], _ = lever_sup(prob.levers, int(i), prob.lo[:n], prob.hi[:n],
-                               rtol=0.5 * rtol, time_limit=share)
+                               rtol=LEVER_RTOL * rtol, time_limit=share)
     return (grav + rest) * UP
 
 
