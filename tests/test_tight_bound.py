@@ -320,6 +320,37 @@ def test_cli_certify_method_tight_reports_attained_values(
         assert j["feedforward"] <= r["bound"]
 
 
+def test_cli_certify_tight_shows_its_progress_unless_asked_not_to(
+        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """In a pipe (no terminal) the search says when it starts and ends, on stderr; the ratios
+    it reports meanwhile are those of bounds it holds (>= 1, the last one the search's own)."""
+    from boundtrack.analysis import certificate
+
+    seen: list[tuple[float, float]] = []
+    real = certificate.bound_feedforward
+
+    def spy(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        user = kwargs.get("progress")
+
+        def both(seconds: float, ratio: float) -> None:
+            seen.append((seconds, ratio))
+            user(seconds, ratio)
+        if user is not None:
+            kwargs["progress"] = both
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr("boundtrack.cli.certify.bound_feedforward", spy)
+    ur5 = str(EXAMPLES / "ur5.toml")
+    assert main(["certify", ur5, "--method", "tight", "--time-limit", "2"]) == 0
+    err = capsys.readouterr().err
+    assert "tight bound: started: 2 s" in err and "tight bound: finished in" in err
+    assert seen and all(r >= 1.0 for _, r in seen)
+    assert [s for s, _ in seen] == sorted(s for s, _ in seen)
+    for quiet in (["--no-progress"], ["-q"]):
+        assert main(["certify", ur5, "--method", "tight", "--time-limit", "1", *quiet]) == 0
+        assert "tight bound:" not in capsys.readouterr().err
+
+
 def test_cli_certify_unknown_method(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as stop:
         main(["certify", str(EXAMPLES / "paper_2dof.toml"), "--method", "exact"])

@@ -62,6 +62,7 @@ found over sampled q and directions x, and a2 depends on the radius eta of the i
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
@@ -529,6 +530,7 @@ def bound_feedforward(
     spacing: float | None = None,
     time_limit: float | None = None,
     rtol: float | None = None,
+    progress: Callable[[float, float], None] | None = None,
 ) -> Feedforward:
     """The feedforward bound of a certificate by ``method`` (:data:`METHODS`) over every
     configuration (or ``within_limits`` the joint-limit box) and t in [0, ``duration``] [s];
@@ -536,7 +538,8 @@ def bound_feedforward(
     time (its bound stays guaranteed when it runs out, only less tight); ``rtol``: the relative
     gap between bound and best attained value at which it stops (default
     :data:`~boundtrack.analysis.tight.RTOL`, tightened while the search stays cheap:
-    :data:`REFINE_SHARE`)."""
+    :data:`REFINE_SHARE`); ``progress``: called by the search every half second with the seconds
+    spent (every search so far) and the largest bound / best value of a joint."""
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing,
@@ -549,8 +552,11 @@ def bound_feedforward(
     tol = RTOL if rtol is None else rtol
     spent, boxes = 0.0, 0
     while True:
+        report = None if progress is None else (
+            lambda seconds, ratio, before=spent: progress(before + seconds, ratio))
         tight = tight_feedforward_bound(robot, trajectory, duration, within_limits=within_limits,
-                                        coulomb=coulomb, time_limit=limit - spent, rtol=tol)
+                                        coulomb=coulomb, time_limit=limit - spent, rtol=tol,
+                                        progress=report)
         last = tight.seconds
         spent, boxes = spent + last, boxes + tight.boxes
         tight = replace(tight, seconds=spent, boxes=boxes)  # the searches together

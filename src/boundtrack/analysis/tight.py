@@ -94,6 +94,7 @@ whole batches of boxes; the search visits hundreds of thousands of boxes on a 6-
 from __future__ import annotations
 
 import time as _time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -1138,13 +1139,15 @@ def tight_feedforward_bound(
     batch: int = BATCH,
     samples: int = 16384,
     seed: int = 0,
+    progress: Callable[[float, float], None] | None = None,
 ) -> TightBound:
     """Per joint, a guaranteed and tight bound of |M_i q̈d + C_i(q, q̇d) q̇d + G_i + f_vi q̇di|
     (+ F_ci tanh(q̇di / v_s) with ``coulomb``) over t in [0, ``duration``] [s] and q in the
     region (every configuration, or ``within_limits`` the joint-limit box) [N.m or N], with the
     best value found and where (module doc). ``rtol``: the relative gap at which a joint is
     done; ``max_boxes`` and ``time_limit`` [s]: the budget (the bound stays guaranteed when it
-    runs out, only less tight)."""
+    runs out, only less tight). ``progress``, when given, is called every half second with the
+    seconds spent and the largest ratio of a joint's bound so far to its best value."""
     if trajectory.dof != robot.nv:
         raise InputError(f"the trajectory has {trajectory.dof} joints, {robot.name} has "
                          f"{robot.nv}: give one value per joint")
@@ -1166,6 +1169,7 @@ def tight_feedforward_bound(
     s.settle(rtol)
     polished = s.best.copy()
     next_polish = _time.perf_counter() + POLISH_EVERY
+    next_report = _time.perf_counter()
     # gravity's lever plus the rest: joints it settles leave the branch and bound at once
     outer = _lever_rest(prob, rtol, LEVER_SHARE * time_limit)
     done = outer <= s.best * (1.0 + rtol)
@@ -1193,6 +1197,11 @@ def tight_feedforward_bound(
             _polish_best(prob, coulomb, s, polished)
             next_polish = _time.perf_counter() + POLISH_EVERY
         s.settle(rtol)
+        if progress is not None and _time.perf_counter() > next_report:
+            now = np.maximum(np.maximum(s.settled, s.open_max(n)), s.best)
+            now = np.minimum(np.where(done, np.inf, now), np.minimum(gs.result(), outer))
+            progress(_time.perf_counter() - start, float(np.max(now / np.maximum(s.best, 1e-300))))
+            next_report = _time.perf_counter() + 0.5
     open_max = s.open_max(n)
     bound = np.maximum(np.maximum(s.settled, open_max), s.best) * UP
     bound = np.minimum(np.where(done, np.inf, bound), np.maximum(gs.result(), s.best) * UP)

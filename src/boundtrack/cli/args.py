@@ -184,6 +184,8 @@ def add_certify(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-a
     p.add_argument("--eq16", action="store_true",
                    help="with --design: keep the printed Eq. (16) (terms maximized separately) "
                    "instead of the certified bound")
+    p.add_argument("--no-progress", action="store_true",
+                   help="with --method tight: do not show the search's progress")
     p.add_argument("--keep", choices=("damping", "ratio"), default="damping",
                    help="with --design: keep each joint's damping ratio k_d/sqrt(k_p) (default; "
                    "more room, more bandwidth) or its k_p/k_d ratio")

@@ -11,14 +11,18 @@ import numpy as np
 
 from .._checks import check_number
 from .._io import check_output, write_or_keep, write_text_atomic
+from .._progress import progress_bar
 from ..analysis.certificate import (
+    Feedforward,
     attained,
     bound_feedforward,
     certify,
     design_gains,
     proposition1,
 )
+from ..control.law import TrackingController
 from ..errors import CheckFailed, InputError
+from ..experiment.config import Experiment
 from .experiment_args import load
 
 
@@ -72,6 +76,34 @@ def _print_tight(tb, ex) -> None:  # noqa: ANN001
               f"{robot.effort_units[i]:<4}  {tb.where_t[i]:>8.3f}  {q}")
 
 
+def _feedforward(ex: Experiment, ctrl: TrackingController, method: str, limit: float | None,
+                 quiet: bool) -> Feedforward:
+    """The feedforward bound by ``method``; the tight search shows its time and its worst
+    bound / attained ratio so far (a bar on a terminal, a line at start and end elsewhere)."""
+    if method != "tight" or quiet:
+        return bound_feedforward(ex.robot, ex.trajectory, ex.duration, method=method,
+                                 within_limits=ex.within_limits, time_limit=limit,
+                                 coulomb=ctrl.compensate_coulomb)
+    from ..analysis.tight import TIME_LIMIT
+
+    total = TIME_LIMIT if limit is None else limit
+    bar = progress_bar(total, "s", desc="tight bound", bar_format="{desc}: {bar}| "
+                       "{n:.0f}/{total:.0f} s{postfix}")
+
+    def report(seconds: float, ratio: float) -> None:
+        bar.n = min(total, seconds)
+        if hasattr(bar, "set_postfix_str"):
+            bar.set_postfix_str(f"worst bound / attained {ratio:.3f}", refresh=False)
+        bar.update(0)
+
+    try:
+        return bound_feedforward(ex.robot, ex.trajectory, ex.duration, method=method,
+                                 within_limits=ex.within_limits, time_limit=limit,
+                                 coulomb=ctrl.compensate_coulomb, progress=report)
+    finally:
+        bar.close()
+
+
 def run(args: argparse.Namespace) -> int:
     ex = load(args)
     margin = args.margin
@@ -90,9 +122,7 @@ def run(args: argparse.Namespace) -> int:
     ctrl = ex.controller()
     # the feedforward bound does not depend on the gains: one search serves the certificate,
     # the design and the designed gains' certificate
-    fw = bound_feedforward(ex.robot, ex.trajectory, ex.duration, method=args.method,
-                           within_limits=ex.within_limits, time_limit=limit,
-                           coulomb=ctrl.compensate_coulomb)
+    fw = _feedforward(ex, ctrl, args.method, limit, args.no_progress)
     cert = certify(ctrl, ex.trajectory, ex.duration, margin=margin, with_attained=args.attained,
                    within_limits=ex.within_limits, feedforward=fw)
     _print_certificate(cert, ex)
