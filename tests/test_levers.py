@@ -15,7 +15,6 @@ from boundtrack.analysis import tight
 from boundtrack.analysis.levers import lever_sup
 from boundtrack.analysis.tight import feedforward_at, region_box
 from boundtrack.experiment.config import load_experiment
-
 from test_tight_bound import G1, G2, random_tree_urdf, tree_trajectory
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -98,7 +97,7 @@ def test_lever_sup_is_sound_and_tight(tmp_path: Path) -> None:
             bound, best = lever_sup(prob.levers, i, lo, hi, rtol=0.01, time_limit=20.0)
             seen = G[:, i].max()
             start = q[np.argmax(G[:, i])]
-            res = minimize(lambda x: -abs(gravity(robot, x[None])[0, i]), start,
+            res = minimize(lambda x, r=robot, j=i: -abs(gravity(r, x[None])[0, j]), start,
                            bounds=list(zip(lo, hi)), method="L-BFGS-B")
             seen = max(seen, -res.fun)
             assert seen <= bound + prob.eps[i], (robot.name, i, seen, bound)

@@ -704,14 +704,14 @@ def design_gains(
     scales both by one factor s_i = R_i / (k_pi + k_di), keeping k_pi / k_di: the damping ratio
     then grows as sqrt(s_i), and on a joint already damped past critical more room slows its
     convergence. ``per_joint=False`` uses the smallest factor (x_i or s_i) on every joint
-    (keeping the ratios between joints too). ``against="eq16"`` designs against the printed right-hand side of
-    Eq. (16) (its four feedforward terms maximized separately, never smaller than the certified
-    bound) instead of the certified bound (``"bound"``). ``within_limits`` designs against the
-    certificate over the joint-limit box (:func:`certify`). ``method`` and ``feedforward``: the
-    feedforward bound designed against, as in :func:`certify` (the tight bound leaves more room,
-    so larger gains). Raises :class:`CheckFailed` naming
-    the joints whose feedforward alone leaves no room, the term that takes it and what would
-    help.
+    (keeping the ratios between joints too). ``against="eq16"`` designs against the printed
+    right-hand side of Eq. (16) (its four feedforward terms maximized separately, never smaller
+    than the certified bound) instead of the certified bound (``"bound"``). ``within_limits``
+    designs against the certificate over the joint-limit box (:func:`certify`). ``method`` and
+    ``feedforward``: the feedforward bound designed against, as in :func:`certify` (the tight
+    bound leaves more room, so larger gains). ``keep``: :data:`KEEP`. Raises
+    :class:`CheckFailed` naming the joints whose feedforward alone leaves no room, the term that
+    takes it and what would help.
     """
     if against not in ("bound", "eq16"):
         raise InputError(f"against must be 'bound' or 'eq16', got {against!r}")

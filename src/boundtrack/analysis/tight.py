@@ -230,11 +230,6 @@ def relevant(ch: Chain) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------
-# gravity over a box, from the first moment of the mass each joint carries
-# --------------------------------------------------------------------------------------------
-
-
-# --------------------------------------------------------------------------------------------
 # one box: Taylor's bound
 # --------------------------------------------------------------------------------------------
 
@@ -387,9 +382,9 @@ class _Problem:
 
     def gravity_split(self, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray,
                       sv: np.ndarray, sa: np.ndarray, rest: np.ndarray | None) -> np.ndarray:
-        """|tau_i| <= sup|G_i| over the box (:class:`~boundtrack.analysis.levers.Levers`, on the box of q that holds the
-        box of phi) + a bound of the rest: the coefficient bound without G, or ``rest`` (the
-        Fourier disc of tau_i - G_i) where smaller."""
+        """|tau_i| <= sup|G_i| over the box (:class:`~boundtrack.analysis.levers.Levers`, on the
+        box of q that holds the box of phi) + a bound of the rest: the coefficient bound without
+        G, or ``rest`` (the Fourier disc of tau_i - G_i) where smaller."""
         n = self.n
         theta = zc[:, :n] @ self.Tinv.T
         delta = zw[:, :n] @ self.absTinv.T
@@ -788,11 +783,12 @@ class _GravitySearch:
     bounds of |q̈d|, |q̇d|, |jerk| over [0, T] and M(c) from CRBA (its error, and the grid values'
     1e-12, within eps). sup_Q |G_i| is the smallest of three: bound 5 on G_i alone (its Hessian at c
     by finite differences of Pinocchio's gravity derivatives, the remainder from the Fourier sums
-    ``T3g``), bound 1 on G_i (``Hg``), and the lever (:class:`~boundtrack.analysis.levers.Levers`). So every box's sup|G_i| +
-    rest(Q) bounds |tau_i| over Q x [0, T], and the largest over the boxes left (or settled) bounds
-    F_i. A box is settled when that is within rtol of the largest centre value |G_i(c)| + rest at
-    zero width seen (the search converges to max_q of that surrogate, which exceeds F_i by about the
-    rest's slack)."""
+    ``T3g``), bound 1 on G_i (``Hg``), and the lever
+    (:class:`~boundtrack.analysis.levers.Levers`). So every box's sup|G_i| + rest(Q) bounds
+    |tau_i| over Q x [0, T], and the largest over the boxes left (or settled) bounds F_i. A box is
+    settled when that is within rtol of the largest centre value |G_i(c)| + rest at zero width
+    seen (the search converges to max_q of that surrogate, which exceeds F_i by about the rest's
+    slack)."""
 
     def __init__(self, prob: _Problem) -> None:
         self.p = prob
