@@ -1,5 +1,5 @@
 """Gravity's lever over boxes of q (boundtrack.analysis.levers) and the bound it gives the tight
-certificate with the coefficient sums on a time grid (tight.rest_bound): known answers on the
+certificate with the coefficient sums on a time grid (boxes.rest_bound): known answers on the
 2-DOF arm, and no sampled torque above them on the example arms and random trees."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 import boundtrack as bt
-from boundtrack.analysis import tight
+from boundtrack.analysis import boxes, tight
 from boundtrack.analysis.levers import lever_sup
 from boundtrack.analysis.tight import feedforward_at, region_box
 from boundtrack.experiment.config import load_experiment
@@ -28,8 +28,8 @@ def gravity(robot: bt.Robot, q: np.ndarray) -> np.ndarray:
 
 
 def problem(robot: bt.Robot, traj: bt.Trajectory, duration: float, within_limits: bool
-            ) -> tight._Problem:
-    return tight._Problem(robot, traj, duration, within_limits, False)
+            ) -> boxes.Problem:
+    return boxes.Problem(robot, traj, duration, within_limits, False)
 
 
 def arms(tmp_path: Path) -> list[tuple[bt.Robot, bt.Trajectory, float, bool]]:
@@ -107,7 +107,7 @@ def test_lever_sup_is_sound_and_tight(tmp_path: Path) -> None:
 
 
 def test_rest_bound_holds(tmp_path: Path) -> None:
-    """tight.rest_bound >= |tau_i - G_i| at 20,000 sampled (q, t) of the region and the run."""
+    """boxes.rest_bound >= |tau_i - G_i| at 20,000 sampled (q, t) of the region and the run."""
     rng = np.random.default_rng(5)
     for robot, traj, duration, within in arms(tmp_path):
         prob = problem(robot, traj, duration, within)
@@ -115,7 +115,7 @@ def test_rest_bound_holds(tmp_path: Path) -> None:
         lo, hi = region_box(robot, within)
         z = rng.uniform(np.append(lo, 0.0), np.append(hi, duration), size=(20_000, n + 1))
         rest = np.abs(feedforward_at(robot, traj, z) - gravity(robot, z[:, :n])).max(axis=0)
-        bound = tight.rest_bound(prob)
+        bound = boxes.rest_bound(prob)
         assert np.all(rest <= bound), (robot.name, rest, bound)
 
 

@@ -185,10 +185,10 @@ def box_bounds_hold(robot: bt.Robot, traj: bt.Trajectory, duration: float, *,
     """Each box's upper bound (the smallest of the four of the module doc) and the Fourier disc
     alone are >= |tau_i| at points sampled inside the box, and the lower bound is a value
     reached, on random boxes of sizes from 1e-5 to the whole region."""
-    from boundtrack.analysis import tight
+    from boundtrack.analysis.boxes import Problem
 
     rng = np.random.default_rng(seed)
-    prob = tight._Problem(robot, traj, duration, within_limits, False)
+    prob = Problem(robot, traj, duration, within_limits, False)
     n = robot.nv
     lo, hi = prob.lo, prob.hi
     width = (hi - lo) * 10.0 ** rng.uniform(-5, 0, size=(boxes, n + 1)) / 2
