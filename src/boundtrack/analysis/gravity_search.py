@@ -151,6 +151,14 @@ class GravitySearch:
         self.top[joint] = max(self.top[joint], best[joint], low[0])
         self._push(zc, zw, j, up, split)
 
+    def turn(self, far: np.ndarray, best: np.ndarray, rtol: float, batch: int) -> None:
+        """Start the joints ``far`` (per joint, bool) from settled that have not started, then
+        take one :meth:`step`."""
+        for i in np.flatnonzero(far & ~self.started):
+            self.begin(int(i), best)
+        if self.joint.size:
+            self.step(best, rtol, batch)
+
     def _push(self, zc: np.ndarray, zw: np.ndarray, joint: np.ndarray, up: np.ndarray,
               split: np.ndarray) -> None:
         self.zc, self.zw = np.vstack((self.zc, zc)), np.vstack((self.zw, zw))

@@ -200,6 +200,10 @@ class _Search:
             np.maximum.at(self.settled, self.joint[done], self.upper[done])
             self._keep(~done)
 
+    def drop(self, joints: np.ndarray) -> None:
+        """Remove the open boxes of the joints where ``joints`` (per joint, bool) is true."""
+        self._keep(~joints[self.joint])
+
     def _keep(self, keep: np.ndarray) -> None:
         self.zc, self.zw, self.joint = self.zc[keep], self.zw[keep], self.joint[keep]
         self.upper, self.split = self.upper[keep], self.split[keep]
@@ -391,6 +395,28 @@ def _initial_boxes(prob: Problem, pieces: int) -> tuple[np.ndarray, np.ndarray, 
     return np.array(zc), np.array(zw), np.array(joint, dtype=int)
 
 
+def _check(robot: Robot, trajectory: Trajectory, duration: float, rtol: float) -> None:
+    """Refuse a trajectory of another size, a duration that is not a positive number of
+    seconds and an rtol outside (0, 1), naming the fix."""
+    if trajectory.dof != robot.nv:
+        raise InputError(f"the trajectory has {trajectory.dof} joints, {robot.name} has "
+                         f"{robot.nv}: give one value per joint")
+    if not (np.isfinite(duration) and duration > 0):
+        raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
+    if not (0.0 < rtol < 1.0):
+        raise InputError(f"rtol must be a fraction in (0, 1), got {rtol!r}")
+
+
+def _bound_so_far(s: _Search, gs: GravitySearch, outer: np.ndarray, done: np.ndarray
+                  ) -> np.ndarray:
+    """Per joint, the smallest bound held: the main search's (unless the joint left it,
+    ``done``), the search over q alone and the lever plus the rest (``outer``); never below the
+    best value."""
+    main = np.maximum(np.maximum(s.settled, s.open_max(s.best.size)), s.best) * UP
+    bound = np.minimum(np.where(done, np.inf, main), np.maximum(gs.result(), s.best) * UP)
+    return np.minimum(bound, np.maximum(outer, s.best) * UP)
+
+
 def tight_feedforward_bound(
     robot: Robot,
     trajectory: Trajectory,
@@ -413,13 +439,7 @@ def tight_feedforward_bound(
     done; ``max_boxes`` and ``time_limit`` [s]: the budget (the bound stays guaranteed when it
     runs out, only less tight). ``progress``, when given, is called every half second with the
     seconds spent and the largest ratio of a joint's bound so far to its best value."""
-    if trajectory.dof != robot.nv:
-        raise InputError(f"the trajectory has {trajectory.dof} joints, {robot.name} has "
-                         f"{robot.nv}: give one value per joint")
-    if not (np.isfinite(duration) and duration > 0):
-        raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
-    if not (0.0 < rtol < 1.0):
-        raise InputError(f"rtol must be a fraction in (0, 1), got {rtol!r}")
+    _check(robot, trajectory, duration, rtol)
     start = _time.perf_counter()
     prob = Problem(robot, trajectory, duration, within_limits, coulomb)
     n = prob.n
@@ -438,18 +458,14 @@ def tight_feedforward_bound(
     # gravity's lever plus the rest: joints it settles leave the branch and bound at once
     outer = _lever_rest(prob, rtol, LEVER_SHARE * time_limit)
     done = outer <= s.best * (1.0 + rtol)
-    s._keep(~done[s.joint])
+    s.drop(done)
     heavy = prob.curv.Gsup > GRAVITY_SHARE * prob.scale  # joints whose torque is mostly gravity
     gs = GravitySearch(prob)
     while (s.upper.size and s.evaluated < max_boxes
            and _time.perf_counter() - start < time_limit):
         if _time.perf_counter() - start > GRAVITY_AFTER * time_limit:
             # joints still far from settled get the search over q alone, one step a pass
-            far = heavy & (s.open_max(n) > (1.0 + GRAVITY_GAP) * s.best)
-            for i in np.flatnonzero(far & ~gs.started):
-                gs.begin(int(i), s.best)
-            if gs.joint.size:
-                gs.step(s.best, rtol, batch)
+            gs.turn(heavy & (s.open_max(n) > (1.0 + GRAVITY_GAP) * s.best), s.best, rtol, batch)
         # up to 1/16 of the open boxes a batch (each pass copies them all once), at most
         # 16 batches (~1 s of work past the time limit)
         pc, pw, pj, pu, pk = s.pop(min(max(batch, s.upper.size // 16), 16 * batch))
@@ -463,14 +479,11 @@ def tight_feedforward_bound(
             next_polish = _time.perf_counter() + POLISH_EVERY
         s.settle(rtol)
         if progress is not None and _time.perf_counter() > next_report:
-            now = np.maximum(np.maximum(s.settled, s.open_max(n)), s.best)
-            now = np.minimum(np.where(done, np.inf, now), np.minimum(gs.result(), outer))
-            progress(_time.perf_counter() - start, float(np.max(now / np.maximum(s.best, 1e-300))))
+            ratio = _bound_so_far(s, gs, outer, done) / np.maximum(s.best, 1e-300)
+            progress(_time.perf_counter() - start, float(np.max(ratio)))
             next_report = _time.perf_counter() + 0.5
     open_max = s.open_max(n)
-    bound = np.maximum(np.maximum(s.settled, open_max), s.best) * UP
-    bound = np.minimum(np.where(done, np.inf, bound), np.maximum(gs.result(), s.best) * UP)
-    bound = np.minimum(bound, np.maximum(outer, s.best) * UP)
+    bound = _bound_so_far(s, gs, outer, done)
     attained, where = _best_points(robot, trajectory, prob.lo, prob.hi, coulomb,
                                    prob.to_q(s.best_z))
     return TightBound(

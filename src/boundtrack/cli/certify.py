@@ -80,28 +80,27 @@ def _feedforward(ex: Experiment, ctrl: TrackingController, method: str, limit: f
                  quiet: bool) -> Feedforward:
     """The feedforward bound by ``method``; the tight search shows its time and its worst
     bound / attained ratio so far (a bar on a terminal, a line at start and end elsewhere)."""
-    if method != "tight" or quiet:
-        return bound_feedforward(ex.robot, ex.trajectory, ex.duration, method=method,
-                                 within_limits=ex.within_limits, time_limit=limit,
-                                 coulomb=ctrl.compensate_coulomb)
-    from ..analysis.tight import TIME_LIMIT
+    bar = report = None
+    if method == "tight" and not quiet:
+        from ..analysis.tight import TIME_LIMIT
 
-    total = TIME_LIMIT if limit is None else limit
-    bar = progress_bar(total, "s", desc="tight bound", bar_format="{desc}: {bar}| "
-                       "{n:.0f}/{total:.0f} s{postfix}")
+        total = TIME_LIMIT if limit is None else limit
+        bar = progress_bar(total, "s", desc="tight bound", bar_format="{desc}: {bar}| "
+                           "{n:.0f}/{total:.0f} s{postfix}")
 
-    def report(seconds: float, ratio: float) -> None:
-        bar.n = min(total, seconds)
-        if hasattr(bar, "set_postfix_str"):
-            bar.set_postfix_str(f"worst bound / attained {ratio:.3f}", refresh=False)
-        bar.update(0)
+        def report(seconds: float, ratio: float) -> None:
+            bar.n = min(total, seconds)
+            if hasattr(bar, "set_postfix_str"):
+                bar.set_postfix_str(f"worst bound / attained {ratio:.3f}", refresh=False)
+            bar.update(0)
 
     try:
         return bound_feedforward(ex.robot, ex.trajectory, ex.duration, method=method,
                                  within_limits=ex.within_limits, time_limit=limit,
                                  coulomb=ctrl.compensate_coulomb, progress=report)
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
 
 
 def run(args: argparse.Namespace) -> int:
