@@ -73,7 +73,7 @@ from ..control.law import Gains, TrackingController
 from ..control.saturation import Saturation
 from ..control.trajectories import Trajectory, TrajectoryBounds, check_dof, time_grid
 from ..errors import CheckFailed, InputError
-from ..model.dynamics import coriolis_matrix, gravity, mass_matrix
+from ..model.dynamics import coriolis_matrix, gravity, mass_matrix, rnea_many
 from ..model.robot import Robot
 from .chain import Chain, chain, parallel
 from .gravity_box import cached_gravity_bound
@@ -261,7 +261,7 @@ def christoffel(robot: Robot, q: np.ndarray, pool: pin.ModelPool | None = None) 
     v, zero, j, k = _polarization(n)
     qs = np.repeat(np.asarray(q, dtype=float)[None, :], v.shape[0], axis=0)
     pool = pool if pool is not None else pin.ModelPool(robot.model, 1)
-    c = pin.rneaInParallel(1, pool, qs.T, v.T, zero.T).T  # row m: rnea(q, v_m, 0)
+    c = rnea_many(robot.model, qs, v, zero, pool)  # row m: rnea(q, v_m, 0)
     out = np.zeros((n, n, n))
     diag = np.arange(n)
     out[:, diag, diag] = (c[1 : n + 1] - c[0]).T

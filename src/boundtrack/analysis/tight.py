@@ -51,7 +51,7 @@ import pinocchio as pin
 
 from ..control.trajectories import Trajectory
 from ..errors import InputError
-from ..model.dynamics import feedforward_friction
+from ..model.dynamics import feedforward_many
 from ..model.robot import Robot
 from .boxes import ALL, LIMITS, Problem, halves, region_box, rest_bound
 from .gravity_search import GravitySearch
@@ -274,11 +274,7 @@ def feedforward_at(robot: Robot, trajectory: Trajectory, z: np.ndarray, coulomb:
     z = np.atleast_2d(np.asarray(z, dtype=float))
     n = robot.nv
     _, v, a = trajectory.evaluate_many(z[:, n])
-    q = robot.configuration(z[:, :n])
-    pool = pin.ModelPool(robot.model, 1)
-    tau = pin.rneaInParallel(1, pool, np.ascontiguousarray(q.T), np.ascontiguousarray(v.T),
-                             np.ascontiguousarray(a.T)).T
-    return tau + feedforward_friction(robot, v, coulomb)
+    return feedforward_many(robot, robot.configuration(z[:, :n]), v, a, coulomb=coulomb)
 
 
 def _value_and_gradient(robot: Robot, trajectory: Trajectory, coulomb: bool, joint: int,

@@ -54,13 +54,24 @@ def feedforward(robot: Robot, q: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.nda
     return rnea + feedforward_friction(robot, qd_dot, coulomb)
 
 
+def rnea_many(model: pin.Model, q: np.ndarray, v: np.ndarray, a: np.ndarray,
+              pool: pin.ModelPool | None = None) -> np.ndarray:
+    """RNEA at each row of ``q`` (B, nq), ``v`` and ``a`` (B, nv): one ``rneaInParallel`` call,
+    the torques as rows (B, nv). Pinocchio returns a flat (B,) vector when nv = 1 (a 1-DOF arm),
+    which would broadcast against (B, 1) rows into a (B, B) table; it is reshaped here."""
+    pool = pool if pool is not None else pin.ModelPool(model, 1)
+    tau = pin.rneaInParallel(1, pool, np.ascontiguousarray(np.asarray(q, dtype=float).T),
+                             np.ascontiguousarray(np.asarray(v, dtype=float).T),
+                             np.ascontiguousarray(np.asarray(a, dtype=float).T))
+    return np.asarray(tau).reshape(model.nv, -1).T
+
+
 def feedforward_many(
     robot: Robot, q: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray, *,
     coulomb: bool = False,
 ) -> np.ndarray:
     """:func:`feedforward` for each row of ``q``, ``qd_dot``, ``qd_ddot``: one batched RNEA call."""
-    pool = pin.ModelPool(robot.model, 1)
-    rnea = pin.rneaInParallel(1, pool, q.T, qd_dot.T, qd_ddot.T).T
+    rnea = rnea_many(robot.model, q, qd_dot, qd_ddot)
     return rnea + feedforward_friction(robot, qd_dot, coulomb)
 
 

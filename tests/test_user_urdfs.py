@@ -1,0 +1,102 @@
+"""Small URDFs of the kinds users bring (one joint, joints held by a mimic group, ...): each
+loads, tracks and certifies, or is refused with a message naming the joint or link at fault.
+
+Soundness here is checked against Pinocchio's RNEA called directly on a model built from the
+file, never against boundtrack's own bound code.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import boundtrack as bt
+from boundtrack.analysis.certificate import bound_feedforward
+from boundtrack.cli.main import main
+from boundtrack.model.dynamics import feedforward, feedforward_many
+
+BOX = '<inertia ixx="{i}" ixy="0" ixz="0" iyy="{i}" iyz="0" izz="{i}"/>'
+
+
+def link(name: str, mass: float = 1.0, com: str = "0 0 0.1", i: float = 0.01) -> str:
+    return (f'<link name="{name}"><inertial><origin xyz="{com}"/><mass value="{mass}"/>'
+            f"{BOX.format(i=i)}</inertial></link>")
+
+
+def joint(name: str, kind: str, parent: str, child: str, *, xyz: str = "0 0 0.2",
+          rpy: str = "0 0 0", axis: str = "0 1 0", extra: str = "",
+          limit: str = '<limit lower="-1.5" upper="1.5" effort="50" velocity="2"/>') -> str:
+    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/>'
+            f'<child link="{child}"/><origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>'
+            f"{limit}{extra}</joint>")
+
+
+def write(folder: Path, name: str, *parts: str) -> Path:
+    path = folder / f"{name}.urdf"
+    path.write_text(f'<?xml version="1.0"?>\n<robot name="{name}">\n' + "\n".join(parts)
+                    + "\n</robot>\n")
+    return path
+
+
+def pendulum(folder: Path) -> Path:
+    """One revolute joint about a horizontal axis carrying 1 kg 0.1 m off it, damped."""
+    return write(folder, "pendulum", '<link name="base"/>', link("arm"),
+                 joint("swing", "revolute", "base", "arm",
+                       extra='<dynamics damping="0.4"/>'))
+
+
+def held_gripper(folder: Path) -> Path:
+    """A vertical turntable with two mimic fingers: one joint is left once the group is held."""
+    return write(
+        folder, "held_gripper", '<link name="base"/>', link("table"),
+        link("f1", 0.1, "0 0 0.02", 1e-4), link("f2", 0.1, "0 0 0.02", 1e-4),
+        joint("turn", "revolute", "base", "table", axis="0 0 1"),
+        joint("finger1", "prismatic", "table", "f1", xyz="0 0.05 0.3", axis="0 1 0",
+              limit='<limit lower="0" upper="0.04" effort="20" velocity="0.2"/>'),
+        joint("finger2", "prismatic", "table", "f2", xyz="0 -0.05 0.3", axis="0 -1 0",
+              limit='<limit lower="0" upper="0.04" effort="20" velocity="0.2"/>',
+              extra='<mimic joint="finger1" multiplier="1" offset="0"/>'))
+
+
+def sampled_feedforward_max(path: Path, trajectory: bt.Trajectory, duration: float,
+                            samples: int = 4000) -> np.ndarray:
+    """max |rnea(q, q̇d(t), q̈d(t)) + F_v q̇d(t)| over random angles in [-pi, pi] and t, by
+    Pinocchio on the file itself (1-DOF revolute models only)."""
+    model = pin.buildModelFromUrdf(str(path))
+    data = model.createData()
+    rng = np.random.default_rng(0)
+    worst = np.zeros(model.nv)
+    for t, th in zip(rng.uniform(0, duration, samples), rng.uniform(-np.pi, np.pi, samples)):
+        _, v, a = trajectory.evaluate(t)
+        tau = pin.rnea(model, data, np.array([th]), v, a) + model.damping * v
+        worst = np.maximum(worst, np.abs(tau))
+    return worst
+
+
+def test_batched_feedforward_of_a_one_joint_arm_is_one_column(tmp_path: Path) -> None:
+    robot = bt.load_robot(pendulum(tmp_path))
+    rng = np.random.default_rng(1)
+    q, v, a = (rng.uniform(-2, 2, (5, 1)) for _ in range(3))
+    rows = np.array([feedforward(robot, q[k], v[k], a[k]) for k in range(5)])
+    np.testing.assert_allclose(feedforward_many(robot, q, v, a), rows, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["analytic", "tight"])
+def test_one_joint_arm_certifies_soundly(tmp_path: Path, method: str) -> None:
+    path = pendulum(tmp_path)
+    robot = bt.load_robot(path)
+    tr = bt.RampedSinusoid(offset=np.zeros(1), ramp=np.full(1, 0.3), amplitude=np.full(1, 0.5),
+                           omega=np.full(1, 1.5), rate=np.full(1, 2.0))
+    fw = bound_feedforward(robot, tr, 4.0, method=method, time_limit=2.0)
+    assert np.all(sampled_feedforward_max(path, tr, 4.0) <= fw.value)
+
+
+def test_cli_certifies_an_arm_left_with_one_joint_by_its_mimic_group(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = held_gripper(tmp_path)
+    assert main(["certify", "--robot", str(path), "--method", "tight", "--time-limit", "2",
+                 "--no-progress"]) == 0
+    assert "certified" in capsys.readouterr().out
