@@ -126,3 +126,92 @@ def test_compensation_adds_the_believed_friction_to_the_feedforward(rotor) -> No
     for k in range(run.t.size):
         np.testing.assert_allclose(run.tau[k], comp.torque(run.q[k], run.e[k], run.xi[k],
                                                            vds[k], ads[k]), rtol=1e-12)
+
+
+def _rotor_file(tmp_path, extra: str = "") -> str:
+    """An experiment file for the rotor with explicit gains (so the switch changes only the
+    feedforward) and ``extra`` top-level lines."""
+    (tmp_path / "rotor.urdf").write_text(ROTOR)
+    path = tmp_path / "rotor.toml"
+    path.write_text(f"""{extra}
+duration = 0.05
+controller = "liu_zhu"
+[robot]
+path = "rotor.urdf"
+[trajectory]
+type = "sinusoid"
+center = [0.0]
+amplitude = [0.5]
+omega = [2.0]
+[gains]
+kp = 3.0
+kd = 1.0
+u = 100.0
+""")
+    return str(path)
+
+
+def test_an_experiment_file_switches_the_compensation_on(tmp_path) -> None:
+    from boundtrack.errors import ConfigError
+    from boundtrack.experiment.config import load_experiment
+
+    plain = load_experiment(_rotor_file(tmp_path))
+    comp = load_experiment(_rotor_file(tmp_path, "compensate_coulomb = true"))
+    assert not plain.controller().compensate_coulomb and comp.controller().compensate_coulomb
+    q, e, xi, vd, ad = np.zeros(1), np.zeros(1), np.zeros(1), np.array([0.03]), np.zeros(1)
+    extra = comp.controller().torque(q, e, xi, vd, ad) - plain.controller().torque(q, e, xi, vd,
+                                                                                   ad)
+    assert extra[0] == pytest.approx(FC * np.tanh(0.03 / comp.robot.coulomb_velocity), rel=1e-14)
+    # written and read back, the switch stays
+    again = tmp_path / "again.toml"
+    again.write_text(comp.to_toml(relative_to=tmp_path))
+    assert load_experiment(again).compensate_coulomb
+    assert "compensate_coulomb" not in plain.to_dict()
+    with pytest.raises(ConfigError, match="compensate_coulomb must be true or false, got 'yes'"):
+        load_experiment(_rotor_file(tmp_path, 'compensate_coulomb = "yes"'))
+
+
+def test_track_compensate_coulomb_runs_the_compensating_law(tmp_path) -> None:
+    import json
+
+    from boundtrack.cli import main as cli
+    from boundtrack.sim.run import load_run
+
+    cfg = _rotor_file(tmp_path)
+    out, report = tmp_path / "run.npz", tmp_path / "run.json"
+    assert cli.main(["track", cfg, "--compensate-coulomb", "--out", str(out), "--json",
+                     str(report), "-q"]) == 0
+    assert json.loads(report.read_text())["compensate_coulomb"] is True
+    run = load_run(out)
+    assert run.metadata["controller"]["compensate_coulomb"] is True
+    robot = bt.load_urdf(tmp_path / "rotor.urdf")
+    comp = bt.TrackingController(robot, run_gains(run, robot), "atan", "liu_zhu",
+                                 compensate_coulomb=True)
+    tr = bt.Sinusoid(center=[0.0], amplitude=[0.5], omega=[2.0])
+    _, vds, ads = tr.evaluate_many(run.t)
+    for k in range(run.t.size):  # the torque applied is the compensating law's
+        np.testing.assert_allclose(run.tau[k], comp.torque(run.q[k], run.e[k], run.xi[k],
+                                                           vds[k], ads[k]), rtol=1e-12)
+
+
+def run_gains(run: bt.Run, robot: bt.Robot) -> bt.Gains:
+    g = run.metadata["controller"]["gains"]
+    return bt.Gains.for_robot(robot, **{k: g[k] for k in ("kp", "kd", "ke", "kxi", "u")})
+
+
+def test_default_gains_leave_room_for_the_compensated_friction(tmp_path) -> None:
+    from boundtrack.analysis.certificate import certify
+    from boundtrack.experiment.config import default_experiment
+
+    (tmp_path / "rotor.urdf").write_text(ROTOR)
+    robot = bt.load_urdf(tmp_path / "rotor.urdf")
+    reach = {}
+    for dry in (False, True):
+        ex = default_experiment(robot, 2.0, compensate_coulomb=dry)
+        ctrl = ex.controller()
+        assert ctrl.compensate_coulomb is dry
+        cert = certify(ctrl, ex.trajectory, ex.duration, margin=ex.margin)
+        assert cert.certified  # the bound counts F_c when compensated, and the gains fit under it
+        reach[dry] = float((ex.gains.kp + ex.gains.kd)[0])
+    # the feedback gets 80 % of the room, which F_c (tanh(max |q̇d| / v_s) = 1 here) takes from
+    assert reach[False] - reach[True] == pytest.approx(0.8 * FC / (np.pi / 2), rel=1e-6)

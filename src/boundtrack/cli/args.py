@@ -86,6 +86,11 @@ def add_experiment_arguments(p: argparse.ArgumentParser, robot_help: str) -> Non
                    "over the position-limit box; TOML [certify] within_limits = true). The "
                    "default experiment does so by itself when the bound over all "
                    "configurations leaves no torque, and says so")
+    p.add_argument("--compensate-coulomb", action="store_true",
+                   help="add the URDF's dry friction F_c tanh(q̇d / v_s) to the law's "
+                   "feedforward (TOML compensate_coulomb = true): for a joint whose F_c is more "
+                   "than its feedback can push; the certificate counts it, default gains leave "
+                   "room for it")
 
 
 def joint_values(text: str) -> float | list[float] | dict[str, float]:
@@ -214,7 +219,8 @@ def add_robots(sub: argparse._SubParsersAction) -> None:
         description="List the arms boundtrack knows by name (its own 2-DOF arm and fixed-base "
         "arms of example-robot-data), each with its DOF and per-joint limits.",
     )
-    p.add_argument("name", nargs="?", help="show one arm's joints in detail")
+    p.add_argument("name", nargs="?",
+                   help="show one arm's joints in detail: a name or a URDF file's path")
     p.add_argument("--json", action="store_true",
                    help="print the list (or the one arm) as JSON, every limit with its unit")
 

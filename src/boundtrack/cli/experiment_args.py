@@ -36,13 +36,17 @@ def load(args: argparse.Namespace):  # noqa: ANN201
     if lock is not None and not isinstance(lock, dict):
         raise InputError(f"--lock needs joint=value pairs [rad or m], e.g. "
                          f"wrist_3_joint=0,elbow_joint=1.2; got {lock!r}")
+    dry = bool(getattr(args, "compensate_coulomb", False))
     if args.config is not None:
         # checked at the file's duration unless --duration replaces it
-        if effort is None and lock is None:
+        if effort is None and lock is None and not dry:
             ex = load_experiment(args.config, check=duration is None)
-        else:  # as if the file's [robot] table said effort_limit = ..., locked_joints = ...
+        else:  # as if the file said effort_limit = ..., locked_joints = ... in [robot],
+            # compensate_coulomb = true
             p = Path(args.config)
             data = read_toml(p, "experiment")
+            if dry:
+                data["compensate_coulomb"] = True
             if isinstance(data.get("robot"), dict):
                 table = dict(data["robot"])
                 if effort is not None:
@@ -61,7 +65,8 @@ def load(args: argparse.Namespace):  # noqa: ANN201
     box = bool(getattr(args, "within_limits", False))
     if args.config is None:  # checks the limits
         ex = default_experiment(args.robot, duration=float(duration or 10.0), effort_limit=effort,
-                                within_limits=True if box else None, lock=lock)
+                                within_limits=True if box else None, lock=lock,
+                                compensate_coulomb=dry)
     elif box:
         ex = replace(ex, within_limits=True)
     if getattr(args, "mode", None):

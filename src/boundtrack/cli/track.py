@@ -95,7 +95,8 @@ def _print_setting(ex) -> None:  # noqa: ANN001
     robot, g = ex.robot, ex.gains
     print(f"{robot.name}: {robot.nv} DOF, {ex.controller_name} controller, {ex.mode} "
           + (f"at {ex.rate:g} Hz" if ex.mode == "sampled" else "time (LSODA)")
-          + f", {ex.duration:g} s, trajectory {ex.trajectory.describe()['type']}")
+          + f", {ex.duration:g} s, trajectory {ex.trajectory.describe()['type']}"
+          + (", dry friction F_c compensated in the feedforward" if ex.compensate_coulomb else ""))
     eff_label = robot.effort_label
     print(f"  K_p [{eff_label}]  = {np.array2string(g.kp, precision=4)}")
     print(f"  K_d [{eff_label}]  = {np.array2string(g.kd, precision=4)}")
@@ -127,6 +128,7 @@ def _report(ex, result, m, written: list[Path]) -> dict[str, object]:  # noqa: A
     return {
         "robot": robot.name,
         "controller": ex.controller_name,
+        "compensate_coulomb": ex.compensate_coulomb,
         "mode": ex.mode,
         "rate_hz": ex.rate if ex.mode == "sampled" else None,
         "duration_s": _number(result.duration),

@@ -296,14 +296,19 @@ class TrackingController:
             "p": float(self.saturation.p),
             "gains": self.gains.to_dict(),
         }
+        if self.compensate_coulomb:  # the feedforward adds F_c tanh(q̇d / v_s)
+            out["compensate_coulomb"] = True
         if self.overrides_law:  # a user's own law: the run says which class computed it
             out["class"] = f"{type(self).__module__}.{type(self).__qualname__}"
         return out
 
 
-def make_controller(name: str, robot: Robot, gains: Gains) -> TrackingController:
+def make_controller(name: str, robot: Robot, gains: Gains, *,
+                    compensate_coulomb: bool = False) -> TrackingController:
     """The named controller ``name`` (see :data:`CONTROLLERS`) with ``gains``: an instance of
     Eq. (14), or of its spec's ``controller_class`` (a baseline such as ``computed_torque``).
+    ``compensate_coulomb`` adds the believed dry friction to the feedforward
+    (:class:`TrackingController`).
 
     Controllers that fix K_e = K_xi = I reject other error gains rather than ignore them.
     """
@@ -319,4 +324,4 @@ def make_controller(name: str, robot: Robot, gains: Gains) -> TrackingController
                     "or use liu_zhu / moreno_valenzuela",
                     j,
                 )
-    return spec.cls(robot, gains, spec.saturation, name)
+    return spec.cls(robot, gains, spec.saturation, name, compensate_coulomb=compensate_coulomb)

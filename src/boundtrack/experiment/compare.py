@@ -146,8 +146,9 @@ def contenders(ex: Experiment) -> tuple[list[Contender], Bandwidth, str]:
     bw = bandwidth(ref, ex.trajectory.evaluate(0.0)[0])
     out = [Contender(f"{ref.name} (certified)", ref, np.array([j.bound for j in cert.joints]))]
     for name, label in BASELINES.items():
-        out.append(Contender(label, make_controller(name, ex.robot,
-                                                    matched_gains(name, bw, ref.gains))))
+        out.append(Contender(label, make_controller(
+            name, ex.robot, matched_gains(name, bw, ref.gains),
+            compensate_coulomb=ex.compensate_coulomb)))
     return out, bw, source
 
 

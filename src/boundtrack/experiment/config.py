@@ -5,6 +5,8 @@ An experiment file (read with :mod:`tomllib`; every key is optional except those
     duration = 10.0            # [s]
     controller = "liu_zhu"     # a name of boundtrack.CONTROLLERS
     clip = false               # saturate the applied torque at tau_M
+    compensate_coulomb = false # add the URDF's dry friction F_c tanh(q̇d / v_s) to the
+                               # feedforward (an extension of Eq. (14)'s F_v q̇d)
     mode = "sampled"           # "sampled" (fixed-rate control, ZOH) or "continuous" (LSODA)
     output_rate = 1000.0       # [Hz] output grid of continuous-time runs
 
@@ -89,8 +91,8 @@ from ..sim.run import Run
 
 #: Valid keys per table ("" is the top level).
 SCHEMA: dict[str, tuple[str, ...]] = {
-    "": ("duration", "controller", "clip", "mode", "output_rate", "robot", "trajectory", "gains",
-         "initial", "sampled", "certify"),
+    "": ("duration", "controller", "clip", "compensate_coulomb", "mode", "output_rate", "robot",
+         "trajectory", "gains", "initial", "sampled", "certify"),
     "robot": ("name", "path", "locked_joints", "effort_limit", "friction", "package_dirs"),
     "gains": ("kp", "kd", "ke", "kxi", "u"),
     "initial": ("q0", "offset", "v0", "filter"),
@@ -124,6 +126,9 @@ class Experiment:
     trajectory: Trajectory
     gains: Gains
     controller_name: str = "liu_zhu"
+    #: Add the believed dry friction F_c tanh(q̇d / v_s) to the feedforward
+    #: (:class:`~boundtrack.control.law.TrackingController`'s ``compensate_coulomb``).
+    compensate_coulomb: bool = False
     duration: float = 10.0
     q0: np.ndarray | None = None
     v0: np.ndarray | None = None
@@ -146,7 +151,8 @@ class Experiment:
 
     def controller(self) -> TrackingController:
         """The named instance of Eq. (14) with this experiment's gains."""
-        return make_controller(self.controller_name, self.robot, self.gains)
+        return make_controller(self.controller_name, self.robot, self.gains,
+                               compensate_coulomb=self.compensate_coulomb)
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(q(0) [rad], q̇(0) [rad/s]); q(0) defaults to q_d(0)."""
@@ -180,6 +186,8 @@ class Experiment:
             "clip": self.clip,
             "mode": self.mode,
         }
+        if self.compensate_coulomb:
+            out["compensate_coulomb"] = True
         if self.mode == "continuous":
             out["output_rate"] = self.output_rate
         out["robot"] = dict(self.robot_spec) or {"path": self.robot.source}
@@ -345,11 +353,16 @@ def mode_from(value: Any, where: str) -> str:
     return value
 
 
+def switch_from(value: Any, where: str, key: str) -> bool:
+    """The switch ``key``: true or false."""
+    if not isinstance(value, bool):
+        raise ConfigError(f"{where}: {key} must be true or false, got {value!r}")
+    return value
+
+
 def clip_from(value: Any, where: str) -> bool:
     """``clip``: true or false (saturate the applied torque at tau_M)."""
-    if not isinstance(value, bool):
-        raise ConfigError(f"{where}: clip must be true or false, got {value!r}")
-    return value
+    return switch_from(value, where, "clip")
 
 
 def initial_filter(
@@ -417,10 +430,7 @@ def _sampled_and_margin(data: dict[str, Any], where: str) -> tuple[float, int, f
     margin = check_number(cert.get("margin", 0.0), f"{where}: [certify] margin", error=ConfigError)
     if not (0.0 <= margin < 1.0):
         raise ConfigError(f"{where}: [certify] margin must be a fraction in [0, 1), got {margin}")
-    within_limits = cert.get("within_limits", False)
-    if not isinstance(within_limits, bool):
-        raise ConfigError(f"{where}: [certify] within_limits must be true or false, got "
-                          f"{within_limits!r}")
+    within_limits = switch_from(cert.get("within_limits", False), where, "[certify] within_limits")
     return rate, substeps, margin, within_limits
 
 
@@ -470,6 +480,7 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
     duration = _positive(data.get("duration", 10.0), f"{where}: duration", "s")
     mode = mode_from(data.get("mode", "sampled"), where)
     clip = clip_from(data.get("clip", False), where)
+    dry = switch_from(data.get("compensate_coulomb", False), where, "compensate_coulomb")
     output_rate = _positive(data.get("output_rate", 1000.0), f"{where}: output_rate", "Hz")
     q0, v0, filt = initial_state(data.get("initial", {}), robot, trajectory, where)
     rate, substeps, margin, within_limits = _sampled_and_margin(data, where)
@@ -478,7 +489,8 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
     robot_spec, traj_spec = _resolved_specs(data, base)
     return Experiment(
         robot=robot, trajectory=trajectory, gains=gains, controller_name=controller,
-        duration=duration, q0=q0, v0=v0, filter_init=filt, clip=clip, mode=mode, rate=rate,
+        compensate_coulomb=dry, duration=duration, q0=q0, v0=v0, filter_init=filt, clip=clip,
+        mode=mode, rate=rate,
         substeps=substeps, output_rate=output_rate, margin=margin, within_limits=within_limits,
         name=name, robot_spec=robot_spec, trajectory_spec=traj_spec, source=where,
     )
@@ -489,14 +501,15 @@ def _with_defaults(data: dict[str, Any], robot: Robot, where: str, base: Path) -
     gains :func:`default_gains` gives its trajectory; without [trajectory], the tables of
     :func:`default_experiment` it does not give (trajectory, gains, initial, sampled, certify)."""
     duration = _positive(data.get("duration", 10.0), f"{where}: duration", "s")
+    dry = switch_from(data.get("compensate_coulomb", False), where, "compensate_coulomb")
     out = dict(data)
     if "trajectory" in data:
         trajectory = trajectory_from_dict(data["trajectory"], robot, where, base)
         if trajectory.dof == robot.nv:  # else the caller names the mismatch
-            gains = default_gains(robot, trajectory, duration)
+            gains = default_gains(robot, trajectory, duration, coulomb=dry)
             out["gains"] = {k: _floats(v) for k, v in gains.to_dict().items()}
         return out
-    defaults = default_experiment(robot, duration).to_dict()
+    defaults = default_experiment(robot, duration, compensate_coulomb=dry).to_dict()
     for key in ("trajectory", "gains", "initial", "sampled", "certify"):
         out.setdefault(key, defaults[key])
     return out
@@ -580,7 +593,7 @@ def effective_inertia(robot: Robot, trajectory: Trajectory, duration: float,
 
 def default_gains(robot: Robot, trajectory: Trajectory, duration: float,
                   saturation_p: float = math.pi / 2, *, rate: float = 1000.0,
-                  mb: Any = None) -> Gains:
+                  mb: Any = None, coulomb: bool = False) -> Gains:
     """Gains from the arm's limits and its effective inertia (docs/default_gains.md).
 
     Per joint the feedback gets 80 % of the torque the certified feedforward bound leaves under
@@ -593,10 +606,11 @@ def default_gains(robot: Robot, trajectory: Trajectory, duration: float,
     natural frequency at most 0.2 rad per control period; larger gains are scaled down.
 
     ``mb``: the model bounds to certify with (:func:`~boundtrack.analysis.certificate.
-    model_bounds`; default: over all configurations). Raises :class:`CheckFailed` saying what
-    takes the torque when the feedforward bound leaves none for feedback.
+    model_bounds`; default: over all configurations). ``coulomb``: the law compensates the
+    arm's dry friction, which the feedforward bound then counts. Raises :class:`CheckFailed`
+    saying what takes the torque when the feedforward bound leaves none for feedback.
     """
-    ff, mb, _ = feedforward_bound(robot, trajectory, duration, mb=mb)
+    ff, mb, _ = feedforward_bound(robot, trajectory, duration, mb=mb, coulomb=coulomb)
     room = (1.0 - DEFAULT_MARGIN) * robot.effort_limit - ff
     if np.any(room <= 0):
         terms = feedforward_terms(robot, trajectory, duration, mb)
@@ -629,7 +643,8 @@ def default_gains(robot: Robot, trajectory: Trajectory, duration: float,
 def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
                        effort_limit: object = None,
                        within_limits: bool | None = None,
-                       lock: dict[str, float] | None = None) -> Experiment:
+                       lock: dict[str, float] | None = None,
+                       compensate_coulomb: bool = False) -> Experiment:
     """A sensible experiment for any arm, from its limits alone (``track --robot NAME``).
 
     ``effort_limit`` (with a name) overrides tau_M as in :func:`~boundtrack.model.load.load_urdf`
@@ -639,7 +654,8 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     configurations unless that leaves no torque for feedback even at 1/32 of the speed, then
     within the limits, saying so in :attr:`Experiment.region_note`. ``lock`` (with a name):
     joints {joint: value [rad or m]} held fixed besides those the arm locks by default (the
-    Panda's fingers); kept in the [robot] table's locked_joints.
+    Panda's fingers); kept in the [robot] table's locked_joints. ``compensate_coulomb``: the
+    law adds the arm's dry friction to its feedforward (the gains leave room for it).
 
     The trajectory is :func:`default_trajectory` (slowed down if the feedforward would leave no
     room), gains :func:`default_gains` (certified with a 10 % margin), the arm starts
@@ -657,7 +673,7 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     if override and not isinstance(name_or_robot, str):
         raise InputError("effort_limit= goes with an arm's name; a Robot has its limits already")
     robot = resolve(name_or_robot, **override) if isinstance(name_or_robot, str) else name_or_robot
-    tr, gains, box, note = _default_setting(robot, duration, within_limits)
+    tr, gains, box, note = _default_setting(robot, duration, within_limits, compensate_coulomb)
     check_limits(robot, tr, duration)
     qd0 = tr.evaluate(0.0)[0]
     c, d = robot.default_posture(), default_offset(robot)
@@ -674,7 +690,8 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     spec.update(override)
     substeps = default_substeps(robot, tr, duration, spec=spec)
     return Experiment(
-        robot=robot, trajectory=tr, gains=gains, duration=duration, q0=q0, v0=None,
+        robot=robot, trajectory=tr, gains=gains, compensate_coulomb=compensate_coulomb,
+        duration=duration, q0=q0, v0=None,
         filter_init="steady", clip=False, mode="sampled", rate=DEFAULT_RATE, substeps=substeps,
         margin=DEFAULT_MARGIN, name=robot.name, robot_spec=spec,
         trajectory_spec=_trajectory_spec(tr), source=f"default experiment for {robot.name}",
@@ -760,8 +777,8 @@ def _toml_line(key: str, value: Any) -> str:
     return dumps({key: value}).strip()
 
 
-def _default_setting(robot: Robot, duration: float, within_limits: bool | None
-                     ) -> tuple[RampedSinusoid, Gains, bool, str]:
+def _default_setting(robot: Robot, duration: float, within_limits: bool | None,
+                     coulomb: bool = False) -> tuple[RampedSinusoid, Gains, bool, str]:
     """(trajectory, gains, certified within the limits?, why) of :func:`default_experiment`:
     the default trajectory, slowed down by halves (up to 32x) until :func:`default_gains` finds
     room, certified over all configurations, else (``within_limits`` None) within the limits."""
@@ -772,7 +789,7 @@ def _default_setting(robot: Robot, duration: float, within_limits: bool | None
         for k in range(6):
             tr = default_trajectory(robot, 0.5**k)
             try:
-                gains = default_gains(robot, tr, duration, mb=mb)
+                gains = default_gains(robot, tr, duration, mb=mb, coulomb=coulomb)
             except CheckFailed as exc:
                 failures[box] = exc
                 continue
