@@ -100,3 +100,16 @@ def test_cli_certifies_an_arm_left_with_one_joint_by_its_mimic_group(
     assert main(["certify", "--robot", str(path), "--method", "tight", "--time-limit", "2",
                  "--no-progress"]) == 0
     assert "certified" in capsys.readouterr().out
+
+
+def test_robots_shows_a_urdf_files_joints_or_says_what_is_wrong(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["robots", str(held_gripper(tmp_path))]) == 0
+    out = capsys.readouterr().out
+    assert "(1 DOF)" in out and "turn" in out and "finger2 = 0 m (mimics finger1" in out
+    bad = write(tmp_path, "no_effort", '<link name="base"/>', link("arm"),
+                joint("swing", "revolute", "base", "arm",
+                      limit='<limit lower="-1" upper="1" velocity="2"/>'))
+    assert main(["robots", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "joint 'swing'" in err and "no effort=" in err and "Traceback" not in err

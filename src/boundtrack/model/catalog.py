@@ -422,11 +422,14 @@ class ArmInfo:
 
 
 def arm_info(name: str) -> ArmInfo:
-    """Load catalog arm ``name`` and summarize it."""
-    entry = ARMS.get(name)
+    """Load arm ``name`` (a catalog name, or anything :func:`resolve` reads: a URDF path, an
+    example-robot-data name) and summarize it; a file that does not load raises as
+    :func:`resolve` does, naming the joint or link at fault."""
+    entry = ARMS.get(name, None)
     r = resolve(name)
+    description = entry.description if entry is not None else f"robot {r.model.name!r}"
     return ArmInfo(
-        name=name, description=entry.description, dof=r.nv, joint_names=list(r.joint_names),
+        name=name, description=description, dof=r.nv, joint_names=list(r.joint_names),
         effort_limit=r.effort_limit.copy(), velocity_limit=r.velocity_limit.copy(),
         lower=r.lower.copy(), upper=r.upper.copy(), friction=r.friction.copy(),
         locked_joints=dict(r.locked_joints), source=r.source, units=r.position_units,
