@@ -215,3 +215,21 @@ def test_default_gains_leave_room_for_the_compensated_friction(tmp_path) -> None
         reach[dry] = float((ex.gains.kp + ex.gains.kd)[0])
     # the feedback gets 80 % of the room, which F_c (tanh(max |q̇d| / v_s) = 1 here) takes from
     assert reach[False] - reach[True] == pytest.approx(0.8 * FC / (np.pi / 2), rel=1e-6)
+
+
+def test_the_certificate_shows_and_counts_the_compensated_friction(rotor) -> None:
+    from boundtrack.analysis.certificate import certify
+
+    g = bt.Gains.for_robot(rotor, kp=3.0, kd=1.0)
+    tr = bt.Sinusoid(center=[0.0], amplitude=[0.5], omega=[2.0])  # max |q̇d| = 1 rad/s
+    plain = certify(bt.TrackingController(rotor, g, "atan", "liu_zhu"), tr, 5.0)
+    comp = certify(bt.TrackingController(rotor, g, "atan", "liu_zhu", compensate_coulomb=True),
+                   tr, 5.0)
+    dry = FC * np.tanh(comp.trajectory_bounds.qd_abs[0] / rotor.coulomb_velocity)
+    assert comp.joints[0].coulomb_term == pytest.approx(dry, rel=1e-12)
+    assert plain.joints[0].coulomb_term == 0.0
+    for key in ("eq16", "bound"):  # the same gains: only the compensated friction is added
+        diff = getattr(comp.joints[0], key) - getattr(plain.joints[0], key)
+        assert diff == pytest.approx(dry, rel=1e-9)
+    assert comp.joints[0].bound <= comp.joints[0].eq16
+    assert "F_c" in comp.table().splitlines()[0] and "F_c" not in plain.table().splitlines()[0]

@@ -366,6 +366,9 @@ class JointCertificate:
     eq16_holds: bool
     #: The unit of every term: "N.m" (revolute joint) or "N" (prismatic joint).
     unit: str = "N.m"
+    #: The dry friction the law compensates, F_ci tanh(max |q̇di| / v_s) (0 when it does not):
+    #: a term of the law's feedforward beyond Eq. (14)'s, so counted in ``eq16`` too.
+    coulomb_term: float = 0.0
 
     @property
     def slack(self) -> float:
@@ -404,7 +407,9 @@ class Certificate:
     def table(self) -> str:
         """The per-joint report, each joint in its unit (N.m, or N for a prismatic joint)."""
         w = max(8, *(len(j.joint) for j in self.joints)) + 2
-        head = (f"{'joint':<{w}}{'M q̈d':>9}{'C q̇d':>8}{'G':>9}{'F_v q̇d':>9}{'(kp+kd)p':>10}"
+        dry = any(j.coulomb_term for j in self.joints)  # a column only where the law has it
+        head = (f"{'joint':<{w}}{'M q̈d':>9}{'C q̇d':>8}{'G':>9}{'F_v q̇d':>9}"
+                + (f"{'F_c':>8}" if dry else "") + f"{'(kp+kd)p':>10}"
                 f"{'Eq.(16)':>10}{'bound':>10}{'tau_M':>9}{'unit':>5}{'slack':>10}  status")
         rows = [head]
         for j in self.joints:
@@ -414,7 +419,8 @@ class Certificate:
             pct = 100.0 * j.slack / j.tau_max
             rows.append(
                 f"{j.joint:<{w}}{j.inertia_term:>9.3f}{j.coriolis_term:>8.3f}"
-                f"{j.gravity_term:>9.3f}{j.friction_term:>9.3f}{j.feedback_term:>10.3f}"
+                f"{j.gravity_term:>9.3f}{j.friction_term:>9.3f}"
+                + (f"{j.coulomb_term:>8.3f}" if dry else "") + f"{j.feedback_term:>10.3f}"
                 f"{j.eq16:>10.3f}{j.bound:>10.3f}{j.tau_max:>9.4g}{j.unit:>5}{j.slack:>8.2f} "
                 f"({pct:+.1f}%)  {status}"
             )
@@ -654,6 +660,8 @@ def certify(
     p = float(controller.saturation.p)
     fb = (controller.gains.kp + controller.gains.kd) * p
     m_row, kc = mb.m_row, mb.k_c
+    dry = (robot.coulomb * np.tanh(tb.qd_abs / robot.coulomb_velocity)
+           if controller.compensate_coulomb and robot.has_coulomb else np.zeros(robot.nv))
     joints = []
     for i, name in enumerate(robot.joint_names):
         terms = dict(
@@ -661,6 +669,7 @@ def certify(
             coriolis_term=float(kc[i] * tb.qd_norm**2),
             gravity_term=float(mb.G[i]),
             friction_term=float(robot.friction[i] * tb.qd_abs[i]),
+            coulomb_term=float(dry[i]),
             feedback_term=float(fb[i]),
         )
         eq16 = float(sum(terms.values()))

@@ -45,7 +45,9 @@ def _print_certificate(cert, ex) -> None:  # noqa: ANN001
           f"{u[1]}, ||q̈d||max <= {tb.qdd_norm:.4g} {u[2]}")
     print(f"Eq. (16) terms per joint [{'N.m, or N on prismatic joints' if mixed else 'N.m'}]; "
           "'bound' = max over t of the feedforward bound + (kp+kd)p, the certified value "
-          "(<= Eq. (16)):")
+          "(<= Eq. (16))"
+          + ("; F_c = the dry friction the law compensates, beyond Eq. (14)'s F_v q̇d"
+             if any(j.coulomb_term for j in cert.joints) else "") + ":")
     print(cert.table())
     if cert.tight is not None:
         _print_tight(cert.tight, ex)
