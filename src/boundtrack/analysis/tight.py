@@ -84,10 +84,7 @@ LEVER_SHARE = 0.05
 LEVER_RTOL = 0.1
 
 
-
 @dataclass(frozen=True)
-
-
 class TightBound:
     """Per joint: the certified bound of the feedforward torque [N.m or N], the best value found
     (attained at ``where_q`` [rad or m], ``where_t`` [s]) and how the search went."""
