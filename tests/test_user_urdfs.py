@@ -113,3 +113,24 @@ def test_robots_shows_a_urdf_files_joints_or_says_what_is_wrong(
     assert main(["robots", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "joint 'swing'" in err and "no effort=" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("kind,root", [("planar", False), ("floating", True),
+                                       ("floating", False)])
+def test_joints_of_several_coordinates_are_refused_with_a_fix_that_works(
+        tmp_path: Path, kind: str, root: bool) -> None:
+    """The message names the joint and says to make it fixed, which loads (``--lock``, which
+    takes 1-DOF joints only, is not offered)."""
+    odd = joint("odd", kind, "base" if root else "l1", "l0" if root else "l2", limit="")
+    chain = (joint("j1", "revolute", "l0", "l1"), joint("j2", "revolute", "l1", "l2")) if root \
+        else (joint("j1", "revolute", "base", "l1"),)
+    links = ['<link name="base"/>', link("l0"), link("l1"), link("l2")] if root \
+        else ['<link name="base"/>', link("l1"), link("l2")]
+    path = write(tmp_path, "odd", *links, odd, *chain)
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(path)
+    msg = str(info.value)
+    assert "joint 'odd'" in msg and 'make it fixed (type="fixed")' in msg
+    assert "lock it" not in msg and "\n" not in msg
+    path.write_text(path.read_text().replace(f'type="{kind}"', 'type="fixed"'))
+    assert "odd" not in bt.load_urdf(path).joint_names

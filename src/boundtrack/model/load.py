@@ -296,7 +296,7 @@ def _joints_of(
         jname = model.names[jid]
         ok, cont = joint_is_supported(jm)
         if not ok:
-            _unsupported(jm, jname, source)
+            _unsupported(model, jid, source)
         names.append(jname)
         continuous.append(cont)
         iq = jm.idx_q
@@ -305,8 +305,11 @@ def _joints_of(
     return names, continuous, lower, upper
 
 
-def _unsupported(jm: pin.JointModel, jname: str, source: str) -> None:
-    """Raise the ModelError for a joint boundtrack does not control (mimic, free flyer, ...)."""
+def _unsupported(model: pin.Model, jid: int, source: str) -> None:
+    """Raise the ModelError for a joint boundtrack does not control (mimic, floating, planar,
+    ...), naming it and a fix that works: joints with more than one coordinate cannot be locked
+    (:func:`_lock`), so the fix is the URDF's own."""
+    jm, jname = model.joints[jid], model.names[jid]
     kind = jm.shortname()
     if "Mimic" in kind:
         raise ModelError(
@@ -314,15 +317,20 @@ def _unsupported(jm: pin.JointModel, jname: str, source: str) -> None:
             "forward dynamics (ABA) do not support them: build the model without "
             "mimic=True and lock the mimic group, as load_urdf does"
         )
-    if "FreeFlyer" in kind:
+    fixed = 'make it fixed (type="fixed")'
+    if "FreeFlyer" in kind and model.parents[jid] == 0:
         raise ModelError(
-            f"{source}: joint {jname!r} is a floating base ({kind}); boundtrack controls "
-            "fixed-base arms only: load the URDF without a free-flyer root joint"
+            f"{source}: joint {jname!r} is a floating base ({kind}, 6 DOF); boundtrack controls "
+            f"fixed-base arms only: {fixed}, or remove it and the link above it so that the "
+            "arm's base link is the root"
         )
+    what = "floating" if "FreeFlyer" in kind else kind.removeprefix("JointModel").lower()
+    split = ("; a planar joint may also be replaced by two prismatic joints and a revolute one "
+             "through massless links") if "Planar" in kind else ""
     raise ModelError(
-        f"{source}: joint {jname!r} has {jm.nv} velocity coordinates ({kind}); "
-        "boundtrack supports 1-DOF joints (revolute, continuous, prismatic); lock it or "
-        "change its type"
+        f"{source}: joint {jname!r} is a {what} joint with {jm.nv} velocity coordinates ({kind}); "
+        "boundtrack supports 1-DOF joints (revolute, continuous, prismatic) and locks only "
+        f"those: {fixed}{split}"
     )
 
 
