@@ -134,3 +134,29 @@ def test_joints_of_several_coordinates_are_refused_with_a_fix_that_works(
     assert "lock it" not in msg and "\n" not in msg
     path.write_text(path.read_text().replace(f'type="{kind}"', 'type="fixed"'))
     assert "odd" not in bt.load_urdf(path).joint_names
+
+
+def test_a_joint_is_never_held_outside_its_limits(tmp_path: Path) -> None:
+    """A lock asked outside a joint's range, or a mimic follower its leader would put outside
+    its own, is refused naming the joint, its limits and (for a follower) the leader values
+    that would do; at such a value the fix works."""
+    path = held_gripper(tmp_path)
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(path, locked_joints={"turn": 2.0})
+    assert "joint 'turn'" in str(info.value) and "[-1.5, 1.5] rad" in str(info.value)
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(path, locked_joints={"finger1": 0.05})
+    assert "joint 'finger2' mimics 'finger1'" in str(info.value)
+    assert "give 'finger1' a value in [0, 0.04] m" in str(info.value)
+    assert bt.load_urdf(path, locked_joints={"finger1": 0.04}).locked_joints["finger2"] == 0.04
+    # a relation no leader value satisfies: follower = 2 lead + 1 with lead in [0.5, 1]
+    bad = write(tmp_path, "bad_mimic", '<link name="base"/>', link("l1"), link("l2"), link("l3"),
+                joint("j0", "revolute", "base", "l1"),
+                joint("lead", "revolute", "l1", "l2",
+                      limit='<limit lower="0.5" upper="1" effort="10" velocity="1"/>'),
+                joint("follow", "revolute", "l2", "l3",
+                      limit='<limit lower="-0.2" upper="0.2" effort="10" velocity="1"/>',
+                      extra='<mimic joint="lead" multiplier="2" offset="1"/>'))
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(bad)
+    assert "joint 'follow'" in str(info.value) and "no value of 'lead'" in str(info.value)

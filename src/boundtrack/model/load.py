@@ -65,6 +65,7 @@ def load_urdf(
     locked = dict(locked_joints or {})
     if mimics:
         locked = hold_mimic_groups(model, mimics, locked, p)
+    _check_held_within_limits(model, locked, mimics, p)
     units = _locked_units(model, locked)
     if locked:
         model, visual = _lock(model, visual, locked, p)
@@ -141,6 +142,63 @@ def hold_mimic_groups(
             )
         out[follower] = want
     return out
+
+
+def _check_held_within_limits(
+    model: pin.Model, locked: dict[str, float], mimics: dict[str, Mimic], path: Path
+) -> None:
+    """Every held joint with position limits (not continuous) is held inside them, else
+    :class:`ModelError`: a mimic follower names its relation and the leader values (within the
+    leader's limits) that put it inside, any other joint the value asked."""
+    problems = []
+    for joint, value in locked.items():
+        if not model.existJointName(joint):
+            continue  # _lock says so
+        jm = model.joints[model.getJointId(joint)]
+        if jm.nq != 1:
+            continue
+        lo = float(model.lowerPositionLimit[jm.idx_q])
+        hi = float(model.upperPositionLimit[jm.idx_q])
+        slack = 1e-9 * max(1.0, abs(lo), abs(hi))
+        if lo - slack <= value <= hi + slack:
+            continue
+        unit = _unit_of(model, joint)
+        where = f"{path}: joint {joint!r}"
+        if joint not in mimics:
+            problems.append(
+                f"{where} cannot be held at {value:g} {unit}: that is outside its limits "
+                f"[{lo:g}, {hi:g}] {unit}; give a value inside them (locked_joints=, CLI --lock)"
+            )
+            continue
+        m = mimics[joint]
+        text = (f"{where} mimics {m.leader!r} ({joint} = {m.multiplier:g} x {m.leader} + "
+                f"{m.offset:g} {unit}): held with {m.leader!r} at {locked.get(m.leader, 0.0):g} "
+                f"{_unit_of(model, m.leader)}, it sits at {value:g} {unit}, outside its limits "
+                f"[{lo:g}, {hi:g}] {unit}")
+        span = _leader_span(model, m, lo, hi)
+        if span is None:
+            text += (f"; no value of {m.leader!r} within its limits puts it inside: fix the "
+                     "<mimic> multiplier/offset or the limits in the URDF")
+        else:
+            text += (f"; give {m.leader!r} a value in [{span[0]:g}, {span[1]:g}] "
+                     f"{_unit_of(model, m.leader)} (locked_joints=, CLI --lock)")
+        problems.append(text)
+    if problems:
+        raise ModelError("\n".join(problems))
+
+
+def _leader_span(model: pin.Model, m: Mimic, lo: float, hi: float) -> tuple[float, float] | None:
+    """The leader values, within the leader's own limits, that put a follower with limits
+    [lo, hi] inside them (None when there are none, or the multiplier is 0)."""
+    if m.multiplier == 0.0:
+        return None
+    a, b = sorted(((lo - m.offset) / m.multiplier, (hi - m.offset) / m.multiplier))
+    if model.existJointName(m.leader):
+        jm = model.joints[model.getJointId(m.leader)]
+        if jm.nq == 1:
+            a = max(a, float(model.lowerPositionLimit[jm.idx_q]))
+            b = min(b, float(model.upperPositionLimit[jm.idx_q]))
+    return (a, b) if a <= b else None
 
 
 def package_roots(path: Path, root: ET.Element) -> list[str]:
