@@ -213,3 +213,81 @@ def test_members_of_different_saturations_batch_together(arm2, monkeypatch, comp
             np.testing.assert_allclose(run.q, alone.q, rtol=0, atol=1e-12)
         else:
             np.testing.assert_array_equal(run.q, alone.q)
+
+
+class ThreeTorques(bt.TrackingController):
+    """A law returning one torque too many (overrides torque only)."""
+
+    def torque(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+        return np.zeros(self.robot.nv + 1)
+
+
+class OneNumber(bt.TrackingController):
+    """A law returning a scalar instead of one torque per joint."""
+
+    def torque(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+        return 0.0
+
+
+class Forgets(bt.TrackingController):
+    """A law without a return statement."""
+
+    def torque(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+        np.zeros(self.robot.nv)
+
+
+class WideRows(bt.TrackingController):
+    """A batched law returning rows of the wrong width (overrides torque_many only)."""
+
+    def torque_many(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+        return np.zeros((len(q), self.robot.nv + 1))
+
+
+class NotANumber(bt.TrackingController):
+    """A law whose second joint's torque is NaN."""
+
+    def torque(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+        return np.array([0.0, np.nan])
+
+
+class Infinite(bt.TrackingController):
+    """A feedback that is infinite on the first joint."""
+
+    def feedback(self, e, xi):  # noqa: ANN001, ANN201
+        return np.array([np.inf, 0.0]) * np.ones_like(e)
+
+
+BAD_LAWS = {  # class -> (error, the method named, words of what is wrong)
+    ThreeTorques: (bt.InputError, "torque", "an array of shape (3,)"),
+    OneNumber: (bt.InputError, "torque", "a scalar"),
+    Forgets: (bt.InputError, "torque", "None"),
+    WideRows: (bt.InputError, "torque_many", ", 3); it must return one torque per joint"),
+    NotANumber: (bt.SimulationError, "torque", "nan on joint 'joint2'"),
+    Infinite: (bt.SimulationError, "torque", "inf on joint 'joint1'"),
+}
+
+
+@pytest.mark.parametrize("sim", ["continuous", "sampled", "batch1", "batch3"])
+@pytest.mark.parametrize("cls", list(BAD_LAWS), ids=lambda c: c.__name__)
+def test_a_bad_law_is_named_with_what_is_wrong(arm2, cls, sim) -> None:
+    """A user's law of the wrong shape, None, NaN or inf: every simulator stops at its first
+    call with the law's class, its method and what it returned."""
+    error, method, what = BAD_LAWS[cls]
+    if method == "torque_many" and sim != "batch3":
+        pytest.skip("one member is computed by torque, which this class leaves alone")
+    if sim == "batch3" and cls is Infinite:
+        method = "torque_many"  # the library's torque_many around the overridden feedback
+    run = _simulators(_subclass(cls)(arm2))[sim]
+    with pytest.raises(error) as info:
+        run()
+    message = str(info.value)
+    assert f"the law {cls.__name__}.{method} returned" in message, message
+    assert what in message, message
+
+
+def test_a_bad_law_is_refused_by_the_real_loop_too(arm2) -> None:
+    """The controller a robot's loop calls checks the law before a torque leaves it."""
+    loop = bt.SampledController(NotANumber(arm2, _gains(arm2, False)), ctrl_traj(), 1000.0)
+    loop.reset()
+    with pytest.raises(bt.SimulationError, match="NotANumber.torque returned a non-finite"):
+        loop.compute(0.0, np.zeros(2))

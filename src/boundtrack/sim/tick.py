@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from ..control.law import TrackingController, bounded_feedback
 from ..control.trajectories import Trajectory
-from ..errors import InputError
+from ..errors import InputError, SimulationError
 from ..model.dynamics import friction_torque
 from ..model.robot import Robot
 from . import kernels
@@ -143,18 +143,57 @@ class Law:
 
     def _custom(self, config: np.ndarray, e: np.ndarray, xi: np.ndarray, vd: np.ndarray,
                 ad: np.ndarray) -> np.ndarray:
-        """Each member's own law: ``torque`` for one member, ``torque_many`` on its rows."""
+        """Each member's own law: ``torque`` for one member, ``torque_many`` on its rows, each
+        result checked (:func:`checked_torque`)."""
         if self.single:
-            return np.asarray(self.controllers[0].torque(config, e, xi, vd, ad), dtype=float)
+            c = self.controllers[0]
+            return checked_torque(c.torque(config, e, xi, vd, ad), c, "torque", (self.n,),
+                                  config)
         out = np.empty((self.size, self.n))
         rows: dict[int, list[int]] = {}
         for i, c in enumerate(self.controllers):
             rows.setdefault(id(c), []).append(i)
         for idx in rows.values():
             c, k = self.controllers[idx[0]], len(idx)
-            out[idx] = c.torque_many(config[idx], e[idx], xi[idx], np.tile(vd, (k, 1)),
-                                     np.tile(ad, (k, 1)))
+            cls = type(c)
+            if cls.torque is not TrackingController.torque and (
+                    cls.torque_many is TrackingController.torque_many):
+                for i in idx:  # torque_many would call torque row by row: check each row
+                    out[i] = checked_torque(c.torque(config[i], e[i], xi[i], vd, ad), c,
+                                            "torque", (self.n,), config[i])
+                continue
+            out[idx] = checked_torque(
+                c.torque_many(config[idx], e[idx], xi[idx], np.tile(vd, (k, 1)),
+                              np.tile(ad, (k, 1))), c, "torque_many", (k, self.n), config[idx])
         return out
+
+
+def checked_torque(tau: object, controller: TrackingController, method: str,
+                   shape: tuple[int, ...], config: np.ndarray) -> np.ndarray:
+    """A user law's torque as a float array of ``shape``, else an error naming the law's class,
+    the method and what is wrong: :class:`InputError` for a result of another shape or type,
+    :class:`SimulationError` for a NaN or infinite torque (with the joint and configuration)."""
+    law = f"{type(controller).__qualname__}.{method}"
+    units = " or ".join(dict.fromkeys(controller.robot.effort_units))
+    try:
+        out = None if tau is None else np.asarray(tau, dtype=float)
+    except (TypeError, ValueError):
+        out = None
+    if out is None or out.shape != shape:
+        got = ("None (no return statement?)" if tau is None else
+               f"a {type(tau).__name__}" if out is None else
+               "a scalar" if out.ndim == 0 else f"an array of shape {out.shape}")
+        raise InputError(f"the law {law} returned {got}; it must return one torque per joint "
+                         f"[{units}], an array of shape {shape}")
+    finite = np.isfinite(out)
+    if not finite.all():
+        row, j = (int(x[0]) for x in np.nonzero(~finite.reshape(-1, shape[-1])))
+        q = np.asarray(config, dtype=float).reshape(-1, np.shape(config)[-1])[row]
+        raise SimulationError(
+            f"the law {law} returned a non-finite torque, {out.reshape(-1, shape[-1])[row, j]} "
+            f"on joint {controller.robot.joint_names[j]!r}, at the configuration q = "
+            f"{np.array2string(q, precision=6)}")
+    return out
 
 
 class Tick:
