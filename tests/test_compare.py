@@ -157,3 +157,46 @@ def test_an_offset_equal_to_the_experiments_error_is_not_run_twice() -> None:
     ex = bt.load_experiment(PAPER.with_name("ur5.toml"))  # q(0) = q_d(0) - 0.1 rad
     labels = [c.label for c in cases(ex, (0.1, 0.5))]
     assert labels == ["experiment = 0.1 rad", "0.5 rad"]
+
+
+DATA = Path(__file__).resolve().parent / "data"
+SLIDER = """<?xml version="1.0"?>
+<robot name="slider">
+  <link name="base"/>
+  <link name="carriage">
+    <inertial><mass value="2.0"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+  </link>
+  <joint name="rail" type="prismatic">
+    <parent link="base"/><child link="carriage"/><axis xyz="0 0 1"/>
+    <limit lower="-0.3" upper="0.3" effort="80" velocity="1"/>
+  </joint>
+</robot>
+"""
+
+
+def _short_comparison(urdf: Path):  # noqa: ANN202
+    ex = bt.default_experiment(bt.load_urdf(urdf), duration=0.05)
+    return compare(ex, offsets=(0.01,))
+
+
+def test_a_mixed_arm_reports_its_prismatic_joint_in_newtons_and_kilograms() -> None:
+    """scara.urdf's quill is prismatic: its gains and tau_M in N, its M_ii in kg."""
+    md = _short_comparison(DATA / "scara.urdf").markdown()
+    assert "tau_M = [40, 20, 100] N.m; N on quill." in md
+    assert "kg.m^2; kg on quill." in md
+    bounded = next(line for line in md.splitlines() if line.startswith("| liu_zhu"))
+    assert bounded.count("N.m; N on quill") == 2  # K_p and K_d
+    ct = next(line for line in md.splitlines() if line.startswith("| computed torque"))
+    assert "1/s^2" in ct and "N.m" not in ct
+    assert "| 0.01 rad or m |" in md
+
+
+def test_an_arm_of_prismatic_joints_only_is_reported_in_metres_and_newtons(tmp_path) -> None:
+    urdf = tmp_path / "slider.urdf"
+    urdf.write_text(SLIDER, encoding="utf-8")
+    md = _short_comparison(urdf).markdown()
+    assert "N.m" not in md and "rad or m" not in md and "kg.m^2" not in md
+    assert "tau_M = [80] N." in md and "] kg." in md
+    assert "| max abs e(0) [m] | RMS of e [m] |" in md
+    assert "| 0.01 m | liu_zhu (certified) |" in md

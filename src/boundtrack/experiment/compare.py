@@ -101,6 +101,26 @@ def matched_gains(name: str, bw: Bandwidth, reference: Gains) -> Gains:
                            kd=bw.damping / sat.derivative(zero, kxi), ke=ke, kxi=kxi, u=u)
 
 
+def unit_label(robot, unit: str) -> str:  # noqa: ANN001
+    """``unit`` (a revolute joint's: N.m, rad, kg.m^2 ...) as a header over all of ``robot``'s
+    joints: itself, its linear form (N, m, kg) when every joint is prismatic, else e.g.
+    ``"N.m; N on quill"``. A unit without an angle or a moment (1/s^2) is the same on both."""
+    linear = unit.replace("kg.m^2", "kg").replace("N.m", "N").replace("rad", "m")
+    prismatic = [j for j, r in zip(robot.joint_names, robot.revolute) if not r]
+    if linear == unit or not prismatic:
+        return unit
+    if len(prismatic) == robot.nv:
+        return linear
+    return f"{unit}; {linear} on {', '.join(prismatic)}"
+
+
+def position_label(robot) -> str:  # noqa: ANN001
+    """The unit of an offset or an error over all joints: rad, m, or "rad or m" on a mixed arm."""
+    if robot.revolute.all():
+        return "rad"
+    return "m" if not robot.revolute.any() else "rad or m"
+
+
 @dataclass(frozen=True)
 class Contender:
     """One controller of the comparison: its table label, the controller and, for the bounded
@@ -180,7 +200,7 @@ def cases(ex: Experiment, offsets: Sequence[float]) -> list[Case]:
         s = np.where((room < d) & (other > room), -sign, sign)
         step = np.minimum(d, np.where(s > 0, room_up, room_down))
         q = np.clip(qd0 + s * step, robot.lower, robot.upper)
-        label = f"{d:g} {'rad' if robot.revolute.all() else 'rad or m'}"
+        label = f"{d:g} {position_label(robot)}"
         if np.array_equal(q, out[0].q0):  # the experiment's own q(0): not run twice
             out[0] = Case(f"experiment = {label}", float(d), q)
         else:
@@ -307,7 +327,7 @@ class Comparison:
     def _setting_lines(self) -> list[str]:
         ex, bw = self.experiment, self.bandwidth
         robot, ref = ex.robot, self.contenders[0]
-        eu = robot.effort_units[0] if len(set(robot.effort_units)) == 1 else "N.m or N"
+        eu = unit_label(robot, "N.m")
         fmt = lambda a: ", ".join(f"{x:.4g}" for x in a)  # noqa: E731
         where = ("the experiment's (certified)" if self.gains_source == "experiment"
                  else "designed by design_gains (the experiment's are not certified)")
@@ -317,23 +337,26 @@ class Comparison:
             f"tau_M = [{fmt(robot.effort_limit)}] {eu}.",
             f"{ref.label}: gains {where}, certified bound of |tau_i| [{fmt(ref.bound)}] {eu}.",
             f"Same linearised bandwidth for every controller: omega = [{fmt(bw.omega)}] rad/s, "
-            f"zeta = [{fmt(bw.zeta)}], with m_i = M_ii(q_d(0)) = [{fmt(bw.inertia)}] kg.m^2.",
+            f"zeta = [{fmt(bw.zeta)}], with m_i = M_ii(q_d(0)) = [{fmt(bw.inertia)}] "
+            f"{unit_label(robot, 'kg.m^2')}.",
         ]
 
     def _gain_lines(self) -> list[str]:
         fmt = lambda a: "[" + ", ".join(f"{x:.4g}" for x in a) + "]"  # noqa: E731
+        robot = self.experiment.robot
         lines = ["| controller | K_p | K_d | K_e | K_xi |", "|---|---|---|---|---|"]
         for c in self.contenders:
             g = c.controller.gains
             spec = CONTROLLERS.get(c.controller.name)
-            lines.append(f"| {c.label} | {fmt(g.kp)} {spec.gain_unit('kp')} | {fmt(g.kd)} "
-                         f"{spec.gain_unit('kd')} | {fmt(g.ke)} | {fmt(g.kxi)} |")
+            kp, kd = (unit_label(robot, spec.gain_unit(k)) for k in ("kp", "kd"))
+            lines.append(f"| {c.label} | {fmt(g.kp)} {kp} | {fmt(g.kd)} {kd} | {fmt(g.ke)} | "
+                         f"{fmt(g.kxi)} |")
         return lines
 
     def _table_lines(self) -> list[str]:
         robot = self.experiment.robot
         deg = bool(robot.revolute.all())
-        unit = "deg" if deg else "rad or m"
+        unit = "deg" if deg else position_label(robot)
         conv = np.rad2deg if deg else (lambda x: x)
         lines = [f"| initial error | controller | max abs e(0) [{unit}] | RMS of e [{unit}] | "
                  "settling [s] | time clipped | peak demanded / tau_M | converged |",
