@@ -6,6 +6,8 @@
   free ones), a tiny sweep sent to them with the README's sweep command (its sweep file and folder
   moved to the test's), and every listening socket of the cluster's processes (scheduler, worker,
   nanny) checked with psutil to be on the loopback interface.
+- The Python ``run_sweep`` block, saved as a script and run with ``python`` (its sweep file
+  swapped for a tiny one): the local workers it spawns import the script again.
 """
 
 from __future__ import annotations
@@ -221,3 +223,27 @@ def test_recipe_runs_a_sweep_on_dask_with_every_listener_on_loopback(tmp_path: P
                 p.wait()
         for f in logs.values():
             f.close()
+
+
+def _python_block(after: str) -> str:
+    """The first Python block of the README after the text ``after``."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    return readme.split(after, 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+
+
+def test_the_python_sweep_block_runs_as_a_script(tmp_path: Path) -> None:
+    """The README's ``run_sweep`` block saved as a script and run with ``python``: its local
+    workers are spawned processes that import the script again (its sweep file swapped for a
+    tiny one in the test's folder)."""
+    block = _python_block("A progress bar shows the members done and the time left.")
+    assert '"examples/sweep_robust_2dof.toml"' in block
+    (tmp_path / "tiny.toml").write_text(textwrap.dedent(TINY), encoding="utf-8")
+    script = block.replace('"examples/sweep_robust_2dof.toml"', '"tiny.toml"')
+    line = next(x for x in block.splitlines() if "run_sweep(" in x)
+    indent = line[: len(line) - len(line.lstrip())]
+    script += f"{indent}assert len(result.table) == 4 and result.table['ok'].all()\n"
+    (tmp_path / "recipe.py").write_text(script, encoding="utf-8")
+    done = subprocess.run([sys.executable, "recipe.py"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "results/sweeps/robust_2dof/results.parquet").is_file()
