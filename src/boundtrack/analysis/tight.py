@@ -431,7 +431,8 @@ def tight_feedforward_bound(
     best value found and where (module doc). ``rtol``: the relative gap at which a joint is
     done; ``max_boxes`` and ``time_limit`` [s]: the budget (the bound stays guaranteed when it
     runs out, only less tight). ``progress``, when given, is called every half second with the
-    seconds spent and the largest ratio of a joint's bound so far to its best value."""
+    seconds spent and the largest ratio of a joint's bound so far to its best value, and once
+    when the search ends (a search that ends at once reports too)."""
     _check(robot, trajectory, duration, rtol)
     start = _time.perf_counter()
     prob = Problem(robot, trajectory, duration, within_limits, coulomb)
@@ -477,6 +478,8 @@ def tight_feedforward_bound(
             next_report = _time.perf_counter() + 0.5
     open_max = s.open_max(n)
     bound = _bound_so_far(s, gs, outer, done)
+    if progress is not None:
+        progress(_time.perf_counter() - start, float(np.max(bound / np.maximum(s.best, 1e-300))))
     attained, where = _best_points(robot, trajectory, prob.lo, prob.hi, coulomb,
                                    prob.to_q(s.best_z))
     return TightBound(
