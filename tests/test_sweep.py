@@ -9,6 +9,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import tomllib
 import warnings
 from pathlib import Path
 
@@ -752,3 +753,41 @@ def test_examples_run(tmp_path, name):
     for j in context(spec).joints:
         cert = bounded[bounded["certified"]]
         assert np.all(cert[f"peak_tau.{j}"] <= cert[f"bound.{j}"])
+
+
+SCARA = Path(__file__).resolve().parent / "data" / "scara.urdf"
+
+
+def test_a_prismatic_joint_settles_into_its_own_band_of_a_tenth_of_a_millimetre():
+    """[setup] band is an angle [rad]; scara.urdf's quill is prismatic and keeps 0.1 mm."""
+    from boundtrack.sweep.evaluate import score
+    from boundtrack.sweep.report import _md_setting
+
+    spec = parse_sweep(tomllib.loads(textwrap.dedent(f"""
+        [sweep]
+        name = "scara_band"
+        [setup]
+        robot = {{ path = "{SCARA}" }}
+        duration = 0.1
+        [setup.trajectory]
+        type = "ramped_sinusoid"
+        offset = [0.0, 0.0, 0.1]
+        amplitude = 0.01
+        omega = 1.0
+        [base]
+        kp = [4.0, 2.0, 10.0]
+        kd = [1.0, 0.5, 2.0]
+        """)), path="t.toml")
+    ctx = context(spec)
+    m = member_factory(spec).all()[0]
+    t = np.linspace(0.0, 0.1, 11)
+    e = np.full((t.size, 3), 2e-4)  # 2e-4 rad is inside 0.02 deg, 0.2 mm is outside 0.1 mm
+    z = np.zeros_like(e)
+    run = bt.Run(t=t, q=z, v=z, q_des=e, qd_des=z, e=e, xi=z, tau=z,
+                 metadata={"joint_units": ["rad", "rad", "m"]})
+    row = score(ctx, m, run)
+    assert row["adjust.j1"] == row["adjust.j2"] == 0.0
+    assert np.isnan(row["adjust.quill"])
+    result = bt.sweep.SweepResult(spec=spec, out=Path("."), table=pd.DataFrame([row]),
+                                  effort_limit=ctx.robot.effort_limit)
+    assert "adjusting band 0.02 deg, 0.1 mm on quill." in "\n".join(_md_setting(result))

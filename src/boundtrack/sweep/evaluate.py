@@ -6,7 +6,8 @@ scores (:func:`score`):
 
 - ``ok`` / ``message``: whether the run reached the end (a diverging run stops with its reason);
 - ``rms.<joint>``, ``rms_norm`` [rad] (Eqs. (41)-(42)), ``adjust.<joint>`` [s] (settling into
-  ``[setup] band``), ``overshoot.<joint>``, ``final_e.<joint>`` [rad], ``peak_tau.<joint>`` [N.m]:
+  ``[setup] band``, 0.1 mm on prismatic joints: :func:`joint_bands`), ``overshoot.<joint>``,
+  ``final_e.<joint>`` [rad], ``peak_tau.<joint>`` [N.m]:
   :mod:`boundtrack.analysis.metrics` on the true tracking error q_d - q (not the encoder's reading);
 - ``peak_ratio``: max_i peak |tau_i| / tau_iM; ``limit_hit``: some joint's torque reached its
   limit tau_iM (with ``clip = false``, the default, this is a violation the actuator would have
@@ -31,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..analysis.metrics import PRISMATIC_BAND
 from ..analysis.metrics import evaluate as evaluate_metrics
 from ..control.law import Gains, TrackingController, make_controller
 from ..control.trajectories import Trajectory, check_limits
@@ -215,6 +217,12 @@ def member_inputs(ctx: Context, m: Member) -> dict[str, object]:
     return row
 
 
+def joint_bands(robot: Robot, band: float) -> np.ndarray:
+    """Per joint, the adjusting-time band: ``band`` ([setup] band) [rad] on revolute joints,
+    :data:`~boundtrack.analysis.metrics.PRISMATIC_BAND` (0.1 mm) [m] on prismatic ones."""
+    return np.where(robot.revolute, band, PRISMATIC_BAND)
+
+
 def score(
     ctx: Context,
     m: Member,
@@ -227,9 +235,8 @@ def score(
     joints, lim = ctx.joints, ctx.robot.effort_limit
     nan = float("nan")
     out: dict[str, object] = {"ok": not message, "message": message}
-    metrics = (
-        evaluate_metrics(run, ctx.spec.setup.band) if run is not None and not message else None
-    )
+    bands = joint_bands(ctx.robot, ctx.spec.setup.band)
+    metrics = evaluate_metrics(run, bands) if run is not None and not message else None
     for key, attr in (
         ("rms", "rms"),
         ("adjust", "adjusting_time"),

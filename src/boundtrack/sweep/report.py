@@ -36,6 +36,7 @@ import numpy as np
 
 from .._io import write_text_atomic
 from .._plotting import pyplot, save_figure
+from ..analysis.metrics import PRISMATIC_BAND
 from ..paper import study as paper
 from .evaluate import context
 from .result import SweepResult
@@ -187,6 +188,20 @@ def sensitivity(result: SweepResult, factory: MemberFactory) -> list[dict[str, o
     return rows
 
 
+def _band_text(result: SweepResult) -> str:
+    """The adjusting-time bands of the summary: ``[setup] band`` in deg on revolute joints,
+    0.1 mm on prismatic ones (:func:`~boundtrack.sweep.evaluate.joint_bands`)."""
+    rotary = f"{result.spec.setup.band * DEG:.3g} deg"
+    prismatic = prismatic_joints(result)
+    joints = context(result.spec).robot.joint_names
+    linear = f"{PRISMATIC_BAND * 1e3:g} mm"
+    if not prismatic:
+        return rotary
+    if len(prismatic) == len(joints):
+        return linear
+    return f"{rotary}, {linear} on {', '.join(j for j in joints if j in prismatic)}"
+
+
 def summary_markdown(result: SweepResult, factory: MemberFactory) -> str:
     """The text of summary.md."""
     lines = _md_setting(result)
@@ -215,7 +230,7 @@ def _md_setting(result: SweepResult) -> list[str]:
         f"{len(t)} members ({spec.grid_size} grid point(s) x {spec.samples} sample(s)) on "
         f"`{ctx_robot}`, trajectory `{setup.trajectory['type']}`, T = {setup.duration:g} s, "
         f"{sim}; model errors in the {setup.model_error}; torque clipping "
-        f"{'on' if setup.clip else 'off'}; adjusting band {setup.band * DEG:.3g} deg. "
+        f"{'on' if setup.clip else 'off'}; adjusting band {_band_text(result)}. "
         f"{n_fail} run(s) failed.",
         "",
     ]

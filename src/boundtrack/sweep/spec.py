@@ -20,9 +20,10 @@ checked; an unknown one is rejected with the valid ones listed):
     (``"plant"``, the default: the plant is perturbed and the controller believes the nominal
     model; ``"controller"``: the reverse), ``payload_frame`` (default ``tool0``, ``tool``, else
     the last body), ``payload_radius`` [m] (0: a point mass), ``band`` [rad] (the adjusting-time
-    band, default the paper's 0.02 deg). Older files' ``robot = "name or path"``,
-    ``simulation``, ``filter_init`` and ``locked_joints`` / ``effort_limit`` / ``friction``
-    directly in ``[setup]`` are still read, with a FutureWarning naming the new key.
+    band of revolute joints, default the paper's 0.02 deg; prismatic joints keep 0.1 mm). Older
+    files' ``robot = "name or path"``, ``simulation``, ``filter_init`` and ``locked_joints`` /
+    ``effort_limit`` / ``friction`` directly in ``[setup]`` are still read, with a
+    FutureWarning naming the new key.
 ``[base]``
     The value of every member parameter when it is not varied; a sub-table
     named after a controller (``[base.liu_zhu]``) overrides values for that controller only. A gain
