@@ -291,3 +291,51 @@ def test_a_bad_law_is_refused_by_the_real_loop_too(arm2) -> None:
     loop.reset()
     with pytest.raises(bt.SimulationError, match="NotANumber.torque returned a non-finite"):
         loop.compute(0.0, np.zeros(2))
+
+
+class Halved(bt.TrackingController):
+    """Half the library's feedback, declared to obey Eq. (15) with its own feedback share."""
+
+    bounded_by_eq15 = True
+
+    def feedback(self, e, xi):  # noqa: ANN001, ANN201
+        return 0.5 * super().feedback(e, xi)
+
+    @property
+    def feedback_bound(self) -> np.ndarray:
+        return 0.5 * super().feedback_bound
+
+
+@pytest.mark.parametrize("cls", [Zero, Doubled, Damped, NotANumber], ids=lambda c: c.__name__)
+def test_certify_refuses_a_law_it_cannot_bound(arm2, cls) -> None:
+    """certify and design_gains bound Eq. (14): a law of one's own is refused, naming its
+    class, the methods it overrides and how to declare a bound, rather than certified as if
+    it were Eq. (14)."""
+    ctrl = _subclass(cls)(arm2)
+    own = [m for m in ("torque", "torque_many", "feedback") if m in vars(cls)]
+    for call in (bt.certify, bt.design_gains):
+        with pytest.raises(bt.InputError) as info:
+            call(ctrl, ctrl_traj(), 1.0)
+        message = str(info.value)
+        assert f"{cls.__name__} overrides {', '.join(own)}" in message, message
+        assert f"{cls.__name__}.bounded_by_eq15 = True" in message, message
+
+
+def test_certify_takes_a_declared_law_with_its_feedback_bound(arm2) -> None:
+    """A class that declares Eq. (15) is certified with its own feedback share."""
+    gains = _gains(arm2, False)
+    mine = bt.certify(Halved(arm2, gains, "atan"), ctrl_traj(), 1.0)
+    eq14 = bt.certify(bt.TrackingController(arm2, gains, "atan"), ctrl_traj(), 1.0)
+    for a, b, share in zip(mine.joints, eq14.joints, Halved(arm2, gains).feedback_bound):
+        assert a.feedforward == b.feedforward and a.feedback_term == share
+        assert a.bound == b.feedforward + share
+
+
+def test_the_baselines_declare_their_bounds(arm2) -> None:
+    """computed_torque is certified never (its feedback is unbounded), saturated_pd_gravity by
+    the analytic Eq. (15) bound, which adds |G_i| among its terms."""
+    tr = ctrl_traj()
+    ct = bt.certify(_named("computed_torque")(arm2), tr, 1.0)
+    assert not ct.certified and all(np.isinf(j.bound) for j in ct.joints)
+    pd = bt.certify(_named("saturated_pd_gravity")(arm2), tr, 1.0)
+    assert all(j.gravity_term <= j.feedforward for j in pd.joints)

@@ -69,7 +69,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from ..control.law import Gains, TrackingController
+from ..control.law import LAW_METHODS, Gains, TrackingController
 from ..control.saturation import Saturation
 from ..control.trajectories import Trajectory, TrajectoryBounds, check_dof, time_grid
 from ..errors import CheckFailed, InputError
@@ -623,6 +623,21 @@ def explain_no_room(robot: Robot, terms: dict[str, np.ndarray], ff: np.ndarray,
             + "; ".join(parts) + ". What would help: " + "; ".join(sorted(hints)))
 
 
+def check_certifiable(controller: TrackingController, what: str) -> None:
+    """Raise InputError unless Eq. (15) bounds the controller's torque
+    (:attr:`TrackingController.certifiable`): a law of one's own is not bounded by it."""
+    if controller.certifiable:
+        return
+    cls = type(controller)
+    own = [m for m in LAW_METHODS if getattr(cls, m) is not getattr(TrackingController, m)]
+    raise InputError(
+        f"{what} bounds the torque of Eq. (14) by Eq. (15); {cls.__qualname__} overrides "
+        f"{', '.join(own)}, a law it cannot bound. If |tau_i| <= |M_i q̈d + C_i q̇d + G_i + "
+        "f_vi q̇di| + feedback_bound_i holds for it whatever q, e and xi, set "
+        f"{cls.__qualname__}.bounded_by_eq15 = True (and override feedback_bound if its "
+        "feedback differs); or certify a TrackingController with the same gains")
+
+
 def certify(
     controller: TrackingController,
     trajectory: Trajectory,
@@ -651,6 +666,7 @@ def certify(
     """
     if not (0.0 <= margin < 1.0):
         raise InputError(f"margin must be a fraction in [0, 1), got {margin!r}")
+    check_certifiable(controller, "certify")
     robot = controller.robot
     fw = feedforward or bound_feedforward(
         robot, trajectory, duration, method=method, within_limits=within_limits,
@@ -658,7 +674,7 @@ def certify(
         time_limit=time_limit, rtol=rtol)
     ff, mb, tb = fw.value, fw.model_bounds, fw.trajectory_bounds
     p = float(controller.saturation.p)
-    fb = (controller.gains.kp + controller.gains.kd) * p
+    fb = np.asarray(controller.feedback_bound, dtype=float)
     m_row, kc = mb.m_row, mb.k_c
     dry = (robot.coulomb * np.tanh(tb.qd_abs / robot.coulomb_velocity)
            if controller.compensate_coulomb and robot.has_coulomb else np.zeros(robot.nv))
@@ -728,6 +744,7 @@ def design_gains(
         raise InputError(f"keep must be one of {', '.join(map(repr, KEEP))}, got {keep!r}")
     if not (0.0 <= margin < 1.0):
         raise InputError(f"margin must be a fraction in [0, 1), got {margin!r}")
+    check_certifiable(controller, "design_gains")
     robot = controller.robot
     p = float(controller.saturation.p)
     if not np.isfinite(p):

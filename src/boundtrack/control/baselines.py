@@ -40,6 +40,9 @@ class ComputedTorque(TrackingController):
     """Computed torque on the filter's xi: M(q) (q̈d + K_d xi + K_p e) + C(q, q̇d) q̇d + G(q)
     + F_v q̇d [N.m], with K_p [1/s^2] and K_d [1/s]; unbounded (module docstring)."""
 
+    #: Eq. (15) with an infinite feedback share: ``certify`` reports it as never certified.
+    bounded_by_eq15 = True
+
     def acceleration(self, e: np.ndarray, xi: np.ndarray, qd_ddot: np.ndarray) -> np.ndarray:
         """The commanded acceleration q̈d + K_d xi + K_p e [rad/s^2], on (n,) or (B, n) rows."""
         return qd_ddot + self.gains.kd * xi + self.gains.kp * e
@@ -66,6 +69,10 @@ class ComputedTorque(TrackingController):
 
 class SaturatedPDGravity(TrackingController):
     """G(q) + K_p Sat(e, K_e) + K_d Sat(xi, K_xi) [N.m]: bounded, no motion feedforward."""
+
+    #: |G_i| is one of the feedforward terms the analytic bound of Eq. (15) adds up, so that
+    #: bound covers this law too.
+    bounded_by_eq15 = True
 
     def torque(
         self, q: np.ndarray, e: np.ndarray, xi: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray

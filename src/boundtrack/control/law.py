@@ -210,8 +210,21 @@ class TrackingController:
     Subclass it to program your own law: override :meth:`torque` (one state) and/or
     :meth:`torque_many` (rows of states) or :meth:`feedback`. Every simulator (continuous,
     sampled, batched) detects the override when it is built and calls your method, so a run
-    records the torque your law applied.
+    records the torque your law applied; a result that is not one finite torque per joint
+    [N.m, N on a prismatic joint] stops the run naming your class.
+
+    Arguments of the law: ``q`` the Pinocchio configuration (nq,) (the joint angles [rad] on an
+    arm without continuous joints), ``e`` = q_d - q [rad] and ``xi`` the filter output [rad/s]
+    (n,), ``qd_dot`` [rad/s] and ``qd_ddot`` [rad/s^2] (n,); :meth:`torque_many` gets (B, ...)
+    rows of each.
     """
+
+    #: Whether :func:`~boundtrack.analysis.certificate.certify` may bound this class's torque by
+    #: Eq. (15): |tau_i| <= |M_i q̈d + C_i(q, q̇d) q̇d + G_i + f_vi q̇di| + feedback_bound_i,
+    #: whatever q, e and xi. It holds for Eq. (14) itself; a subclass that overrides the law
+    #: (:attr:`overrides_law`) is refused by ``certify`` unless it sets this to True (and, if its
+    #: feedback differs, overrides :attr:`feedback_bound`).
+    bounded_by_eq15: bool = False
 
     def __init__(
         self,
@@ -285,8 +298,15 @@ class TrackingController:
                                 coulomb=self.compensate_coulomb) + self.feedback(e, xi)
 
     @property
+    def certifiable(self) -> bool:
+        """Whether Eq. (15) bounds this law: Eq. (14) itself, or a class overriding the law
+        that says so (:attr:`bounded_by_eq15`)."""
+        return not self.overrides_law or bool(type(self).bounded_by_eq15)
+
+    @property
     def feedback_bound(self) -> np.ndarray:
-        """(k_pi + k_di) p [N.m]: the feedback's share of Eq. (15) (inf when unsaturated)."""
+        """(k_pi + k_di) p [N.m], shape (n,): the feedback's share of Eq. (15) (inf when
+        unsaturated)."""
         return (self.gains.kp + self.gains.kd) * self.saturation.p
 
     def describe(self) -> dict[str, object]:
