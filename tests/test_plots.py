@@ -527,3 +527,54 @@ def test_the_paper_sweeps_heatmap_marks_the_papers_own_error_gains(monkeypatch):
     # the paper's K_p = diag{4.5, 4} in the K_p plane of the same arm: one point, Table 2's
     assert paper_points(result, "kp.joint1", "kp.joint2") == [(4.5, 4.0, "table2")]
     assert paper_points(result, "ke.joint1", "encoder_counts") == []
+
+
+SLIDER_URDF = """<?xml version="1.0"?>
+<robot name="slider">
+  <link name="base"/>
+  <link name="carriage">
+    <inertial><mass value="2.0"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+  </link>
+  <joint name="rail" type="prismatic">
+    <parent link="base"/><child link="carriage"/><axis xyz="0 0 1"/>
+    <limit lower="-0.3" upper="0.3" effort="80" velocity="1"/>
+  </joint>
+</robot>
+"""
+
+
+def test_a_sweep_on_prismatic_joints_only_gives_its_rms_in_metres(monkeypatch, tmp_path):
+    """No joint turns: RMS ||e|| is in m (not 'rad, m') in the heatmap and summary.md."""
+    import tomllib
+
+    from boundtrack.sweep import parse_sweep
+    from boundtrack.sweep.report import plot_heatmap, rms_unit
+
+    urdf = tmp_path / "slider.urdf"
+    urdf.write_text(SLIDER_URDF, encoding="utf-8")
+    spec = parse_sweep(tomllib.loads(f"""
+[sweep]
+name = "slider"
+[setup]
+robot = {{ path = "{urdf}" }}
+duration = 0.5
+[setup.trajectory]
+type = "ramped_sinusoid"
+offset = [0.0]
+amplitude = [0.05]
+omega = 1.0
+[base]
+kp = 18.0
+kd = 7.0
+[grid.kp]
+rail = [10.0, 20.0]
+[grid.kd]
+rail = [4.0, 8.0]
+"""), path="t.toml")
+    result = _table_of(spec, ["rail"], [80.0])
+    figs = _capture(monkeypatch)
+    plot_heatmap(result, Path("h.png"))
+    (heat,) = figs
+    assert heat.axes[0].get_ylabel() == r"mean RMS $\|e\|$ [m]"
+    assert rms_unit(result) == (1.0, "m")  # summary.md's tables and its Units line

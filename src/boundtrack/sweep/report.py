@@ -208,9 +208,11 @@ def summary_markdown(result: SweepResult, factory: MemberFactory) -> str:
     lines += _md_best(result)
     lines += _md_limits(result, factory)
     lines += _md_sensitivity(result, factory)
-    lines += ["", ("Units: RMS ‖e‖ in rad and m (the arm has a prismatic joint), torques in N.m, "
-                   "forces in N" if prismatic_joints(result) else
-                   "Units: angles in degrees, torques in N.m") + "; results.parquet holds SI."]
+    units = {"deg": "Units: angles in degrees, torques in N.m",
+             "m": "Units: RMS ‖e‖ in m, forces in N (every joint is prismatic)",
+             "rad, m": "Units: RMS ‖e‖ in rad and m (the arm has a prismatic joint), torques in "
+                       "N.m, forces in N"}[rms_unit(result)[1]]
+    lines += ["", units + "; results.parquet holds SI."]
     return "\n".join(lines) + "\n"
 
 
@@ -461,8 +463,12 @@ def prismatic_joints(result: SweepResult) -> frozenset[str]:
 
 def rms_unit(result: SweepResult) -> tuple[float, str]:
     """(factor from SI, unit) of RMS ||e||: degrees on an arm of revolute joints (the paper's
-    unit), SI on one with a prismatic joint (the norm then sums rad and m)."""
-    return (1.0, "rad, m") if prismatic_joints(result) else (DEG, "deg")
+    unit), SI on one with a prismatic joint (the norm then sums rad and m; m alone when every
+    joint is prismatic)."""
+    prismatic = prismatic_joints(result)
+    if not prismatic:
+        return DEG, "deg"
+    return 1.0, "m" if len(prismatic) == len(context(result.spec).robot.joint_names) else "rad, m"
 
 
 def _heat_panels(t, xcol: str, ycol: str, xs, ys, scale: float = DEG  # type: ignore[no-untyped-def]
