@@ -124,6 +124,45 @@ def test_run_repr_is_one_short_line(liu_zhu) -> None:
     assert f"{abs(run.e[-1, worst]):.3g} rad" in text
 
 
+def _short(text: str) -> None:
+    assert "\n" not in text and len(text) < 250 and "array" not in text, text
+
+
+def test_certificate_repr_is_one_short_line(liu_zhu) -> None:
+    cert = bt.certify(liu_zhu, bt.paper_trajectory(), 1.0)
+    text = repr(cert)
+    _short(text)
+    assert "direct_drive_2dof" in text and "certified" in text and "analytic" in text
+    j = min(cert.joints, key=lambda x: x.slack / x.tau_max)
+    assert f"{j.joint}: bound {j.bound:.4g} of {j.tau_max:.4g} N.m" in text
+    tight = bt.certify(liu_zhu.replaced(gains=liu_zhu.gains.scaled(kp=10, kd=10)),
+                       bt.paper_trajectory(), 1.0)
+    assert f"NOT certified ({', '.join(tight.failing)})" in repr(tight)
+
+
+def test_metrics_repr_says_units(liu_zhu) -> None:
+    run = simulate_sampled(liu_zhu, bt.paper_trajectory(), 0.05)
+    m = bt.metrics.evaluate(run)
+    text = repr(m)
+    _short(text)
+    assert f"rms=[{m.rms[0]:.4g}, {m.rms[1]:.4g}] rad" in text
+    assert f"peak_torque=[{m.peak_torque[0]:.4g}, {m.peak_torque[1]:.4g}] N.m" in text
+    assert "adjusting_time=[" in text and "] s" in text
+
+
+def test_batch_repr_is_one_short_line(liu_zhu) -> None:
+    batch = bt.simulate_batch(liu_zhu, bt.paper_trajectory(), 0.05, 3)
+    text = repr(batch)
+    _short(text)
+    assert "3 members" in text and "liu_zhu" in text and "1000 Hz" in text
+    assert f"{float(batch.rms.max()):.3g} rad" in text
+
+
+def test_controller_repr_names_class_law_and_arm(liu_zhu) -> None:
+    assert repr(liu_zhu) == ("TrackingController(name='liu_zhu', robot='direct_drive_2dof', "
+                             "saturation='atan')")
+
+
 def test_track_and_certify_without_an_experiment_say_what_is_needed(capsys) -> None:
     for command in ("track", "certify"):
         status, err = _cli([command], capsys)

@@ -396,6 +396,20 @@ class Certificate:
     #: With the tight method: the search, per joint (bound, best attained value and where).
     tight: TightBound | None = None
 
+    def __repr__(self) -> str:
+        """One line: robot, verdict, method and region, the joint with the least slack."""
+        verdict = ("certified" if self.certified else
+                   f"NOT certified ({', '.join(self.failing)})")
+        tight = ""
+        if self.joints:
+            j = min(self.joints, key=lambda x: x.slack / x.tau_max)
+            tight = (f", least slack {j.joint}: bound {j.bound:.4g} of {j.tau_max:.4g} "
+                     f"{j.unit}")
+        method = "tight" if self.tight is not None else "analytic"
+        margin = f", margin {self.margin:g}" if self.margin else ""
+        return (f"Certificate(robot={self.robot!r}, {verdict}, {method}, {self.region}"
+                f"{margin}{tight})")
+
     @property
     def certified(self) -> bool:
         return all(j.certified for j in self.joints)

@@ -126,6 +126,24 @@ class Metrics:
     #: The adjusting-time band of each joint [rad or m].
     band: np.ndarray | None = None
 
+    def __repr__(self) -> str:
+        """One line per quantity's values, each with its unit (SI, as the fields hold them)."""
+        units = list(self.units) or ["rad"] * len(self.rms)
+        efforts = ["N" if u == "m" else "N.m" for u in units]
+
+        def vec(values: np.ndarray, unit: list[str]) -> str:
+            text = [NEVER if not np.isfinite(x) else f"{x:.4g}" for x in np.asarray(values)]
+            if len(set(unit)) == 1:
+                return f"[{', '.join(text)}] {unit[0]}"
+            return "[" + ", ".join(f"{x} {u}" for x, u in zip(text, unit)) + "]"
+
+        norm = f"{self.rms_norm:.4g} {units[0] if len(set(units)) == 1 else 'rad and m'}"
+        return (f"Metrics(rms={vec(self.rms, units)}, rms_norm={norm}, "
+                f"adjusting_time={vec(self.adjusting_time, ['s'] * len(units))}, "
+                f"overshoot={vec(self.overshoot, units)}, "
+                f"peak_torque={vec(self.peak_torque, efforts)}, "
+                f"final_error={vec(self.final_error, units)})")
+
     def table(self, joint_names: list[str]) -> str:
         """Per-joint text table in the units users read: deg for revolute joints, m for
         prismatic ones, torques in N.m and forces in N."""

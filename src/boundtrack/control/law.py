@@ -249,6 +249,11 @@ class TrackingController:
         #: Eq. (14)'s F_v q̇d for arms with ``<dynamics friction>``; off by default).
         self.compensate_coulomb = bool(compensate_coulomb)
 
+    def __repr__(self) -> str:
+        coulomb = ", compensate_coulomb=True" if self.compensate_coulomb else ""
+        return (f"{type(self).__qualname__}(name={self.name!r}, robot={self.robot.name!r}, "
+                f"saturation={self.saturation.name!r}{coulomb})")
+
     @property
     def overrides_law(self) -> bool:
         """True when this object's class changes :data:`LAW_METHODS` (a user's own law)."""

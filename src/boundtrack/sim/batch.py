@@ -118,6 +118,25 @@ class BatchRun:
     xi: np.ndarray | None = None
     tau: np.ndarray | None = None
 
+    def __repr__(self) -> str:
+        """One line: robot, controller, members and how many stopped, duration, rate, the worst
+        RMS error (not every array)."""
+        meta = self.metadata
+        ctrl = meta.get("controller")
+        name = ctrl.get("name", "?") if isinstance(ctrl, dict) else "?"
+        units = meta.get("joint_units") or ["rad"] * self.rms.shape[-1]
+        stopped = int(np.count_nonzero(~self.success))
+        worst = "n/a"
+        if self.rms.size and np.isfinite(self.rms).any():
+            i, j = np.unravel_index(int(np.nanargmax(self.rms)), self.rms.shape)
+            names = meta.get("joint_names") or [str(k) for k in range(self.rms.shape[-1])]
+            worst = f"{float(self.rms[i, j]):.3g} {units[j]} (member {i}, {names[j]})"
+        return (f"BatchRun(robot={meta.get('robot', '?')!r}, controller={name!r}, "
+                f"{self.size} members{f' ({stopped} stopped)' if stopped else ''}, "
+                f"{float(self.t[-1] - self.t[0]):g} s at {meta.get('rate', float('nan')):g} Hz, "
+                f"{'recorded' if self.q is not None else 'summaries only'}, "
+                f"worst RMS e = {worst})")
+
     @property
     def size(self) -> int:
         """B, the number of members."""
