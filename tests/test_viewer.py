@@ -306,6 +306,18 @@ def test_bad_options_are_named(run2: bt.Run, options: dict, needle: str) -> None
         viewer.build_scene(run2, **options)
 
 
+@pytest.mark.parametrize("at", [-0.5, 3.5])
+def test_a_screenshot_time_outside_the_replay_is_refused_before_a_browser_starts(
+        scene2: viewer.Scene, tmp_path: Path, at: float) -> None:
+    """The replay plays scene2.duration seconds; a time past its end (or before 0) is named,
+    with the range, instead of silently showing the last (or first) frame."""
+    assert scene2.duration < 3.5
+    with pytest.raises(bt.InputError, match=rf"at = {at:g} s .*from 0 to {scene2.duration:g} s"):
+        viewer.screenshot(scene2, tmp_path / "shot.png", at=at,
+                          executable=str(tmp_path / "no-browser"))
+    assert not list(tmp_path.iterdir())
+
+
 def test_a_run_with_non_finite_angles_is_refused(run2: bt.Run) -> None:
     bad = bt.Run(**{k: getattr(run2, k).copy() for k in RUN_ARRAYS},
                  metadata=dict(run2.metadata))

@@ -61,6 +61,18 @@ def check_size(size: Any) -> tuple[int, int]:
     return int(width), int(height)
 
 
+def check_at(at: float | None, duration: float) -> None:
+    """InputError unless ``at`` (None: the middle) is a playback time [s] within the replay's
+    ``duration`` [s] (the run's length divided by the replay's speed)."""
+    if at is None:
+        return
+    if not 0.0 <= at <= duration * (1.0 + 1e-9):
+        raise InputError(
+            f"screenshot time at = {at:g} s (--at) is outside the replay, which plays "
+            f"{duration:g} s; give a playback time from 0 to {duration:g} s"
+        )
+
+
 def launch_chromium(playwright: Any, executable: str = CHROMIUM) -> Any:
     """A headless Chromium driven by Playwright: Debian's binary, never a download."""
     if not Path(executable).is_file():
@@ -84,7 +96,8 @@ def screenshot(
     timeout: float = 60.0,
     **options: Any,
 ) -> Path:
-    """Save a PNG of the replay page at playback time ``at`` [s] (default: the middle).
+    """Save a PNG of the replay page at playback time ``at`` [s] (default: the middle; a time
+    outside the replay is refused).
 
     ``target`` is a run (or its .npz, or a Scene), an exported .html file, or an
     ``http://127.0.0.1`` URL of a live viewer. ``browser`` is a Playwright browser to use (else a
@@ -102,6 +115,7 @@ def screenshot(
         url = Path(text).resolve().as_uri()
     else:
         scene = as_scene(target, options)  # type: ignore[arg-type]
+        check_at(at, scene.duration)  # before a browser starts
         tmp_html = out.with_name(f".{out.stem}.replay.html")
         export_html(scene, tmp_html)
         url = tmp_html.resolve().as_uri()
@@ -133,6 +147,7 @@ def _shoot(
         page.goto(url, timeout=timeout * 1000)
         page.wait_for_function(READY_JS, timeout=timeout * 1000)
         duration = float(page.evaluate("() => viewer.animator.duration"))
+        check_at(at, duration)
         page.evaluate(SEEK_JS, 0.5 * duration if at is None else float(at))
         with atomic_path(out) as tmp:
             page.screenshot(path=str(tmp), type="png")
