@@ -210,3 +210,23 @@ def test_compiled_single_runs_agree_to_1e9(arm2, monkeypatch) -> None:
         for i, m in enumerate(members):
             single = simulate_sampled(bt.make_controller(name, arm2, m.gains), tr, 1.0, q0=m.q0)
             assert_same_run(batch.run(i), single, exact=False)
+
+
+def test_a_member_records_the_setting_a_run_alone_records() -> None:
+    """A batched member's run carries the metadata of the setting as ``simulate_sampled``'s
+    does: the joints' units (a prismatic quill in m), the URDF's path and digest, so its
+    metrics use the same settling bands."""
+    from pathlib import Path
+
+    from boundtrack.analysis import metrics
+
+    robot = bt.load_urdf(Path(__file__).parent / "data" / "scara.urdf")
+    ex = bt.default_experiment(robot, duration=0.05)
+    ctrl, q0 = ex.controller(), ex.initial_state()[0]
+    alone = simulate_sampled(ctrl, ex.trajectory, 0.05, q0=q0)
+    member = simulate_batch(ctrl, ex.trajectory, 0.05, [BatchMember(q0=q0)]).run(0)
+    assert "m" in alone.metadata["joint_units"]
+    for key in ("robot", "robot_source", "robot_sha256", "joint_names", "joint_units",
+                "effort_limit", "friction", "controller", "trajectory"):
+        assert member.metadata.get(key) == alone.metadata[key], key
+    np.testing.assert_array_equal(metrics.evaluate(member).band, metrics.evaluate(alone).band)

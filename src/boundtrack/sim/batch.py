@@ -44,7 +44,7 @@ from .budget import check_samples
 from .groups import MIN_MEMBERS_PER_THREAD  # noqa: F401 (documented here for batch users)
 from .measure import Readings
 from .plant import Plant
-from .run import Run, filter_init_metadata
+from .run import Run, filter_init_metadata, setting_metadata
 from .tick import Law, Tick
 
 #: Largest recorded history (q, v, e, xi, tau of every member at every tick) [bytes].
@@ -411,13 +411,12 @@ def _result(s: _Setting, controller: TrackingController, trajectory: Trajectory,
     B = len(s.order)
     inv = np.empty(B, dtype=int)
     inv[np.array(s.order)] = np.arange(B)
-    base = controller.robot
+    # the setting a run alone records (its joints' units and locks among it); tau_M and F_v
+    # are each member's
     meta: dict[str, object] = {
-        "robot": base.name,
-        "robot_source": base.source,
-        "joint_names": base.joint_names,
-        "controller": controller.describe(),
-        "trajectory": trajectory.describe(),
+        key: value for key, value in setting_metadata(controller, trajectory).items()
+        if key not in ("effort_limit", "friction")}
+    meta |= {
         "duration": float(t_out[-1]),
         "clip": bool(clip),
         "mode": "sampled",
