@@ -378,7 +378,10 @@ class JointCertificate:
 
 @dataclass(frozen=True)
 class Certificate:
-    """The certificate of one setting: per joint bound vs tau_M, and how it was obtained."""
+    """The certificate of one setting: per joint (``joints``, :class:`JointCertificate`) the
+    bound of |tau_i| against tau_iM [N.m, N on a prismatic joint], and how it was obtained
+    (``method``, ``region``); ``certified`` when every joint is, ``failing`` the joints that
+    are not, :meth:`table` the printed report."""
 
     robot: str
     joints: list[JointCertificate]

@@ -66,7 +66,8 @@ def _gain_error(key: str):  # type: ignore[no-untyped-def]
 
 @dataclass(frozen=True)
 class Gains:
-    """Per-joint gains of Eq. (14) and the filter: K_p, K_d [N.m], K_e, K_xi (>= 1), U [1/s]."""
+    """Per-joint gains of Eq. (14) and the filter, each an (n,) array: K_p, K_d [N.m], K_e
+    [1/rad] and K_xi [s/rad] (>= 1), U [1/s] (:data:`GAIN_UNITS`)."""
 
     kp: np.ndarray
     kd: np.ndarray

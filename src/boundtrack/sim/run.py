@@ -38,8 +38,11 @@ RUN_ARRAYS = {
 class Run:
     """Samples of one closed-loop run on a uniform time grid.
 
-    Shapes: ``t`` (N,), every other array (N, n) for n joints. Angles in joint coordinates [rad].
-    ``success`` is False when the run stopped early; ``message`` says why.
+    Shapes: ``t`` (N,) [s], every other array (N, n) for n joints, in joint coordinates: ``q``,
+    ``q_des`` and the error ``e`` = q_d - q [rad], ``v``, ``qd_des`` and the filter output ``xi``
+    [rad/s], the applied torque ``tau`` [N.m] (m, m/s and N on a prismatic joint:
+    ``metadata["joint_units"]``). ``success`` is False when the run stopped early; ``message``
+    says why.
     """
 
     t: np.ndarray
