@@ -51,7 +51,7 @@ def desired(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.deg2rad(q), np.deg2rad(dq), np.deg2rad(ddq)
 
 
-def reference(kp, kd, ke, kxi, mu, q0, v0, duration, bounded):  # noqa: ANN001, ANN201
+def reference(kp, kd, ke, kxi, mu, q0, v0, duration, bounded, clip=None):  # noqa: ANN001, ANN201
     """q(t) on a 1 kHz grid and the RMS of e per joint over [0, duration] (Eq. (41): the
     time integral of e^2, by the trapezoid rule on that grid) [rad], by DOP853 on [q, q̇, r]."""
 
@@ -65,6 +65,8 @@ def reference(kp, kd, ke, kxi, mu, q0, v0, duration, bounded):  # noqa: ANN001, 
         xi = mu * e - r  # Eq. (12)
         tau = (mass(q) @ ad + coriolis(q, vd) @ vd + gravity(q) + FV * vd
                + kp * sat(e, ke) + kd * sat(xi, kxi))  # Eq. (14)
+        if clip is not None:  # the actuators' limits
+            tau = np.clip(tau, -clip, clip)
         acc = np.linalg.solve(mass(q), tau - coriolis(q, v) @ v - gravity(q) - FV * v)
         return np.concatenate((v, acc, mu * xi))  # Eq. (11)
 
@@ -77,11 +79,16 @@ def reference(kp, kd, ke, kxi, mu, q0, v0, duration, bounded):  # noqa: ANN001, 
     return sol.y[:2].T, np.sqrt(np.trapezoid(e**2, t, axis=0) / duration)
 
 
-@pytest.mark.parametrize(("seed", "controller"), [(1, "liu_zhu"), (2, "liu_zhu"),
-                                                  (3, "loria_ortega")])
-def test_a_run_equals_the_independent_simulation_of_the_printed_model(seed, controller) -> None:
+@pytest.mark.parametrize(("seed", "controller", "clip"), [
+    (1, "liu_zhu", False), (4, "loria_ortega", True),
+    pytest.param(2, "liu_zhu", False, marks=pytest.mark.slow),
+    pytest.param(3, "loria_ortega", False, marks=pytest.mark.slow)])
+def test_a_run_equals_the_independent_simulation_of_the_printed_model(seed, controller,
+                                                                     clip) -> None:
     rng = np.random.default_rng(seed)
     kp, kd = rng.uniform(2.0, 20.0, 2), rng.uniform(0.3, 4.0, 2)
+    if clip:  # the linear law's initial torque well past tau_M = (120, 20) N.m
+        kp, kd = kp * 50, kd * 5
     ke = kxi = rng.uniform(1.0, 5.0, 2) if controller == "liu_zhu" else np.ones(2)
     mu = rng.uniform(50.0, 500.0, 2)
     q0, v0 = rng.uniform(-0.5, 0.5, 2), rng.uniform(-1.0, 1.0, 2)
@@ -89,9 +96,14 @@ def test_a_run_equals_the_independent_simulation_of_the_printed_model(seed, cont
     robot = bt.load_robot("direct_drive_2dof")
     gains = bt.Gains.for_robot(robot, kp=kp, kd=kd, ke=ke, kxi=kxi, u=mu)
     ctrl = bt.make_controller(controller, robot, gains)
-    run = simulate(ctrl, bt.paper_trajectory(), duration, q0=q0, v0=v0, filter_init="zero")
+    run = simulate(ctrl, bt.paper_trajectory(), duration, q0=q0, v0=v0, filter_init="zero",
+                   clip=clip)
     q_ref, rms_ref = reference(kp, kd, ke, kxi, mu, q0, v0, duration,
-                               bounded=controller == "liu_zhu")
+                               bounded=controller == "liu_zhu",
+                               clip=np.array([120.0, 20.0]) if clip else None)
+    if clip:  # the limits were reached, and held
+        assert np.any(np.isclose(np.abs(run.tau), [120.0, 20.0], rtol=0, atol=1e-9))
+        assert np.all(np.abs(run.tau) <= [120.0, 20.0])
     # LSODA at its default rtol 1e-9 / atol 1e-11: q within 1.2e-8 rad and the RMS within
     # 2.4e-8 of the reference on these draws; the bounds leave a factor of four
     np.testing.assert_allclose(run.q, q_ref, rtol=0, atol=5e-8)
