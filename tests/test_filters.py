@@ -53,3 +53,13 @@ def test_discrete_step_is_exact_for_held_error():
         method="Radau",
     )
     np.testing.assert_allclose(filt.discrete_step(r, e, h), sol.y[:, -1], rtol=1e-8)
+
+
+def test_a_misspelt_initial_state_is_suggested():
+    f = bt.LinearFilter(np.array([500.0, 500.0]))
+    with pytest.raises(bt.InputError) as info:
+        f.initial_state(np.zeros(2), "stedy")
+    assert "did you mean 'steady'?" in str(info.value) and "zero, steady" in str(info.value)
+    with pytest.raises(bt.InputError) as info:
+        f.initial_state(np.zeros(2), "warm")
+    assert "did you mean" not in str(info.value)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, closest
 
 INITIAL_STATES = ("zero", "steady")
 
@@ -46,9 +46,11 @@ class LinearFilter:
                 return np.zeros_like(e0, dtype=float)
             if mode == "steady":
                 return self.u * e0
+            guess = closest(mode, INITIAL_STATES)
             raise InputError(
-                f"filter initial state {mode!r} is unknown; use one of {', '.join(INITIAL_STATES)} "
-                "or a vector r(0) [rad/s]"
+                f"filter initial state {mode!r} is unknown"
+                + (f"; did you mean {guess!r}?" if guess else "")
+                + f"; use one of {', '.join(INITIAL_STATES)} or a vector r(0) [rad/s]"
             )
         r0 = np.asarray(mode, dtype=float).reshape(-1)
         if r0.shape != e0.shape or not np.all(np.isfinite(r0)):
