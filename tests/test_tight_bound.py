@@ -359,3 +359,15 @@ def test_cli_certify_unknown_method(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["certify", str(EXAMPLES / "paper_2dof.toml"), "--method", "tight",
                  "--time-limit", "-1"]) == 2
     assert "--time-limit [s] must be a positive finite number, got -1.0" in capsys.readouterr().err
+
+
+def test_tight_bound_repr_is_one_short_line() -> None:
+    from boundtrack.analysis.tight import TightBound
+
+    tb = TightBound(bound=np.array([97.3, 6.0]), attained=np.array([97.3, 5.0]),
+                    where_q=np.zeros((2, 2)), where_t=np.zeros(2),
+                    converged=np.array([True, False]), boxes=120, seconds=1.5, rtol=0.02,
+                    region="all configurations", scale=np.array([110.0, 8.0]))
+    assert repr(tb) == ("TightBound(all configurations, bound=[97.3, 6], attained=[97.3, 5] "
+                        "[N.m or N], worst ratio 1.2 (joint 2), converged: not joints 2, "
+                        "120 boxes in 1.5 s)")

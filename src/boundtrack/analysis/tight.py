@@ -103,6 +103,21 @@ class TightBound:
     #: False when the trajectory has no analytic jerk bound (its time steps use an estimate).
     time_guaranteed: bool = True
 
+    def __repr__(self) -> str:
+        """One line: the region, the bounds and best values per joint [N.m or N], the worst
+        ratio, convergence and the search's size (not the arrays' reprs)."""
+        def vec(x: np.ndarray) -> str:
+            return "[" + ", ".join(f"{v:.4g}" for v in np.asarray(x, dtype=float)) + "]"
+
+        ratio = self.ratio
+        worst = int(np.argmax(ratio)) if ratio.size else 0
+        done = ("all" if bool(np.all(self.converged)) else
+                "not joints " + ", ".join(str(i + 1) for i in np.flatnonzero(~self.converged)))
+        return (f"TightBound({self.region}, bound={vec(self.bound)}, "
+                f"attained={vec(self.attained)} [N.m or N], worst ratio "
+                f"{float(ratio[worst]) if ratio.size else float('nan'):.4g} (joint {worst + 1}), "
+                f"converged: {done}, {self.boxes} boxes in {self.seconds:.3g} s)")
+
     @property
     def ratio(self) -> np.ndarray:
         """bound / attained per joint (1 = exact; inf when nothing above 0 was found)."""
