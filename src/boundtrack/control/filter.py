@@ -49,8 +49,8 @@ class LinearFilter:
             guess = closest(mode, INITIAL_STATES)
             raise InputError(
                 f"filter initial state {mode!r} is unknown"
-                + (f"; did you mean {guess!r}?" if guess else "")
-                + f"; use one of {', '.join(INITIAL_STATES)} or a vector r(0) [rad/s]"
+                + (f"; did you mean {guess!r}? Use" if guess else "; use")
+                + f" one of {', '.join(INITIAL_STATES)} or a vector r(0) [rad/s]"
             )
         r0 = np.asarray(mode, dtype=float).reshape(-1)
         if r0.shape != e0.shape or not np.all(np.isfinite(r0)):
