@@ -143,7 +143,9 @@ def member_factory(spec: SweepSpec) -> MemberFactory:
     """The :class:`MemberFactory` of ``spec`` for its robot."""
     ctx = context(spec)
     qd0 = ctx.trajectory.evaluate(0.0)[0]
-    return MemberFactory(spec, ctx.joints, ctx.links, qd0)
+    robot = ctx.robot
+    return MemberFactory(spec, ctx.joints, ctx.links, qd0,
+                         limits=(robot.lower, robot.upper, robot.position_units))
 
 
 # -- simulation ----------------------------------------------------------------------------------

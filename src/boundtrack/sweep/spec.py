@@ -744,13 +744,16 @@ def iter_grid(spec: SweepSpec) -> Iterator[tuple[int, dict[str, object]]]:
 
 
 class MemberFactory:
-    """Builds the members of a sweep for one robot (joint and link names, q_d(0))."""
+    """Builds the members of a sweep for one robot (joint and link names, q_d(0), and the
+    joint limits q(0) must keep to: (lower, upper, units), [rad or m])."""
 
-    def __init__(self, spec: SweepSpec, joints: list[str], links: list[str], qd0: np.ndarray):
+    def __init__(self, spec: SweepSpec, joints: list[str], links: list[str], qd0: np.ndarray,
+                 limits: tuple[np.ndarray, np.ndarray, list[str]] | None = None):
         self.spec = spec
         self.joints = joints
         self.links = links
         self.qd0 = np.asarray(qd0, dtype=float)
+        self.limits = limits
         self._checked_gains: set[tuple[object, ...]] = set()
         for a in spec.axes:
             if a.component is None:
@@ -793,6 +796,7 @@ class MemberFactory:
             e0 = self.qd0 - np.asarray(q0_base, dtype=float)
         e0 = np.asarray(e0, dtype=float) * float(resolve("e0_scale"))  # type: ignore[arg-type]
         q0 = self.qd0 - e0
+        self._check_start(q0, where)
         counts = int(resolve("encoder_counts"))  # type: ignore[arg-type]
         return Member(
             index=index,
@@ -812,6 +816,20 @@ class MemberFactory:
             noise_seed=(spec.seed, sample, zlib.crc32(b"noise")),
             axes=axes_vals,
         )
+
+    def _check_start(self, q0: np.ndarray, where: str) -> None:
+        """ConfigError naming the first joint whose q(0) = q_d(0) - e0 is outside its limits."""
+        if self.limits is None:
+            return
+        lower, upper, units = self.limits
+        for i in np.flatnonzero(~((lower <= q0) & (q0 <= upper))):
+            u = units[i]
+            raise ConfigError(
+                f"{where}: q(0) = q_d(0) - e0 of joint {self.joints[i]!r} is {q0[i]:.4g} {u} "
+                f"(q_d(0) = {self.qd0[i]:.4g} {u}, e0 = {self.qd0[i] - q0[i]:.4g} {u}), outside "
+                f"its limits [{lower[i]:.4g}, {upper[i]:.4g}] {u}; give it a smaller e0 (or "
+                "e0_scale)"
+            )
 
     def _axis_values(self, point: dict[str, object], sample: int) -> dict[str, object]:
         """Every axis's value for one member: the grid point's, then draw ``sample`` of each
