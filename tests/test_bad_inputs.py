@@ -252,6 +252,20 @@ CASES: dict[str, Case] = {
                                {"exp.toml": exp(('name = "direct_drive_2dof"',
                                                  'name = "direct_drive_2dof"\n'
                                                  'locked_joints = { elbow = 0.0 }'))}),
+    "locked_joint_text": Case(TRACK, 2, ("locked joint 'joint1'", "'x'", "locked_joints"),
+                              {"exp.toml": exp(('name = "direct_drive_2dof"',
+                                                'name = "direct_drive_2dof"\n'
+                                                'locked_joints = { joint1 = "x" }'))}),
+    "locked_joint_true": Case(TRACK, 2, ("locked joint 'joint1'", "must be a number", "True"),
+                              {"exp.toml": exp(('name = "direct_drive_2dof"',
+                                                'name = "direct_drive_2dof"\n'
+                                                'locked_joints = { joint1 = true }'))}),
+    "lock_option_nan": Case(["track", "--robot", "direct_drive_2dof", "--lock", "joint1=nan",
+                             "--out", "{tmp}/out/run.npz"], 2,
+                            ("locked joint 'joint1'", "finite number", "nan", "--lock")),
+    "lock_every_joint": Case(["track", "--robot", "direct_drive_2dof", "--lock",
+                              "joint1=0,joint2=0", "--out", "{tmp}/out/run.npz"], 2,
+                             ("every joint is held (joint1, joint2)", "leave at least one")),
     "effort_negative": Case(TRACK, 2, ("effort limit", "joint1", "-1"),
                             {"exp.toml": exp(('name = "direct_drive_2dof"',
                                               'name = "direct_drive_2dof"\n'

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .._checks import check_number
 from ..errors import ModelError
 from .robot import Robot, as_joint_vector, is_revolute_joint, joint_is_supported
 from .validate import Mimic, build_model, read_mimics, validate_model, validate_urdf_file
@@ -62,13 +63,18 @@ def load_urdf(
     if load_visuals:
         visual = _load_visuals(model, p, dirs + package_roots(p, root))
     mimics = read_mimics(root, p)
-    locked = dict(locked_joints or {})
+    locked = _held_values(model, dict(locked_joints or {}), p)
     if mimics:
         locked = hold_mimic_groups(model, mimics, locked, p)
     _check_held_within_limits(model, locked, mimics, p)
     units = _locked_units(model, locked)
     if locked:
         model, visual = _lock(model, visual, locked, p)
+        if model.nv == 0:
+            raise ModelError(
+                f"{p}: every joint is held ({', '.join(locked)}), so the model has no actuated "
+                "joint left; leave at least one out of locked_joints (CLI --lock)"
+            )
     return robot_from_model(
         model,
         name=name or model.name or p.stem,
@@ -83,6 +89,18 @@ def load_urdf(
         mimic={f: (m.leader, m.multiplier, m.offset) for f, m in mimics.items()},
         locked_units=units,
     )
+
+
+def _held_values(model: pin.Model, locked: dict[str, object], path: Path) -> dict[str, float]:
+    """``locked`` with each value a finite number [rad or m] as a float, else
+    :class:`ModelError` naming the joint (true/false and text are not positions)."""
+    def error(message: str) -> ModelError:
+        return ModelError(f"{message}; give locked_joints = {{ joint = value }} (CLI --lock "
+                          "joint=value)")
+
+    return {joint: check_number(value, f"{path}: locked joint {joint!r}", _unit_of(model, joint),
+                                error=error)
+            for joint, value in locked.items()}
 
 
 def _rest_value(model: pin.Model, joint: str) -> float:
