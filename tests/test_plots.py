@@ -578,3 +578,21 @@ rail = [4.0, 8.0]
     (heat,) = figs
     assert heat.axes[0].get_ylabel() == r"mean RMS $\|e\|$ [m]"
     assert rms_unit(result) == (1.0, "m")  # summary.md's tables and its Units line
+
+
+def _flat_run(e: float) -> bt.Run:
+    """1 s of a one-joint prismatic run whose error stays at ``e`` [m]."""
+    t = np.linspace(0.0, 1.0, 101)
+    err = np.full((t.size, 1), e)
+    z = np.zeros_like(err)
+    return bt.Run(t=t, q=z, v=z, q_des=err, qd_des=z, e=err, xi=z, tau=z,
+                  metadata={"joint_units": ["m"], "joint_names": ["rail"], "robot": "slider"})
+
+
+def test_the_error_legend_names_a_settling_line_only_when_one_is_drawn():
+    never = run_figures([_flat_run(2e-4)])["error"]  # outside the 0.1 mm band throughout
+    assert not never.axes[0].lines[1:]  # the error curve, no settling line
+    assert "settled (stays in the band)" not in [t.get_text() for t in never.legends[0].texts]
+    settled = run_figures([_flat_run(5e-5)])["error"]  # inside it from t = 0
+    assert [ln.get_xdata()[0] for ln in settled.axes[0].lines[1:]] == [0.0]
+    assert "settled (stays in the band)" in [t.get_text() for t in settled.legends[0].texts]

@@ -244,9 +244,9 @@ def _error_figure(runs: list[Run], labels: list[str], colors: list[str]):  # typ
         ax.set_title(f"{_text(runs[0].joint_names[i])}: {_settles([s[i] for s in settle])}",
                      loc="left", fontsize=9)
     handles = _run_handles(labels, colors) + [
-        _line(_band_label(units, bands), color="tab:green", alpha=0.4, lw=6),
-        _line("settled (stays in the band)", color="0.3", ls=":", lw=1.1),
-    ]
+        _line(_band_label(units, bands), color="tab:green", alpha=0.4, lw=6)]
+    if any(np.isfinite(s).any() for s in settle):  # only for a line that is drawn
+        handles.append(_line("settled (stays in the band)", color="0.3", ls=":", lw=1.1))
     _finish(fig, f"{_robot(runs)}: tracking error $e = q_d - q$ "
             "(symmetric log scale, linear inside the band)", handles)
     return fig
