@@ -78,7 +78,7 @@ def add_experiment_arguments(p: argparse.ArgumentParser, robot_help: str) -> Non
                    help="override the effort limits tau_M [N.m, N for prismatic joints]: one "
                    "number for every joint, a list 50,50,20, or joint=value pairs "
                    "shoulder=50,elbow=20 (joints left out keep their URDF limit)")
-    p.add_argument("--lock", type=joint_values, default=None, metavar="JOINT=VALUE",
+    p.add_argument("--lock", type=joint_positions, default=None, metavar="JOINT=VALUE",
                    help="hold joints fixed [rad or m], besides those the arm locks by default "
                    "(the Panda's fingers): joint=value pairs wrist_3_joint=0,elbow_joint=1.2")
     p.add_argument("--within-limits", action="store_true",
@@ -101,8 +101,7 @@ def joint_values(text: str) -> float | list[float] | dict[str, float]:
     named = ["=" in x for x in parts]
     try:
         if all(named):
-            pairs = [x.split("=", 1) for x in parts]
-            return {k.strip(): float(v) for k, v in pairs}
+            return _pairs(text, parts)
         if not any(named):
             values = [float(x) for x in parts]
             return values[0] if len(values) == 1 else values
@@ -112,6 +111,33 @@ def joint_values(text: str) -> float | list[float] | dict[str, float]:
         f"{text!r} is not a number, a list of numbers (50,20) or joint=value pairs "
         "(shoulder=50,elbow=20) [N.m or N]"
     )
+
+
+def joint_positions(text: str) -> dict[str, float]:
+    """``--lock`` text: ``wrist_3_joint=0,elbow_joint=1.2`` [rad or m]."""
+    parts = [x.strip() for x in text.split(",") if x.strip()]
+    try:
+        if parts and all("=" in x for x in parts):
+            return _pairs(text, parts)
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(
+        f"{text!r} is not joint=value pairs [rad or m], e.g. wrist_3_joint=0,elbow_joint=1.2"
+    )
+
+
+def _pairs(text: str, parts: list[str]) -> dict[str, float]:
+    """{joint: value} of ``joint=value`` parts; a joint given twice is refused (ValueError
+    when a value is not a number)."""
+    out: dict[str, float] = {}
+    for part in parts:
+        key, value = (x.strip() for x in part.split("=", 1))
+        if not key:
+            raise argparse.ArgumentTypeError(f"{text!r}: a joint name is missing before '='")
+        if key in out:
+            raise argparse.ArgumentTypeError(f"{text!r} gives joint {key!r} twice; give it once")
+        out[key] = float(value)
+    return out
 
 
 def add_reproduce(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
