@@ -139,3 +139,24 @@ def test_a_registered_subclass_is_what_make_controller_builds(arm2) -> None:
         assert np.max(np.abs(run.tau)) == 0.0
     finally:
         bt.CONTROLLERS.unregister("quiet")
+
+
+@pytest.mark.parametrize("method", ["analytic", "tight"])
+def test_saturated_pd_gravity_is_certified_on_its_gravity_alone(arm2, rng, method) -> None:
+    """Its feedforward is G(q): the certified bound is the gravity bound plus (k_p + k_d) p,
+    whichever method bounds Eq. (14)'s feedforward (the paper's 2-DOF arm: max |G| is
+    48.02 + 1.96 and 1.96 N.m, at q = (pi/2, 0) and q1 + q2 = pi/2, the closed form)."""
+    from boundtrack.analysis.certificate import certify
+
+    gains = bt.Gains.for_robot(arm2, kp=[20.0, 4.0], kd=[5.0, 1.0])
+    ctrl = bt.make_controller("saturated_pd_gravity", arm2, gains)
+    cert = certify(ctrl, bt.paper_trajectory(), 10.0, method=method,
+                   **({"time_limit": 5.0} if method == "tight" else {}))
+    fb = (gains.kp + gains.kd) * np.pi / 2
+    bounds = np.array([j.bound for j in cert.joints])
+    np.testing.assert_allclose(bounds - fb, cert.model_bounds.G, rtol=1e-12)
+    assert np.all(cert.model_bounds.G >= np.array([48.02 + 1.96, 1.96]) * (1 - 1e-9))
+    for _ in range(2000):  # the law's torque never passes the bound
+        q, e, xi = rng.uniform(-np.pi, np.pi, 2), rng.normal(0, 3, 2), rng.normal(0, 30, 2)
+        tau = ctrl.torque(q, e, xi, np.zeros(2), np.zeros(2))
+        assert np.all(np.abs(tau) <= bounds)

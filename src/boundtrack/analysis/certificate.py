@@ -655,6 +655,14 @@ def check_certifiable(controller: TrackingController, what: str) -> None:
         "feedback differs); or certify a TrackingController with the same gains")
 
 
+def _law_feedforward(controller: TrackingController, fw: Feedforward) -> np.ndarray:
+    """The bound of the controller's own feedforward part [N.m or N]: ``fw``'s bound of Eq.
+    (14)'s, or the gravity bound alone for a law that feeds G(q) forward and nothing else."""
+    if controller.gravity_feedforward:
+        return np.asarray(fw.model_bounds.G, dtype=float)
+    return np.asarray(fw.value, dtype=float)
+
+
 def certify(
     controller: TrackingController,
     trajectory: Trajectory,
@@ -689,7 +697,7 @@ def certify(
         robot, trajectory, duration, method=method, within_limits=within_limits,
         coulomb=controller.compensate_coulomb, spacing=spacing,
         time_limit=time_limit, rtol=rtol)
-    ff, mb, tb = fw.value, fw.model_bounds, fw.trajectory_bounds
+    ff, mb, tb = _law_feedforward(controller, fw), fw.model_bounds, fw.trajectory_bounds
     p = float(controller.saturation.p)
     fb = np.asarray(controller.feedback_bound, dtype=float)
     m_row, kc = mb.m_row, mb.k_c
@@ -772,7 +780,7 @@ def design_gains(
     fw = feedforward or bound_feedforward(
         robot, trajectory, duration, method=method, within_limits=within_limits,
         coulomb=controller.compensate_coulomb, spacing=spacing)
-    ff, mb, tb = fw.value, fw.model_bounds, fw.trajectory_bounds
+    ff, mb, tb = _law_feedforward(controller, fw), fw.model_bounds, fw.trajectory_bounds
     if against == "eq16":
         ff = (mb.m_row * tb.qdd_norm + mb.k_c * tb.qd_norm**2 + mb.G
               + robot.friction * tb.qd_abs)

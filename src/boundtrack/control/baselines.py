@@ -70,9 +70,10 @@ class ComputedTorque(TrackingController):
 class SaturatedPDGravity(TrackingController):
     """G(q) + K_p Sat(e, K_e) + K_d Sat(xi, K_xi) [N.m]: bounded, no motion feedforward."""
 
-    #: |G_i| is one of the feedforward terms the analytic bound of Eq. (15) adds up, so that
-    #: bound covers this law too.
+    #: Its feedforward G(q) is bounded by the gravity bound of Eq. (15) (``certify`` uses that
+    #: term alone for it, with either method).
     bounded_by_eq15 = True
+    gravity_feedforward = True
 
     def torque(
         self, q: np.ndarray, e: np.ndarray, xi: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray

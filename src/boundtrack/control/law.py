@@ -226,6 +226,10 @@ class TrackingController:
     #: (:attr:`overrides_law`) is refused by ``certify`` unless it sets this to True (and, if its
     #: feedback differs, overrides :attr:`feedback_bound`).
     bounded_by_eq15: bool = False
+    #: True for a law whose feedforward is G(q) alone (no M q̈d, C q̇d or F_v q̇d): ``certify``
+    #: then bounds that part by the gravity bound alone, which a bound of the whole of Eq. (14)'s
+    #: feedforward does not replace (the tight one can lie below max |G_i|).
+    gravity_feedforward: bool = False
 
     def __init__(
         self,
