@@ -596,3 +596,12 @@ def test_the_error_legend_names_a_settling_line_only_when_one_is_drawn():
     settled = run_figures([_flat_run(5e-5)])["error"]  # inside it from t = 0
     assert [ln.get_xdata()[0] for ln in settled.axes[0].lines[1:]] == [0.0]
     assert "settled (stays in the band)" in [t.get_text() for t in settled.legends[0].texts]
+
+
+def test_the_effort_figure_of_a_prismatic_arm_speaks_of_force():
+    fig = run_figures([_flat_run(1e-3)])["torque"]
+    assert fig.get_suptitle() == r"slider: applied force $\tau$ against its limits"
+    assert fig.axes[0].get_ylabel() == r"$\tau_{1}$ [N]"
+    mixed = _flat_run(1e-3)
+    mixed.metadata["joint_units"] = ["rad"]  # a revolute arm: torque
+    assert "applied torque $\\tau$" in run_figures([mixed])["torque"].get_suptitle()

@@ -328,7 +328,9 @@ def _torque_figure(runs: list[Run], labels: list[str], colors: list[str]):  # ty
     if any(b is not None for b in bounds):
         handles.append(_line(r"$\pm$ certified bound, Eqs. (15)-(16)", color="k", ls="-.",
                              lw=1.1))
-    _finish(fig, f"{_robot(runs)}: applied torque $\\tau$ against its limits", handles)
+    linear = [u == "m" for u in joint_units(runs[0])]
+    what = "force" if all(linear) else "torque (force)" if any(linear) else "torque"
+    _finish(fig, f"{_robot(runs)}: applied {what} $\\tau$ against its limits", handles)
     return fig
 
 
