@@ -835,3 +835,22 @@ def test_an_initial_error_that_starts_a_joint_outside_its_limits_is_refused():
         """)), path="t.toml")
     (m,) = member_factory(ok).all()  # q(0) = 0 m: on the stroke's end, inside
     np.testing.assert_allclose(m.q0, [-0.1, -0.1, 0.0], atol=1e-15)
+
+
+def test_a_sweep_member_of_a_law_eq15_does_not_bound_is_never_certified(arm2) -> None:
+    """member_bound follows certify: a law of one's own is not certified by Eq. (15) unless its
+    class says Eq. (15) bounds it."""
+    import boundtrack as bt
+    from boundtrack.sweep.certificate import member_bound
+
+    class Loud(bt.TrackingController):
+        def torque(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+            return 1e6 * np.ones(self.robot.nv)
+
+    gains = bt.Gains.for_robot(arm2, kp=1.0, kd=1.0)
+    ff = np.array([1.0, 1.0])
+    ok, bound = member_bound(ff, Loud(arm2, gains, "atan"), arm2.effort_limit)
+    assert not ok and np.all(np.isinf(bound))
+    Loud.bounded_by_eq15 = True  # its author vouches for Eq. (15): bounded as Eq. (14) is
+    ok, bound = member_bound(ff, Loud(arm2, gains, "atan"), arm2.effort_limit)
+    np.testing.assert_allclose(bound, ff + 2.0 * np.pi / 2)

@@ -27,6 +27,10 @@ def feedforward_part(robot: Robot, trajectory: Trajectory, duration: float) -> n
 def member_bound(
     ff: np.ndarray, controller: TrackingController, effort_limit: np.ndarray
 ) -> tuple[bool, np.ndarray]:
-    """(certified, B) with B_i = F_i + (k_pi + k_di) p [N.m] against tau_iM."""
+    """(certified, B) with B_i = F_i + (k_pi + k_di) p [N.m] against tau_iM; a law Eq. (15)
+    does not bound (a law of one's own that does not declare it, :attr:`~boundtrack.control.
+    law.TrackingController.certifiable`) has B = inf: never certified."""
+    if not controller.certifiable:
+        return False, np.full(np.shape(ff), np.inf)
     bound = ff + controller.feedback_bound
     return bool(np.all(np.isfinite(bound)) and np.all(bound < effort_limit)), bound
