@@ -17,7 +17,7 @@ def run(args: argparse.Namespace) -> int:
             "--workers sets local processes; with --scheduler the cluster's "
             "workers run the sweep: give one of the two"
         )
-    out = args.out if args.out is not None else Path("results/sweeps") / spec.name
+    out = args.out if args.out is not None else default_out(spec.name, args.file)
     result = run_sweep(
         spec, out, scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress,
         yes=args.yes,
@@ -33,3 +33,16 @@ def run(args: argparse.Namespace) -> int:
         + ", ".join(str(f.relative_to(out)) for f in result.files)
     )
     return 0
+
+
+def default_out(name: str, file: Path) -> Path:
+    """``results/sweeps/<name>``: the folder of a sweep run without ``--out``. A name that is
+    not one folder's name (empty, ``..``, with a ``/``) would put the sweep elsewhere, or in
+    the folder of every sweep, so it is refused."""
+    if not name.strip() or name in (".", "..") or "/" in name or "\\" in name:
+        raise InputError(
+            f"{file}: [sweep] name {name!r} is not a folder name, and without --out it names "
+            f"the output folder results/sweeps/<name>; give a name without '/' (such as "
+            f"{Path(file).stem!r}) or --out DIR"
+        )
+    return Path("results/sweeps") / name
