@@ -854,3 +854,28 @@ def test_a_sweep_member_of_a_law_eq15_does_not_bound_is_never_certified(arm2) ->
     Loud.bounded_by_eq15 = True  # its author vouches for Eq. (15): bounded as Eq. (14) is
     ok, bound = member_bound(ff, Loud(arm2, gains, "atan"), arm2.effort_limit)
     np.testing.assert_allclose(bound, ff + 2.0 * np.pi / 2)
+
+
+def test_a_third_of_an_input_without_members_reads_as_a_dash_not_nan(tmp_path):
+    """Two random draws fill two of the three thirds of x: the third is '—' in summary.md."""
+    spec = parse_sweep(tomllib.loads(textwrap.dedent("""
+        [sweep]
+        name = "two_draws"
+        samples = 2
+        seed = 1
+        [setup]
+        robot = { name = "direct_drive_2dof" }
+        duration = 0.05
+        [base]
+        kp = [4.5, 4.0]
+        kd = [1.5, 0.5]
+        ke = [3.0, 2.0]
+        kxi = "ke"
+        [random]
+        payload = { uniform = [0.0, 0.5] }
+        """)), path="t.toml")
+    result = run_sweep(spec, tmp_path / "out", workers=0, progress=False)
+    text = (result.out / "summary.md").read_text(encoding="utf-8")
+    row = next(line for line in text.splitlines() if line.startswith("| `payload`"))
+    assert "nan" not in text
+    assert row.split(" | ")[-2].count("—") == 1 and "thirds" in row

@@ -362,7 +362,8 @@ def _md_sensitivity(result: SweepResult, factory: MemberFactory) -> list[str]:
                     r["rho_rms"],
                     r["rho_abs"],
                     r["rho_torque"],
-                    " / ".join(f"{v:.3g}" for v in r["levels"]),  # type: ignore[attr-defined]
+                    " / ".join(f"{v:.3g}" if np.isfinite(v) else "—"  # a third with no member
+                               for v in r["levels"]),  # type: ignore[attr-defined]
                     r["how"],
                 ]
                 for r in sens
