@@ -142,3 +142,14 @@ def test_robots_command_lists_arms(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["robots", "panda"]) == 0
     assert "panda_joint4" in capsys.readouterr().out
     assert main(["robots", "nope"]) == 2
+
+
+def test_a_robot_repr_is_one_line_naming_its_joints_and_limits(tmp_path) -> None:
+    """Not Pinocchio's model dump: name, DOF, joints (prismatic ones marked), tau_M, source."""
+    import boundtrack as bt
+
+    robot = bt.load_robot("direct_drive_2dof")
+    text = repr(robot)
+    assert "\n" not in text and "Nb joints" not in text
+    assert text.startswith("Robot('direct_drive_2dof', 2 DOF: joint1, joint2; tau_M [120 20] N.m")
+    assert text.endswith("direct_drive_2dof.urdf)")

@@ -14,6 +14,7 @@ Joint coordinates: boundtrack works with one angle (or displacement) per joint, 
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -98,6 +99,16 @@ class Robot:
         self.iq_continuous, self.iq_other = idx_q[self.continuous], idx_q[~self.continuous]
         #: True when Pinocchio's q is the joint angles themselves (no continuous joint).
         self.identity_chart = self.model.nq == self.model.nv and not self.continuous.any()
+
+    def __repr__(self) -> str:
+        """One line: name, joints with their kinds, tau_M and where the model came from (not
+        Pinocchio's model dump nor every array)."""
+        joints = ", ".join(j if r else f"{j} (prismatic)"
+                           for j, r in zip(self.joint_names, self.revolute))
+        tau = " ".join(f"{x:g}" for x in self.effort_limit)
+        extra = f", {len(self.locked_joints)} locked" if self.locked_joints else ""
+        return (f"Robot({self.name!r}, {self.nv} DOF: {joints}{extra}; tau_M [{tau}] "
+                f"{self.effort_label}; from {os.path.normpath(self.source)})")
 
     def _joint_ids(self) -> list[int]:
         return [self.model.getJointId(n) for n in self.joint_names]
