@@ -354,6 +354,17 @@ CASES: dict[str, Case] = {
                                   lambda tmp, mp: (tmp / "c.json").mkdir()),
     "certify_kp_nan": Case(["certify", "{tmp}/exp.toml"], 2, ("kp", "joint2", "nan"),
                            {"exp.toml": exp(("kp = [4.5, 4.0]", "kp = [4.5, nan]"))}),
+    # -- compare ----------------------------------------------------------------------------------
+    "compare_out_a_file": Case(["compare", "{tmp}/exp.toml", "--no-progress", "--out",
+                                "{tmp}/exp.toml"], 2,
+                               ("--out", "exp.toml", "is a file, not a folder"),
+                               {"exp.toml": EXPERIMENT}),
+    "compare_out_figure_a_folder": Case(["compare", "{tmp}/exp.toml", "--no-progress", "--out",
+                                         "{tmp}/cmp"], 2,
+                                        ("--out", "cmp/compare.png", "is a folder"),
+                                        {"exp.toml": EXPERIMENT},
+                                        lambda tmp, mp: (tmp / "cmp" / "compare.png").mkdir(
+                                            parents=True)),
     # -- view -------------------------------------------------------------------------------------
     "view_missing_run": Case(["view", "{tmp}/missing.npz", "--html", "{tmp}/v.html"], 2,
                              ("missing.npz", "no such run file")),
@@ -452,7 +463,7 @@ CASES: dict[str, Case] = {
 def test_the_corpus_is_large_enough() -> None:
     assert len(CASES) >= 60
     assert {c.argv[0] for c in CASES.values()} == {"track", "reproduce", "certify", "view",
-                                                   "plot", "robots", "sweep"}
+                                                   "plot", "robots", "sweep", "compare"}
 
 
 def _snapshot(root: Path) -> dict[str, tuple[int, int]]:
