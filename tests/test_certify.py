@@ -327,3 +327,11 @@ def test_proposition1_names_the_gain_and_speed_at_which_it_would_hold(
     text = prop.describe()
     assert "sufficient condition" in text and "may still converge" in text
     assert f"{prop.kd_needed:.4g}" in text and "rad/s" in text
+
+
+def test_an_unknown_method_suggests_the_closest(paper_ctrl) -> None:
+    from boundtrack.analysis.certificate import certify
+    from boundtrack.errors import UnknownNameError
+
+    with pytest.raises(UnknownNameError, match="did you mean 'tight'.*known: analytic, tight"):
+        certify(paper_ctrl, bt.paper_trajectory(), 1.0, method="tigth")

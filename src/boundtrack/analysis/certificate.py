@@ -72,7 +72,7 @@ import pinocchio as pin
 from ..control.law import LAW_METHODS, Gains, TrackingController
 from ..control.saturation import Saturation
 from ..control.trajectories import Trajectory, TrajectoryBounds, check_dof, time_grid
-from ..errors import CheckFailed, InputError
+from ..errors import CheckFailed, InputError, UnknownNameError
 from ..model.dynamics import coriolis_matrix, gravity, mass_matrix, rnea_many
 from ..model.robot import Robot
 from .chain import Chain, chain, parallel
@@ -564,7 +564,7 @@ def bound_feedforward(
     :data:`REFINE_SHARE`); ``progress``: called by the search every half second with the seconds
     spent (every search so far) and the largest bound / best value of a joint."""
     if method not in METHODS:
-        raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        raise UnknownNameError("certificate method", method, METHODS)
     ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing,
                                    within_limits=within_limits, coulomb=coulomb)
     if method == "analytic":
