@@ -153,3 +153,30 @@ def test_default_experiment_is_certified_with_its_margin() -> None:
     assert np.all((q0 >= ex.robot.lower) & (q0 <= ex.robot.upper))
     np.testing.assert_allclose(np.abs(q0 - ex.trajectory.evaluate(0.0)[0]), 0.1, atol=1e-12)
     assert set(SCHEMA[""]) >= set(ex.to_dict())
+
+
+def test_a_start_outside_a_prismatic_stroke_is_given_in_metres(tmp_path) -> None:
+    from boundtrack.errors import ConfigError
+    from boundtrack.experiment.config import load_experiment
+
+    scara = Path(__file__).resolve().parent / "data" / "scara.urdf"
+    path = tmp_path / "scara.toml"
+    path.write_text(f"""
+[robot]
+path = "{scara}"
+[trajectory]
+type = "sinusoid"
+center = [0.0, 0.0, 0.1]
+amplitude = [0.1, 0.1, 0.05]
+omega = 1.0
+[gains]
+kp = 5.0
+kd = 1.0
+[initial]
+q0 = [0.0, 0.0, 0.5]
+""")
+    with pytest.raises(ConfigError) as err:
+        load_experiment(path)
+    msg = str(err.value)
+    assert "q0 of joint 'quill' is 0.5 m, outside its limits [0, 0.2] m" in msg, msg
+    assert "radians" not in msg

@@ -393,26 +393,30 @@ def gains_from_dict(table: dict[str, Any], robot: Robot, where: str) -> Gains:
 def initial_state(
     init: dict[str, Any], robot: Robot, trajectory: Trajectory, where: str
 ) -> tuple[np.ndarray | None, np.ndarray | None, str | np.ndarray]:
-    """(q(0) [rad] or None for q_d(0), q̇(0) [rad/s] or None for rest, the filter's start) of an
-    ``[initial]`` table; q(0) must lie inside the joint limits."""
+    """(q(0) [rad or m] or None for q_d(0), q̇(0) [rad/s or m/s] or None for rest, the filter's
+    start) of an ``[initial]`` table; q(0) must lie inside the joint limits."""
     check_keys(init, SCHEMA["initial"], where, section="initial", error=ConfigError)
     q0_spec = init.get("q0", "start")
     if isinstance(q0_spec, str) and q0_spec != "start":
-        raise ConfigError(f"{where}: [initial] q0 must be \"start\" or a list [rad]")
+        raise ConfigError(f"{where}: [initial] q0 must be \"start\" or a list [rad or m]")
     if q0_spec == "start":
         q0 = trajectory.evaluate(0.0)[0]
     else:
-        q0 = _per_joint(q0_spec, robot, f"{where}: [initial] q0", "rad")
+        q0 = _per_joint(q0_spec, robot, f"{where}: [initial] q0", "rad or m")
     if "offset" in init:
-        q0 = q0 + _per_joint(init["offset"], robot, f"{where}: [initial] offset", "rad")
+        q0 = q0 + _per_joint(init["offset"], robot, f"{where}: [initial] offset", "rad or m")
+    units = robot.position_units
     for i, j in enumerate(robot.joint_names):
         if not (robot.lower[i] <= q0[i] <= robot.upper[i]):
+            u = units[i]
             raise ConfigError(
-                f"{where}: [initial] q0 of joint {j!r} is {q0[i]:.4g} rad, outside its limits "
-                f"[{robot.lower[i]:.4g}, {robot.upper[i]:.4g}] rad"
-                + (" (angles here are radians, not degrees)" if abs(q0[i]) > 2 * np.pi else "")
+                f"{where}: [initial] q0 of joint {j!r} is {q0[i]:.4g} {u}, outside its limits "
+                f"[{robot.lower[i]:.4g}, {robot.upper[i]:.4g}] {u}"
+                + (" (angles here are radians, not degrees)"
+                   if u == "rad" and abs(q0[i]) > 2 * np.pi else "")
             )
-    v0 = _per_joint(init["v0"], robot, f"{where}: [initial] v0", "rad/s") if "v0" in init else None
+    v0 = (_per_joint(init["v0"], robot, f"{where}: [initial] v0", "rad/s or m/s")
+          if "v0" in init else None)
     filt = initial_filter(init.get("filter", "zero"), where, robot)
     given = not (isinstance(q0_spec, str) and "offset" not in init)
     return (q0 if given else None), v0, filt
