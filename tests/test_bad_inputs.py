@@ -395,6 +395,12 @@ CASES: dict[str, Case] = {
                              ("missing.npz", "no such run file")),
     "plot_not_a_run": Case(["plot", "{tmp}/other.npz", "--out", "{tmp}/figs"], 2,
                            ("other.npz", "not a boundtrack run"), setup=_runs),
+    "plot_out_a_file": Case(["plot", "{tmp}/run.npz", "--out", "{tmp}/run.npz"], 2,
+                            ("--out", "run.npz", "is a file, not a folder"), setup=_runs),
+    "plot_figure_a_folder": Case(["plot", "{tmp}/run.npz", "--out", "{tmp}/figs"], 2,
+                                 ("--out", "figs/run_torque.png", "is a folder"),
+                                 setup=lambda tmp, mp: (_runs(tmp, mp), (
+                                     tmp / "figs" / "run_torque.png").mkdir(parents=True))),
     # -- robots -----------------------------------------------------------------------------------
     "robots_unknown_name": Case(["robots", "r2d2"], 2, ("'r2d2'",)),
     # -- sweep ------------------------------------------------------------------------------------

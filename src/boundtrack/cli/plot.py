@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .._io import check_output
+from ..plots.names import FIGURES
 from ..plots.run import run_figures, save_run_figures
 from ..sim.run import Run, load_run
 
@@ -13,6 +15,9 @@ def run(args: argparse.Namespace) -> int:
     paths: list[Path] = list(args.runs)
     runs = [load_run(p) for p in paths]
     out = args.out if args.out is not None else paths[0].parent
+    check_output(out, "--out", kind="folder")  # every figure's path, before any is drawn
+    for name in FIGURES:
+        check_output(out / f"{figure_stem(paths)}_{name}.{args.format}", "--out")
     written = plot_runs(runs, paths, out, args.format)
     print(f"wrote {len(written)} figures to {out}/: " + ", ".join(p.name for p in written))
     return 0
