@@ -522,6 +522,9 @@ def test_run_report_and_a_second_run_reuses_everything(tmp_path):
     again = run_sweep(spec, tmp_path / "out", workers=0, progress=False)
     assert again.computed == 0 and again.reused == spec.size
     pd.testing.assert_frame_equal(again.table, t, check_exact=True)
+    text = repr(again)  # one line, not the spec and the table
+    assert "\n" not in text and len(text) < 300
+    assert f"{spec.size} members, 0 computed, {spec.size} reused" in text
 
 
 def test_batches_are_fixed_blocks_of_members_whatever_is_done():

@@ -21,3 +21,11 @@ class SweepResult:
     computed: int = 0
     reused: int = 0
     wall_time: float = 0.0  # [s]
+
+    def __repr__(self) -> str:
+        """One line: the sweep, its members, how many were computed now or reused, the wall
+        time and the folder (not the spec, the table and every file)."""
+        rows = getattr(self.table, "shape", (0,))[0]
+        return (f"SweepResult({self.spec.name!r}: {rows} members, {self.computed} computed, "
+                f"{self.reused} reused, {self.wall_time:.1f} s; {len(self.files)} files in "
+                f"{self.out})")
