@@ -365,6 +365,10 @@ CASES: dict[str, Case] = {
                                         {"exp.toml": EXPERIMENT},
                                         lambda tmp, mp: (tmp / "cmp" / "compare.png").mkdir(
                                             parents=True)),
+    "certify_robot_a_device": Case(["certify", "--robot", "/dev/null"], 2,
+                                   ("/dev/null", "not a regular file", ".urdf")),
+    "certify_robot_empty_name": Case(["certify", "--robot", ""], 2,
+                                     ("unknown robot ''", "boundtrack robots")),
     # -- view -------------------------------------------------------------------------------------
     "view_missing_run": Case(["view", "{tmp}/missing.npz", "--html", "{tmp}/v.html"], 2,
                              ("missing.npz", "no such run file")),

@@ -279,6 +279,9 @@ def _locate(text: str) -> tuple[Path, str | None, ArmEntry | None, Path | None]:
     the catalog entry of an example-robot-data arm, that arm's example-robot-data folder).
 
     Unknown names and floating-base example-robot-data models raise here, for every caller."""
+    if not text.strip():  # not the current folder, which Path("") would be
+        raise UnknownNameError("robot", text, known_names(), "Give one of these names or the "
+                               "path of a .urdf file (boundtrack robots lists the names)")
     entry = ARMS.get(text, None)
     if entry is not None and entry.source == "boundtrack":
         return model_path(entry.urdf), text, None, None

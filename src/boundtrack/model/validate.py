@@ -153,8 +153,11 @@ def validate_urdf_file(path: str | os.PathLike[str]) -> ET.Element:
     p = Path(path)
     if not p.exists():
         raise ModelError(f"{p}: no such file; give the path of a .urdf file or a robot name")
+    if p.is_dir():
+        raise ModelError(f"{p}: is a folder, not a URDF file; give the path of a .urdf file")
     if not p.is_file():
-        raise ModelError(f"{p}: is a folder, not a URDF file")
+        raise ModelError(f"{p}: is not a regular file (a device, a FIFO or a socket); give the "
+                         "path of a .urdf file")
     doc = _parse(p)
     with np.errstate(all="ignore"):  # huge numbers overflow; the checks below say so in words
         return _validate_document(doc)
