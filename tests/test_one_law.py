@@ -257,6 +257,20 @@ class Infinite(bt.TrackingController):
         return np.array([np.inf, 0.0]) * np.ones_like(e)
 
 
+class WideFeedback(bt.TrackingController):
+    """A feedback of three torques on a 2-joint arm (numpy could not add it to the torque)."""
+
+    def feedback(self, e, xi):  # noqa: ANN001, ANN201
+        return np.zeros(3)
+
+
+class ScalarFeedback(bt.TrackingController):
+    """A feedback that is one number (numpy would spread it over every joint)."""
+
+    def feedback(self, e, xi):  # noqa: ANN001, ANN201
+        return 1.0
+
+
 BAD_LAWS = {  # class -> (error, the method named, words of what is wrong)
     ThreeTorques: (bt.InputError, "torque", "an array of shape (3,)"),
     OneNumber: (bt.InputError, "torque", "a scalar"),
@@ -264,6 +278,8 @@ BAD_LAWS = {  # class -> (error, the method named, words of what is wrong)
     WideRows: (bt.InputError, "torque_many", ", 3); it must return one torque per joint"),
     NotANumber: (bt.SimulationError, "torque", "nan on joint 'joint2'"),
     Infinite: (bt.SimulationError, "torque", "inf on joint 'joint1'"),
+    WideFeedback: (bt.InputError, "feedback", "an array of shape (3,)"),
+    ScalarFeedback: (bt.InputError, "feedback", "a scalar"),
 }
 
 

@@ -290,7 +290,7 @@ class TrackingController:
     ) -> np.ndarray:
         """Eq. (14) at configuration ``q`` [N.m]."""
         return feedforward(self.robot, q, qd_dot, qd_ddot, coulomb=self.compensate_coulomb) + (
-            self.feedback(e, xi))
+            self._feedback_of(e, xi))
 
     def torque_many(
         self, q: np.ndarray, e: np.ndarray, xi: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray
@@ -305,7 +305,29 @@ class TrackingController:
                 cls.torque_many is TrackingController.torque_many):
             return np.array([self.torque(*row) for row in zip(q, e, xi, qd_dot, qd_ddot)])
         return feedforward_many(self.robot, q, qd_dot, qd_ddot,
-                                coulomb=self.compensate_coulomb) + self.feedback(e, xi)
+                                coulomb=self.compensate_coulomb) + self._feedback_of(e, xi)
+
+    def _feedback_of(self, e: np.ndarray, xi: np.ndarray) -> np.ndarray:
+        """:meth:`feedback`; a subclass's own must return one torque per entry of ``e`` (a
+        scalar or another shape would be broadcast into the torque, or fail there as numpy's
+        broadcast error): else an error naming the class and what it returned."""
+        fb = self.feedback(e, xi)
+        if type(self).feedback is TrackingController.feedback:
+            return fb
+        shape = np.shape(e)
+        try:
+            out = None if fb is None else np.asarray(fb, dtype=float)
+        except (TypeError, ValueError):
+            out = None
+        if out is None or out.shape != shape:
+            got = ("None (no return statement?)" if fb is None else
+                   f"a {type(fb).__name__}" if out is None else
+                   "a scalar" if out.ndim == 0 else f"an array of shape {out.shape}")
+            units = " or ".join(dict.fromkeys(self.robot.effort_units))
+            raise InputError(f"the law {type(self).__qualname__}.feedback returned {got}; it "
+                             f"must return one torque per joint [{units}], an array of shape "
+                             f"{shape} like e")
+        return out
 
     @property
     def certifiable(self) -> bool:
