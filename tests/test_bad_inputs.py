@@ -397,6 +397,11 @@ CASES: dict[str, Case] = {
     # -- plot -------------------------------------------------------------------------------------
     "plot_missing_run": Case(["plot", "{tmp}/missing.npz", "--out", "{tmp}/figs"], 2,
                              ("missing.npz", "no such run file")),
+    "plot_a_folder": Case(["plot", "{tmp}/runs.npz", "--out", "{tmp}/figs"], 2,
+                          ("runs.npz: is a folder", "run file (.npz)"),
+                          setup=lambda tmp, mp: (tmp / "runs.npz").mkdir()),
+    "view_a_device": Case(["view", "/dev/null", "--html", "{tmp}/v.html"], 2,
+                          ("/dev/null: is not a regular file", "run file (.npz)")),
     "plot_not_a_run": Case(["plot", "{tmp}/other.npz", "--out", "{tmp}/figs"], 2,
                            ("other.npz", "not a boundtrack run"), setup=_runs),
     "plot_out_a_file": Case(["plot", "{tmp}/run.npz", "--out", "{tmp}/run.npz"], 2,

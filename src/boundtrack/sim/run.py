@@ -152,8 +152,12 @@ def load_run(path: str | os.PathLike[str], *, max_bytes: int = MAX_RUN_BYTES) ->
     refusal is an :class:`InputError` naming the file and what is wrong.
     """
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise InputError(f"{p}: no such run file")
+    if not p.is_file():
+        kind = "a folder" if p.is_dir() else "not a regular file (a device, a FIFO or a socket)"
+        raise InputError(f"{p}: is {kind}; give a run file (.npz) that boundtrack track or "
+                         "Run.save wrote")
     if p.suffix.lower() == ".toml":
         raise InputError(f"{p} is a TOML file, not a run: a run is the .npz that boundtrack "
                          f"track writes (boundtrack track {p} --out RUN.npz, then use RUN.npz)")
