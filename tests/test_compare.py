@@ -136,7 +136,7 @@ def test_bad_offsets_are_refused(tmp_path, capsys) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["compare", str(PAPER), "--offsets", "0.1,-1", "--out", str(tmp_path)])
     assert exc.value.code == 2
-    assert "not a list of positive numbers [rad]" in capsys.readouterr().err
+    assert "not a list of positive numbers [rad, m on prismatic joints]" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
 
 

@@ -58,7 +58,8 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def offsets(text: str) -> list[float]:
-    """``--offsets`` text: positive numbers separated by commas, ``0.1,0.5,1,2`` [rad]."""
+    """``--offsets`` text: positive numbers separated by commas, ``0.1,0.5,1,2`` [rad, m on
+    prismatic joints]."""
     parts = [x.strip() for x in text.split(",") if x.strip()]
     try:
         values = [float(x) for x in parts]
@@ -66,7 +67,8 @@ def offsets(text: str) -> list[float]:
         values = []
     if not values or not all(0.0 < v < float("inf") for v in values):
         raise argparse.ArgumentTypeError(
-            f"{text!r} is not a list of positive numbers [rad], e.g. 0.1,0.5,1,2")
+            f"{text!r} is not a list of positive numbers [rad, m on prismatic joints], e.g. "
+            "0.1,0.5,1,2")
     return values
 
 
@@ -318,7 +320,8 @@ def add_view(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         type=_seconds,
         default=None,
         metavar="SECONDS",
-        help="playback time of --screenshot (default: the middle of the replay)",
+        help="playback time of --screenshot [s] (the run's time divided by --speed; default: "
+        "the middle of the replay)",
     )
     p.add_argument(
         "--size",
