@@ -124,7 +124,7 @@ def test_unknown_arm_one_line_exit_2():
     proc = _boundtrack("robots", "nope")
     assert proc.returncode == 2
     lines = proc.stderr.splitlines()
-    assert lines == [lines[0]] and lines[0].startswith("boundtrack robots: error: unknown arm")
+    assert lines == [lines[0]] and lines[0].startswith("boundtrack robots: error: unknown robot 'nope'")
     assert "known: " in lines[0] and "ur5" in lines[0]
 
 
