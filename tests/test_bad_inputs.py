@@ -285,6 +285,13 @@ CASES: dict[str, Case] = {
                           {"exp.toml": exp(("duration = 0.2", "duration = 0"))}),
     "duration_true": Case(TRACK, 2, ("duration", "True"),
                           {"exp.toml": exp(("duration = 0.2", "duration = true"))}),
+    "experiment_a_folder": Case(TRACK, 2, ("exp.toml: is a folder", "experiment file (.toml)"),
+                                setup=lambda tmp, mp: (tmp / "exp.toml").mkdir()),
+    "experiment_a_urdf": Case(["track", str(URDF), "--out", "{tmp}/out/run.npz"], 2,
+                              ("not valid TOML", "is a URDF", f"--robot {URDF}")),
+    "experiment_a_run": Case(["track", "{tmp}/run.npz", "--out", "{tmp}/out/run.npz"], 2,
+                             ("run.npz", "not a UTF-8 text file", "boundtrack plot"),
+                             setup=_runs),
     "no_such_experiment": Case(TRACK, 2, ("exp.toml", "no such experiment file"), {}),
     # -- track's options --------------------------------------------------------------------------
     "duration_1e-300": Case(TRACK + ["--duration", "1e-300"], 2, ("1e-300",),

@@ -33,6 +33,9 @@ from boundtrack._io import write_text_atomic
 from boundtrack.control.trajectories import spline_from_csv
 from boundtrack.errors import InputError
 from boundtrack.sim.run import RUN_ARRAYS, load_run
+from boundtrack.sweep import load_sweep
+
+ROOT = Path(__file__).resolve().parent.parent
 
 # ----------------------------------------------------------------------------------------------
 # Atomic writes: where the destination is not a plain file
@@ -112,6 +115,22 @@ def test_csv_with_utf8_bom(tmp_path: Path) -> None:
             traj.evaluate(0.37)[0], spline_from_csv(plain, ["joint1", "joint2"]).evaluate(0.37)[0]
         )
 
+
+
+def test_toml_with_utf8_bom(tmp_path: Path) -> None:
+    """A byte-order mark before an experiment or sweep file (Windows editors write one) is not
+    read as a TOML statement: the file loads as it does without the mark."""
+    body = (ROOT / "examples" / "paper_2dof.toml").read_text(encoding="utf-8")
+    marked = tmp_path / "paper_2dof.toml"
+    marked.write_bytes(b"\xef\xbb\xbf" + body.encode())
+    loaded = bt.load_experiment(marked)
+    plain = bt.load_experiment(ROOT / "examples" / "paper_2dof.toml")
+    np.testing.assert_array_equal(loaded.gains.kp, plain.gains.kp)
+    assert loaded.duration == plain.duration == 10.0
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text((ROOT / "examples" / "sweep_error_gains.toml").read_text(),
+                     encoding="utf-8-sig")
+    assert load_sweep(sweep).name == "error_gains_2dof"
 
 # ----------------------------------------------------------------------------------------------
 # Run files from elsewhere: checked from the archive's headers before any array is read

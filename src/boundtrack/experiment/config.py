@@ -523,19 +523,38 @@ def read_toml(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
     """The parsed TOML document of a ``kind`` file (experiment, sweep); a missing file, bad TOML
     or a file that is not UTF-8 text raises ConfigError naming the file."""
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise ConfigError(f"{p}: no such {kind} file")
-    try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
+    if not p.is_file():
+        what = "a folder" if p.is_dir() else "not a regular file (a device, a FIFO or a socket)"
+        article = "an" if kind[:1] in "aeiou" else "a"
+        raise ConfigError(f"{p}: is {what}; give the path of {article} {kind} file (.toml)")
+    try:  # utf-8-sig: a byte-order mark (Windows editors write one) is not part of the text
+        return tomllib.loads(p.read_text(encoding="utf-8-sig"))
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
+        raise ConfigError(f"{p}: not valid TOML: {exc}{_not_toml_hint(p, kind)}") from exc
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"{p}: not a UTF-8 text file ({exc})") from exc
+        raise ConfigError(f"{p}: not a UTF-8 text file ({exc}){_not_toml_hint(p, kind)}") from exc
     except RecursionError:
         raise ConfigError(f"{p}: arrays or tables nested too deeply to read; a file of this kind "
                           "needs at most a few levels") from None
     except OSError as exc:  # unreadable: permissions, a folder, an I/O error
         raise ConfigError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+
+
+def _not_toml_hint(p: Path, kind: str) -> str:
+    """What a file that is not TOML probably is, by its suffix, and where it goes instead."""
+    suffix = p.suffix.lower()
+    if suffix == ".urdf":
+        where = ("--robot " + str(p) if kind == "experiment"
+                 else f'[setup.robot] path = "{p.name}"')
+        return f"; {p.name} is a URDF: give it as {where}"
+    if suffix == ".npz":
+        return f"; {p.name} is a saved run: draw it with boundtrack plot or boundtrack view"
+    if suffix == ".csv":
+        return (f"; {p.name} is a CSV table: waypoints go in an experiment's [trajectory] as "
+                f'type = "spline", csv = "{p.name}"')
+    return ""
 
 
 def load_experiment(path: str | os.PathLike[str], *, check: bool = True) -> Experiment:
