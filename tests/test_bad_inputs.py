@@ -248,6 +248,9 @@ CASES: dict[str, Case] = {
     "spline_csv_text": Case(TRACK, 2, ("wp.csv", "line 3", "'abc'"),
                             {"exp.toml": exp(('type = "paper"', 'type = "spline"\ncsv = "wp.csv"')),
                              "wp.csv": "t,joint1,joint2\n0,0,0\n1,abc,0.1\n2,0,0\n"}),
+    "spline_csv_a_number": Case(TRACK, 2, ("exp.toml", "[trajectory] csv", "in quotes", "got 5"),
+                                {"exp.toml": exp(('type = "paper"',
+                                                  'type = "spline"\ncsv = 5'))}),
     "lock_unknown_joint": Case(TRACK, 2, ("'elbow'", "joint1, joint2"),
                                {"exp.toml": exp(('name = "direct_drive_2dof"',
                                                  'name = "direct_drive_2dof"\n'

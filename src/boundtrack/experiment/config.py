@@ -330,6 +330,9 @@ def trajectory_from_dict(spec: dict[str, Any], robot: Robot, where: str, base: P
     if kind == "spline" and "csv" in params:
         if "times" in params or "points" in params:
             raise ConfigError(f"{where}: [trajectory] give either csv = ... or times and points")
+        if not isinstance(params["csv"], str) or not params["csv"].strip():
+            raise ConfigError(f"{where}: [trajectory] csv must be the name of a CSV file in "
+                              f"quotes (csv = \"waypoints.csv\"), got {params['csv']!r}")
         return spline_from_csv(base / params["csv"], robot.joint_names,
                                unit=params.get("unit", "rad"))
     if kind == "spline":
