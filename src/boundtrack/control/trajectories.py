@@ -94,7 +94,8 @@ def time_grid(duration: float, spacing: float | None = None) -> np.ndarray:
     at least 2001 points, at most :data:`MAX_GRID_POINTS`)."""
     check_number(duration, "duration", "s", lower=0.0, strict=True, error=TrajectoryError)
     h = 1e-3 if spacing is None else float(spacing)
-    n = max(2001, math.ceil(duration / h) + 1)
+    steps = duration / h  # a float: 1e308 s / 1 ms is inf, which no int holds
+    n = max(2001, math.ceil(steps) + 1) if steps < MAX_GRID_POINTS else steps + 1
     if n > MAX_GRID_POINTS:
         raise TrajectoryError(
             f"checking q_d over {duration:g} s on a {h:g} s grid needs {n:.3g} samples (at most "
