@@ -527,6 +527,15 @@ def test_run_report_and_a_second_run_reuses_everything(tmp_path):
     assert f"{spec.size} members, 0 computed, {spec.size} reused" in text
 
 
+def test_a_grid_of_per_joint_initial_errors_is_reported(tmp_path):
+    """[grid] e0 of per-joint lists is a text column of the table (one value per grid point);
+    the report leaves it out of the numeric inputs it plots instead of failing on its dtype."""
+    spec = spec_of(small(duration=0.1, grid="e0 = [[0.1, 0.2], [0.2, 0.1]]"))
+    res = run_sweep(spec, tmp_path / "out", workers=0, progress=False)
+    assert set(res.table["e0"]) == {"[0.1, 0.2]", "[0.2, 0.1]"}
+    assert {"summary.md", "results.parquet"} <= {f.name for f in res.files}
+    assert "e0.joint2" in res.table.columns  # each joint's value as a number
+
 def test_batches_are_fixed_blocks_of_members_whatever_is_done():
     from boundtrack.sweep.runner import batches_of
 

@@ -33,6 +33,7 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 
 import numpy as np
+from pandas.api.types import is_numeric_dtype
 
 from .._io import write_text_atomic
 from .._plotting import pyplot, save_figure
@@ -65,7 +66,8 @@ def perturbation_inputs(result: SweepResult, factory: MemberFactory) -> list[tup
         else:
             out.append((a.name, kind))
     t = result.table
-    return [(c, k) for c, k in out if c in t.columns and np.issubdtype(t[c].dtype, np.number)]
+    # pandas' own test: a column of per-joint vectors is text, whose StringDtype numpy cannot read
+    return [(c, k) for c, k in out if c in t.columns and is_numeric_dtype(t[c])]
 
 
 def _settings(result: SweepResult):  # type: ignore[no-untyped-def]
