@@ -408,5 +408,7 @@ def test_lock_on_the_command_line_adds_to_the_arms_own_locks(tmp_path: Path, cap
     assert "the trajectory has 6 joints, robot panda has 5" in capsys.readouterr().err
     assert cli(["certify", "--robot", "ur5", "--lock", "wrist_9=0"]) == 2
     assert "cannot lock joint 'wrist_9': no such joint" in capsys.readouterr().err
-    assert cli(["certify", "--robot", "ur5", "--lock", "0.5"]) == 2
-    assert "--lock needs joint=value pairs" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:  # refused by the option's own parser
+        cli(["certify", "--robot", "ur5", "--lock", "0.5"])
+    assert stop.value.code == 2
+    assert "'0.5' is not joint=value pairs [rad or m]" in capsys.readouterr().err

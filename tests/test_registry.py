@@ -141,7 +141,7 @@ def test_public_lookups_suggest_the_closest_name(arm2: bt.Robot) -> None:
         bt.make_controller("loria_ortga", arm2, gains)
     with pytest.raises(UnknownNameError, match="did you mean 'ramped_sinusoid'"):
         make_trajectory("ramped_sinusiod", amplitude=0.1, omega=1.0)
-    with pytest.raises(UnknownNameError, match="unknown arm 'ur55'; did you mean 'ur5'"):
+    with pytest.raises(UnknownNameError, match="unknown robot 'ur55'; did you mean 'ur5'"):
         bt.model.catalog.arm_info("ur55")
     ctrl = bt.make_controller("liu_zhu", arm2, gains)
     with pytest.raises(UnknownNameError, match="unknown integrator 'lsoda'; did you mean 'LSODA'"):

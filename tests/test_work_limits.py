@@ -59,7 +59,7 @@ def test_substeps_have_a_stated_range() -> None:
 def test_a_boolean_q0_is_not_a_number() -> None:
     data = dict(EXPERIMENT, initial={"q0": True})
     with pytest.raises(bt.ConfigError, match=r"exp.toml: \[initial\] q0: True is not a number or "
-                                             r"a list of numbers \[rad\]; true/false are not "
+                                             r"a list of numbers \[rad or m\]; true/false are not "
                                              r"numbers"):
         experiment_from_dict(data, where="exp.toml")
 
