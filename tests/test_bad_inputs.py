@@ -464,6 +464,12 @@ CASES: dict[str, Case] = {
     "sweep_unknown_distribution": Case(["sweep", "{tmp}/sweep.toml"], 2,
                                        ("[random] mass_error", "uniformly", "uniform"),
                                        {"sweep.toml": sweep(("{ uniform =", "{ uniformly ="))}),
+    "sweep_grid_mixes_numbers_and_lists": Case(["sweep", "{tmp}/sweep.toml", "--out",
+                                                "{tmp}/out", "--workers", "0"], 2,
+                                               ("[grid] e0", "mixes numbers", "all as lists"),
+                                               {"sweep.toml": sweep((
+                                                   'controller = ["liu_zhu", "msc"]',
+                                                   'e0 = [[0.1, 0.2], 0.1]'))}),
     "sweep_heatmap_not_an_axis": Case(["sweep", "{tmp}/sweep.toml"], 2,
                                       ("[report] heatmap", "'kq'"),
                                       {"sweep.toml": SWEEP + '\n[report]\nheatmap = ["kq", '

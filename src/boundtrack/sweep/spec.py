@@ -703,6 +703,14 @@ def _parse_axes(t: dict[str, object], where: str, random: bool) -> Iterator[Axis
                 )
                 if comp is not None and any(not isinstance(x, float) for x in vals):
                     raise ConfigError(f"{wc}: one joint's (link's) axis takes numbers")
+                numbers = [isinstance(x, float) for x in vals]
+                if param.kind in ("joint", "link") and any(numbers) and not all(numbers):
+                    noun = param.kind
+                    raise ConfigError(
+                        f"{wc}: mixes numbers (one for every {noun}) with per-{noun} lists or "
+                        f"tables; give every value the same way, e.g. all as lists "
+                        f"[[0.1, 0.2], [0.5, 0.5]] (the table's {key} column is one or the other)"
+                    )
                 yield Axis(name, key, comp, values=vals)
 
 
