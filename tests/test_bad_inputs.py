@@ -431,6 +431,15 @@ CASES: dict[str, Case] = {
     "sweep_samples_1e9": Case(["sweep", "{tmp}/sweep.toml", "--out", "{tmp}/out", "--workers",
                                "0"], 2, ("2,000,000,000 members", "--yes", "hours"),
                               {"sweep.toml": sweep(("samples = 2", "samples = 1e9"))}),
+    "sweep_samples_1e308": Case(["sweep", "{tmp}/sweep.toml", "--out", "{tmp}/out", "--workers",
+                                 "0"], 2, ("[sweep] samples = 1e+308", "at most"),
+                                {"sweep.toml": sweep(("samples = 2", "samples = 1e308"))}),
+    "sweep_encoder_counts_1e308": Case(["sweep", "{tmp}/sweep.toml", "--out", "{tmp}/out",
+                                        "--workers", "0"], 2,
+                                       ("[grid] encoder_counts[0]", "1e+308", "at most"),
+                                       {"sweep.toml": sweep((
+                                           'controller = ["liu_zhu", "msc"]',
+                                           'encoder_counts = [1e308]'))}),
     "sweep_grid_of_1e8": Case(["sweep", "{tmp}/sweep.toml", "--out", "{tmp}/out", "--workers",
                                "0"], 2, ("100,000,000 members", "--yes"),
                               {"sweep.toml": sweep(

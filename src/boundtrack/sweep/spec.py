@@ -96,6 +96,11 @@ from .inputs import Inputs, fingerprint_of, sweep_inputs
 GAINS = tuple(GAIN_UNITS)  # kp, kd, ke, kxi, u
 
 
+#: The largest whole number a sweep takes ([sweep] samples, encoder_counts): 2**53, the last
+#: integer a float holds exactly (a member index, a count stored in the table's int64).
+MAX_COUNT = 2**53
+
+
 @dataclass(frozen=True)
 class Parameter:
     """A member parameter: its kind, unit, default and the values it admits."""
@@ -117,6 +122,9 @@ class Parameter:
         label = label or self.name
         if not math.isfinite(value):
             raise ConfigError(f"{where}: {label} is {value}; it must be a finite number")
+        if self.kind == "count" and value > MAX_COUNT:
+            raise ConfigError(f"{where}: {label} = {value:.3g} {self.unit}; {self.meaning} must "
+                              f"be at most {MAX_COUNT:,}")
         if self.lower is not None:
             bad = value <= self.lower if self.strict else value < self.lower
             if bad:
@@ -411,6 +419,9 @@ def _parse_sweep_table(sw: dict[str, object], path: str, where: str) -> tuple[st
     batch = int(_number(f"{where} [sweep] batch_size", sw.get("batch_size", 8), integer=True))
     if samples < 1:
         raise ConfigError(f"{where} [sweep] samples = {samples}; it must be >= 1")
+    if samples > MAX_COUNT:
+        raise ConfigError(f"{where} [sweep] samples = {samples:.3g}; it must be at most "
+                          f"{MAX_COUNT:,} (and a sweep of over 1,000,000 members asks for --yes)")
     if seed < 0:
         raise ConfigError(f"{where} [sweep] seed = {seed}; it must be >= 0")
     if batch < 1:
