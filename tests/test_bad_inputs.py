@@ -171,6 +171,8 @@ def _fast_sinusoid() -> str:
                 'amplitude = [0.1, 0.1]\nomega = [6283.0, 1.0]'))
 
 
+RAMPED = ('type = "ramped_sinusoid"\noffset = [0.0, 0.0]\nramp = [0.0, 0.0]\n'
+          'amplitude = [0.3, 0.3]\nomega = {omega}\nrate = {rate}')
 TRACK = ["track", "{tmp}/exp.toml", "--no-progress", "--out", "{tmp}/out/run.npz"]
 NESTED = "duration = " + "[" * 100_000 + "]" * 100_000 + "\n"
 
@@ -206,6 +208,13 @@ CASES: dict[str, Case] = {
                          {"exp.toml": exp(("substeps = 1", "substeps = 10000000"))}),
     "sinusoid_at_1_khz": Case(TRACK, 2, ("joint1", "velocity limit"),
                               {"exp.toml": _fast_sinusoid()}),
+    "ramped_rate_1e308": Case(TRACK, 2, ("joint 'joint1'", "not finite", "check its parameters"),
+                              {"exp.toml": exp(('type = "paper"', RAMPED.format(
+                                  omega="[0.8, 1.2]", rate="[1e308, 2.0]")))}),
+    "certify_ramped_omega_1e308": Case(["certify", "{tmp}/exp.toml"], 2,
+                                       ("joint 'joint1'", "not finite", "check its parameters"),
+                                       {"exp.toml": exp(('type = "paper"', RAMPED.format(
+                                           omega="[1e308, 1.2]", rate="[2.0, 2.0]")))}),
     "kp_negative": Case(TRACK, 2, ("kp", "joint1", "-4.5"),
                         {"exp.toml": exp(("kp = [4.5, 4.0]", "kp = [-4.5, 4.0]"))}),
     "kp_nan": Case(TRACK, 2, ("kp", "joint2", "nan"),

@@ -318,12 +318,12 @@ class RampedSinusoid(Trajectory):
             ex = math.exp(-a * (t2 * t))
             s = 1.0 - ex
             s1 = 3.0 * a * t2 * ex
-            s2 = (6.0 * a * t - 9.0 * a**2 * (t2 * t2)) * ex
+            s2 = (6.0 * a * t - 9.0 * (a * a) * (t2 * t2)) * ex  # a * a: inf, not OverflowError
             sn = math.sin(w * t)
             cs = math.cos(w * t)
             g = b + amp * sn
             g1 = amp * w * cs
-            g2 = -amp * w**2 * sn
+            g2 = -amp * (w * w) * sn
             q.append(g * s + c)
             qd.append(g1 * s + g * s1)
             qdd.append(g2 * s + 2.0 * g1 * s1 + g * s2)
@@ -748,13 +748,23 @@ def check_limits(
             f"the trajectory has {trajectory.dof} joints, robot {robot.name} has {robot.nv} "
             f"({', '.join(robot.joint_names)})"
         )
-    b = trajectory.bounds(duration, spacing)
     t = time_grid(duration, spacing)
-    q, qd, _ = trajectory.evaluate_many(t)
+    with np.errstate(all="ignore"):  # values that overflow are refused below, in words
+        b = trajectory.bounds(duration, spacing)
+        q, qd, qdd = trajectory.evaluate_many(t)
     units = robot.position_units
     problems = []
     for i, j in enumerate(robot.joint_names):
         lo, hi, vmax, u = robot.lower[i], robot.upper[i], robot.velocity_limit[i], units[i]
+        broken = np.flatnonzero(~(np.isfinite(q[:, i]) & np.isfinite(qd[:, i])
+                                  & np.isfinite(qdd[:, i])))
+        if broken.size:  # NaN compares false to every limit: said before the limits
+            k = int(broken[0])
+            problems.append(f"joint {j!r}: the trajectory is not finite at t = {t[k]:.4g} s "
+                            f"(q_d = {q[k, i]:.4g} {u}, q̇d = {qd[k, i]:.4g} {u}/s, q̈d = "
+                            f"{qdd[k, i]:.4g} {u}/s^2); check its parameters (values too large "
+                            "overflow to inf or NaN)")
+            continue
         out = np.flatnonzero((q[:, i] < lo) | (q[:, i] > hi))
         if out.size:
             k = int(out[0])
