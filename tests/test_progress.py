@@ -40,6 +40,24 @@ def test_plain_lines_off_a_terminal_a_bar_on_one() -> None:
     assert quiet.getvalue() == ""
 
 
+def test_a_log_says_stopped_when_ctrl_c_ends_the_work() -> None:
+    """Closed while Ctrl-C goes up (a sweep's `finally`), the last line says where the work
+    stopped, not that it finished."""
+    log = io.StringIO()
+    bar = progress_bar(800, "members", desc="sweep", file=log)
+    bar.update(22)
+    try:
+        try:
+            raise KeyboardInterrupt
+        finally:
+            bar.close()
+    except KeyboardInterrupt:
+        pass
+    last = log.getvalue().splitlines()[-1]
+    assert last.startswith("sweep: stopped at 22 members of 800 members after "), last
+    assert "finished" not in log.getvalue()
+
+
 def test_track_in_a_pipe_prints_lines_not_a_bar(tmp_path: Path) -> None:
     exe = Path(sys.executable).with_name("boundtrack")
     proc = subprocess.run([str(exe), "track", "--robot", "direct_drive_2dof", "--duration",

@@ -43,7 +43,12 @@ class Lines:
     def close(self) -> None:
         if not self._closed:
             self._closed = True
-            self._say(f"finished in {time.perf_counter() - self._start:.1f} s")
+            took = f"{time.perf_counter() - self._start:.1f} s"
+            if sys.exc_info()[0] is not None:  # closed while Ctrl-C or an error goes up
+                self._say(f"stopped at {self._amount(round(self.n, 6))} of "
+                          f"{self._amount(self.total)} after {took}")
+            else:
+                self._say(f"finished in {took}")
 
 
 def progress_bar(total: float, unit: str, *, disable: bool = False, desc: str | None = None,
