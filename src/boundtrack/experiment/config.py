@@ -420,6 +420,14 @@ def initial_state(
             )
     v0 = (_per_joint(init["v0"], robot, f"{where}: [initial] v0", "rad/s or m/s")
           if "v0" in init else None)
+    for i, j in enumerate(robot.joint_names if v0 is not None else ()):
+        if abs(v0[i]) > robot.velocity_limit[i]:  # type: ignore[index]
+            u = units[i]
+            raise ConfigError(
+                f"{where}: [initial] v0 of joint {j!r} is {v0[i]:.4g} {u}/s, beyond its "  # type: ignore[index]
+                f"velocity limit {robot.velocity_limit[i]:.4g} {u}/s; give a speed the arm "
+                "can have (or raise <limit velocity> in the URDF)"
+            )
     filt = initial_filter(init.get("filter", "zero"), where, robot)
     given = not (isinstance(q0_spec, str) and "offset" not in init)
     return (q0 if given else None), v0, filt
