@@ -420,6 +420,13 @@ CASES: dict[str, Case] = {
                              ("--html", "v.txt", ".html"), setup=_runs),
     "view_urdf_gone": Case(["view", "{tmp}/lost.npz", "--html", "{tmp}/v.html"], 2,
                            ("own/arm.urdf", "does not exist here", "--robot"), setup=_runs),
+    "view_robot_a_bad_urdf": Case(["view", "{tmp}/run.npz", "--robot", "{tmp}/bad.urdf", "--html",
+                                   "{tmp}/v.html"], 2,
+                                  ("robot given for this run (--robot) could not be used",
+                                   "bad.urdf: link 'link2'", "the arm the run was made with"),
+                                  {"bad.urdf": URDF.read_text().replace('<mass value="2.0"/>',
+                                                                        '<mass value="-2"/>')},
+                                  setup=_runs),
     "view_unknown_robot": Case(["view", "{tmp}/run.npz", "--robot", "no_such_arm", "--html",
                                 "{tmp}/v.html"], 2, ("'no_such_arm'",), setup=_runs),
     # -- plot -------------------------------------------------------------------------------------

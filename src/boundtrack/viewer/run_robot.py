@@ -74,9 +74,15 @@ def robot_for_run(
             found = load()
             _check_joints(run, found)
         except BoundtrackError as exc:
-            problems.append(f"{label}: {exc}")
+            problems.append(str(exc) if str(exc).startswith(label) else f"{label}: {exc}")
             continue
         return found
+    if robot is not None:  # given: "pass the robot" is no fix
+        raise ModelError(
+            "the robot given for this run (--robot) could not be used: " + "; ".join(problems)
+            + ". Give the arm the run was made with, and the folders of its package:// meshes "
+            "when they are elsewhere (--package-dir DIR)"
+        )
     raise ModelError(
         "the run's robot could not be loaded with its visual geometry: "
         + "; ".join(problems)
