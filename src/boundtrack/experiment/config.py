@@ -58,6 +58,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -82,7 +83,14 @@ from ..control.trajectories import (
     make_trajectory,
     spline_from_csv,
 )
-from ..errors import CheckFailed, ConfigError, InputError, ModelError, UnknownNameError
+from ..errors import (
+    CheckFailed,
+    ConfigError,
+    InputError,
+    ModelError,
+    UnknownNameError,
+    closest,
+)
 from ..model.catalog import default_locks, is_robot_name, resolve
 from ..model.dynamics import mass_matrix
 from ..model.robot import Robot
@@ -100,6 +108,13 @@ SCHEMA: dict[str, tuple[str, ...]] = {
     "certify": ("margin", "within_limits"),
 }
 MODES = tuple(SIMULATORS)
+
+
+def _guess(name: object, known: Iterable[str]) -> str:
+    """``"; did you mean 'liu_zhu'? "`` for a name close to one of ``known``, else ``"; "``
+    (what comes before the list of valid names)."""
+    match = closest(name, known) if isinstance(name, str) else None
+    return f"; did you mean {match!r}? " if match else "; "
 
 
 def _trajectory_keys(kind: str) -> tuple[str, ...]:
@@ -323,7 +338,8 @@ def trajectory_from_dict(spec: dict[str, Any], robot: Robot, where: str, base: P
         )
     if kind not in TRAJECTORIES:
         raise ConfigError(
-            f"{where}: [trajectory] type {kind!r} is unknown; valid: {', '.join(TRAJECTORIES)}"
+            f"{where}: [trajectory] type {kind!r} is unknown{_guess(kind, TRAJECTORIES)}valid: "
+            f"{', '.join(TRAJECTORIES)}"
         )
     check_keys(spec, _trajectory_keys(kind), where, section="trajectory", error=ConfigError)
     params = {k: v for k, v in spec.items() if k != "type"}
@@ -375,7 +391,8 @@ def initial_filter(
     one value per joint [rad/s]."""
     if isinstance(value, str):
         if value not in INITIAL_STATES:
-            raise ConfigError(f"{where}: [{section}] filter {value!r} is unknown; valid: "
+            raise ConfigError(f"{where}: [{section}] filter {value!r} is unknown"
+                              f"{_guess(value, INITIAL_STATES)}valid: "
                               f"{', '.join(INITIAL_STATES)}" + (" or a list r(0) [rad/s]"
                                                                 if robot is not None else ""))
         return value
@@ -490,7 +507,8 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
     controller = data.get("controller", "liu_zhu")
     if controller not in CONTROLLERS:
         raise ConfigError(
-            f"{where}: controller {controller!r} is unknown; valid: {', '.join(CONTROLLERS)}"
+            f"{where}: controller {controller!r} is unknown{_guess(controller, CONTROLLERS)}"
+            f"valid: {', '.join(CONTROLLERS)}"
         )
     duration = _positive(data.get("duration", 10.0), f"{where}: duration", "s")
     mode = mode_from(data.get("mode", "sampled"), where)
