@@ -701,8 +701,10 @@ def certify(
     p = float(controller.saturation.p)
     fb = np.asarray(controller.feedback_bound, dtype=float)
     m_row, kc = mb.m_row, mb.k_c
-    dry = (robot.coulomb * np.tanh(tb.qd_abs / robot.coulomb_velocity)
-           if controller.compensate_coulomb and robot.has_coulomb else np.zeros(robot.nv))
+    compensates = (controller.compensate_coulomb and robot.has_coulomb
+                   and not controller.gravity_feedforward)  # a G-only law feeds no F_c forward
+    dry = (robot.coulomb * np.tanh(tb.qd_abs / robot.coulomb_velocity) if compensates
+           else np.zeros(robot.nv))
     joints = []
     for i, name in enumerate(robot.joint_names):
         terms = dict(
