@@ -105,7 +105,24 @@ def _feedforward(ex: Experiment, ctrl: TrackingController, method: str, limit: f
             bar.close()
 
 
+def _check_option_pairs(args: argparse.Namespace) -> None:
+    """Options that only shape --design, or the tight search, are refused without it: given
+    alone they would be ignored (``--out`` writing nothing)."""
+    design_only = [name for name, given in (
+        ("--out", args.out is not None), ("--uniform", args.uniform), ("--eq16", args.eq16),
+        ("--keep", args.keep != "damping")) if given]
+    if design_only and not args.design:
+        named = ", ".join(design_only)
+        raise InputError(f"{named} go{'es' if len(design_only) == 1 else ''} with --design (the "
+                         "file it writes, how it chooses the gains), and without it nothing is "
+                         f"designed or written: add --design or leave out {named}")
+    if args.time_limit is not None and args.method != "tight":
+        raise InputError("--time-limit is the wall time of --method tight's search, and the "
+                         f"{args.method} method has none: add --method tight or leave it out")
+
+
 def run(args: argparse.Namespace) -> int:
+    _check_option_pairs(args)
     ex = load(args)
     margin = args.margin
     if margin is None:
