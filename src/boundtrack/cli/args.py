@@ -326,7 +326,7 @@ def add_view(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--size",
         type=_size,
-        default=(1000, 640),
+        default=None,
         metavar="WxH",
         help="width and height of --screenshot in pixels (default: 1000x640)",
     )
