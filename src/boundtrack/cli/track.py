@@ -14,13 +14,18 @@ from .._io import check_output, write_or_keep, write_text_atomic
 from .._progress import progress_bar
 from ..analysis import metrics
 from ..analysis.certificate import certify
-from ..errors import CheckFailed, SimulationError
+from ..errors import CheckFailed, InputError, SimulationError
 from .experiment_args import load
 from .plot import plot_runs
 
 
 def run(args: argparse.Namespace) -> int:
     ex = load(args)  # the trajectory is checked against the limits there
+    if args.rate is not None and ex.mode == "continuous":
+        raise InputError(f"--rate is the control rate of a sampled-data run, and this one is "
+                         f"continuous-time{' (--mode continuous)' if args.mode else ''}: add "
+                         "--mode sampled, or set output_rate in the experiment file for the "
+                         "samples a continuous run records")
     robot = ex.robot
     _print_setting(ex)
     eff = robot.effort_units
