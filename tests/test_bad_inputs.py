@@ -334,6 +334,12 @@ CASES: dict[str, Case] = {
     "rate_with_continuous_mode": Case(TRACK + ["--mode", "continuous", "--rate", "50"], 2,
                                       ("--rate", "continuous-time (--mode continuous)",
                                        "output_rate"), {"exp.toml": EXPERIMENT}),
+    "plot_figure_of_track_a_folder": Case(TRACK + ["--plot"], 2,
+                                          ("--plot (next to the run file)",
+                                           "out/run_torque.png", "is a folder"),
+                                          {"exp.toml": EXPERIMENT},
+                                          lambda tmp, mp: (tmp / "out" / "run_torque.png").mkdir(
+                                              parents=True)),
     "out_a_folder": Case(["track", "{tmp}/exp.toml", "--out", "{tmp}/out.npz"], 2,
                          ("--out", "out.npz", "is a folder"), {"exp.toml": EXPERIMENT},
                          lambda tmp, mp: (tmp / "out.npz").mkdir()),
