@@ -551,6 +551,12 @@ CASES: dict[str, Case] = {
     "sweep_out_a_file": Case(["sweep", "{tmp}/sweep.toml", "--out", "{tmp}/sweep.toml",
                               "--workers", "0"], 2, ("--out", "sweep.toml", "is a file"),
                              {"sweep.toml": SWEEP}),
+    "sweep_summary_a_folder": Case(["sweep", "{tmp}/sweep.toml", "--out", "{tmp}/out",
+                                    "--workers", "0", "--no-progress"], 2,
+                                   ("--out", "out/summary.md", "is a folder"),
+                                   {"sweep.toml": SWEEP},
+                                   lambda tmp, mp: (tmp / "out" / "summary.md").mkdir(
+                                       parents=True)),
     "sweep_resumed_after_the_urdf_changed": Case(
         ["sweep", "{tmp}/sweep.toml", "--out", "{tmp}/out", "--workers", "0", "--no-progress"],
         2, ("the URDF arm.urdf changed since the parts in", "sha256", "delete"),

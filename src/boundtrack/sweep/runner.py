@@ -38,6 +38,7 @@ import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 
 from .._io import check_output
 from .._progress import progress_bar
@@ -382,6 +383,8 @@ def run_sweep(
     if workers < 0:
         raise InputError(f"--workers must be >= 0 (0: run in this process), got {workers}")
     check_output(out, "--out", kind="folder")  # before the scheduler and the folder
+    for name in ("results.parquet",) + (("summary.md",) if report else ()):
+        check_output(Path(out) / name, "--out")  # not found a folder after every member ran
     if scheduler is not None:
         _probe_scheduler(scheduler)  # before the folder is touched
     factory = member_factory(spec)
