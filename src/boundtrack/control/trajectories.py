@@ -565,7 +565,19 @@ class SplineTrajectory(Trajectory):
         bc = ([(1, zero), (2, zero)], [(1, zero), (2, zero)])
         from scipy.interpolate import make_interp_spline  # 0.2-0.6 s: only when a spline is built
 
-        self._spline = make_interp_spline(t, p, k=5, bc_type=bc)
+        name = source or "spline"
+        with np.errstate(all="ignore"):  # overflow is said below, in words
+            try:
+                self._spline = make_interp_spline(t, p, k=5, bc_type=bc)
+                finite = bool(np.all(np.isfinite(self._spline.c)))
+            except (np.linalg.LinAlgError, ValueError):
+                finite = False
+        if not finite:
+            raise TrajectoryError(
+                f"{name}: no spline can be computed through these waypoints (times up to "
+                f"{t[-1]:.4g} s, values up to {np.max(np.abs(p)):.4g}): its coefficients "
+                "overflow; give times in s and positions in rad or m of sizes an arm can reach"
+            )
         self._d1 = self._spline.derivative(1)
         self._d2 = self._spline.derivative(2)
 
