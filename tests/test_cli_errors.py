@@ -99,6 +99,14 @@ def test_debug_shows_the_traceback(boom):
         cli.main(["--debug", "boom"])
 
 
+def test_debug_after_the_command_as_the_error_line_suggests(capsys):
+    """'rerun with --debug' is most often done by adding it at the end of the command line."""
+    with pytest.raises(bt.UnknownNameError, match="r2d2"):
+        cli.main(["track", "--robot", "r2d2", "--debug"])
+    assert cli.main(["track", "--robot", "r2d2"]) == 2  # and without it, one line
+    assert "Traceback" not in capsys.readouterr().err
+
+
 def test_a_command_returning_a_status(boom):
     boom["do"] = lambda: 1
     assert cli.main(["boom"]) == 1
@@ -124,7 +132,8 @@ def test_unknown_arm_one_line_exit_2():
     proc = _boundtrack("robots", "nope")
     assert proc.returncode == 2
     lines = proc.stderr.splitlines()
-    assert lines == [lines[0]] and lines[0].startswith("boundtrack robots: error: unknown robot 'nope'")
+    assert lines == [lines[0]]
+    assert lines[0].startswith("boundtrack robots: error: unknown robot 'nope'")
     assert "known: " in lines[0] and "ur5" in lines[0]
 
 

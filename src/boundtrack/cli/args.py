@@ -502,6 +502,9 @@ def build_parser(extra: dict[str, object] | None = None) -> argparse.ArgumentPar
     for name, p in sub.choices.items():
         p.add_argument("-q", "--quiet", action="store_true",
                        help="print nothing but warnings and errors (no report, no progress)")
+        # also after the command (boundtrack track x.toml --debug), where errors say to add it
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show full tracebacks on errors")
         if name in EPILOGS:
             p.epilog, p.formatter_class = epilog(name), _HelpFormatter
     return parser
