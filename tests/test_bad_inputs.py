@@ -234,6 +234,8 @@ CASES: dict[str, Case] = {
     "missing_urdf": Case(TRACK, 2, ("missing.urdf",),
                          {"exp.toml": exp(('name = "direct_drive_2dof"',
                                            'path = "missing.urdf"'))}),
+    "robot_name_empty": Case(TRACK, 2, ("[robot] name must be a robot name", "(empty)"),
+                             {"exp.toml": exp(('name = "direct_drive_2dof"', 'name = ""'))}),
     "robot_name_and_path": Case(TRACK, 2, ("[robot]", "name", "path"),
                                 {"exp.toml": exp(('name = "direct_drive_2dof"',
                                                   'name = "ur5"\npath = "arm.urdf"'))}),

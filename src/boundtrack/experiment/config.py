@@ -308,7 +308,9 @@ def robot_arguments(
         )
     key = "name" if "name" in spec else "path"
     if not isinstance(spec[key], str) or not spec[key]:
-        raise ConfigError(f"{where}: [{section}] {key} must be a string, got {spec[key]!r}")
+        what = "a robot name" if key == "name" else "the path of a .urdf file"
+        raise ConfigError(f"{where}: [{section}] {key} must be {what} in quotes, got "
+                          f"{spec[key]!r}" + (" (empty)" if spec[key] == "" else ""))
     kwargs: dict[str, Any] = {k: spec[k] for k in ("locked_joints", "effort_limit", "friction")
                               if k in spec}
     if "locked_joints" in kwargs and not isinstance(kwargs["locked_joints"], dict):
