@@ -625,8 +625,11 @@ def spline_from_csv(
     they are taken in order.
     """
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise ConfigError(f"{p}: no such CSV file")
+    if not p.is_file():
+        kind = "a folder" if p.is_dir() else "not a regular file (a device, a FIFO or a socket)"
+        raise ConfigError(f"{p}: is {kind}; give the path of a CSV file of waypoints")
     if unit not in ("rad", "deg"):
         raise ConfigError(f"{p}: unit {unit!r} is unknown; use 'rad' or 'deg'")
     header, rows, lines = _csv_waypoints(p)
