@@ -79,6 +79,15 @@ def test_a_wrong_length_lists_the_joints() -> None:
     assert str(err.value) == "kp: has 2 values but the robot has 3 joints (shoulder, elbow, wrist)"
 
 
+@pytest.mark.parametrize("value", [[4.5], (4.5,), np.array([4.5])])
+def test_a_one_element_list_is_a_wrong_length_not_a_number(value) -> None:
+    """kp = [4.5] on a 3-joint arm is a list missing two joints, not 4.5 on every joint (a
+    number is); on a 1-joint arm it is that joint's value."""
+    with pytest.raises(InputError, match="kp: has 1 values but the robot has 3 joints"):
+        joint_vector(value, JOINTS, "kp", "N.m")
+    assert joint_vector(value, ["slide"], "kp", "N").tolist() == [4.5]
+
+
 def test_bounds_name_the_joint_and_the_bound() -> None:
     assert joint_vector([0, 1, 2], JOINTS, "f_v", "N.m.s/rad", lower=0.0).tolist() == [0, 1, 2]
     with pytest.raises(InputError,

@@ -69,7 +69,8 @@ def joint_vector(
     noun: str = "joint",
     why: str = "",
 ) -> np.ndarray:
-    """One finite float per joint [``unit``] from a number (every joint), a sequence or a
+    """One finite float per joint [``unit``] from a number (every joint), a sequence of one per
+    joint (a one-element list on a longer arm is a wrong length, not a number) or a
     {joint: value} mapping.
 
     ``joint_names`` are the joints in order (or their count, when they have no names: then a
@@ -89,7 +90,7 @@ def joint_vector(
         _raise(error, what, f"{value!r} is not a number or a list of numbers"
                             + (f" [{unit}]" if unit else "") + (f"; {why_not}" if why_not else ""))
     arr = np.array(value, dtype=float).reshape(-1)
-    if arr.size == 1 and n != 1:
+    if np.ndim(value) == 0 and n != 1:  # one number for every joint (a list is per joint)
         arr = np.full(n, arr[0])
     if arr.size != n:
         _raise(error, what, f"has {arr.size} values but the robot has {n} {noun}s"

@@ -23,7 +23,7 @@ An experiment file (read with :mod:`tomllib`; every key is optional except those
     omega = 1.0
     # type = "spline": csv = "waypoints.csv" (relative to this file), unit = "rad" | "deg"
 
-    [gains]                    # a number (all joints), a list, or { joint = value }
+    [gains]                    # a number (all joints), a list (one per joint) or { joint = value }
     kp = 20.0                  # K_p [N.m]
     kd = 5.0                   # K_d [N.m]
     ke = 1.0                   # K_e >= 1 [1/rad]
