@@ -314,20 +314,7 @@ class TrackingController:
         fb = self.feedback(e, xi)
         if type(self).feedback is TrackingController.feedback:
             return fb
-        shape = np.shape(e)
-        try:
-            out = None if fb is None else np.asarray(fb, dtype=float)
-        except (TypeError, ValueError):
-            out = None
-        if out is None or out.shape != shape:
-            got = ("None (no return statement?)" if fb is None else
-                   f"a {type(fb).__name__}" if out is None else
-                   "a scalar" if out.ndim == 0 else f"an array of shape {out.shape}")
-            units = " or ".join(dict.fromkeys(self.robot.effort_units))
-            raise InputError(f"the law {type(self).__qualname__}.feedback returned {got}; it "
-                             f"must return one torque per joint [{units}], an array of shape "
-                             f"{shape} like e")
-        return out
+        return law_result(fb, self, "feedback", np.shape(e), " like e")
 
     @property
     def certifiable(self) -> bool:
@@ -353,6 +340,26 @@ class TrackingController:
         if self.overrides_law:  # a user's own law: the run says which class computed it
             out["class"] = f"{type(self).__module__}.{type(self).__qualname__}"
         return out
+
+
+def law_result(value: object, controller: TrackingController, method: str,
+               shape: tuple[int, ...], like: str = "") -> np.ndarray:
+    """What a user's law returned, as a float array of ``shape``; else an InputError naming the
+    law's class and ``method``, what it returned (None, a scalar, another shape or type) and
+    what it must return (one torque per joint, ``like`` said after the shape)."""
+    try:
+        out = None if value is None else np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        out = None
+    if out is None or out.shape != shape:
+        got = ("None (no return statement?)" if value is None else
+               f"a {type(value).__name__}" if out is None else
+               "a scalar" if out.ndim == 0 else f"an array of shape {out.shape}")
+        units = " or ".join(dict.fromkeys(controller.robot.effort_units))
+        raise InputError(f"the law {type(controller).__qualname__}.{method} returned {got}; it "
+                         f"must return one torque per joint [{units}], an array of shape "
+                         f"{shape}{like}")
+    return out
 
 
 def make_controller(name: str, robot: Robot, gains: Gains, *,

@@ -24,7 +24,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pinocchio as pin
 
-from ..control.law import TrackingController, bounded_feedback
+from ..control.law import TrackingController, bounded_feedback, law_result
 from ..control.trajectories import Trajectory
 from ..errors import InputError, SimulationError
 from ..model.dynamics import friction_torque
@@ -174,17 +174,7 @@ def checked_torque(tau: object, controller: TrackingController, method: str,
     the method and what is wrong: :class:`InputError` for a result of another shape or type,
     :class:`SimulationError` for a NaN or infinite torque (with the joint and configuration)."""
     law = f"{type(controller).__qualname__}.{method}"
-    units = " or ".join(dict.fromkeys(controller.robot.effort_units))
-    try:
-        out = None if tau is None else np.asarray(tau, dtype=float)
-    except (TypeError, ValueError):
-        out = None
-    if out is None or out.shape != shape:
-        got = ("None (no return statement?)" if tau is None else
-               f"a {type(tau).__name__}" if out is None else
-               "a scalar" if out.ndim == 0 else f"an array of shape {out.shape}")
-        raise InputError(f"the law {law} returned {got}; it must return one torque per joint "
-                         f"[{units}], an array of shape {shape}")
+    out = law_result(tau, controller, method, shape)
     finite = np.isfinite(out)
     if not finite.all():
         row, j = (int(x[0]) for x in np.nonzero(~finite.reshape(-1, shape[-1])))
