@@ -160,19 +160,6 @@ def test_an_offset_equal_to_the_experiments_error_is_not_run_twice() -> None:
 
 
 DATA = Path(__file__).resolve().parent / "data"
-SLIDER = """<?xml version="1.0"?>
-<robot name="slider">
-  <link name="base"/>
-  <link name="carriage">
-    <inertial><mass value="2.0"/>
-      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
-  </link>
-  <joint name="rail" type="prismatic">
-    <parent link="base"/><child link="carriage"/><axis xyz="0 0 1"/>
-    <limit lower="-0.3" upper="0.3" effort="80" velocity="1"/>
-  </joint>
-</robot>
-"""
 
 
 def _short_comparison(urdf: Path):  # noqa: ANN202
@@ -192,10 +179,8 @@ def test_a_mixed_arm_reports_its_prismatic_joint_in_newtons_and_kilograms() -> N
     assert "| 0.01 rad or m |" in md
 
 
-def test_an_arm_of_prismatic_joints_only_is_reported_in_metres_and_newtons(tmp_path) -> None:
-    urdf = tmp_path / "slider.urdf"
-    urdf.write_text(SLIDER, encoding="utf-8")
-    md = _short_comparison(urdf).markdown()
+def test_an_arm_of_prismatic_joints_only_is_reported_in_metres_and_newtons() -> None:
+    md = _short_comparison(DATA / "slider.urdf").markdown()
     assert "N.m" not in md and "rad or m" not in md and "kg.m^2" not in md
     assert "tau_M = [80] N." in md and "] kg." in md
     assert "| max abs e(0) [m] | RMS of e [m] |" in md

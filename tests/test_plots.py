@@ -529,19 +529,6 @@ def test_the_paper_sweeps_heatmap_marks_the_papers_own_error_gains(monkeypatch):
     assert paper_points(result, "ke.joint1", "encoder_counts") == []
 
 
-SLIDER_URDF = """<?xml version="1.0"?>
-<robot name="slider">
-  <link name="base"/>
-  <link name="carriage">
-    <inertial><mass value="2.0"/>
-      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
-  </link>
-  <joint name="rail" type="prismatic">
-    <parent link="base"/><child link="carriage"/><axis xyz="0 0 1"/>
-    <limit lower="-0.3" upper="0.3" effort="80" velocity="1"/>
-  </joint>
-</robot>
-"""
 
 
 def test_a_sweep_on_prismatic_joints_only_gives_its_rms_in_metres(monkeypatch, tmp_path):
@@ -551,8 +538,7 @@ def test_a_sweep_on_prismatic_joints_only_gives_its_rms_in_metres(monkeypatch, t
     from boundtrack.sweep import parse_sweep
     from boundtrack.sweep.report import plot_heatmap, rms_unit
 
-    urdf = tmp_path / "slider.urdf"
-    urdf.write_text(SLIDER_URDF, encoding="utf-8")
+    urdf = DATA / "slider.urdf"  # one prismatic joint
     spec = parse_sweep(tomllib.loads(f"""
 [sweep]
 name = "slider"
