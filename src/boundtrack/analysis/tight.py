@@ -488,20 +488,24 @@ def tight_feedforward_bound(
             next_polish = _time.perf_counter() + POLISH_EVERY
         s.settle(rtol)
         if progress is not None and _time.perf_counter() > next_report:
-            ratio = _bound_so_far(s, gs, outer, done) / np.maximum(s.best, 1e-300)
-            progress(_time.perf_counter() - start, float(np.max(ratio)))
+            _report(progress, start, _bound_so_far(s, gs, outer, done), s.best)
             next_report = _time.perf_counter() + 0.5
     open_max = s.open_max(n)
     bound = _bound_so_far(s, gs, outer, done)
-    if progress is not None:
-        progress(_time.perf_counter() - start, float(np.max(bound / np.maximum(s.best, 1e-300))))
+    _report(progress, start, bound, s.best)
     attained, where = _best_points(robot, trajectory, prob.lo, prob.hi, coulomb,
                                    prob.to_q(s.best_z))
     return TightBound(
-        bound=bound, attained=attained, where_q=where[:, :n],
-        where_t=where[:, n], converged=~np.isfinite(open_max) | (bound <= attained * (1 + rtol)),
-        boxes=int(s.evaluated),
-        seconds=_time.perf_counter() - start, rtol=rtol,
+        bound=bound, attained=attained, where_q=where[:, :n], where_t=where[:, n],
+        converged=~np.isfinite(open_max) | (bound <= attained * (1 + rtol)),
+        boxes=int(s.evaluated), seconds=_time.perf_counter() - start, rtol=rtol,
         region=LIMITS if within_limits else ALL, scale=prob.scale,
         time_guaranteed=prob.time_guaranteed,
     )
+
+
+def _report(progress: Callable[[float, float], None] | None, start: float, bound: np.ndarray,
+            best: np.ndarray) -> None:
+    """Tell ``progress`` the seconds since ``start`` and the worst bound / best value."""
+    if progress is not None:
+        progress(_time.perf_counter() - start, float(np.max(bound / np.maximum(best, 1e-300))))
