@@ -593,10 +593,14 @@ def _gone(procs: list[psutil.Process], timeout: float = 15.0) -> list[psutil.Pro
     return [p for p in alive if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL],
+@pytest.mark.parametrize("sig", [signal.SIGINT,
+                                 pytest.param(signal.SIGTERM, marks=pytest.mark.slow),
+                                 pytest.param(signal.SIGKILL, marks=pytest.mark.slow)],
                          ids=["SIGINT", "SIGTERM", "SIGKILL"])
 def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
-    text = small(duration=1.0).replace("samples = 3", "samples = 6").replace(
+    # 24 members of 2 s each: once the first is saved, the rest take far longer than the
+    # signal takes to land (18 members of 1 s, the second saved, could all finish first)
+    text = small(duration=2.0).replace("samples = 3", "samples = 8").replace(
         "batch_size = 2", "batch_size = 1").replace('"msc"]', '"msc", "loria_ortega"]')
     path = write(tmp_path, text)
     spec = load_sweep(path)
@@ -605,7 +609,7 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
     children: list[psutil.Process] = []
     try:
         deadline = time.monotonic() + 120
-        while len(list((out / "parts").glob("part-*.parquet"))) < 2:
+        while not list((out / "parts").glob("part-*.parquet")):
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "no batch finished within 120 s"
             children = _descendants(proc.pid) or children
@@ -620,7 +624,7 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
     assert len(children) >= 2  # the two workers (and multiprocessing's helper)
     assert not _gone(children), "worker processes outlived the interrupted sweep"
     done = SweepStore(out, spec.fingerprint(), spec.name, spec.size).done()
-    assert 2 <= len(done) < spec.size, "the sweep was not interrupted midway"
+    assert 1 <= len(done) < spec.size, "the sweep was not interrupted midway"
     if sig != signal.SIGKILL:  # Ctrl-C, and SIGTERM alike: stopped cleanly
         assert proc.returncode == 130
         assert f"of {spec.size} members saved" in err
@@ -635,7 +639,8 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
 
 
 def test_a_worker_killed_from_outside_stops_the_sweep_instead_of_hanging(tmp_path):
-    text = small(duration=1.0).replace("samples = 3", "samples = 6").replace(
+    # 16 members of 2 s each: the rest take far longer than the kill takes to land
+    text = small(duration=2.0).replace("samples = 3", "samples = 8").replace(
         "batch_size = 2", "batch_size = 1")
     path = write(tmp_path, text)
     out = tmp_path / "out"
