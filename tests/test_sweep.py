@@ -575,9 +575,17 @@ def test_a_folder_of_another_sweep_or_a_live_lock_is_refused(tmp_path):
     assert (tmp_path / "out" / ".lock").read_text() == ""  # left in place, held by no one
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _cli(*args: str, **kw) -> subprocess.Popen:  # type: ignore[no-untyped-def]
+    """The command line in a child process whose Ctrl-C is Python's, whatever this process
+    inherited: a shell without job control starts background jobs with SIGINT ignored, which a
+    child would inherit (and Python then leaves SIGINT ignored)."""
     return subprocess.Popen([sys.executable, "-m", "boundtrack.cli.main", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint, **kw)
 
 
 def _descendants(pid: int) -> list[psutil.Process]:
@@ -593,14 +601,10 @@ def _gone(procs: list[psutil.Process], timeout: float = 15.0) -> list[psutil.Pro
     return [p for p in alive if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT,
-                                 pytest.param(signal.SIGTERM, marks=pytest.mark.slow),
-                                 pytest.param(signal.SIGKILL, marks=pytest.mark.slow)],
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL],
                          ids=["SIGINT", "SIGTERM", "SIGKILL"])
 def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
-    # 24 members of 2 s each: once the first is saved, the rest take far longer than the
-    # signal takes to land (18 members of 1 s, the second saved, could all finish first)
-    text = small(duration=2.0).replace("samples = 3", "samples = 8").replace(
+    text = small(duration=1.0).replace("samples = 3", "samples = 6").replace(
         "batch_size = 2", "batch_size = 1").replace('"msc"]', '"msc", "loria_ortega"]')
     path = write(tmp_path, text)
     spec = load_sweep(path)
@@ -609,7 +613,7 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
     children: list[psutil.Process] = []
     try:
         deadline = time.monotonic() + 120
-        while not list((out / "parts").glob("part-*.parquet")):
+        while len(list((out / "parts").glob("part-*.parquet"))) < 2:
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "no batch finished within 120 s"
             children = _descendants(proc.pid) or children
@@ -624,7 +628,7 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
     assert len(children) >= 2  # the two workers (and multiprocessing's helper)
     assert not _gone(children), "worker processes outlived the interrupted sweep"
     done = SweepStore(out, spec.fingerprint(), spec.name, spec.size).done()
-    assert 1 <= len(done) < spec.size, "the sweep was not interrupted midway"
+    assert 2 <= len(done) < spec.size, "the sweep was not interrupted midway"
     if sig != signal.SIGKILL:  # Ctrl-C, and SIGTERM alike: stopped cleanly
         assert proc.returncode == 130
         assert f"of {spec.size} members saved" in err
@@ -639,8 +643,7 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
 
 
 def test_a_worker_killed_from_outside_stops_the_sweep_instead_of_hanging(tmp_path):
-    # 16 members of 2 s each: the rest take far longer than the kill takes to land
-    text = small(duration=2.0).replace("samples = 3", "samples = 8").replace(
+    text = small(duration=1.0).replace("samples = 3", "samples = 6").replace(
         "batch_size = 2", "batch_size = 1")
     path = write(tmp_path, text)
     out = tmp_path / "out"
