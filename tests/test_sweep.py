@@ -887,3 +887,14 @@ def test_a_third_of_an_input_without_members_reads_as_a_dash_not_nan(tmp_path):
     row = next(line for line in text.splitlines() if line.startswith("| `payload`"))
     assert "nan" not in text
     assert row.split(" | ")[-2].count("—") == 1 and "thirds" in row
+
+
+def test_more_worker_processes_than_four_per_core_need_a_confirmation():
+    from boundtrack.errors import InputError
+    from boundtrack.sweep.budget import check_workers
+
+    check_workers(8, 100, 2, yes=False)  # 4 per core: fine
+    check_workers(200, 6, 2, yes=False)  # only 6 batches: 6 processes start
+    check_workers(200, 100, 2, yes=True)  # confirmed
+    with pytest.raises(InputError, match="would start 9 worker processes on 2 cores.*at most 8"):
+        check_workers(9, 100, 2, yes=False)

@@ -368,7 +368,8 @@ def add_sweep(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg
         "--yes",
         action="store_true",
         help="run a very large sweep (over a million members, or over an hour estimated on "
-        "this machine) without asking for this confirmation",
+        "this machine), or more than 4 worker processes per core, without asking for this "
+        "confirmation",
     )
     p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
 

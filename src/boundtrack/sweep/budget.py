@@ -26,6 +26,23 @@ MAX_HOURS = 1.0
 MEASURE_ABOVE = 3600.0
 #: Members simulated to measure the time per member.
 MEASURED_MEMBERS = 8
+#: Local worker processes per core above which a sweep needs a confirmation (each is a Python
+#: process of its own, ~150 MB, and more than the cores only share them).
+MAX_WORKERS_PER_CORE = 4
+
+
+def check_workers(workers: int, batches: int, cores: int, yes: bool) -> None:
+    """Refuse more local worker processes than MAX_WORKERS_PER_CORE per core (of those the
+    batches would use) unless ``yes``: ``--workers 200`` for 20 is a typo more often than not."""
+    started = min(workers, batches)
+    most = MAX_WORKERS_PER_CORE * max(1, cores)
+    if yes or started <= most:
+        return
+    raise InputError(
+        f"--workers {workers} would start {started} worker processes on {cores} "
+        f"core{'s' if cores != 1 else ''} (each a Python process of its own, ~150 MB; more than "
+        f"the cores only share them): give at most {most} (--workers {cores} uses every core), "
+        "or --yes to start them anyway")
 
 
 def first_members(spec: SweepSpec, factory: MemberFactory, n: int) -> list[Member]:

@@ -44,7 +44,7 @@ from .._io import check_output
 from .._progress import progress_bar
 from .._version import __version__
 from ..errors import BoundtrackError, InputError, MissingDependencyError
-from .budget import check_size
+from .budget import check_size, check_workers
 from .evaluate import context, evaluate_batch, member_factory
 from .inputs import Inputs, fingerprint_of
 from .report import write_report
@@ -389,6 +389,8 @@ def run_sweep(
         _probe_scheduler(scheduler)  # before the folder is touched
     factory = member_factory(spec)
     check_size(spec, factory, max(1, workers) if scheduler is None else 1, yes)
+    if scheduler is None:  # before the folder is touched
+        check_workers(workers, -(-spec.size // spec.batch_size), os.cpu_count() or 1, yes)
     members = factory.all()
     inputs = spec.inputs()  # checked again by every batch (evaluate_batch)
     store = SweepStore(out, fingerprint_of(inputs), spec.name, len(members), inputs)
