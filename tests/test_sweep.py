@@ -778,14 +778,12 @@ def test_examples_run(tmp_path, name):
 SCARA = Path(__file__).resolve().parent / "data" / "scara.urdf"
 
 
-def test_a_prismatic_joint_settles_into_its_own_band_of_a_tenth_of_a_millimetre():
-    """[setup] band is an angle [rad]; scara.urdf's quill is prismatic and keeps 0.1 mm."""
-    from boundtrack.sweep.evaluate import score
-    from boundtrack.sweep.report import _md_setting
-
-    spec = parse_sweep(tomllib.loads(textwrap.dedent(f"""
+def _scara_sweep(base: str = "") -> object:
+    """A one-member sweep of scara.urdf (quill stroke [0, 0.2] m, q_d(0) = 0.1 m), ``base`` added
+    to its [base] table."""
+    return parse_sweep(tomllib.loads(textwrap.dedent(f"""
         [sweep]
-        name = "scara_band"
+        name = "scara"
         [setup]
         robot = {{ path = "{SCARA}" }}
         duration = 0.1
@@ -797,7 +795,15 @@ def test_a_prismatic_joint_settles_into_its_own_band_of_a_tenth_of_a_millimetre(
         [base]
         kp = [4.0, 2.0, 10.0]
         kd = [1.0, 0.5, 2.0]
-        """)), path="t.toml")
+        """) + base), path="t.toml")
+
+
+def test_a_prismatic_joint_settles_into_its_own_band_of_a_tenth_of_a_millimetre():
+    """[setup] band is an angle [rad]; scara.urdf's quill is prismatic and keeps 0.1 mm."""
+    from boundtrack.sweep.evaluate import score
+    from boundtrack.sweep.report import _md_setting
+
+    spec = _scara_sweep()
     ctx = context(spec)
     m = member_factory(spec).all()[0]
     t = np.linspace(0.0, 0.1, 11)
@@ -813,35 +819,17 @@ def test_a_prismatic_joint_settles_into_its_own_band_of_a_tenth_of_a_millimetre(
     assert "adjusting band 0.02 deg, 0.1 mm on quill." in "\n".join(_md_setting(result))
 
 
-def _scara_start(e0: str):  # noqa: ANN202
-    """A one-member sweep of scara.urdf (quill stroke [0, 0.2] m, q_d(0) = 0.1 m) with ``e0``."""
-    return parse_sweep(tomllib.loads(textwrap.dedent(f"""
-        [sweep]
-        name = "scara_start"
-        [setup]
-        robot = {{ path = "{SCARA}" }}
-        duration = 0.1
-        [setup.trajectory]
-        type = "ramped_sinusoid"
-        offset = [0.0, 0.0, 0.1]
-        amplitude = 0.01
-        omega = 1.0
-        [base]
-        kp = [4.0, 2.0, 10.0]
-        kd = [1.0, 0.5, 2.0]
-        e0 = {e0}
-        """)), path="t.toml")
 
 
 def test_an_initial_error_that_starts_a_joint_outside_its_limits_is_refused():
     """e0 = 0.5 m would start the quill at -0.4 m: the member, the joint, its limits and the
     key to change are named."""
     with pytest.raises(ConfigError) as exc:
-        member_factory(_scara_start("[0.1, 0.1, 0.5]")).all()
+        member_factory(_scara_sweep("e0 = [0.1, 0.1, 0.5]")).all()
     msg = str(exc.value)
     assert msg.startswith("t.toml: member 0: q(0) = q_d(0) - e0 of joint 'quill' is -0.4 m")
     assert "outside its limits [0, 0.2] m" in msg and "smaller e0" in msg
-    (m,) = member_factory(_scara_start("[0.1, 0.1, 0.1]")).all()  # q(0) = 0 m: the stroke's end
+    (m,) = member_factory(_scara_sweep("e0 = [0.1, 0.1, 0.1]")).all()  # q(0) = 0 m: inside
     np.testing.assert_allclose(m.q0, [-0.1, -0.1, 0.0], atol=1e-15)
 
 
