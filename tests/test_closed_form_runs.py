@@ -1,13 +1,13 @@
 """Closed-loop runs on the paper's 2-DOF arm against an independent simulation of the paper itself.
 
-The reference below uses nothing of boundtrack: the printed M, C, G and F_v of the simulation
-section, q_d(t) as printed (in degrees) with its derivatives by hand, the filter of Eqs. (11)-(12)
-in the paper's own variable r (r' = U xi, xi = U e - r), the law of Eq. (14) with Sat(x, k) =
-arctan(k x) (Eq. (38)) or the identity (Eq. (39)), and scipy's DOP853 (an explicit Runge-Kutta
-method, not the LSODA boundtrack integrates with) at tolerances a hundred times tighter (the
-comparison's figures do not move when they are tightened a hundred times more). Gains,
-filter poles and initial states are drawn at random, so the comparison holds on settings beyond
-the paper's own.
+The reference below uses nothing of boundtrack: the printed M, C, G (test_dynamics.paper_M, ...)
+and F_v of the simulation section, q_d(t) as printed (in degrees) with its derivatives by hand,
+the filter of Eqs. (11)-(12) in the paper's own variable r (r' = U xi, xi = U e - r), the law of
+Eq. (14) with Sat(x, k) = arctan(k x) (Eq. (38)) or the identity (Eq. (39)), and scipy's DOP853
+(an explicit Runge-Kutta method, not the LSODA boundtrack integrates with) at tolerances a
+hundred times tighter (the comparison's figures do not move when they are tightened a hundred
+times more). Gains, filter poles and initial states are drawn at random, so the comparison holds
+on settings beyond the paper's own.
 """
 
 from __future__ import annotations
@@ -18,26 +18,14 @@ from scipy.integrate import solve_ivp
 
 import boundtrack as bt
 from boundtrack.sim.continuous import simulate
+from test_dynamics import paper_C as coriolis
+from test_dynamics import paper_G as gravity
+from test_dynamics import paper_M as mass
 
 FV = np.array([2.5, 0.2])  # [N.m.s/rad]
 # q_d,i(t) = [A_i (1 - exp(-c_i t^3)) + B_i (1 - exp(-c_i t^3)) sin(w_i t) + D_i] deg
 A, B, D = np.array([60.0, 75.0]), np.array([20.0, 105.0]), np.array([5.0, 10.0])
 C3, W = np.array([3.0, 2.0]), np.array([6.0, 1.5])
-
-
-def mass(q: np.ndarray) -> np.ndarray:
-    c2 = np.cos(q[1])
-    return np.array([[3.3 + 0.24 * c2, 0.11 + 0.12 * c2], [0.11 + 0.12 * c2, 0.11]])
-
-
-def coriolis(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    s2 = np.sin(q[1])
-    return np.array([[-0.12 * v[1] * s2, -0.12 * (v[0] + v[1]) * s2], [0.12 * v[0] * s2, 0.0]])
-
-
-def gravity(q: np.ndarray) -> np.ndarray:
-    return np.array([48.02 * np.sin(q[0]) + 1.96 * np.sin(q[0] + q[1]),
-                     1.96 * np.sin(q[0] + q[1])])
 
 
 def desired(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
