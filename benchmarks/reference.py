@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import LSODA
+from scipy.integrate import odeint
 
 
 def ramped_sinusoid_reference(traj):
@@ -49,8 +49,9 @@ def ramped_sinusoid_reference(traj):
     return reference
 
 
-def continuous_reference(robot, gains, traj, duration, *, rtol=1e-9, atol=1e-11, rate=1000.0):
-    """LSODA on [q, q̇, rho] with an arctan Eq. (14) written inline; returns (t, y, steps)."""
+def continuous_reference(robot, gains, traj, duration, *, rtol=1e-10, atol=1e-12, rate=1000.0):
+    """LSODA (scipy's odeint: ODEPACK's own loop) on [q, q̇, rho] with an arctan Eq. (14)
+    written inline; returns (t, y, steps)."""
     model, data = robot.model, robot.data
     fv = robot.friction
     kp, kd, ke, kxi, u = gains.kp, gains.kd, gains.ke, gains.kxi, gains.u
@@ -69,18 +70,9 @@ def continuous_reference(robot, gains, traj, duration, *, rtol=1e-9, atol=1e-11,
 
     n_out = int(np.floor(duration * rate + 1e-9)) + 1
     t_out = np.arange(n_out) / rate
-    y_out = np.empty((n_out, 3 * n))
-    y_out[0] = 0.0
-    solver = LSODA(rhs, 0.0, y_out[0].copy(), duration, rtol=rtol, atol=atol)
-    k, steps = 1, 0
-    while solver.status == "running":
-        solver.step()
-        steps += 1
-        j = int(np.searchsorted(t_out, solver.t, side="right"))
-        if j > k:
-            y_out[k:j] = solver.dense_output()(t_out[k:j]).T
-            k = j
-    return t_out, y_out, steps
+    y_out, info = odeint(rhs, np.zeros(3 * n), t_out, tfirst=True, rtol=rtol, atol=atol,
+                         full_output=True, mxstep=10_000_000)
+    return t_out, y_out, int(info["nst"][-1])
 
 
 def sampled_reference(robot, gains, traj, duration, *, rate=1000.0, q0=None):

@@ -121,7 +121,7 @@ def bench_reproduce(cfg: dict[str, object]) -> dict[str, object]:
     seconds, runs = wall(three, repeats=int(cfg["wall_repeats"]))
     with numpy_tick():
         seconds_numpy, _ = wall(three, repeats=int(cfg["wall_repeats"]))
-    tight = three(bt.Tolerances(rtol=1e-10, atol=1e-12))
+    tight = three(bt.Tolerances(rtol=1e-11, atol=1e-13))
     per_run, rms, rel = {}, {}, {}
     for c, run in runs.items():
         per_run[c] = wall(lambda c=c: paper.run_paper(c, robot=robot), repeats=1)[0]

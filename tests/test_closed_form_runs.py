@@ -5,8 +5,8 @@ and F_v of the simulation section, q_d(t) as printed (in degrees) with its deriv
 the filter of Eqs. (11)-(12) in the paper's own variable r (r' = U xi, xi = U e - r), the law of
 Eq. (14) with Sat(x, k) = arctan(k x) (Eq. (38)) or the identity (Eq. (39)), and scipy's DOP853
 (an explicit Runge-Kutta method, not the LSODA boundtrack integrates with) at tolerances a
-hundred times tighter (the comparison's figures do not move when they are tightened a hundred
-times more). Gains, filter poles and initial states are drawn at random, so the comparison holds
+thousand times tighter (the comparison's figures do not move when they are tightened ten times
+more; at a hundred times tighter the clipped run's reference was itself off by 2e-9 rad). Gains, filter poles and initial states are drawn at random, so the comparison holds
 on settings beyond the paper's own.
 """
 
@@ -60,8 +60,8 @@ def reference(kp, kd, ke, kxi, mu, q0, v0, duration, bounded, clip=None):  # noq
 
     t = np.arange(int(round(duration * 1000)) + 1) / 1000.0
     y0 = np.concatenate((q0, v0, np.zeros(2)))  # r(0) = 0: xi(0) = U e(0), the paper's start
-    sol = solve_ivp(rhs, (0.0, duration), y0, method="DOP853", t_eval=t, rtol=1e-11,
-                    atol=1e-12)
+    sol = solve_ivp(rhs, (0.0, duration), y0, method="DOP853", t_eval=t, rtol=1e-13,
+                    atol=1e-14)
     assert sol.success
     e = np.array([desired(tk)[0] for tk in t]) - sol.y[:2].T
     return sol.y[:2].T, np.sqrt(np.trapezoid(e**2, t, axis=0) / duration)
@@ -92,7 +92,7 @@ def test_a_run_equals_the_independent_simulation_of_the_printed_model(seed, cont
     if clip:  # the limits were reached, and held
         assert np.any(np.isclose(np.abs(run.tau), [120.0, 20.0], rtol=0, atol=1e-9))
         assert np.all(np.abs(run.tau) <= [120.0, 20.0])
-    # LSODA at its default rtol 1e-9 / atol 1e-11: q within 1.2e-8 rad and the RMS within
-    # 2.4e-8 of the reference on these draws; the bounds leave a factor of four
-    np.testing.assert_allclose(run.q, q_ref, rtol=0, atol=5e-8)
-    np.testing.assert_allclose(bt.metrics.rms(run), rms_ref, rtol=1e-7)
+    # LSODA at its default rtol 1e-10 / atol 1e-12: q within 1.6e-9 rad and the RMS within
+    # 5.5e-9 of the reference on these draws; the bounds leave a factor of three or more
+    np.testing.assert_allclose(run.q, q_ref, rtol=0, atol=5e-9)
+    np.testing.assert_allclose(bt.metrics.rms(run), rms_ref, rtol=2e-8)

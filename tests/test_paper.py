@@ -47,11 +47,26 @@ def test_peak_torques(rows):
 
 
 def test_converged_tighter_tolerance_changes_rms_by_less_than_0_1_percent(rows):
-    tight = bt.Tolerances(rtol=1e-10, atol=1e-12)
+    tight = bt.Tolerances(rtol=1e-11, atol=1e-13)
     for c in paper.CONTROLLERS:
         r2 = paper.table2_row(paper.run_paper(c, tolerances=tight))
         for col in ("rms_1", "rms_2", "rms_norm"):
             assert abs(r2[col] - rows[c][col]) / rows[c][col] < 1e-3
+
+
+def test_lsoda_in_one_call_and_stepped_from_python_are_one_integration(monkeypatch):
+    """A run is integrated by ODEPACK's own loop, and stepped from Python only where it may
+    stop: the two are the same LSODA at the same tolerances, so they agree within them."""
+    from boundtrack.sim import continuous
+
+    whole = paper.run_paper("msc")
+    monkeypatch.setattr(continuous, "_integrate_whole", lambda *args: None)
+    stepped = paper.run_paper("msc")
+    assert stepped.t.shape == whole.t.shape
+    np.testing.assert_allclose(whole.q, stepped.q, rtol=0, atol=2e-8)  # [rad], 7e-9 measured
+    np.testing.assert_allclose(bt.metrics.rms(whole), bt.metrics.rms(stepped), rtol=1e-7)
+    steps = whole.metadata["integrator_steps"], stepped.metadata["integrator_steps"]
+    assert 0.8 < steps[0] / steps[1] < 1.25  # the same method: as many steps, give or take
 
 
 def test_cli_end_to_end_short_horizon(tmp_path, capsys):

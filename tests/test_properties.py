@@ -17,7 +17,7 @@ Both report their figures (states tried, violations found) at the end of the pyt
 
 Invariants. At random states: M symmetric positive definite, Mdot - 2C skew-symmetric (central
 finite differences), RNEA = M a + C v + G. The passive arm (tau = 0, F_v = 0), simulated by
-boundtrack's continuous-time LSODA at its default tolerances (rtol 1e-9, atol 1e-11), conserves
+boundtrack's continuous-time LSODA at its default tolerances (rtol 1e-10, atol 1e-12), conserves
 the energy T + V (Pinocchio's computeKineticEnergy / computePotentialEnergy) to
 ``ENERGY_RTOL`` of the largest kinetic energy of the run.
 """

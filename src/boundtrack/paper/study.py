@@ -115,7 +115,7 @@ def run_paper(
     progress: Callable[[float], None] | None = None,
 ) -> Run:
     """Simulate one controller of the study as printed (``tolerances``: the simulator's
-    defaults, rtol 1e-9 and atol 1e-11, unless given)."""
+    defaults, rtol 1e-10 and atol 1e-12, unless given)."""
     from ..sim.continuous import Tolerances, simulate
 
     robot = robot or load_robot("direct_drive_2dof")

@@ -4,16 +4,18 @@ The state is y = [q, q̇, rho] in joint coordinates ([rad], [rad/s], [rad]) with
 filter state of Eq. (11) scaled to radians: then xi = U (e - rho) and rho' = xi. The scaling
 matters: r ~ U e is 500x larger than the angles, and an absolute tolerance on r would demand e to
 1e-3 of the tolerance on q. The filter pole at -mu_i (-500 1/s in the paper) makes the loop mildly
-stiff, so continuous time is integrated by LSODA (scipy; Adams/BDF with automatic stiffness
-switching, rtol 1e-9, atol 1e-11 by default) stepped one step at a time: a diverging run stops at
-once with the data up to there. Outputs are read from the integrator's dense output on a uniform
-grid (1 kHz default).
+stiff, so continuous time is integrated by LSODA (ODEPACK through scipy; Adams/BDF with automatic
+stiffness switching, rtol 1e-10, atol 1e-12 by default), the whole run in one call of ODEPACK's
+own loop, which gives the states on a uniform output grid (1 kHz default). A run that may stop
+(a non-finite state, a runaway joint speed) is stepped again one step at a time from Python,
+which ends it at the first bad step with the data up to there.
 """
 
 from __future__ import annotations
 
 import bisect
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -49,8 +51,8 @@ SCALAR_MAX_DOF = 12
 class Tolerances:
     """Integrator tolerances (relative, absolute [rad, rad/s]) on the state [q, q̇, rho]."""
 
-    rtol: float = 1e-9
-    atol: float = 1e-11
+    rtol: float = 1e-10
+    atol: float = 1e-12
 
 
 class ClosedLoop:
@@ -204,9 +206,16 @@ def simulate(
 
     n_out = int(np.floor(duration * rate + 1e-9)) + 1
     t_out = np.arange(n_out) / rate
-    solver = integrator(loop, 0.0, y0, duration, rtol=tolerances.rtol, atol=tolerances.atol)
-    y_out, k, steps, failure = _integrate(solver, loop, t_out, y0, max_velocity, max_steps,
-                                          progress)
+    whole = None
+    if method == "LSODA":  # the usual run: LSODA driven from its own loop (no failure, or None)
+        whole = _integrate_whole(loop, t_out, y0, tolerances, max_velocity, max_steps, progress)
+    if whole is not None:
+        y_out, steps, failure = whole[0], whole[1], ""
+        k = t_out.size
+    else:  # any other method, or a run that stops: one step at a time, checked after each
+        solver = integrator(loop, 0.0, y0, duration, rtol=tolerances.rtol, atol=tolerances.atol)
+        y_out, k, steps, failure = _integrate(solver, loop, t_out, y0, max_velocity, max_steps,
+                                              progress)
     run = _collect(
         loop,
         t_out[:k],
@@ -245,6 +254,54 @@ def _failure(solver: OdeSolver, y: np.ndarray, msg: object, loop: ClosedLoop, st
     if steps >= max_steps:
         return f"more than {max_steps} integrator steps before t = {t:.6g} s"
     return ""
+
+
+class _Stop(Exception):
+    """Raised by the right-hand side of :func:`_integrate_whole` at a state that may end the
+    run: the run is then stepped again one step at a time, which says where and why."""
+
+
+def _integrate_whole(loop: ClosedLoop, t_out: np.ndarray, y0: np.ndarray, tol: Tolerances,
+                     max_velocity: float, max_steps: int,
+                     progress: Callable[[float], None] | None) -> tuple[np.ndarray, int] | None:
+    """LSODA from t = 0 to the end with the states at ``t_out``, stepped by ODEPACK itself
+    (scipy's ``odeint``): the same method and tolerances as the ``LSODA`` class stepped from
+    Python, without the ~30 us of Python per step (a 10 s run of the paper's arm takes ~4000
+    steps). (states, integrator steps), or None where the run may stop (a non-finite state, a
+    joint speed above ``max_velocity``, more than ``max_steps`` steps, or ODEPACK's own failure;
+    any state the integrator tries counts, even in a step it rejects): :func:`_integrate` then
+    steps it again and ends it where it must."""
+    from scipy.integrate import odeint  # with the rest of scipy.integrate, imported above
+
+    n, duration = loop.n, float(t_out[-1])
+    every = duration / 200.0  # [s] between progress reports
+    seen = {"t": 0.0}
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        ys = y.tolist()
+        if not (max(map(abs, ys[n : 2 * n])) <= max_velocity and math.isfinite(sum(ys))):
+            raise _Stop
+        if progress is not None and t >= seen["t"] + every:
+            seen["t"] = t
+            progress(min(t, duration))
+        return loop(t, y)
+
+    if t_out.size < 2:
+        return None
+    with warnings.catch_warnings():  # a failing run is stepped again, which says why
+        warnings.simplefilter("ignore")
+        try:
+            y, info = odeint(rhs, y0, t_out, tfirst=True, rtol=tol.rtol, atol=tol.atol,
+                             full_output=True, mxstep=max_steps)
+        except _Stop:
+            return None
+    steps = int(info["nst"][-1])
+    if info["message"] != "Integration successful." or steps >= max_steps or not (
+            np.isfinite(y).all() and np.abs(y[:, n : 2 * n]).max() <= max_velocity):
+        return None
+    if progress is not None:
+        progress(duration)
+    return y, steps
 
 
 def _integrate(solver: OdeSolver, loop: ClosedLoop, t_out: np.ndarray, y0: np.ndarray,
