@@ -274,11 +274,13 @@ def png_bytes(fig: Any, dpi: int = DPI) -> bytes:
     return buf.getvalue()
 
 
-def render_figures(runs: Iterable[tuple[RunKey, Run]]) -> Iterator[tuple[str, bytes]]:
-    """(name, PNG) of fig1 ... fig5, each drawn as soon as the runs it shows have come from
-    ``runs`` ((key, run) pairs in any order): fig1 before the first run is taken."""
+def render_figures(runs: Iterable[tuple[RunKey, Run]],
+                   names: Iterable[str] | None = None) -> Iterator[tuple[str, bytes]]:
+    """(name, PNG) of the figures ``names`` (every one of :data:`FIGURE_RUNS` by default), each
+    drawn as soon as the runs it shows have come from ``runs`` ((key, run) pairs in any order):
+    a figure that shows no run (fig1) before the first run is taken."""
     have: dict[RunKey, Run] = {}
-    todo = dict(FIGURE_RUNS)
+    todo = {n: FIGURE_RUNS[n] for n in (FIGURE_RUNS if names is None else names)}
     arrivals = iter(runs)
     while todo:
         for name in [n for n, keys in todo.items() if all(k in have for k in keys)]:
