@@ -62,6 +62,7 @@ found over sampled q and directions x, and a2 depends on the radius eta of the i
 from __future__ import annotations
 
 import functools
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
@@ -565,13 +566,15 @@ def bound_feedforward(
     spent (every search so far) and the largest bound / best value of a joint."""
     if method not in METHODS:
         raise UnknownNameError("certificate method", method, METHODS)
+    began = time.perf_counter()
     ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing,
                                    within_limits=within_limits, coulomb=coulomb)
     if method == "analytic":
         return Feedforward(value=ff, model_bounds=mb, trajectory_bounds=tb)
     from .tight import RTOL, TIME_LIMIT, tight_feedforward_bound
 
-    limit = TIME_LIMIT if time_limit is None else time_limit
+    # the time limit is the whole bound's: the analytic part (0.8 s on the Panda) counts
+    limit = (TIME_LIMIT if time_limit is None else time_limit) - (time.perf_counter() - began)
     tol = RTOL if rtol is None else rtol
     spent, boxes = 0.0, 0
     while True:

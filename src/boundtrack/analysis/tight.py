@@ -65,8 +65,12 @@ __all__ = ["ALL", "LIMITS", "TightBound", "feedforward_at", "region_box", "rest_
 RTOL = 0.02
 #: Boxes evaluated in all at most (the bound stays guaranteed when the budget runs out).
 MAX_BOXES = 3_000_000
-#: Wall time allowed to the branch and bound [s] (the bound stays guaranteed beyond it).
+#: Wall time allowed to the whole search [s], its last local searches included: the branch and
+#: bound stops when its longest pass and those searches would not fit any more (the bound stays
+#: guaranteed whenever it stops).
 TIME_LIMIT = 60.0
+#: Local searches from the best sampled points before the branch and bound (per joint).
+STARTS = 8
 #: Boxes split per batch (2 x this many evaluated in one pass).
 BATCH = 512
 #: Seconds between local searches from the best box centres found meanwhile.
@@ -353,7 +357,7 @@ def _best_points(robot: Robot, trajectory: Trajectory, lo: np.ndarray, hi: np.nd
     return values, where
 
 
-def _start(prob: Problem, coulomb: bool, samples: int, seed: int, starts: int = 8
+def _start(prob: Problem, coulomb: bool, samples: int, seed: int, starts: int = STARTS
            ) -> tuple[np.ndarray, np.ndarray]:
     """Per joint, the best value found from ``samples`` random points of the region (and of
     time) by local searches from the ``starts`` best of them for that joint: (values,
@@ -444,15 +448,19 @@ def tight_feedforward_bound(
     (+ F_ci tanh(q̇di / v_s) with ``coulomb``) over t in [0, ``duration``] [s] and q in the
     region (every configuration, or ``within_limits`` the joint-limit box) [N.m or N], with the
     best value found and where (module doc). ``rtol``: the relative gap at which a joint is
-    done; ``max_boxes`` and ``time_limit`` [s]: the budget (the bound stays guaranteed when it
-    runs out, only less tight). ``progress``, when given, is called every half second with the
-    seconds spent and the largest ratio of a joint's bound so far to its best value, and once
-    when the search ends (a search that ends at once reports too)."""
+    done; ``max_boxes`` and ``time_limit`` [s]: the budget, the whole call's wall time (the
+    bound stays guaranteed when it runs out, only less tight). ``progress``, when given, is
+    called every half second with the seconds spent and the largest ratio of a joint's bound so
+    far to its best value, and once when the search ends (a search that ends at once reports
+    too)."""
     _check(robot, trajectory, duration, rtol)
     start = _time.perf_counter()
     prob = Problem(robot, trajectory, duration, within_limits, coulomb)
     n = prob.n
-    best, best_q = _start(prob, coulomb, samples, seed)
+    began = _time.perf_counter()
+    best, best_q = _start(prob, coulomb, samples, seed, STARTS)
+    # kept for the end: one more round of local searches (_best_points), as _start's each took
+    finish = (_time.perf_counter() - began) / STARTS
     best_z = prob.to_phi(best_q)
     zc, zw, joint = _initial_boxes(prob, max(1, int(np.ceil(duration / 0.5))))
     zc, zw, joint, up, split, seen_z, seen_j, seen_low = _evaluate(
@@ -470,8 +478,10 @@ def tight_feedforward_bound(
     s.drop(done)
     heavy = prob.curv.Gsup > GRAVITY_SHARE * prob.scale  # joints whose torque is mostly gravity
     gs = GravitySearch(prob)
+    longest = 0.0  # [s] the longest pass so far: the next one may take as long
     while (s.upper.size and s.evaluated < max_boxes
-           and _time.perf_counter() - start < time_limit):
+           and _time.perf_counter() - start + longest + finish < time_limit):
+        began = _time.perf_counter()
         if _time.perf_counter() - start > GRAVITY_AFTER * time_limit:
             # joints still far from settled get the search over q alone, one step a pass
             gs.turn(heavy & (s.open_max(n) > (1.0 + GRAVITY_GAP) * s.best), s.best, rtol, batch)
@@ -490,6 +500,7 @@ def tight_feedforward_bound(
         if progress is not None and _time.perf_counter() > next_report:
             _report(progress, start, _bound_so_far(s, gs, outer, done), s.best)
             next_report = _time.perf_counter() + 0.5
+        longest = max(longest, _time.perf_counter() - began)
     open_max = s.open_max(n)
     bound = _bound_so_far(s, gs, outer, done)
     _report(progress, start, bound, s.best)
