@@ -194,7 +194,7 @@ def bench_startup(cfg: dict[str, object]) -> dict[str, object]:
     with tempfile.TemporaryDirectory() as tmp:
         out = str(Path(tmp) / "paper")
         # the same command with the figures drawn after the runs, in its own process: what
-        # drawing them in a second process meanwhile gains, under this load
+        # drawing them in two more processes meanwhile gains, under this load
         in_process = ("import boundtrack.paper.background as b; b.available = lambda: False; "
                       "from boundtrack.cli.main import main; "
                       f"raise SystemExit(main(['reproduce', '--out', {out!r}, '--no-progress']))")
@@ -227,7 +227,7 @@ def bench_startup(cfg: dict[str, object]) -> dict[str, object]:
     first_s = float(np.median(first))
     return {
         "command": "boundtrack reproduce --out DIR --no-progress",
-        "figures": "drawn in a second process while the runs simulate" if background
+        "figures": "drawn in two more processes while the runs simulate" if background
                    else "drawn in-process after the runs (no fork here)",
         "wall_seconds_warm": warm,
         "median_seconds_warm": med,
