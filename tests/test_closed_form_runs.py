@@ -6,8 +6,9 @@ the filter of Eqs. (11)-(12) in the paper's own variable r (r' = U xi, xi = U e 
 Eq. (14) with Sat(x, k) = arctan(k x) (Eq. (38)) or the identity (Eq. (39)), and scipy's DOP853
 (an explicit Runge-Kutta method, not the LSODA boundtrack integrates with) at tolerances a
 thousand times tighter (the comparison's figures do not move when they are tightened ten times
-more; at a hundred times tighter the clipped run's reference was itself off by 2e-9 rad). Gains, filter poles and initial states are drawn at random, so the comparison holds
-on settings beyond the paper's own.
+more; at a hundred times tighter the clipped run's reference was itself off by 2e-9 rad).
+Gains, filter poles and initial states are drawn at random, so the comparison holds on settings
+beyond the paper's own.
 """
 
 from __future__ import annotations
