@@ -421,6 +421,19 @@ def _initial_boxes(prob: Problem, pieces: int) -> tuple[np.ndarray, np.ndarray, 
     return np.array(zc), np.array(zw), np.array(joint, dtype=int)
 
 
+def _first_search(prob: Problem, best: np.ndarray, best_z: np.ndarray, rtol: float) -> _Search:
+    """The search's start: the first boxes (:func:`_initial_boxes`, time slices of 0.5 s)
+    bounded, the best values raised by their centres, the boxes within rtol settled."""
+    zc, zw, joint = _initial_boxes(prob, max(1, int(np.ceil(prob.duration / 0.5))))
+    zc, zw, joint, up, split, seen_z, seen_j, seen_low = _evaluate(
+        prob, zc, zw, joint, np.full(joint.size, np.inf))
+    s = _Search(zc=zc, zw=zw, joint=joint, upper=up, split=split, best=best.copy(),
+                best_z=best_z.copy(), settled=np.full(prob.n, -np.inf))
+    s.take(seen_low, seen_z, seen_j)
+    s.settle(rtol)
+    return s
+
+
 def _check(robot: Robot, trajectory: Trajectory, duration: float, rtol: float) -> None:
     """Refuse a trajectory of another size, a duration that is not a positive number of
     seconds and an rtol outside (0, 1), naming the fix."""
@@ -475,14 +488,7 @@ def tight_feedforward_bound(
     best, best_q = _start(prob, coulomb, samples, seed, STARTS)
     # kept for the end: one more round of local searches (_best_points), as _start's each took
     finish = (_time.perf_counter() - began) / STARTS
-    best_z = prob.to_phi(best_q)
-    zc, zw, joint = _initial_boxes(prob, max(1, int(np.ceil(duration / 0.5))))
-    zc, zw, joint, up, split, seen_z, seen_j, seen_low = _evaluate(
-        prob, zc, zw, joint, np.full(joint.size, np.inf))
-    s = _Search(zc=zc, zw=zw, joint=joint, upper=up, split=split, best=best.copy(),
-                best_z=best_z.copy(), settled=np.full(n, -np.inf))
-    s.take(seen_low, seen_z, seen_j)
-    s.settle(rtol)
+    s = _first_search(prob, best, prob.to_phi(best_q), rtol)
     polished = s.best.copy()
     next_polish = _time.perf_counter() + POLISH_EVERY
     next_report = _time.perf_counter()
