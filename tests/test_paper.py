@@ -159,6 +159,23 @@ def test_figures_drawn_in_the_background_are_those_drawn_in_process(short_study)
         drawing.close()
 
 
+def test_without_a_second_process_the_first_draws_every_figure(short_study, monkeypatch):
+    from boundtrack.paper import background, figures
+
+    def no_fork() -> int:
+        raise OSError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(background, "_fork", no_fork)  # before the fork: the process inherits it
+    runs = figures.study_runs(short_study)
+    drawing = background.FigureProcess()
+    try:
+        for key, run in runs.items():
+            drawing.send(key, run)
+        assert drawing.pngs() == dict(figures.render_figures(runs.items()))
+    finally:
+        drawing.close()
+
+
 def test_figures_wait_for_the_runs_they_show(short_study):
     from boundtrack.paper import figures
 

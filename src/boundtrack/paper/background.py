@@ -30,6 +30,10 @@ from typing import Any
 from ..sim.run import Run
 from .figures import FIGURE_RUNS, RunKey
 
+#: How the first drawing process forks the second (a name of this module's, so that a test can
+#: make it fail).
+_fork = os.fork
+
 
 def available() -> bool:
     """Whether figures may be drawn in a forked process here: Linux (fork is safe with the
@@ -205,7 +209,7 @@ def _serve(conns: list[Any], parent_ends: list[Any]) -> None:
     first, second = conns
     done = _first_figure()
     try:
-        pid: int | None = os.fork()
+        pid: int | None = _fork()
     except OSError:  # no second process: both groups drawn here, one after the other
         pid = None
     if pid == 0:  # the second process: its group, then out without the first's cleanup
