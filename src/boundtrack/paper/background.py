@@ -31,8 +31,8 @@ from ..sim.run import Run
 from .figures import FIGURE_RUNS, RunKey
 
 #: How the first drawing process forks the second (a name of this module's, so that a test can
-#: make it fail).
-_fork = os.fork
+#: make it fail; no fork, as on Windows, is an OSError there).
+_fork = getattr(os, "fork", None)
 
 
 def available() -> bool:
@@ -209,6 +209,8 @@ def _serve(conns: list[Any], parent_ends: list[Any]) -> None:
     first, second = conns
     done = _first_figure()
     try:
+        if _fork is None:
+            raise OSError("no fork on this platform")
         pid: int | None = _fork()
     except OSError:  # no second process: both groups drawn here, one after the other
         pid = None
