@@ -243,6 +243,13 @@ class WideRows(bt.TrackingController):
         return np.zeros((len(q), self.robot.nv + 1))
 
 
+class NaNRows(bt.TrackingController):
+    """A batched law whose rows are NaN (overrides torque_many only)."""
+
+    def torque_many(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+        return np.full(np.shape(e), np.nan)
+
+
 class NotANumber(bt.TrackingController):
     """A law whose second joint's torque is NaN."""
 
@@ -276,6 +283,7 @@ BAD_LAWS = {  # class -> (error, the method named, words of what is wrong)
     OneNumber: (bt.InputError, "torque", "a scalar"),
     Forgets: (bt.InputError, "torque", "None"),
     WideRows: (bt.InputError, "torque_many", ", 3); it must return one torque per joint"),
+    NaNRows: (bt.SimulationError, "torque_many", "nan on joint 'joint1'"),
     NotANumber: (bt.SimulationError, "torque", "nan on joint 'joint2'"),
     Infinite: (bt.SimulationError, "torque", "inf on joint 'joint1'"),
     WideFeedback: (bt.InputError, "feedback", "an array of shape (3,)"),
@@ -289,7 +297,8 @@ def test_a_bad_law_is_named_with_what_is_wrong(arm2, cls, sim) -> None:
     """A user's law of the wrong shape, None, NaN or inf: every simulator stops at its first
     call with the law's class, its method and what it returned."""
     error, method, what = BAD_LAWS[cls]
-    if method == "torque_many" and sim != "batch3":
+    # continuous time records its samples with torque_many, which must hold to the same rules
+    if method == "torque_many" and sim not in ("batch3", "continuous"):
         pytest.skip("one member is computed by torque, which this class leaves alone")
     if sim == "batch3" and cls is Infinite:
         method = "torque_many"  # the library's torque_many around the overridden feedback
@@ -299,6 +308,8 @@ def test_a_bad_law_is_named_with_what_is_wrong(arm2, cls, sim) -> None:
     message = str(info.value)
     assert f"the law {cls.__name__}.{method} returned" in message, message
     assert what in message, message
+    stopped = getattr(info.value, "run", None)  # a run stopped at its first sample, if any
+    assert stopped is None or stopped.success is False and "samples" in repr(stopped)
 
 
 def test_a_bad_law_is_refused_by_the_real_loop_too(arm2) -> None:
@@ -355,3 +366,60 @@ def test_the_baselines_declare_their_bounds(arm2) -> None:
     assert not ct.certified and all(np.isinf(j.bound) for j in ct.joints)
     pd = bt.certify(_named("saturated_pd_gravity")(arm2), tr, 1.0)
     assert all(j.gravity_term <= j.feedforward for j in pd.joints)
+
+
+#: q_1 [rad] above which the laws below fail; the runs from Q0 cross it near t = 0.7 s.
+FAIL_ABOVE = 0.5
+
+
+class NaNAbove(bt.TrackingController):
+    """The library's law, NaN once q_1 passes FAIL_ABOVE (a user's law gone wrong mid-run)."""
+
+    def torque(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+        tau = super().torque(q, e, xi, qd_dot, qd_ddot)
+        return tau * np.nan if q[0] > FAIL_ABOVE else tau
+
+
+class RaisesAbove(bt.TrackingController):
+    """The library's law, raising once q_1 passes FAIL_ABOVE."""
+
+    def torque(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+        if q[0] > FAIL_ABOVE:
+            raise ZeroDivisionError("the user's own bug")
+        return super().torque(q, e, xi, qd_dot, qd_ddot)
+
+
+@pytest.mark.parametrize("sim", ["continuous", "stepped", "sampled"])
+@pytest.mark.parametrize("cls", [NaNAbove, RaisesAbove], ids=lambda c: c.__name__)
+def test_a_law_failing_mid_run_ends_the_run_there(arm2, cls, sim, monkeypatch, tmp_path) -> None:
+    """A user's law that returns NaN or raises mid-run: SimulationError naming the law and the
+    time, with the run up to there (saved and loaded), as for a diverging run. Below
+    FAIL_ABOVE the law is the library's, so the time is where the library's run crosses it."""
+    from boundtrack.sim import continuous
+
+    gains, tr = _gains(arm2, False), ctrl_traj()
+    simulate = simulate_sampled if sim == "sampled" else bt.simulate
+    if sim == "stepped":  # the step-by-step driver alone (the whole-run try skipped)
+        monkeypatch.setattr(continuous, "_integrate_whole", lambda *args: None)
+    ref = simulate(bt.TrackingController(arm2, gains, "atan"), tr, 1.0, q0=Q0)
+    crossing = float(ref.t[np.argmax(ref.q[:, 0] > FAIL_ABOVE)])
+    assert 0.5 < crossing < 0.9
+    with pytest.raises(bt.SimulationError) as info:
+        simulate(cls(arm2, gains, "atan"), tr, 1.0, q0=Q0)
+    exc, message = info.value, str(info.value)
+    assert f"the law {cls.__name__}.torque " in message and f"t = {exc.time:.6g} s" in message
+    if cls is RaisesAbove:
+        assert "raised ZeroDivisionError: the user's own bug" in message
+        assert isinstance(exc.__cause__, ZeroDivisionError)  # the user's traceback is kept
+    if sim == "sampled":  # the first tick past the threshold
+        assert exc.time == crossing
+    else:  # in the integrator step that crosses it (steps are a few ms here)
+        assert crossing - 0.01 < exc.time <= crossing
+    run = exc.run
+    assert run.success is False and run.message == message
+    assert run.t[-1] <= exc.time and np.all(run.q[:, 0] <= FAIL_ABOVE)
+    # the same run up to there, within the integrator's tolerances (the law's own numpy path
+    # and the library's arithmetic round differently in the last bits)
+    np.testing.assert_allclose(run.q, ref.q[: run.t.size], rtol=0, atol=1e-6)  # [rad]
+    back = bt.load_run(run.save(tmp_path / "stopped.npz"))
+    assert back.success is False and back.message == message

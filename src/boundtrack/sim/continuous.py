@@ -25,15 +25,15 @@ from scipy.integrate import BDF, DOP853, LSODA, RK45, OdeSolver, Radau
 
 from .._checks import check_duration, check_rate, initial_vector
 from .._version import __version__
-from ..control.law import TrackingController
+from ..control.law import TrackingController, law_result
 from ..control.trajectories import Trajectory, check_dof
 from ..errors import SimulationError, TrajectoryError
 from ..model.dynamics import plant_friction
 from ..registry import Registry
 from . import kernels
 from .budget import check_samples
-from .run import Run, filter_init_metadata, setting_metadata
-from .tick import Law
+from .run import RUN_ARRAYS, Run, filter_init_metadata, setting_metadata
+from .tick import Law, checked_torque, user_law
 
 #: scipy's integrators by name (``simulate(..., method=...)``).
 METHODS: Registry[type] = Registry(
@@ -112,11 +112,25 @@ class ClosedLoop:
         e = robot.difference(theta, qd)
         xi = self.u * (e - rho)
         q = robot.configuration(theta)
-        # rows that each carry their own q̇d, q̈d: the law's batched form (a subclass's own)
-        tau = np.asarray(self.controller.torque_many(q, e, xi, qd_dot, qd_ddot), dtype=float)
+        # rows that each carry their own q̇d, q̈d: the law's batched form (a subclass's own,
+        # checked like every user law; a non-finite row ends the run, see _first_bad_torque)
+        if self.law.kind == "custom":
+            tau = user_law(self.controller, "torque_many", q, e, xi, qd_dot, qd_ddot)
+            tau = law_result(tau, self.controller, self.recording_method, (t.size, n))
+        else:
+            tau = np.asarray(self.controller.torque_many(q, e, xi, qd_dot, qd_ddot), dtype=float)
         if self.clip:
             tau = np.minimum(np.maximum(tau, self.law.neg_lim), self.law.lim)
         return qd, qd_dot, e, xi, tau
+
+    @property
+    def recording_method(self) -> str:
+        """The method of a user's law that computes the recorded torques: ``torque`` (row by
+        row) when the class overrides it alone, else ``torque_many``."""
+        cls = type(self.controller)
+        only_torque = cls.torque is not TrackingController.torque and (
+            cls.torque_many is TrackingController.torque_many)
+        return "torque" if only_torque else "torque_many"
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
         """dy/dt = [q̇, q̈ (Eq. (1) by ABA), rho' = xi] with the torque of :meth:`signals`."""
@@ -210,12 +224,13 @@ def simulate(
     if method == "LSODA":  # the usual run: LSODA driven from its own loop (no failure, or None)
         whole = _integrate_whole(loop, t_out, y0, tolerances, max_velocity, max_steps, progress)
     if whole is not None:
-        y_out, steps, failure = whole[0], whole[1], ""
+        y_out, steps, failure, cause = whole[0], whole[1], "", None
         k = t_out.size
     else:  # any other method, or a run that stops: one step at a time, checked after each
         solver = integrator(loop, 0.0, y0, duration, rtol=tolerances.rtol, atol=tolerances.atol)
-        y_out, k, steps, failure = _integrate(solver, loop, t_out, y0, max_velocity, max_steps,
-                                              progress)
+        y_out, k, steps, failure, cause = _integrate(solver, loop, t_out, y0, max_velocity,
+                                                     max_steps, progress)
+        fail_time = float(solver.t)
     run = _collect(
         loop,
         t_out[:k],
@@ -229,11 +244,36 @@ def simulate(
         theta0,
         vel0,
     )
+    cut, bad = _first_bad_torque(loop, run)
+    if bad:  # a user's law, finite where the integrator asked, not at a recorded sample
+        run = _head(run, cut)
+        if not failure:  # else the integration's own failure, which came first, says why
+            failure, fail_time, cause = bad, float(t_out[cut]), None
     if failure:
         run.success, run.message = False, failure
-        raise SimulationError(failure, time=float(solver.t), run=run)
+        raise SimulationError(failure, time=fail_time, run=run) from cause
     run.metadata["integrator_steps"] = steps
     return run
+
+
+def _first_bad_torque(loop: ClosedLoop, run: Run) -> tuple[int, str]:
+    """The first sample whose recorded torque (a user's law at that state) is not finite, and
+    the law's error for it at its time; (number of samples, "") when every one is finite."""
+    finite = np.isfinite(run.tau).all(axis=1)
+    if loop.law.kind != "custom" or finite.all():
+        return run.t.size, ""
+    k = int(np.argmin(finite))
+    try:
+        checked_torque(run.tau[k], loop.controller, loop.recording_method, (loop.n,),
+                       loop.robot.configuration(run.q[k]))
+    except SimulationError as exc:
+        return k, f"{exc} at t = {run.t[k]:.6g} s"
+    return k, f"the recorded torque is not finite at t = {run.t[k]:.6g} s"  # pragma: no cover
+
+
+def _head(run: Run, k: int) -> Run:
+    """The first ``k`` samples of ``run`` (same metadata)."""
+    return Run(**{key: getattr(run, key)[:k] for key in RUN_ARRAYS}, metadata=run.metadata)
 
 
 def _failure(solver: OdeSolver, y: np.ndarray, msg: object, loop: ClosedLoop, steps: int,
@@ -293,7 +333,7 @@ def _integrate_whole(loop: ClosedLoop, t_out: np.ndarray, y0: np.ndarray, tol: T
         try:
             y, info = odeint(rhs, y0, t_out, tfirst=True, rtol=tol.rtol, atol=tol.atol,
                              full_output=True, mxstep=max_steps)
-        except _Stop:
+        except (_Stop, SimulationError):  # SimulationError: a user's law gave a NaN torque
             return None
     steps = int(info["nst"][-1])
     if info["message"] != "Integration successful." or steps >= max_steps or not (
@@ -306,16 +346,23 @@ def _integrate_whole(loop: ClosedLoop, t_out: np.ndarray, y0: np.ndarray, tol: T
 
 def _integrate(solver: OdeSolver, loop: ClosedLoop, t_out: np.ndarray, y0: np.ndarray,
                max_velocity: float, max_steps: int,
-               progress: Callable[[float], None] | None) -> tuple[np.ndarray, int, int, str]:
+               progress: Callable[[float], None] | None
+               ) -> tuple[np.ndarray, int, int, str, BaseException | None]:
     """Step ``solver`` to the end (or a failure), reading the states at ``t_out`` from its dense
-    output: (states, samples filled, integrator steps, failure message or "")."""
+    output: (states, samples filled, integrator steps, failure message or "", the exception a
+    user's law raised, if one did)."""
     y_out = np.empty((t_out.size, y0.size))
     y_out[0] = y0
-    k, steps, failure = 1, 0, ""
+    k, steps, failure, cause = 1, 0, "", None
     n = loop.n
     grid = t_out.tolist()  # bisect on floats: the step's own work is a few microseconds
     while solver.status == "running":
-        msg = solver.step()
+        try:
+            msg = solver.step()
+        except SimulationError as exc:  # a user's law: a NaN torque, or an error it raised
+            failure = f"{exc}, in the integrator step after t = {solver.t:.6g} s"
+            cause = exc.__cause__
+            break
         steps += 1
         ys = solver.y.tolist()
         # the usual step at a glance (a nan or inf anywhere makes the sum so); any other is
@@ -331,7 +378,7 @@ def _integrate(solver: OdeSolver, loop: ClosedLoop, t_out: np.ndarray, y0: np.nd
             k = j
         if progress is not None:
             progress(solver.t)
-    return y_out, k, steps, failure
+    return y_out, k, steps, failure, cause
 
 
 def _collect(

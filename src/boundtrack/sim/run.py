@@ -87,7 +87,8 @@ class Run:
 
     @property
     def duration(self) -> float:
-        return float(self.t[-1] - self.t[0])
+        """t_end - t_0 [s] (0 for a run stopped before its first sample)."""
+        return float(self.t[-1] - self.t[0]) if self.t.size else 0.0
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the run to ``path`` (.npz) atomically; return the path.

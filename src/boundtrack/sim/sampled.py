@@ -155,7 +155,8 @@ def simulate_sampled(
     v = initial_vector(v0, robot.nv, "v0", "rad/s")
     t_out = np.arange(n_ticks + 1) / ctrl.rate
     plant_step = Plant([body], ctrl.period, substeps).step
-    cols, m, failure = _loop(ctrl, plant_step, body, t_out, q, v, measure, max_velocity, progress)
+    cols, m, failure, cause = _loop(ctrl, plant_step, body, t_out, q, v, measure, max_velocity,
+                                    progress)
     meta: dict[str, object] = {
         **setting_metadata(controller, trajectory),
         "duration": float(t_out[n_ticks]),
@@ -175,24 +176,27 @@ def simulate_sampled(
     run = Run(t=t_out[:m], metadata=meta, **{key: val[:m] for key, val in cols.items()})
     if failure:
         run.success, run.message = False, failure
-        raise SimulationError(failure, time=float(t_out[min(m, n_ticks)]), run=run)
+        raise SimulationError(failure, time=float(t_out[min(m, n_ticks)]), run=run) from cause
     return run
 
 
 def _loop(ctrl: SampledController, plant_step: Callable, body: Robot, t_out: np.ndarray,
           q: np.ndarray, v: np.ndarray, measure: Callable[[np.ndarray], np.ndarray] | None,
           max_velocity: float, progress: Callable[[float], None] | None
-          ) -> tuple[dict[str, np.ndarray], int, str]:
-    """Tick and plant step in turn over ``t_out``: (columns, samples kept, failure or "")."""
+          ) -> tuple[dict[str, np.ndarray], int, str, BaseException | None]:
+    """Tick and plant step in turn over ``t_out``: (columns, samples kept, failure or "", the
+    exception a user's law raised, if one did)."""
     n, n_ticks = body.nv, t_out.size - 1
     cols = {k: np.empty((n_ticks + 1, n)) for k in ("q", "v", "q_des", "qd_des", "e", "xi", "tau")}
     for k in range(n_ticks + 1):
-        if measure is None:
-            tau = ctrl.compute(float(t_out[k]), q)
-            cols["e"][k] = ctrl.e
-        else:  # the controller acts on the reading; the run keeps the true error
-            tau = ctrl.compute(float(t_out[k]), measure(q))
-            cols["e"][k] = body.difference(q, ctrl.q_des)
+        try:
+            tau = ctrl.compute(float(t_out[k]), q if measure is None else measure(q))
+        except SimulationError as exc:  # a user's law: a NaN torque, or an error it raised
+            if k == 0:
+                raise
+            return cols, k, f"{exc} at t = {t_out[k]:.6g} s", exc.__cause__
+        # the controller acts on the reading; the run keeps the true error
+        cols["e"][k] = ctrl.e if measure is None else body.difference(q, ctrl.q_des)
         cols["q"][k], cols["v"][k], cols["tau"][k] = q, v, tau
         cols["q_des"][k], cols["qd_des"][k] = ctrl.q_des, ctrl.qd_des
         cols["xi"][k] = ctrl.xi
@@ -208,7 +212,7 @@ def _loop(ctrl: SampledController, plant_step: Callable, body: Robot, t_out: np.
                 f"{np.max(np.abs(v)):.3g} rad/s (> {max_velocity:g} rad/s)"
             )
         if failure:
-            return cols, k + 1, failure
+            return cols, k + 1, failure, None
         if progress is not None and k % 1000 == 0:
             progress(float(t_out[k]))
-    return cols, n_ticks + 1, ""
+    return cols, n_ticks + 1, "", None

@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from ..control.law import TrackingController, bounded_feedback, law_result
 from ..control.trajectories import Trajectory
-from ..errors import InputError, SimulationError
+from ..errors import BoundtrackError, InputError, SimulationError
 from ..model.dynamics import friction_torque
 from ..model.robot import Robot
 from . import kernels
@@ -147,8 +147,8 @@ class Law:
         result checked (:func:`checked_torque`)."""
         if self.single:
             c = self.controllers[0]
-            return checked_torque(c.torque(config, e, xi, vd, ad), c, "torque", (self.n,),
-                                  config)
+            return checked_torque(user_law(c, "torque", config, e, xi, vd, ad), c, "torque",
+                                  (self.n,), config)
         out = np.empty((self.size, self.n))
         rows: dict[int, list[int]] = {}
         for i, c in enumerate(self.controllers):
@@ -159,13 +159,26 @@ class Law:
             if cls.torque is not TrackingController.torque and (
                     cls.torque_many is TrackingController.torque_many):
                 for i in idx:  # torque_many would call torque row by row: check each row
-                    out[i] = checked_torque(c.torque(config[i], e[i], xi[i], vd, ad), c,
-                                            "torque", (self.n,), config[i])
+                    out[i] = checked_torque(user_law(c, "torque", config[i], e[i], xi[i], vd, ad),
+                                            c, "torque", (self.n,), config[i])
                 continue
             out[idx] = checked_torque(
-                c.torque_many(config[idx], e[idx], xi[idx], np.tile(vd, (k, 1)),
-                              np.tile(ad, (k, 1))), c, "torque_many", (k, self.n), config[idx])
+                user_law(c, "torque_many", config[idx], e[idx], xi[idx], np.tile(vd, (k, 1)),
+                         np.tile(ad, (k, 1))), c, "torque_many", (k, self.n), config[idx])
         return out
+
+
+def user_law(controller: TrackingController, method: str, *args: np.ndarray) -> object:
+    """``controller.<method>(*args)`` of a user's law; an exception it raises (other than
+    boundtrack's own) becomes a :class:`SimulationError` naming the class and the method, with
+    the exception as its cause, so the simulator ends the run there and keeps the data before."""
+    try:
+        return getattr(controller, method)(*args)
+    except BoundtrackError:
+        raise
+    except Exception as exc:
+        raise SimulationError(f"the law {type(controller).__qualname__}.{method} raised "
+                              f"{type(exc).__name__}: {exc}") from exc
 
 
 def checked_torque(tau: object, controller: TrackingController, method: str,
