@@ -67,3 +67,23 @@ def test_track_in_a_pipe_prints_lines_not_a_bar(tmp_path: Path) -> None:
     assert "\r" not in proc.stderr
     assert "direct_drive_2dof: started: 0.2 simulated s" in proc.stderr
     assert "direct_drive_2dof: finished in " in proc.stderr
+
+
+def test_a_continuous_run_stepped_again_never_moves_its_progress_back() -> None:
+    """A run that diverges is integrated in one ODEPACK call first, then stepped again from
+    t = 0 to find where it stops: its progress keeps rising to the time of the failure."""
+    import numpy as np
+    import pytest
+
+    import boundtrack as bt
+
+    robot = bt.load_robot("direct_drive_2dof")
+    robot.friction = np.array([-5.0, -0.5])  # [N.m.s/rad] energy pumped in: diverges at ~4.8 s
+    gains = bt.Gains.for_robot(robot, kp=[4.5, 4.0], kd=[1.5, 0.5], ke=[3, 2], kxi=[3, 2])
+    seen: list[float] = []
+    with pytest.raises(bt.SimulationError) as info:
+        bt.simulate(bt.make_controller("liu_zhu", robot, gains), bt.paper_trajectory(), 10.0,
+                    progress=seen.append)
+    assert 1.0 < info.value.time < 10.0  # late in the run: the whole-run try got far
+    assert np.all(np.diff(seen) > 0)
+    assert info.value.time - 0.1 < seen[-1] <= info.value.time + 0.01  # [s] up to the failure

@@ -220,6 +220,7 @@ def simulate(
 
     n_out = int(np.floor(duration * rate + 1e-9)) + 1
     t_out = np.arange(n_out) / rate
+    progress = _forward_only(progress)  # a run stepped again after its whole-run try
     whole = None
     if method == "LSODA":  # the usual run: LSODA driven from its own loop (no failure, or None)
         whole = _integrate_whole(loop, t_out, y0, tolerances, max_velocity, max_steps, progress)
@@ -254,6 +255,21 @@ def simulate(
         raise SimulationError(failure, time=fail_time, run=run) from cause
     run.metadata["integrator_steps"] = steps
     return run
+
+
+def _forward_only(progress: Callable[[float], None] | None) -> Callable[[float], None] | None:
+    """``progress`` called only with times past every time it was given: a run that is stepped
+    again from t = 0 after its whole-run try stopped does not move a progress bar back."""
+    if progress is None:
+        return None
+    reached = [-math.inf]
+
+    def forward(t: float) -> None:
+        if t > reached[0]:
+            reached[0] = t
+            progress(t)
+
+    return forward
 
 
 def _first_bad_torque(loop: ClosedLoop, run: Run) -> tuple[int, str]:
