@@ -206,3 +206,27 @@ def test_track_json_path_is_checked_before_the_run(tmp_path, capsys) -> None:
     status, err = _cli(["track", "examples/paper_2dof.toml", "--duration", "0.2", "--out", str(out),
                         "--json", str(tmp_path / "r.txt"), "--no-progress"], capsys)
     assert status == 2 and "--json" in err and not out.exists()
+
+
+@pytest.mark.parametrize("setting,words", [
+    ({"tolerances": lambda: bt.Tolerances(rtol=float("nan"))}, "Tolerances rtol"),
+    ({"tolerances": lambda: bt.Tolerances(rtol=0.0, atol=0.0)}, "Tolerances rtol"),
+    ({"tolerances": lambda: bt.Tolerances(atol=-1e-12)}, "Tolerances atol [rad, rad/s]"),
+    ({"max_velocity": float("nan")}, "max_velocity [rad/s]"),
+    ({"max_velocity": 0.0}, "max_velocity [rad/s]"),
+    ({"max_steps": 0}, "max_steps"),
+    ({"max_steps": 100.5}, "max_steps"),
+])
+def test_integrator_settings_are_checked_before_the_run(liu_zhu, setting, words) -> None:
+    """A NaN tolerance returned a wrong run in 18 huge steps, a NaN speed limit switched the
+    divergence check off, zero tolerances or steps failed mid-run: all bad input now."""
+    with pytest.raises(bt.InputError) as info:
+        kwargs = {k: v() if callable(v) else v for k, v in setting.items()}
+        bt.simulate(liu_zhu, bt.paper_trajectory(), 0.05, **kwargs)
+    assert words in str(info.value) and info.value.exit_status == 2
+
+
+def test_no_speed_limit_is_infinity(liu_zhu) -> None:
+    run = bt.simulate(liu_zhu, bt.paper_trajectory(), 0.05, max_velocity=float("inf"),
+                      max_steps=1e6)
+    assert run.success and run.t[-1] == pytest.approx(0.05)

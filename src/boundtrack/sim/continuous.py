@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import BDF, DOP853, LSODA, RK45, OdeSolver, Radau
 
-from .._checks import check_duration, check_rate, initial_vector
+from .._checks import check_duration, check_number, check_rate, initial_vector
 from .._version import __version__
 from ..control.law import TrackingController, law_result
 from ..control.trajectories import Trajectory, check_dof
@@ -53,6 +53,12 @@ class Tolerances:
 
     rtol: float = 1e-10
     atol: float = 1e-12
+
+    def __post_init__(self) -> None:
+        # a NaN tolerance let LSODA take a few huge steps and return a wrong run; 0 and 0 made
+        # ODEPACK fail mid-run
+        check_number(self.rtol, "Tolerances rtol", lower=0.0, strict=True)
+        check_number(self.atol, "Tolerances atol", "rad, rad/s", lower=0.0)
 
 
 class ClosedLoop:
@@ -204,6 +210,7 @@ def simulate(
     check_duration(duration)
     check_rate(rate, "output")
     check_samples(duration, rate, controller.robot.nv, what="output")
+    max_steps = _check_limits(max_velocity, max_steps)
     integrator = METHODS.get(method)
     loop = ClosedLoop(controller, trajectory, clip)
     robot, n = loop.robot, loop.n
@@ -255,6 +262,15 @@ def simulate(
         raise SimulationError(failure, time=fail_time, run=run) from cause
     run.metadata["integrator_steps"] = steps
     return run
+
+
+def _check_limits(max_velocity: float, max_steps: int) -> int:
+    """``max_velocity`` > 0 [rad/s] (inf: no speed limit) and ``max_steps`` a whole number >= 1,
+    returned as an int: a NaN speed limit used to switch the divergence check off without a
+    word, and 0 steps failed at the first one."""
+    if max_velocity != math.inf:
+        check_number(max_velocity, "max_velocity", "rad/s", lower=0.0, strict=True)
+    return int(check_number(max_steps, "max_steps", lower=1.0, integer=True))
 
 
 def _forward_only(progress: Callable[[float], None] | None) -> Callable[[float], None] | None:
