@@ -54,6 +54,18 @@ def test_an_output_grid_of_one_sample_is_refused(liu_zhu) -> None:
         bt.simulate(liu_zhu, bt.paper_trajectory(), 0.1, rate=1e-9)
 
 
+def test_a_run_shorter_than_one_period_names_the_rate_to_change(liu_zhu) -> None:
+    """The fix names the rate the run has: a continuous run's output rate, a sampled one's
+    control rate (0.5 ms at 1 kHz: 2 kHz records one period)."""
+    with pytest.raises(bt.InputError) as info:
+        bt.simulate(liu_zhu, bt.paper_trajectory(), 0.0005)
+    assert "with an output rate of 1000 Hz" in str(info.value)
+    assert "or an output rate of at least 2000 Hz" in str(info.value)
+    with pytest.raises(bt.InputError) as info:
+        simulate_sampled(liu_zhu, bt.paper_trajectory(), 0.0004)
+    assert "or a control rate of at least 2500 Hz" in str(info.value)
+
+
 def test_a_checking_grid_too_long_is_refused_not_allocated() -> None:
     with pytest.raises(bt.TrajectoryError, match="longest duration checked"):
         time_grid(1e9)

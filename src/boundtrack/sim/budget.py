@@ -26,18 +26,19 @@ def check_samples(duration: float, rate: float, n: int, *, what: str = "control"
 
     ``duration`` [s], ``rate`` [Hz] (the ``what`` rate, for the message), ``n`` joints."""
     samples = duration * rate + 1.0
+    a_rate = f"{'an' if what[:1] in 'aeiou' else 'a'} {what} rate"  # "an output rate"
     if duration * rate < 1.0 - 1e-9:
         raise InputError(
-            f"a run of {duration:g} s with a {what} rate of {rate:g} Hz is shorter than one period "
+            f"a run of {duration:g} s with {a_rate} of {rate:g} Hz is shorter than one period "
             f"({1.0 / rate:g} s) and would record nothing of the tracking: give a duration of at "
-            f"least {1.0 / rate:g} s or a rate of at least {1.0 / duration:g} Hz"
+            f"least {1.0 / rate:g} s or {a_rate} of at least {1.0 / duration:g} Hz"
         )
     need = run_bytes(samples, n, members)
     if need > MAX_RUN_BYTES:
         fits = (MAX_RUN_BYTES / run_bytes(1.0, n, members) - 1.0) / rate
         many = f"{members} members x " if members > 1 else ""
         raise InputError(
-            f"a run of {duration:g} s with a {what} rate of {rate:g} Hz records {many}"
+            f"a run of {duration:g} s with {a_rate} of {rate:g} Hz records {many}"
             f"{samples:.3g} samples x {n} joints, {need / 2**30:.3g} GiB (at most "
             f"{MAX_RUN_BYTES / 2**30:g} GiB); the largest duration that fits at this rate is "
             f"{fits:.3g} s: shorten the duration or lower the rate"
