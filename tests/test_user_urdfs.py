@@ -102,6 +102,19 @@ def test_cli_certifies_an_arm_left_with_one_joint_by_its_mimic_group(
     assert "certified" in capsys.readouterr().out
 
 
+def test_proposition_1_of_a_prismatic_arm_is_in_metres(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A vertical slider: its initial error is the default prismatic offset, 0.02 m (a tenth of
+    its 1 m stroke is more), and C = 0, so Eq. (26) holds from any initial state."""
+    path = write(tmp_path, "slider", '<link name="base"/>', link("carriage", 2.0, "0 0 0"),
+                 joint("slide", "prismatic", "base", "carriage", axis="0 0 1",
+                       limit='<limit lower="-0.5" upper="0.5" effort="100" velocity="1"/>'))
+    assert main(["certify", "--robot", str(path)]) == 0
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if "Proposition 1" in ln)
+    assert "at eta = 0.02 m, m/s (the initial ||(e, ė)||" in line, line
+    assert "rad" not in line and line.endswith("converges to zero from any initial state")
+
+
 def test_robots_shows_a_urdf_files_joints_or_says_what_is_wrong(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["robots", str(held_gripper(tmp_path))]) == 0

@@ -846,6 +846,8 @@ class Proposition1:
     kd_needed: float = float("nan")
     #: The largest ||q̇d||max [rad/s] at which it would hold at eta, with the gains as they are.
     qd_norm_allowed: float = float("nan")
+    #: The units of e and ė (of eta): m and m/s on an arm of prismatic joints alone.
+    units: tuple[str, str] = ("rad", "rad/s")
 
     @property
     def holds(self) -> bool:
@@ -853,13 +855,14 @@ class Proposition1:
 
     def describe(self) -> str:
         head = (f"Proposition 1, Eq. (26) (ESTIMATE: k_c = {self.k_c:.4g} sampled from ||C(q, x)||/"
-                f"||x||): T1 = {self.t1:.4g} at eta = {self.eta:.4g} rad, rad/s (the initial "
-                f"||(e, ė)||; alpha1 = {self.alpha1:.4g}, alpha2 = {self.alpha2:.4g})")
+                f"||x||): T1 = {self.t1:.4g} at eta = {self.eta:.4g} {', '.join(self.units)} "
+                f"(the initial ||(e, ė)||; alpha1 = {self.alpha1:.4g}, alpha2 = "
+                f"{self.alpha2:.4g})")
         if self.holds:
-            reach = (f"up to ||(e, ė)|| = {self.eta_max:.4g}" if np.isfinite(self.eta_max)
-                     else "from any initial error")
+            reach = (f"from initial states up to ||(e, ė)|| = {self.eta_max:.4g}"
+                     if np.isfinite(self.eta_max) else "from any initial state")
             return (f"{head} -> holds: this sufficient condition guarantees that the tracking "
-                    f"error converges to zero from initial states {reach}")
+                    f"error converges to zero {reach}")
         reach = (f"; it holds for initial states with ||(e, ė)|| <= {self.eta_max:.4g}"
                  if self.eta_max > 0 else "")
         return (
@@ -867,7 +870,7 @@ class Proposition1:
             "one: the run may still converge (boundtrack track shows whether it does)"
             f"{reach}. It would hold at this eta with the smallest K_d >= {self.kd_needed:.4g} "
             f"(today {self.kd_min:.4g}), or a trajectory with ||q̇d||max <= "
-            f"{self.qd_norm_allowed:.4g} rad/s (today {self.qd_norm:.4g})"
+            f"{self.qd_norm_allowed:.4g} {self.units[1]} (today {self.qd_norm:.4g})"
         )
 
 
@@ -905,6 +908,9 @@ def proposition1(
     coriolis = k_c * (a2 / kxm) ** 2
     kd_needed = max((coriolis * qd_norm_max - gain) * kxM / a1, 0.0)
     allowed = (kdm * a1 / kxM + gain) / coriolis if coriolis > 0 else float("inf")
+    revolute = controller.robot.revolute
+    units = (("rad", "rad/s") if revolute.all() else ("m", "m/s") if not revolute.any()
+             else ("rad or m", "rad/s or m/s"))
     return Proposition1(k_c=k_c, alpha1=a1, alpha2=a2, eta=eta, t1=val, eta_max=eta_max,
                         kd_min=kdm, qd_norm=float(qd_norm_max), kd_needed=float(kd_needed),
-                        qd_norm_allowed=float(allowed))
+                        qd_norm_allowed=float(allowed), units=units)
