@@ -185,3 +185,14 @@ def test_an_arm_of_prismatic_joints_only_is_reported_in_metres_and_newtons() -> 
     assert "tau_M = [80] N." in md and "] kg." in md
     assert "| max abs e(0) [m] | RMS of e [m] |" in md
     assert "| 0.01 m | liu_zhu (certified) |" in md
+
+
+def test_offsets_clipped_to_the_same_initial_state_are_run_once() -> None:
+    """slider.urdf's stroke is 0.3 m either side of 0: offsets of 1 m and 2 m both end at its
+    limit, one initial state, so one case labelled with both."""
+    ex = bt.default_experiment(bt.load_urdf(DATA / "slider.urdf"), duration=0.05)
+    found = cases(ex, (0.01, 1.0, 2.0))
+    assert [c.label for c in found][1:] == ["0.01 m", "1 m = 2 m"]
+    assert len({tuple(c.q0) for c in found}) == len(found)  # no initial state twice
+    assert found[2].offset == 1.0
+    assert np.isin(found[2].q0, [ex.robot.lower, ex.robot.upper]).all()  # at the stroke's end

@@ -185,8 +185,9 @@ class Case:
 def cases(ex: Experiment, offsets: Sequence[float]) -> list[Case]:
     """The experiment's q(0), then q(0) = q_d(0) + s_i d for each offset d, with s_i the sign of
     the experiment's q_i(0) - q_di(0) (+1 where it is 0), turned to the other side where that
-    side has more room, and clipped to the joint limits. An offset giving the experiment's own
-    q(0) is not repeated: the experiment's case is labelled ``experiment = <d> rad``."""
+    side has more room, and clipped to the joint limits. An offset giving a q(0) already there
+    (the experiment's own, or a smaller offset's clipped to the same limits) is not run twice:
+    that case's label says both (``experiment = <d> rad``, ``1 m = 2 m``)."""
     robot = ex.robot
     qd0 = ex.trajectory.evaluate(0.0)[0]
     q0 = ex.initial_state()[0]
@@ -201,10 +202,13 @@ def cases(ex: Experiment, offsets: Sequence[float]) -> list[Case]:
         step = np.minimum(d, np.where(s > 0, room_up, room_down))
         q = np.clip(qd0 + s * step, robot.lower, robot.upper)
         label = f"{d:g} {position_label(robot)}"
-        if np.array_equal(q, out[0].q0):  # the experiment's own q(0): not run twice
-            out[0] = Case(f"experiment = {label}", float(d), q)
-        else:
+        same = next((k for k, c in enumerate(out) if np.array_equal(q, c.q0)), None)
+        if same is None:
             out.append(Case(label, float(d), q))
+        else:  # a q(0) already there: not run twice
+            old = out[same]
+            first = old.offset if old.offset is not None else float(d)
+            out[same] = Case(f"{old.label} = {label}", first, old.q0)
     return out
 
 
