@@ -66,6 +66,19 @@ def test_a_run_shorter_than_one_period_names_the_rate_to_change(liu_zhu) -> None
     assert "or a control rate of at least 2500 Hz" in str(info.value)
 
 
+@pytest.mark.parametrize("mode", ["sampled", "continuous"])
+def test_track_refuses_a_run_shorter_than_one_period_before_printing_its_setting(
+        mode, capsys) -> None:
+    from boundtrack.cli.main import main
+
+    assert main(["track", "--robot", "direct_drive_2dof", "--duration", "0.0001", "--mode",
+                 mode, "--no-progress"]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""  # no setting printed for a run that does not start
+    rate = "an output rate" if mode == "continuous" else "a control rate"
+    assert "shorter than one period" in err and f"or {rate} of at least 10000 Hz" in err
+
+
 def test_a_checking_grid_too_long_is_refused_not_allocated() -> None:
     with pytest.raises(bt.TrajectoryError, match="longest duration checked"):
         time_grid(1e9)

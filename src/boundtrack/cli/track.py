@@ -16,6 +16,7 @@ from ..analysis import metrics
 from ..analysis.certificate import certify
 from ..errors import CheckFailed, InputError, SimulationError
 from ..plots.names import FIGURES
+from ..sim.budget import check_samples
 from .experiment_args import load
 from .plot import figure_stem, plot_runs
 
@@ -28,6 +29,8 @@ def run(args: argparse.Namespace) -> int:
                          "--mode sampled, or set output_rate in the experiment file for the "
                          "samples a continuous run records")
     robot = ex.robot
+    rate, what = (ex.output_rate, "output") if ex.mode == "continuous" else (ex.rate, "control")
+    check_samples(ex.duration, rate, robot.nv, what=what)  # a run too short: before the setting
     _print_setting(ex)
     eff = robot.effort_units
     out = args.out or Path("results/track") / f"{ex.name}.npz"
