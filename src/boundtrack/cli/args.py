@@ -234,8 +234,9 @@ def add_certify(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-a
                    "best value the arm attains, where, and their ratio; --design then recovers "
                    "the slack as gain)")
     p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
-                   help="with --method tight: the search's wall time (default 60 s); the bound "
-                   "stays guaranteed when it runs out, only less tight")
+                   help="with --method tight: the bound's wall time, its analytic part and last "
+                   "local searches included (default 60 s); the bound stays guaranteed when it "
+                   "runs out, only less tight")
     p.add_argument("--json", type=Path, default=None, help="also write the certificate as JSON")
     p.set_defaults(duration=None)
 
