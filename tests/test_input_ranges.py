@@ -66,6 +66,22 @@ def test_a_run_shorter_than_one_period_names_the_rate_to_change(liu_zhu) -> None
     assert "or a control rate of at least 2500 Hz" in str(info.value)
 
 
+def test_a_continuous_run_ends_and_says_it_ends_at_its_last_sample(liu_zhu, monkeypatch) -> None:
+    """0.3333 s at 1 kHz: the output grid's last sample is 0.333 s, where the run ends, by both
+    of its paths, and which it records as its duration (a sampled run records its periods)."""
+    from boundtrack.sim import continuous
+
+    whole = bt.simulate(liu_zhu, bt.paper_trajectory(), 0.3333)
+    assert whole.t[-1] == pytest.approx(0.333, abs=1e-15)
+    assert whole.metadata["duration"] == whole.t[-1]
+    monkeypatch.setattr(continuous, "_integrate_whole", lambda *args: None)
+    stepped = bt.simulate(liu_zhu, bt.paper_trajectory(), 0.3333)
+    assert stepped.metadata["duration"] == stepped.t[-1] == whole.t[-1]
+    np.testing.assert_allclose(stepped.q, whole.q, rtol=0, atol=1e-8)  # [rad]
+    sampled = simulate_sampled(liu_zhu, bt.paper_trajectory(), 0.3333)
+    assert sampled.metadata["duration"] == sampled.t[-1] == pytest.approx(0.333)
+
+
 @pytest.mark.parametrize("mode", ["sampled", "continuous"])
 def test_track_refuses_a_run_shorter_than_one_period_before_printing_its_setting(
         mode, capsys) -> None:

@@ -202,7 +202,9 @@ def simulate(
 ) -> Run:
     """Simulate the closed loop for ``duration`` [s] from q(0) = ``q0`` [rad], q̇(0) = ``v0``.
 
-    ``rate`` [Hz] is the output sampling rate. ``clip`` saturates the applied torque at the
+    ``rate`` [Hz] is the output sampling rate; the run ends at the last sample of that grid at or
+    before ``duration``, which its metadata records (as a sampled run records its whole number
+    of periods). ``clip`` saturates the applied torque at the
     robot's effort limits (off by default, as in the paper). A state that becomes non-finite or a
     joint speed above ``max_velocity`` [rad/s] stops the run with :class:`SimulationError`, whose
     ``run`` attribute holds the samples up to the last good step.
@@ -227,6 +229,7 @@ def simulate(
 
     n_out = int(np.floor(duration * rate + 1e-9)) + 1
     t_out = np.arange(n_out) / rate
+    end = float(t_out[-1])  # [s] the run's last sample: the whole-run and stepped paths stop there
     progress = _forward_only(progress)  # a run stepped again after its whole-run try
     whole = None
     if method == "LSODA":  # the usual run: LSODA driven from its own loop (no failure, or None)
@@ -235,7 +238,7 @@ def simulate(
         y_out, steps, failure, cause = whole[0], whole[1], "", None
         k = t_out.size
     else:  # any other method, or a run that stops: one step at a time, checked after each
-        solver = integrator(loop, 0.0, y0, duration, rtol=tolerances.rtol, atol=tolerances.atol)
+        solver = integrator(loop, 0.0, y0, end, rtol=tolerances.rtol, atol=tolerances.atol)
         y_out, k, steps, failure, cause = _integrate(solver, loop, t_out, y0, max_velocity,
                                                      max_steps, progress)
         fail_time = float(solver.t)
@@ -244,7 +247,7 @@ def simulate(
         t_out[:k],
         y_out[:k],
         metadata,
-        duration,
+        end,
         clip,
         filter_init,
         tolerances,
