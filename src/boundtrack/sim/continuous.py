@@ -204,10 +204,10 @@ def simulate(
 
     ``rate`` [Hz] is the output sampling rate; the run ends at the last sample of that grid at or
     before ``duration``, which its metadata records (as a sampled run records its whole number
-    of periods). ``clip`` saturates the applied torque at the
-    robot's effort limits (off by default, as in the paper). A state that becomes non-finite or a
-    joint speed above ``max_velocity`` [rad/s] stops the run with :class:`SimulationError`, whose
-    ``run`` attribute holds the samples up to the last good step.
+    of periods). ``clip`` saturates the applied torque at the robot's effort limits (off by
+    default, as in the paper). A state that becomes non-finite or a joint speed above
+    ``max_velocity`` [rad/s] stops the run with :class:`SimulationError`, whose ``run``
+    attribute holds the samples up to the last good step.
     """
     check_duration(duration)
     check_rate(rate, "output")
@@ -215,18 +215,7 @@ def simulate(
     max_steps = _check_limits(max_velocity, max_steps)
     integrator = METHODS.get(method)
     loop = ClosedLoop(controller, trajectory, clip)
-    robot, n = loop.robot, loop.n
-    theta0 = initial_vector(q0, n, "q0", "rad")
-    vel0 = initial_vector(v0, n, "v0", "rad/s")
-    start = trajectory.evaluate(0.0)
-    qd0 = start[0]
-    if not all(np.isfinite(x).all() for x in start):
-        raise TrajectoryError(
-            "the desired trajectory q_d, its velocity or acceleration is not finite at t = 0 s"
-        )
-    r0 = controller.filter.initial_state(robot.difference(theta0, qd0), filter_init)
-    y0 = np.concatenate((theta0, vel0, r0 / controller.filter.u))
-
+    theta0, vel0, y0 = _initial_state(loop, q0, v0, filter_init)
     n_out = int(np.floor(duration * rate + 1e-9)) + 1
     t_out = np.arange(n_out) / rate
     end = float(t_out[-1])  # [s] the run's last sample: the whole-run and stepped paths stop there
@@ -242,19 +231,8 @@ def simulate(
         y_out, k, steps, failure, cause = _integrate(solver, loop, t_out, y0, max_velocity,
                                                      max_steps, progress)
         fail_time = float(solver.t)
-    run = _collect(
-        loop,
-        t_out[:k],
-        y_out[:k],
-        metadata,
-        end,
-        clip,
-        filter_init,
-        tolerances,
-        method,
-        theta0,
-        vel0,
-    )
+    run = _collect(loop, t_out[:k], y_out[:k], metadata, end, clip, filter_init, tolerances,
+                   method, theta0, vel0)
     cut, bad = _first_bad_torque(loop, run)
     if bad:  # a user's law, finite where the integrator asked, not at a recorded sample
         run = _head(run, cut)
@@ -265,6 +243,22 @@ def simulate(
         raise SimulationError(failure, time=fail_time, run=run) from cause
     run.metadata["integrator_steps"] = steps
     return run
+
+
+def _initial_state(loop: ClosedLoop, q0: object, v0: object, filter_init: str | np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q(0) [rad or m], q̇(0), y(0) = [q, q̇, rho]) from the user's q0, v0 and filter start,
+    checked; a trajectory not finite at t = 0 is refused."""
+    robot, controller, n = loop.robot, loop.controller, loop.n
+    theta0 = initial_vector(q0, n, "q0", "rad")
+    vel0 = initial_vector(v0, n, "v0", "rad/s")
+    start = loop.trajectory.evaluate(0.0)
+    if not all(np.isfinite(x).all() for x in start):
+        raise TrajectoryError(
+            "the desired trajectory q_d, its velocity or acceleration is not finite at t = 0 s"
+        )
+    r0 = controller.filter.initial_state(robot.difference(theta0, start[0]), filter_init)
+    return theta0, vel0, np.concatenate((theta0, vel0, r0 / controller.filter.u))
 
 
 def _check_limits(max_velocity: float, max_steps: int) -> int:
