@@ -501,8 +501,8 @@ def tight_feedforward_bound(
     longest = 0.0  # [s] the longest pass so far: the next one may take as long
     while (s.upper.size and s.evaluated < max_boxes
            and _time.perf_counter() - start + longest + finish < time_limit):
-        began = _time.perf_counter()
-        if _time.perf_counter() - start > GRAVITY_AFTER * time_limit:
+        pass_began = _time.perf_counter()
+        if pass_began - start > GRAVITY_AFTER * time_limit:
             # joints still far from settled get the search over q alone, one step a pass
             gs.turn(heavy & (s.open_max(n) > (1.0 + GRAVITY_GAP) * s.best), s.best, rtol, batch)
         # up to 1/16 of the open boxes a batch (each pass copies them all once), at most
@@ -520,7 +520,7 @@ def tight_feedforward_bound(
         if progress is not None and _time.perf_counter() > next_report:
             _report(progress, start, _bound_so_far(s, gs, outer, done), s.best)
             next_report = _time.perf_counter() + 0.5
-        longest = max(longest, _time.perf_counter() - began)
+        longest = max(longest, _time.perf_counter() - pass_began)
     open_max = s.open_max(n)
     bound = _bound_so_far(s, gs, outer, done)
     _report(progress, start, bound, s.best)

@@ -300,12 +300,18 @@ class TrackingController:
         A subclass that overrides only :meth:`torque` gets it called row by row here (one that
         overrides both and calls this through ``super()`` gets the library's law).
         """
-        cls = type(self)
-        if cls.torque is not TrackingController.torque and (
-                cls.torque_many is TrackingController.torque_many):
+        if self.torque_row_by_row:
             return np.array([self.torque(*row) for row in zip(q, e, xi, qd_dot, qd_ddot)])
         return feedforward_many(self.robot, q, qd_dot, qd_ddot,
                                 coulomb=self.compensate_coulomb) + self._feedback_of(e, xi)
+
+    @property
+    def torque_row_by_row(self) -> bool:
+        """Whether the class overrides :meth:`torque` alone: its :meth:`torque_many` is then
+        :meth:`torque` called row by row, and its torques come from ``torque``."""
+        cls = type(self)
+        return cls.torque is not TrackingController.torque and (
+            cls.torque_many is TrackingController.torque_many)
 
     def _feedback_of(self, e: np.ndarray, xi: np.ndarray) -> np.ndarray:
         """:meth:`feedback`; a subclass's own must return one torque per entry of ``e`` (a

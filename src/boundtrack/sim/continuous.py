@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import BDF, DOP853, LSODA, RK45, OdeSolver, Radau
+from scipy.integrate import BDF, DOP853, LSODA, RK45, OdeSolver, Radau, odeint
 
 from .._checks import check_duration, check_number, check_rate, initial_vector
 from .._version import __version__
@@ -122,21 +122,13 @@ class ClosedLoop:
         # checked like every user law; a non-finite row ends the run, see _first_bad_torque)
         if self.law.kind == "custom":
             tau = user_law(self.controller, "torque_many", q, e, xi, qd_dot, qd_ddot)
-            tau = law_result(tau, self.controller, self.recording_method, (t.size, n))
+            tau = law_result(tau, self.controller, _recording_method(self.controller),
+                             (t.size, n))
         else:
             tau = np.asarray(self.controller.torque_many(q, e, xi, qd_dot, qd_ddot), dtype=float)
         if self.clip:
             tau = np.minimum(np.maximum(tau, self.law.neg_lim), self.law.lim)
         return qd, qd_dot, e, xi, tau
-
-    @property
-    def recording_method(self) -> str:
-        """The method of a user's law that computes the recorded torques: ``torque`` (row by
-        row) when the class overrides it alone, else ``torque_many``."""
-        cls = type(self.controller)
-        only_torque = cls.torque is not TrackingController.torque and (
-            cls.torque_many is TrackingController.torque_many)
-        return "torque" if only_torque else "torque_many"
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
         """dy/dt = [q̇, q̈ (Eq. (1) by ABA), rho' = xi] with the torque of :meth:`signals`."""
@@ -293,11 +285,16 @@ def _first_bad_torque(loop: ClosedLoop, run: Run) -> tuple[int, str]:
         return run.t.size, ""
     k = int(np.argmin(finite))
     try:
-        checked_torque(run.tau[k], loop.controller, loop.recording_method, (loop.n,),
+        checked_torque(run.tau[k], loop.controller, _recording_method(loop.controller), (loop.n,),
                        loop.robot.configuration(run.q[k]))
     except SimulationError as exc:
         return k, f"{exc} at t = {run.t[k]:.6g} s"
     return k, f"the recorded torque is not finite at t = {run.t[k]:.6g} s"  # pragma: no cover
+
+
+def _recording_method(controller: TrackingController) -> str:
+    """The method of a user's law that computes the recorded torques, for its messages."""
+    return "torque" if controller.torque_row_by_row else "torque_many"
 
 
 def _head(run: Run, k: int) -> Run:
@@ -340,8 +337,6 @@ def _integrate_whole(loop: ClosedLoop, t_out: np.ndarray, y0: np.ndarray, tol: T
     joint speed above ``max_velocity``, more than ``max_steps`` steps, or ODEPACK's own failure;
     any state the integrator tries counts, even in a step it rejects): :func:`_integrate` then
     steps it again and ends it where it must."""
-    from scipy.integrate import odeint  # with the rest of scipy.integrate, imported above
-
     n, duration = loop.n, float(t_out[-1])
     every = duration / 200.0  # [s] between progress reports
     seen = {"t": 0.0}
@@ -355,8 +350,6 @@ def _integrate_whole(loop: ClosedLoop, t_out: np.ndarray, y0: np.ndarray, tol: T
             progress(min(t, duration))
         return loop(t, y)
 
-    if t_out.size < 2:
-        return None
     with warnings.catch_warnings():  # a failing run is stepped again, which says why
         warnings.simplefilter("ignore")
         try:

@@ -155,9 +155,7 @@ class Law:
             rows.setdefault(id(c), []).append(i)
         for idx in rows.values():
             c, k = self.controllers[idx[0]], len(idx)
-            cls = type(c)
-            if cls.torque is not TrackingController.torque and (
-                    cls.torque_many is TrackingController.torque_many):
+            if c.torque_row_by_row:
                 for i in idx:  # torque_many would call torque row by row: check each row
                     out[i] = checked_torque(user_law(c, "torque", config[i], e[i], xi[i], vd, ad),
                                             c, "torque", (self.n,), config[i])
