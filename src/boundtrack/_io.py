@@ -40,6 +40,22 @@ _NOT_REGULAR = (
 )
 
 
+def existing_file(path: str | os.PathLike[str], error: Callable[[str], Exception], *,
+                  missing: str, kind: str, give: str) -> Path:
+    """``path`` as a Path when it names a regular file to read; else ``error`` naming it:
+    ``missing`` when nothing is there ("no such run file"), a folder as not ``kind`` ("a run
+    file"), a device, FIFO or socket as not a regular file, each followed by ``give``, what to
+    give instead."""
+    p = Path(path)
+    if not p.exists():
+        raise error(f"{p}: {missing}")
+    if p.is_dir():
+        raise error(f"{p}: is a folder, not {kind}; {give}")
+    if not p.is_file():
+        raise error(f"{p}: is not a regular file (a device, a FIFO or a socket); {give}")
+    return p
+
+
 def resolve_destination(path: str | os.PathLike[str]) -> Path:
     """The file a write to ``path`` replaces: ``path`` itself, or a symlink's final target.
 

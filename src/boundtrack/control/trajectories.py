@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from .._checks import check_keys, check_number
+from .._io import existing_file
 from ..errors import ConfigError, InputError, TrajectoryError
 from ..registry import Registry
 
@@ -624,12 +625,8 @@ def spline_from_csv(
     ``joint_names`` (a robot's), the columns must be exactly those joints, in any order; without,
     they are taken in order.
     """
-    p = Path(path)
-    if not p.exists():
-        raise ConfigError(f"{p}: no such CSV file")
-    if not p.is_file():
-        kind = "a folder" if p.is_dir() else "not a regular file (a device, a FIFO or a socket)"
-        raise ConfigError(f"{p}: is {kind}; give the path of a CSV file of waypoints")
+    p = existing_file(path, ConfigError, missing="no such CSV file", kind="a CSV file",
+                      give="give the path of a CSV file of waypoints")
     if unit not in ("rad", "deg"):
         raise ConfigError(f"{p}: unit {unit!r} is unknown; use 'rad' or 'deg'")
     header, rows, lines = _csv_waypoints(p)

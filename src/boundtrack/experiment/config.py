@@ -67,6 +67,7 @@ import numpy as np
 import tomli_w
 
 from .._checks import check_keys, check_number, check_substeps, joint_vector
+from .._io import existing_file
 from ..analysis.certificate import (
     explain_no_room,
     feedforward_bound,
@@ -553,13 +554,10 @@ def _with_defaults(data: dict[str, Any], robot: Robot, where: str, base: Path) -
 def read_toml(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
     """The parsed TOML document of a ``kind`` file (experiment, sweep); a missing file, bad TOML
     or a file that is not UTF-8 text raises ConfigError naming the file."""
-    p = Path(path)
-    if not p.exists():
-        raise ConfigError(f"{p}: no such {kind} file")
-    if not p.is_file():
-        what = "a folder" if p.is_dir() else "not a regular file (a device, a FIFO or a socket)"
-        article = "an" if kind[:1] in "aeiou" else "a"
-        raise ConfigError(f"{p}: is {what}; give the path of {article} {kind} file (.toml)")
+    article = "an" if kind[:1] in "aeiou" else "a"
+    p = existing_file(path, ConfigError, missing=f"no such {kind} file",
+                      kind=f"{article} {kind} file",
+                      give=f"give the path of {article} {kind} file (.toml)")
     try:  # utf-8-sig: a byte-order mark (Windows editors write one) is not part of the text
         return tomllib.loads(p.read_text(encoding="utf-8-sig"))
     except tomllib.TOMLDecodeError as exc:

@@ -38,6 +38,7 @@ from xml.parsers import expat
 import numpy as np
 import pinocchio as pin
 
+from .._io import existing_file
 from ..errors import ModelError
 from .dynamics import plant_friction
 
@@ -150,14 +151,9 @@ def validate_urdf_file(path: str | os.PathLike[str]) -> ET.Element:
 
     Raises :class:`ModelError` listing every problem found, one per line.
     """
-    p = Path(path)
-    if not p.exists():
-        raise ModelError(f"{p}: no such file; give the path of a .urdf file or a robot name")
-    if p.is_dir():
-        raise ModelError(f"{p}: is a folder, not a URDF file; give the path of a .urdf file")
-    if not p.is_file():
-        raise ModelError(f"{p}: is not a regular file (a device, a FIFO or a socket); give the "
-                         "path of a .urdf file")
+    p = existing_file(path, ModelError,
+                      missing="no such file; give the path of a .urdf file or a robot name",
+                      kind="a URDF file", give="give the path of a .urdf file")
     doc = _parse(p)
     with np.errstate(all="ignore"):  # huge numbers overflow; the checks below say so in words
         return _validate_document(doc)

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.lib.format as npformat
 
-from .._io import atomic_path, file_sha256
+from .._io import atomic_path, existing_file, file_sha256
 from ..errors import InputError
 
 if TYPE_CHECKING:
@@ -152,13 +152,8 @@ def load_run(path: str | os.PathLike[str], *, max_bytes: int = MAX_RUN_BYTES) ->
     ({joint: finite value} [rad or m]), ``success`` and ``message`` have their types. Each
     refusal is an :class:`InputError` naming the file and what is wrong.
     """
-    p = Path(path)
-    if not p.exists():
-        raise InputError(f"{p}: no such run file")
-    if not p.is_file():
-        kind = "a folder" if p.is_dir() else "not a regular file (a device, a FIFO or a socket)"
-        raise InputError(f"{p}: is {kind}; give a run file (.npz) that boundtrack track or "
-                         "Run.save wrote")
+    p = existing_file(path, InputError, missing="no such run file", kind="a run file",
+                      give="give a run file (.npz) that boundtrack track or Run.save wrote")
     if p.suffix.lower() == ".toml":
         raise InputError(f"{p} is a TOML file, not a run: a run is the .npz that boundtrack "
                          f"track writes (boundtrack track {p} --out RUN.npz, then use RUN.npz)")
