@@ -15,12 +15,18 @@ def run(args: argparse.Namespace) -> int:
     paths: list[Path] = list(args.runs)
     runs = [load_run(p) for p in paths]
     out = args.out if args.out is not None else paths[0].parent
-    check_output(out, "--out", kind="folder")  # every figure's path, before any is drawn
-    for name in FIGURES:
-        check_output(out / f"{figure_stem(paths)}_{name}.{args.format}", "--out")
+    check_figure_outputs(out, paths, args.format, "--out")
     written = plot_runs(runs, paths, out, args.format)
     print(f"wrote {len(written)} figures to {out}/: " + ", ".join(p.name for p in written))
     return 0
+
+
+def check_figure_outputs(out: Path, paths: list[Path], fmt: str, where: str) -> None:
+    """The folder and every file :func:`plot_runs` would write there, checked before any figure
+    is drawn (``where``: the option that names them, for the message)."""
+    check_output(out, where, kind="folder")
+    for name in FIGURES:
+        check_output(out / f"{figure_stem(paths)}_{name}.{fmt}", where)
 
 
 def plot_runs(runs: list[Run], paths: list[Path], out: Path, fmt: str = "png") -> list[Path]:

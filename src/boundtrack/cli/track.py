@@ -15,10 +15,9 @@ from .._progress import progress_bar
 from ..analysis import metrics
 from ..analysis.certificate import certify
 from ..errors import CheckFailed, InputError, SimulationError
-from ..plots.names import FIGURES
 from ..sim.budget import check_samples
 from .experiment_args import load
-from .plot import figure_stem, plot_runs
+from .plot import check_figure_outputs, plot_runs
 
 
 def run(args: argparse.Namespace) -> int:
@@ -38,10 +37,7 @@ def run(args: argparse.Namespace) -> int:
     if args.write_config is not None:
         check_output(args.write_config, "--write-config", suffix=".toml")
     if args.plot:
-        check_output(out.parent, "--plot (next to the run file)", kind="folder")
-        for name in FIGURES:
-            check_output(out.parent / f"{figure_stem([out])}_{name}.png",
-                         "--plot (next to the run file)")
+        check_figure_outputs(out.parent, [out], "png", "--plot (next to the run file)")
     if args.json is not None:
         check_output(args.json, "--json", suffix=".json")
     bar = progress_bar(round(ex.duration, 3), "simulated s", disable=args.no_progress,
