@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -142,8 +146,12 @@ def test_compiled_continuous_runs_agree(arm2, monkeypatch) -> None:
     pytest.importorskip("numba")
     from boundtrack.sim.continuous import ClosedLoop
 
+    from boundtrack.sim import continuous
+
     c = controller(arm2, "liu_zhu")
     tr = bt.paper_trajectory()
+    assert ClosedLoop(c, tr)._kernel is None  # two joints: the kernel's source on floats
+    monkeypatch.setattr(continuous, "SCALAR_MAX_DOF", 1)  # as for an arm of 13 joints or more
     assert ClosedLoop(c, tr)._kernel is not None
 
     class Same(bt.TrackingController):  # a subclass that keeps Eq. (14) keeps the kernel
@@ -157,6 +165,7 @@ def test_compiled_continuous_runs_agree(arm2, monkeypatch) -> None:
     assert ClosedLoop(Mine(arm2, c.gains, "atan"), tr)._kernel is None
     fast = bt.simulate(c, tr, 2.0, q0=[0.2, -0.3])
     numpy_path(monkeypatch)
+    monkeypatch.setattr(continuous, "SCALAR_MAX_DOF", 0)  # not even the floats: numpy's calls
     slow = bt.simulate(c, tr, 2.0, q0=[0.2, -0.3])
     # LSODA may take other steps after a last-bit difference; both meet its tolerances
     np.testing.assert_allclose(fast.e, slow.e, rtol=0, atol=1e-7)
@@ -186,3 +195,19 @@ def test_a_kernel_that_cannot_be_cached_or_compiled_leaves_the_numpy_path() -> N
     assert [c for c, _ in calls] == [True, False]
     fail_all = True
     assert kernels._compile(FakeNumba, kernels.tick_feedback, kernels.SIGNATURES["tick"]) is None
+
+
+def test_a_continuous_run_on_a_few_joints_does_not_load_numba() -> None:
+    # the floats path needs no compiled kernel: numba's import and load (~1 s) are spared, in
+    # `boundtrack reproduce` and every continuous run of the CLI on arms of up to 12 joints
+    code = ("import sys, boundtrack as bt\n"
+            "arm = bt.load_robot('direct_drive_2dof')\n"
+            "g = bt.Gains.for_robot(arm, kp=[4.5, 4.0], kd=[1.5, 0.5], ke=[3, 2], kxi=[3, 2],"
+            " u=500)\n"
+            "c = bt.make_controller('liu_zhu', arm, g)\n"
+            "run = bt.simulate(c, bt.paper_trajectory(), 0.5, q0=[0.2, -0.3])\n"
+            "assert run.t[-1] == 0.5, run.t[-1]\n"
+            "print('numba' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env={**os.environ, "BOUNDTRACK_NUMBA": "1"})
+    assert out.stdout.strip() == "False"

@@ -42,8 +42,10 @@ METHODS: Registry[type] = Registry(
 )
 
 
-#: Without the compiled kernel, up to this many joints the right-hand side runs the kernel's own
-#: source on Python floats: a third of the cost of numpy's calls on arrays this small.
+#: Up to this many joints the right-hand side runs the kernel's own source on Python floats: a
+#: third of the cost of numpy's calls on arrays this small, and as fast as the compiled kernel on
+#: two joints (within ~20 % on six or seven), without numba's import and load (~1 s per process).
+#: Larger arms take the compiled kernel where it applies.
 SCALAR_MAX_DOF = 12
 
 
@@ -65,11 +67,10 @@ class ClosedLoop:
     """The right-hand side f(t, y) of the closed loop, plus the signals read from a state.
 
     The torque is the one :class:`~boundtrack.sim.tick.Law` of every simulator (so a subclass's
-    own law and any saturation are honoured); its compiled path, where the Law takes it, runs
-    the same operations in :func:`~boundtrack.sim.kernels.rhs_feedback`. Where the kernel would
-    apply but is off (no numba, or ``BOUNDTRACK_NUMBA=0``), an arm of up to
-    :data:`SCALAR_MAX_DOF` joints runs those operations in that order on Python floats, giving
-    the kernel's numbers.
+    own law and any saturation are honoured). For the library's law and a built-in saturation,
+    the operations of :func:`~boundtrack.sim.kernels.rhs_feedback` run in that order on Python
+    floats on an arm of up to :data:`SCALAR_MAX_DOF` joints, and compiled on larger arms where
+    the Law takes the kernels; both give the same numbers.
     """
 
     def __init__(
@@ -88,17 +89,18 @@ class ClosedLoop:
         g = controller.gains
         # the kernel's parameter rows: u, ke, kxi, kp, kd, F_v, tau_max
         rows = np.vstack([g.u, g.ke, g.kxi, g.kp, g.kd, robot.friction, robot.effort_limit])
-        if self.law.compiled and not robot.has_coulomb and self.law.fc is None:
-            self._kernel = kernels.compiled("rhs")
-            self._p = np.ascontiguousarray(rows)
-            self._flags = kernels.flags(int(self.law.code[0]), True, clip)
-        elif (code := kernels.saturation_code(self.law.saturation)) is not None and (
-                self.law.kind == "numpy" and robot.identity_chart and not robot.has_coulomb
-                and self.law.fc is None and robot.nv <= SCALAR_MAX_DOF):
-            self._floats = rows.astype(float).tolist()  # the same rows, as lists of floats
+        code = kernels.saturation_code(self.law.saturation)
+        plain = (code is not None and self.law.kind == "numpy" and robot.identity_chart
+                 and not robot.has_coulomb and self.law.fc is None)
+        if plain and robot.nv <= SCALAR_MAX_DOF:
+            self._floats = rows.astype(float).tolist()  # the kernel's rows, as lists of floats
             self._flags = kernels.flags(code, True, clip)
             self._desired_at = 0.0  # [s] the time of _desired: q̇d, q̈d, and q_d, q̇d as floats
             self._desired = self._desired_floats(0.0)
+        elif plain and self.law.compiled:
+            self._kernel = kernels.compiled("rhs")
+            self._p = np.ascontiguousarray(rows)
+            self._flags = kernels.flags(code, True, clip)
 
     def signals(self, t: float, y: np.ndarray) -> tuple[np.ndarray, ...]:
         """(q_d, q̇d, e, xi, tau) at state ``y``."""

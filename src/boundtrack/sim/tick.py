@@ -19,6 +19,7 @@ controllers are (see docs/architecture.md for the table):
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -79,12 +80,6 @@ class Law:
         self.vs = vs[0][0] if self.single else np.array(vs, dtype=float)
         self.friction = bool(np.any(self.fv != 0.0)) or self.fc is not None
         self.identity_chart = base.robot.identity_chart
-        #: The compiled kernels' saturation code per member, None where they do not apply.
-        self.code = None
-        if self.kind == "numpy" and self.identity_chart and kernels.enabled():
-            codes = [kernels.saturation_code(c.saturation) for c in ctrls]
-            if all(c is not None for c in codes):
-                self.code = np.array(codes, dtype=float)
         self._single_model = (base.robot.model, base.robot.data)
         self._groups = None if self.single else ModelGroups(robots, num_threads)
 
@@ -96,6 +91,18 @@ class Law:
     def feedforward_calls(self) -> int:
         """Batched RNEA calls per evaluation (one per group of members sharing a model)."""
         return 1 if self._groups is None else len(self._groups.segments)
+
+    @functools.cached_property
+    def code(self) -> np.ndarray | None:
+        """The compiled kernels' saturation code per member, None where they do not apply.
+
+        Asked for on first use, not when the Law is built: loading the kernels imports numba
+        (~1 s), which a law that never ticks (a continuous run on a few joints) does not need.
+        """
+        if self.kind != "numpy" or not self.identity_chart or not kernels.enabled():
+            return None
+        codes = [kernels.saturation_code(c.saturation) for c in self.controllers]
+        return None if any(c is None for c in codes) else np.array(codes, dtype=float)
 
     @property
     def compiled(self) -> bool:
