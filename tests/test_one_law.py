@@ -423,3 +423,27 @@ def test_a_law_failing_mid_run_ends_the_run_there(arm2, cls, sim, monkeypatch, t
     np.testing.assert_allclose(run.q, ref.q[: run.t.size], rtol=0, atol=1e-6)  # [rad]
     back = bt.load_run(run.save(tmp_path / "stopped.npz"))
     assert back.success is False and back.message == message
+
+
+@pytest.mark.parametrize("size", [1, 3])
+@pytest.mark.parametrize("cls", [NaNAbove, RaisesAbove], ids=lambda c: c.__name__)
+def test_a_law_failing_mid_batch_stops_its_members_there(arm2, cls, size) -> None:
+    """In a batch, a user's law failing mid-run stops every running member at that tick, with
+    the law, the time and the samples up to there, as a member that diverges stops (the law
+    is called for the whole batch, so no member goes on). Below FAIL_ABOVE the law is the
+    library's, so the time is the first tick where the library's run passes it."""
+    gains, tr = _gains(arm2, False), ctrl_traj()
+    ref = simulate_sampled(bt.TrackingController(arm2, gains, "atan"), tr, 1.0, q0=Q0)
+    k = int(np.argmax(ref.q[:, 0] > FAIL_ABOVE))
+    assert 0.5 < ref.t[k] < 0.9
+    batch = bt.simulate_batch(cls(arm2, gains, "atan"), tr, 1.0,
+                              [bt.BatchMember(q0=Q0)] * size)
+    assert not batch.success.any() and np.all(batch.samples == k)
+    for i in range(size):
+        message = batch.messages[i]
+        assert f"the law {cls.__name__}.torque " in message, message
+        assert f"at t = {ref.t[k]:.6g} s" in message, message
+        member = batch.run(i)
+        assert member.success is False and member.t[-1] == ref.t[k - 1]
+        np.testing.assert_allclose(member.q, ref.q[:k], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(batch.q_final[i], ref.q[k], rtol=0, atol=1e-12)

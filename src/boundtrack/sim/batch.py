@@ -38,7 +38,7 @@ from .._checks import check_duration, check_rate, check_substeps, initial_vector
 from .._version import __version__
 from ..control.law import Gains, TrackingController
 from ..control.trajectories import Trajectory, check_dof
-from ..errors import InputError
+from ..errors import InputError, SimulationError
 from ..model.robot import Robot, as_joint_vector
 from .budget import check_samples
 from .groups import MIN_MEMBERS_PER_THREAD  # noqa: F401 (documented here for batch users)
@@ -322,8 +322,10 @@ def simulate_batch(
     ``substeps``, ``clip``, ``max_velocity`` [rad/s] are those of
     :func:`~boundtrack.sim.sampled.simulate_sampled`; ``duration`` [s] is rounded to whole
     periods. A member that diverges stops there (``success`` False, its message says when and
-    why) while the others go on. ``record`` keeps every member's history (needed by
-    :meth:`BatchRun.run`); without it only the summaries are kept. ``num_threads`` for
+    why) while the others go on; a user's law that fails after the first tick (a NaN torque,
+    or an exception it raises) stops every running member there, the same way. ``record``
+    keeps every member's history (needed by :meth:`BatchRun.run`); without it only the
+    summaries are kept. ``num_threads`` for
     Pinocchio's parallel calls (default 1; a group of members sharing a model uses at most one
     thread per :data:`~boundtrack.sim.groups.MIN_MEMBERS_PER_THREAD` members). More threads pay
     only on cores nobody else uses: Pinocchio's OpenMP threads wait for each other at every
@@ -353,7 +355,13 @@ def simulate_batch(
     q_keep, v_keep = q.copy(), v.copy()
     one = B == 1
     for k in range(n_hist):
-        tau = tick.compute(float(t_out[k]), read(q)[0] if one else read(q))
+        try:
+            tau = tick.compute(float(t_out[k]), read(q)[0] if one else read(q))
+        except SimulationError as exc:  # a user's law: a NaN torque, or an error it raised
+            if k == 0:
+                raise
+            _law_failed(out, messages, q, v, q_keep, v_keep, f"{exc} at t = {t_out[k]:.6g} s")
+            break
         q_des[k], qd_des[k] = tick.q_des, tick.qd_des
         e = tick.e if read.exact else base.difference(q, tick.q_des)  # the true error
         out.add(k, q, v, e.reshape(B, n), tick.xi.reshape(B, n), tau.reshape(B, n))
@@ -376,6 +384,20 @@ def simulate_batch(
     final_v = np.where(out.alive[:, None], v, v_keep)
     return _result(s, controller, trajectory, tick, plant, out, messages, t_out, q_des, qd_des,
                    final_q, final_v, q_init, v_init, filter_init, clip, metadata)
+
+
+def _law_failed(out: _Summaries, messages: list[str], q: np.ndarray, v: np.ndarray,
+                q_keep: np.ndarray, v_keep: np.ndarray, why: str) -> None:
+    """Stop every running member where a user's law failed (it is called for the whole batch
+    at once): each keeps its samples up to the last tick and its state at the failing one."""
+    alive = out.alive
+    q_keep[alive], v_keep[alive] = q[alive], v[alive]
+    if alive.size > 1:
+        why += " (the law is evaluated for every member at once: all stop there)"
+    for i in np.flatnonzero(alive):
+        messages[i] = why
+    alive[:] = False
+    out.any_dead = True
 
 
 def _check_record(B: int, n_hist: int, n: int, record: bool) -> None:
