@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 from .._checks import check_number
@@ -18,23 +15,6 @@ from ..paper.table2 import side_by_side, write_tables
 
 #: What ``reproduce`` writes in its folder, besides ``runs/<controller>.npz``.
 OUTPUT_FILES = ("table2.csv", "table2.md", *(f"fig{i}.png" for i in range(1, 6)))
-
-
-@contextmanager
-def _uncompiled() -> Iterator[None]:
-    """The simulations without numba's kernels, unless BOUNDTRACK_NUMBA says otherwise: for
-    the study's five 10 s runs numba's import and kernel load (~0.4 s; its compilation, ~0.6 s,
-    on a first run) cost more than the kernels save (~0.03 s), and the right-hand side without
-    them (2 joints, on Python floats) gives the same numbers."""
-    key = "BOUNDTRACK_NUMBA"
-    if key in os.environ:
-        yield
-        return
-    os.environ[key] = "0"
-    try:
-        yield
-    finally:
-        os.environ.pop(key, None)
 
 
 def _simulate(duration: float, quiet: bool, drawing: background.FigureProcess | None
@@ -60,9 +40,8 @@ def _simulate(duration: float, quiet: bool, drawing: background.FigureProcess | 
         bar.update(0)
 
     try:
-        with _uncompiled():
-            return paper.run_study(duration=duration, progress=progress,
-                                   done=None if drawing is None else drawing.send)
+        return paper.run_study(duration=duration, progress=progress,
+                               done=None if drawing is None else drawing.send)
     finally:
         bar.close()
 
