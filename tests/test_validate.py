@@ -276,6 +276,28 @@ def test_truncated_file_names_the_line(tmp_path):
         bt.load_urdf(path)
 
 
+def test_files_not_in_utf8_are_refused_by_name_unless_only_comments_differ(tmp_path, capfd):
+    """Pinocchio reads bytes as UTF-8 whatever the declaration says: a Latin-1 joint name ended
+    in a UnicodeDecodeError (exit 3), a UTF-16 file in the parser's bare error code."""
+    text = SHIPPED.read_text().replace('<?xml version="1.0"?>',
+                                       '<?xml version="1.0" encoding="ISO-8859-1"?>')
+    latin1 = tmp_path / "latin1.urdf"
+    latin1.write_bytes(text.replace('"joint2"', '"gelenk_\xe92"').encode("latin-1"))
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(latin1)
+    msg = str(info.value)
+    assert "joint 'gelenk_\xe92' (line " in msg and "save the file as UTF-8" in msg
+    utf16 = tmp_path / "utf16.urdf"
+    utf16.write_bytes(text.replace("ISO-8859-1", "UTF-16").encode("utf-16"))
+    with pytest.raises(bt.ModelError, match="UTF-16 or UTF-32 text; .* save the file as UTF-8"):
+        bt.load_urdf(utf16)
+    # non-ASCII bytes in a comment do not reach Pinocchio's names: the file loads as it is
+    comment = tmp_path / "comment.urdf"
+    comment.write_bytes(text.replace("<robot ", "<!-- f\xfcr -->\n<robot ").encode("latin-1"))
+    assert bt.load_urdf(comment).joint_names == ["joint1", "joint2"]
+    assert capfd.readouterr().err == ""
+
+
 def test_missing_file_and_folder(tmp_path):
     with pytest.raises(bt.ModelError, match="no such file"):
         bt.load_urdf(tmp_path / "nope.urdf")

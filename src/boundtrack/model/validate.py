@@ -111,7 +111,32 @@ def _parse(path: Path) -> _Document:
         ) from exc
     except AssertionError as exc:  # TreeBuilder on unbalanced input
         raise ModelError(f"{path}: broken XML ({exc})") from exc
-    return _Document(path, root, lines)
+    doc = _Document(path, root, lines)
+    _check_encoding(doc, data)
+    return doc
+
+
+def _check_encoding(doc: _Document, data: bytes) -> None:
+    """Pinocchio's parser (tinyxml2) reads the bytes as UTF-8 whatever the XML declaration says:
+    UTF-16 does not parse at all, and a Latin-1 name reaches Python as bytes that cannot be
+    decoded. A file that is not UTF-8 is refused when it is UTF-16/32 or when a name or other
+    attribute holds a non-ASCII character (non-ASCII comments are harmless)."""
+    try:
+        data.decode("utf-8")
+        return
+    except UnicodeDecodeError:
+        pass
+    fix = ("Pinocchio's URDF parser reads UTF-8 only: save the file as UTF-8 (and declare "
+           'encoding="UTF-8" or no encoding)')
+    if b"\x00" in data or data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        raise ModelError(f"{doc.path}: the file is UTF-16 or UTF-32 text; {fix}")
+    for elem in doc.root.iter():
+        for key, value in elem.attrib.items():
+            if not value.isascii():
+                raise ModelError(
+                    f"{doc.where(elem)}: {key}={value!r} is not ASCII and the file is not UTF-8; "
+                    f"{fix}"
+                )
 
 
 def _numbers(text: str | None) -> list[float] | None:
