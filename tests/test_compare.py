@@ -196,3 +196,27 @@ def test_offsets_clipped_to_the_same_initial_state_are_run_once() -> None:
     assert len({tuple(c.q0) for c in found}) == len(found)  # no initial state twice
     assert found[2].offset == 1.0
     assert np.isin(found[2].q0, [ex.robot.lower, ex.robot.upper]).all()  # at the stroke's end
+
+
+def test_gains_only_the_tight_bound_certifies_are_kept() -> None:
+    """On scara.urdf over 0.3 s with tau_M = 2.5 N.m on j1, the analytic bound of j1's
+    feedforward (1.91 N.m) plus a feedback of 1 N.m exceeds the limit, the tight one (1.03 N.m
+    plus the same feedback) does not: the
+    gains are certified (by ``certify --method tight``, which writes such files with --design)
+    and compare keeps them, reporting the tight certificate's bound, instead of designing
+    smaller ones and saying the experiment's are not certified."""
+    robot = bt.load_urdf(DATA / "scara.urdf", effort_limit={"j1": 2.5})
+    base = bt.default_experiment(bt.load_urdf(DATA / "scara.urdf"), duration=0.3)
+    g = base.gains
+    kp, kd = g.kp.copy(), g.kd.copy()
+    kp[0], kd[0] = 0.5 * 2.0 / np.pi, 0.5 * 2.0 / np.pi  # (k_p + k_d) p = 1 N.m on j1
+    gains = bt.Gains.for_robot(robot, kp=kp, kd=kd, ke=g.ke, kxi=g.kxi, u=g.u)
+    ex = replace(base, robot=robot, gains=gains, margin=0.0)
+    analytic = bt.certify(ex.controller(), ex.trajectory, ex.duration)
+    assert not analytic.certified and analytic.failing == ["j1"]
+    result = compare(ex, offsets=(0.01,))
+    assert result.gains_source == "experiment"
+    bounded = result.contenders[0]
+    np.testing.assert_array_equal(bounded.controller.gains.kp, kp)
+    assert bounded.bound[0] < 2.5 < analytic.joints[0].bound
+    assert "gains the experiment's (certified)" in result.markdown()

@@ -3,8 +3,9 @@
 :func:`compare` runs an experiment's initial error and a sweep of larger ones with
 
 - the experiment's bounded instance of Eq. (14) under certified gains: the experiment's when
-  :func:`~boundtrack.analysis.certificate.certify` holds for them, else
-  :func:`~boundtrack.analysis.certificate.design_gains`;
+  :func:`~boundtrack.analysis.certificate.certify` holds for them, by the analytic bound or,
+  where that fails, the tight one (``certify --method tight``, whose designed files hold only
+  by it), else :func:`~boundtrack.analysis.certificate.design_gains` on the tightest of the two;
 - ``computed_torque``, PD+ (``loria_ortega``, Eq. (39)) and ``saturated_pd_gravity``
   (:mod:`boundtrack.control.baselines`), each tuned to the same closed-loop bandwidth;
 
@@ -40,7 +41,13 @@ from .._checks import check_number
 from .._io import write_text_atomic
 from .._plotting import pyplot, save_figure
 from ..analysis import metrics
-from ..analysis.certificate import certify, design_gains
+from ..analysis.certificate import (
+    METHODS,
+    Feedforward,
+    bound_feedforward,
+    certify,
+    design_gains,
+)
 from ..control.law import CONTROLLERS, Gains, TrackingController, make_controller
 from ..control.saturation import get_saturation
 from ..errors import ConfigError, InputError, SimulationError
@@ -144,25 +151,27 @@ def check_reference(ex: Experiment) -> None:
             f"{', '.join(bounded)} (the baselines are run beside it)")
 
 
-def reference_controller(ex: Experiment) -> tuple[TrackingController, str]:
-    """The experiment's bounded law under certified gains, and where the gains come from
-    (``"experiment"`` when they are certified, else ``"designed"``); see the module docstring."""
+def reference_controller(ex: Experiment) -> tuple[TrackingController, str, Feedforward]:
+    """The experiment's bounded law under certified gains, where the gains come from
+    (``"experiment"`` when they are certified, else ``"designed"``) and the feedforward bound
+    that certifies them: the analytic one, or the tight one where the analytic fails (module
+    docstring)."""
     check_reference(ex)
     ctrl = ex.controller()
-    cert = certify(ctrl, ex.trajectory, ex.duration, margin=ex.margin,
-                   within_limits=ex.within_limits)
-    if cert.certified:
-        return ctrl, "experiment"
-    gains = design_gains(ctrl, ex.trajectory, ex.duration, margin=ex.margin,
-                         within_limits=ex.within_limits)
-    return ctrl.replaced(gains=gains), "designed"
+    for method in METHODS:  # the analytic bound first: the tight search only where it fails
+        fw = bound_feedforward(ex.robot, ex.trajectory, ex.duration, method=method,
+                               within_limits=ex.within_limits, coulomb=ctrl.compensate_coulomb)
+        if certify(ctrl, ex.trajectory, ex.duration, margin=ex.margin, feedforward=fw).certified:
+            return ctrl, "experiment", fw
+    gains = design_gains(ctrl, ex.trajectory, ex.duration, margin=ex.margin, feedforward=fw)
+    return ctrl.replaced(gains=gains), "designed", fw
 
 
 def contenders(ex: Experiment) -> tuple[list[Contender], Bandwidth, str]:
     """The bounded law (certified) and each baseline at its bandwidth, the bandwidth, and where
     the bounded law's gains come from."""
-    ref, source = reference_controller(ex)
-    cert = certify(ref, ex.trajectory, ex.duration, within_limits=ex.within_limits)
+    ref, source, fw = reference_controller(ex)
+    cert = certify(ref, ex.trajectory, ex.duration, feedforward=fw)
     bw = bandwidth(ref, ex.trajectory.evaluate(0.0)[0])
     out = [Contender(f"{ref.name} (certified)", ref, np.array([j.bound for j in cert.joints]))]
     for name, label in BASELINES.items():
