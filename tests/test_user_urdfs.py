@@ -173,3 +173,29 @@ def test_a_joint_is_never_held_outside_its_limits(tmp_path: Path) -> None:
     with pytest.raises(bt.ModelError) as info:
         bt.load_urdf(bad)
     assert "joint 'follow'" in str(info.value) and "no value of 'lead'" in str(info.value)
+
+
+@pytest.mark.parametrize("urdf_name", ["../../escape", "arms/left", "", "x" * 300])
+def test_a_robot_name_that_is_no_file_name_leaves_the_run_in_the_results_folder(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+        urdf_name: str) -> None:
+    """track names its run after the robot, results/track/<name>.npz: a <robot name> with
+    folders in it wrote the run outside results/track (or into a new folder), a long one failed
+    with 'File name too long' (exit 3). Such a name gives way to the file's stem."""
+    path = pendulum(tmp_path)
+    path.write_text(path.read_text().replace('name="pendulum"', f'name="{urdf_name}"', 1))
+    work = tmp_path / "work" / "deep"
+    work.mkdir(parents=True)
+    monkeypatch.chdir(work)
+    assert bt.load_robot(path).name == "pendulum"
+    assert main(["track", "--robot", str(path), "--duration", "0.1", "--no-progress", "-q"]) == 0
+    written = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*.npz"))
+    assert written == [Path("work/deep/results/track/pendulum.npz")], written
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("urdf_name", ["my arm", "ロボット", "arm.v2"])
+def test_a_robot_name_that_is_a_file_name_is_kept(tmp_path: Path, urdf_name: str) -> None:
+    path = pendulum(tmp_path)
+    path.write_text(path.read_text().replace('name="pendulum"', f'name="{urdf_name}"', 1))
+    assert bt.load_robot(path).name == urdf_name

@@ -77,7 +77,7 @@ def load_urdf(
             )
     return robot_from_model(
         model,
-        name=name or model.name or p.stem,
+        name=name or _file_stem_name(model.name, p),
         source=str(p),
         effort_limit=effort_limit,
         friction=friction,
@@ -89,6 +89,21 @@ def load_urdf(
         mimic={f: (m.leader, m.multiplier, m.offset) for f, m in mimics.items()},
         locked_units=units,
     )
+
+
+#: Longest robot name [bytes of UTF-8] used as a file name (a file name may have 255 bytes; the
+#: name gets suffixes such as "_designed.toml" and a temporary file's prefix and suffix).
+MAX_NAME_BYTES = 200
+
+
+def _file_stem_name(urdf_name: str, path: Path) -> str:
+    """The name of a robot loaded from ``path``: the URDF's ``<robot name>``, unless that cannot
+    be a file name (commands write ``results/track/<name>.npz``): empty, ``.`` or ``..``, holding a
+    folder separator, or longer than :data:`MAX_NAME_BYTES`; then the file's stem."""
+    bad = (not urdf_name.strip() or urdf_name in (".", "..") or "/" in urdf_name
+           or "\\" in urdf_name or "\0" in urdf_name
+           or len(urdf_name.encode("utf-8", "replace")) > MAX_NAME_BYTES)
+    return path.stem if bad else urdf_name
 
 
 def _held_values(model: pin.Model, locked: dict[str, object], path: Path) -> dict[str, float]:
