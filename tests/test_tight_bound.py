@@ -371,3 +371,17 @@ def test_tight_bound_repr_is_one_short_line() -> None:
     assert repr(tb) == ("TightBound(all configurations, bound=[97.3, 6], attained=[97.3, 5] "
                         "[N.m or N], worst ratio 1.2 (joint 2), converged: not joints 2, "
                         "120 boxes in 1.5 s)")
+
+
+@pytest.mark.parametrize("limit", [float("nan"), 0.0, -1.0, float("inf")])
+def test_a_time_limit_that_is_not_a_positive_number_is_refused(arm2: bt.Robot,
+                                                               paper_gains: bt.Gains,
+                                                               limit: float) -> None:
+    """certify and bound_feedforward, like certify --time-limit, refuse a NaN, zero, negative
+    or infinite time limit, which would otherwise stop the search before it starts (or never)
+    without a word."""
+    ctrl = bt.make_controller("liu_zhu", arm2, paper_gains)
+    with pytest.raises(bt.InputError, match=r"time_limit \[s\] must be a positive"):
+        certify(ctrl, bt.paper_trajectory(), 10.0, method="tight", time_limit=limit)
+    with pytest.raises(bt.InputError, match=r"time_limit \[s\] must be a positive"):
+        bound_feedforward(arm2, bt.paper_trajectory(), 10.0, method="tight", time_limit=limit)

@@ -70,6 +70,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from .._checks import check_number
 from ..control.law import LAW_METHODS, Gains, TrackingController
 from ..control.saturation import Saturation
 from ..control.trajectories import Trajectory, TrajectoryBounds, check_dof, time_grid
@@ -566,6 +567,8 @@ def bound_feedforward(
     spent (every search so far) and the largest bound / best value of a joint."""
     if method not in METHODS:
         raise UnknownNameError("certificate method", method, METHODS)
+    if time_limit is not None:  # NaN or <= 0 would stop the search before it starts, unsaid
+        time_limit = check_number(time_limit, "time_limit", "s", lower=0.0, strict=True)
     began = time.perf_counter()
     ff, mb, tb = feedforward_bound(robot, trajectory, duration, spacing=spacing,
                                    within_limits=within_limits, coulomb=coulomb)
