@@ -141,7 +141,19 @@ BAD_URDFS: dict[str, tuple[Callable[[ET.Element], None], tuple[str, ...]]] = {
         _set("joint:joint2/dynamics", damping="1e308"),
         ("not finite at the velocity and effort limits", "friction"),
     ),
-    "huge_mass": (_set("link:link2/inertial/mass", value="1e308"), ("not finite",)),
+    "huge_mass": (_set("link:link2/inertial/mass", value="1e308"),
+                  ("link 'link2'", "mass 1e+308 kg is beyond 1e+06 kg", "unit")),
+    # a 1e300 kg link gave finite dynamics, then overflow warnings and 1e300 N.m bounds
+    "mass_beyond_any_arm": (_set("link:link2/inertial/mass", value="1e300"),
+                            ("link 'link2' (line ", "beyond 1e+06 kg")),
+    "centre_of_mass_beyond_any_arm": (
+        _set("link:link2/inertial/origin", xyz="0 0 -1e100"),
+        ("link 'link2' (line ", "centre of mass", "1e+100 m away, beyond 10000 m"),
+    ),
+    "joint_beyond_any_arm": (
+        _set("joint:joint2/origin", xyz="0 0 -1e100"),
+        ("joint 'joint2' (line ", "on link 'link1'", "beyond 10000 m"),
+    ),
     "tiny_mass_with_inertia": (
         _set("link:link2/inertial/mass", value="1e-300"),
         ("link 'link2'", "radius of gyration"),
@@ -478,7 +490,8 @@ def test_hand_built_model_passes():
         (dict(m2=0.0, inertia2=np.zeros((3, 3))), "joint 'joint2' moves no mass or inertia"),
         # a point mass on the joint axis: mass, but no inertia about the axis
         (dict(m2=1.0, inertia2=np.zeros((3, 3)), com2=(0, 0, 0)), "joint 'joint2' moves no mass"),
-        (dict(m2=1e308), "not finite"),
+        (dict(m2=1e308), "joint 'joint2': mass 1e+308 kg is beyond 1e+06 kg"),
+        (dict(com2=(0.0, 0.0, 1e100)), "joint 'joint2': its centre of mass is 1e+100 m from"),
     ],
     ids=[
         "zero_axis",
@@ -489,12 +502,22 @@ def test_hand_built_model_passes():
         "massless_leaf",
         "point_mass_on_axis",
         "overflowing_mass",
+        "far_centre_of_mass",
     ],
 )
 def test_hand_built_impossible_models(kwargs, expected):
     with pytest.raises(bt.ModelError, match="hand_built") as info:
         _wrap(_two_link(**kwargs))
     assert expected in str(info.value)
+
+
+def test_hand_built_joint_beyond_any_arm():
+    """A joint placed 1e100 m from its parent: finite dynamics, but no arm's length."""
+    model = _two_link()
+    model.jointPlacements[2] = pin.SE3(np.eye(3), np.array([0.0, 0.0, -1e100]))
+    with pytest.raises(bt.ModelError, match="joint 'joint2' is 1e.100 m from joint 'joint1', "
+                                            "beyond 10000 m"):
+        _wrap(model)
 
 
 def test_two_joints_moving_the_same_inertia():

@@ -56,6 +56,13 @@ INERTIA_RTOL = 1e-4
 #: Largest radius of gyration sqrt(I/m) [m] a link may have (a tiny mass with a normal inertia
 #: is a unit or typing error).
 MAX_GYRATION = 1e3
+#: Largest mass [kg] a moving body may have, and largest distance [m] from a moving link's frame
+#: to its centre of mass or to a child joint. Beyond them a number is a unit or typing error (the
+#: arms of example-robot-data stay below 1e3 kg and 10 m), and the certificate's products of
+#: masses and lengths would overflow (a 1e300 kg link passed the checks, then printed numpy's
+#: overflow warnings and bounds of 1e300 N.m).
+MAX_MASS = 1e6
+MAX_LENGTH = 1e4
 #: A joint whose diagonal entry of M is at most this [kg.m^2 or kg] moves no inertia.
 MIN_JOINT_INERTIA = 1e-12
 #: Problems listed at most in one error (the rest are counted).
@@ -195,6 +202,8 @@ def _validate_document(doc: _Document) -> ET.Element:
     welded: set[str] = set()
     if not problems:
         welded = _check_tree(doc, links, joints, problems)
+        if not problems:
+            _check_lengths(doc, links, joints, welded, problems)
     for name, (m, I) in bodies.items():
         # links welded to the root link do not move: their inertia never enters M(q)
         why = None if name in welded else _inertia_problem(m, I)
@@ -202,6 +211,43 @@ def _validate_document(doc: _Document) -> ET.Element:
             problems.append(f"{doc.where(links[name])}: {why}")
     _raise(problems)
     return doc.root
+
+
+def _too_far(raw: str | None, what: str) -> str | None:
+    """Why the offset ``raw`` ("x y z" [m]) is beyond :data:`MAX_LENGTH` (None when it is not)."""
+    xyz = _numbers(raw)
+    if not xyz:
+        return None
+    distance = float(np.linalg.norm(xyz))
+    if distance <= MAX_LENGTH:
+        return None
+    return (f"{what} xyz={raw!r} is {distance:.4g} m away, beyond {MAX_LENGTH:g} m; check the "
+            "length and its unit [m]")
+
+
+def _check_lengths(
+    doc: _Document,
+    links: dict[str, ET.Element],
+    joints: dict[str, ET.Element],
+    welded: set[str],
+    problems: list[str],
+) -> None:
+    """Centres of mass of moving links, and joints below the first moving one, within
+    :data:`MAX_LENGTH` of their link's frame (where the arm stands, the offsets of the links
+    welded to the root, may be any distance)."""
+    for name, link in links.items():
+        origin = link.find("inertial/origin")
+        why = None if name in welded or origin is None else _too_far(
+            origin.get("xyz"), "its centre of mass <inertial><origin>")
+        if why:
+            problems.append(f"{doc.where(link)}: {why}")
+    for joint in joints.values():
+        origin = joint.find("origin")
+        parent = joint.find("parent").get("link")  # type: ignore[union-attr]
+        why = None if parent in welded or origin is None else _too_far(
+            origin.get("xyz"), f"its <origin> on link {parent!r}")
+        if why:
+            problems.append(f"{doc.where(joint)}: {why}")
 
 
 def _raise(problems: list[str]) -> None:
@@ -306,6 +352,8 @@ def _inertia_problem(m: float, I: np.ndarray) -> str | None:
         return "the rotational inertia is not finite"
     if m < 0:
         return f"mass {m:g} kg is negative; a mass must be > 0 [kg]"
+    if m > MAX_MASS:
+        return f"mass {m:.4g} kg is beyond {MAX_MASS:g} kg; check the mass and its unit [kg]"
     if m == 0:
         if np.any(I != 0):
             return (
@@ -680,6 +728,9 @@ def _validate_model(robot: Robot) -> None:
         why = _inertia_problem(float(body.mass), np.asarray(body.inertia))
         if why is None and not np.all(np.isfinite(body.lever)):
             why = "the centre of mass is not finite"
+        elif why is None and float(np.linalg.norm(body.lever)) > MAX_LENGTH:
+            why = (f"its centre of mass is {float(np.linalg.norm(body.lever)):.4g} m from the "
+                   f"joint, beyond {MAX_LENGTH:g} m; check the length and its unit [m]")
         if why:
             problems.append(f"{src}: the body moved by joint {model.names[jid]!r}: {why}")
         placement = model.jointPlacements[jid]
@@ -687,6 +738,12 @@ def _validate_model(robot: Robot) -> None:
             np.all(np.isfinite(placement.translation)) and np.all(np.isfinite(placement.rotation))
         ):
             problems.append(f"{src}: joint {model.names[jid]!r}: its placement is not finite")
+        elif model.parents[jid] > 0 and float(np.linalg.norm(placement.translation)) > MAX_LENGTH:
+            problems.append(
+                f"{src}: joint {model.names[jid]!r} is "
+                f"{float(np.linalg.norm(placement.translation)):.4g} m from joint "
+                f"{model.names[model.parents[jid]]!r}, beyond {MAX_LENGTH:g} m; check the length "
+                "and its unit [m]")
     _check_axes(robot, problems)
     _check_joint_vectors(robot, problems)
     if not problems:
