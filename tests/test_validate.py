@@ -218,7 +218,7 @@ BAD_URDFS: dict[str, tuple[Callable[[ET.Element], None], tuple[str, ...]]] = {
     "planar_joint": (_set("joint:joint1", type="planar"), ("joint1", "1-DOF joints")),
     "no_moving_joint": (
         lambda root: [j.set("type", "fixed") for j in root.findall("joint")],
-        ("no actuated joint",),
+        ("no actuated joint: every joint is fixed", 'give the joints that move type="revolute"'),
     ),
 }
 
@@ -269,8 +269,9 @@ def test_the_line_number_points_at_the_element(tmp_path):
         ("\x00\x01 not xml", "broken XML"),
         ("<sdf version='1.6'/>", "the root element is <sdf>, a URDF needs <robot>"),
         ("<robot name='x'/>", "the <robot> has no <link>"),
+        ("<robot name='x'><link name='a'/></robot>", "it has no <joint>; add the arm's joints"),
     ],
-    ids=["empty", "mismatched_tag", "binary", "not_urdf", "no_links"],
+    ids=["empty", "mismatched_tag", "binary", "not_urdf", "no_links", "no_joints"],
 )
 def test_broken_files(tmp_path, text, expected):
     path = tmp_path / "bad.urdf"

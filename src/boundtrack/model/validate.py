@@ -204,6 +204,13 @@ def _validate_document(doc: _Document) -> ET.Element:
         welded = _check_tree(doc, links, joints, problems)
         if not problems:
             _check_lengths(doc, links, joints, welded, problems)
+    if not problems and not any(j.get("type") != "fixed" for j in joints.values()):
+        problems.append(
+            f"{p}: the model has no actuated joint: "
+            + ("every joint is fixed; give the joints that move" if joints
+               else "it has no <joint>; add the arm's joints, each of")
+            + ' type="revolute", "continuous" or "prismatic" (with their <limit>)'
+        )
     for name, (m, I) in bodies.items():
         # links welded to the root link do not move: their inertia never enters M(q)
         why = None if name in welded else _inertia_problem(m, I)
