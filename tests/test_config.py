@@ -56,6 +56,9 @@ def test_paper_example_is_the_papers_setting(arm2: bt.Robot, paper_gains: bt.Gai
         ("initial", "q_0",
          "in \\[initial\\]; did you mean 'q0'. valid keys: q0, offset, v0, filter"),
         ("trajectory", "amplitude", "in \\[trajectory\\]; valid keys: type$"),
+        # one letter off a two-letter key: difflib's ratio (0.5) is below its cutoff
+        ("initial", "qo", "in \\[initial\\]; did you mean 'q0'. valid keys: q0,"),
+        ("initial", "vO", "in \\[initial\\]; did you mean 'v0'. valid keys: q0,"),
         ("robot", "urdf", "in \\[robot\\]; valid keys: name, path, locked_joints"),
     ],
 )

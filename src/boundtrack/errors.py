@@ -24,10 +24,33 @@ class InputError(BoundtrackError, ValueError):
 
 
 def closest(name: str, known: Iterable[str]) -> str | None:
-    """The known name closest to ``name`` (a likely typo), or None when none is close."""
+    """The known name closest to ``name`` (a likely typo), or None when none is close.
+
+    Short names are close when one edit apart (a letter changed, added, dropped or two swapped:
+    ``qo`` for ``q0``, ``U`` for ``u``) and no other known name is."""
     by_lower = {str(k).lower(): str(k) for k in known}
-    match = difflib.get_close_matches(str(name).lower(), list(by_lower), n=1, cutoff=0.6)
-    return by_lower[match[0]] if match else None
+    low = str(name).lower()
+    match = difflib.get_close_matches(low, list(by_lower), n=1, cutoff=0.6)
+    if match:
+        return by_lower[match[0]]
+    near = [k for k in by_lower if _one_edit(low, k)]
+    return by_lower[near[0]] if len(near) == 1 else None
+
+
+def _one_edit(a: str, b: str) -> bool:
+    """Whether ``a`` and ``b`` differ by exactly one substitution, insertion, deletion or swap
+    of two adjacent characters, keeping at least one character (``x`` is not one edit from
+    ``u``)."""
+    if a == b or abs(len(a) - len(b)) > 1 or len(a) + len(b) < 3:
+        return False
+    i = 0
+    while i < min(len(a), len(b)) and a[i] == b[i]:
+        i += 1
+    if len(a) == len(b):
+        swapped = a[i + 1:i + 2] + a[i:i + 1] + a[i + 2:] == b[i:]
+        return a[i + 1:] == b[i + 1:] or swapped
+    longer, shorter = (a, b) if len(a) > len(b) else (b, a)
+    return longer[i + 1:] == shorter[i:]
 
 
 class UnknownNameError(InputError, KeyError):
