@@ -126,7 +126,7 @@ def test_lever_and_rest_tighten_the_panda_shoulder() -> None:
     ex = load_experiment(EXAMPLES / "panda.toml")
     prob = problem(ex.robot, ex.trajectory, ex.duration, True)
     bound = tight._lever_rest(prob, 0.02, 20.0)
-    best, _ = tight._start(prob, False, 4096, 0)
+    best, _, _ = tight._start(prob, False, 4096, 0)
     assert np.all(best <= bound)
     assert bound[1] <= 1.08 * best[1], (bound[1], best[1])
     coefficients = prob.coefficient_bound(np.array([1]), prob.global_sups[0][None],

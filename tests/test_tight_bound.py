@@ -385,3 +385,23 @@ def test_a_time_limit_that_is_not_a_positive_number_is_refused(arm2: bt.Robot,
         certify(ctrl, bt.paper_trajectory(), 10.0, method="tight", time_limit=limit)
     with pytest.raises(bt.InputError, match=r"time_limit \[s\] must be a positive"):
         bound_feedforward(arm2, bt.paper_trajectory(), 10.0, method="tight", time_limit=limit)
+
+
+def test_a_small_time_limit_starts_one_round_of_local_searches(arm2: bt.Robot,
+                                                               monkeypatch) -> None:
+    """Before the branch and bound the search runs up to STARTS rounds of local searches (0.3 s
+    a round on the UR5, 1.2 s on the Panda, so all of them would take a limit of 1 s several
+    times over): with a time limit far below them it starts only the first (then one more at
+    the end), and the bound stays guaranteed (checked against the printed closed form)."""
+    from boundtrack.analysis import tight
+
+    calls = []
+    real = tight._best_points
+    monkeypatch.setattr(tight, "_best_points", lambda *a: calls.append(1) or real(*a))
+    traj = bt.paper_trajectory()
+    tb = tight_feedforward_bound(arm2, traj, 10.0, time_limit=1e-3)
+    assert len(calls) == 2  # the first round, and the last local searches from the best points
+    assert np.all(tb.bound >= printed_maxima(traj, 10.0) * (1 - 1e-9))
+    calls.clear()
+    tight_feedforward_bound(arm2, traj, 10.0, time_limit=1e6, max_boxes=1)
+    assert len(calls) == tight.STARTS + 1  # a limit that leaves time: every round

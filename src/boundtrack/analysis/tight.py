@@ -71,6 +71,10 @@ MAX_BOXES = 3_000_000
 TIME_LIMIT = 60.0
 #: Local searches from the best sampled points before the branch and bound (per joint).
 STARTS = 8
+#: Share of the time limit after which no more of those local searches start (the first round
+#: always runs): a round takes 0.3 s on the UR5 and 1.2 s on the Panda, so all 8 would overrun
+#: a limit of a few seconds several times over (with the default limit all 8 run on both).
+START_SHARE = 0.25
 #: Times on which the trajectory's drive is tabulated to draw half the sampled times from.
 DRIVE_GRID = 4001
 #: Boxes split per batch (2 x this many evaluated in one pass).
@@ -359,14 +363,16 @@ def _best_points(robot: Robot, trajectory: Trajectory, lo: np.ndarray, hi: np.nd
     return values, where
 
 
-def _start(prob: Problem, coulomb: bool, samples: int, seed: int, starts: int = STARTS
-           ) -> tuple[np.ndarray, np.ndarray]:
+def _start(prob: Problem, coulomb: bool, samples: int, seed: int, starts: int = STARTS,
+           until: float = np.inf) -> tuple[np.ndarray, np.ndarray, float]:
     """Per joint, the best value found from ``samples`` random points of the region (and of
-    time) by local searches from the ``starts`` best of them for that joint: (values,
-    points). Half the points take their times where the trajectory drives the arm hardest
-    (density in proportion to sum |q̈d| + (sum |q̇d|)^2 on a grid), where the inertial part
-    of a torque peaks: on the Panda's joint 5 this found 3.211 N.m, against 3.163 from times
-    drawn uniformly over a run whose accelerations come in its first second."""
+    time) by local searches from the ``starts`` best of them for that joint, none started after
+    ``until`` (``time.perf_counter()``) but the first: (values, points, and the seconds one
+    round of local searches took on average). Half the points take their times where the
+    trajectory drives the arm hardest (density in proportion to sum |q̈d| + (sum |q̇d|)^2 on a
+    grid), where the inertial part of a torque peaks: on the Panda's joint 5 this found 3.211
+    N.m, against 3.163 from times drawn uniformly over a run whose accelerations come in its
+    first second."""
     rng = np.random.default_rng(seed)
     z = rng.uniform(prob.lo, prob.hi, size=(samples, prob.lo.size))
     n = prob.n
@@ -381,12 +387,16 @@ def _start(prob: Problem, coulomb: bool, samples: int, seed: int, starts: int = 
     tau = np.abs(feedforward_at(prob.robot, prob.trajectory, z, coulomb))
     order = np.argsort(tau, axis=0)[::-1]
     values, where = np.zeros(prob.n), np.zeros((prob.n, prob.lo.size))
+    began, rounds = _time.perf_counter(), 0
     for k in range(min(starts, samples)):
+        if k and _time.perf_counter() > until:
+            break
         v, w = _best_points(prob.robot, prob.trajectory, prob.lo, prob.hi, coulomb,
                             z[order[k]])
         better = v > values
         values[better], where[better] = v[better], w[better]
-    return values, where
+        rounds += 1
+    return values, where, (_time.perf_counter() - began) / max(rounds, 1)
 
 
 def _polish_best(prob: Problem, coulomb: bool, s: _Search, polished: np.ndarray) -> None:
@@ -484,10 +494,10 @@ def tight_feedforward_bound(
     start = _time.perf_counter()
     prob = Problem(robot, trajectory, duration, within_limits, coulomb)
     n = prob.n
-    began = _time.perf_counter()
-    best, best_q = _start(prob, coulomb, samples, seed, STARTS)
-    # kept for the end: one more round of local searches (_best_points), as _start's each took
-    finish = (_time.perf_counter() - began) / STARTS
+    # finish: kept for the end, one more round of local searches (_best_points), as _start's
+    # each took
+    best, best_q, finish = _start(prob, coulomb, samples, seed, STARTS,
+                                  until=start + START_SHARE * time_limit)
     s = _first_search(prob, best, prob.to_phi(best_q), rtol)
     polished = s.best.copy()
     next_polish = _time.perf_counter() + POLISH_EVERY
