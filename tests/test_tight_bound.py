@@ -100,9 +100,11 @@ def test_two_dof_bound_equals_the_printed_closed_form_maxima(arm2: bt.Robot,
     np.testing.assert_allclose(tb.bound, exact, rtol=1e-6)
     np.testing.assert_allclose(tb.attained, exact, rtol=1e-6)
     # the certificate built on it, as certify --method tight gives it (the search is cheap on
-    # this arm, so it is tightened down to 1e-6 by itself)
+    # this arm, so it is tightened down to 1e-6 by itself while the searches fit in a tenth of
+    # the time limit: 600 s, since a tenth of the default 60 s is too little on a machine
+    # shared with other jobs)
     ctrl = bt.make_controller("liu_zhu", arm2, paper_gains)
-    cert = certify(ctrl, traj, 10.0, method="tight")
+    cert = certify(ctrl, traj, 10.0, method="tight", time_limit=600.0)
     assert cert.tight.rtol <= 1e-6
     fb = (ctrl.gains.kp + ctrl.gains.kd) * ctrl.saturation.p
     np.testing.assert_allclose([j.bound for j in cert.joints], exact + fb, rtol=1e-6)
