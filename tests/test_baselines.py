@@ -160,3 +160,21 @@ def test_saturated_pd_gravity_is_certified_on_its_gravity_alone(arm2, rng, metho
         q, e, xi = rng.uniform(-np.pi, np.pi, 2), rng.normal(0, 3, 2), rng.normal(0, 30, 2)
         tau = ctrl.torque(q, e, xi, np.zeros(2), np.zeros(2))
         assert np.all(np.abs(tau) <= bounds)
+
+
+def test_saturated_pd_gravity_prints_the_eq16_of_its_own_terms(arm2) -> None:
+    """Its Eq. (16) is |G_i| + (k_p + k_d) p: the certificate shows no inertia, Coriolis or
+    friction term for it (its law has none) and so never says that Eq. (16) as printed fails
+    where its bound holds, and designing against that Eq. (16) gives the gains the certified
+    bound gives (the paper's setting: 125.5 N.m with the motion's terms, 59.4 without)."""
+    from boundtrack.analysis.certificate import certify, design_gains
+
+    gains = bt.Gains.for_robot(arm2, kp=[4.5, 4.0], kd=[1.5, 0.5], ke=[3, 2], kxi=[3, 2])
+    ctrl = bt.make_controller("saturated_pd_gravity", arm2, gains)
+    cert = certify(ctrl, bt.paper_trajectory(), 10.0)
+    for j in cert.joints:
+        assert j.inertia_term == j.coriolis_term == j.friction_term == 0.0
+        assert j.eq16 == pytest.approx(j.bound, rel=1e-12) and j.eq16_holds
+    eq16 = design_gains(ctrl, bt.paper_trajectory(), 10.0, against="eq16")
+    bound = design_gains(ctrl, bt.paper_trajectory(), 10.0)
+    np.testing.assert_allclose(eq16.kp, bound.kp, rtol=1e-12)

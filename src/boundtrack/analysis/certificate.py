@@ -711,13 +711,14 @@ def certify(
                    and not controller.gravity_feedforward)  # a G-only law feeds no F_c forward
     dry = (robot.coulomb * np.tanh(tb.qd_abs / robot.coulomb_velocity) if compensates
            else np.zeros(robot.nv))
+    motion = 0.0 if controller.gravity_feedforward else 1.0  # a G-only law has no M, C, F_v
     joints = []
     for i, name in enumerate(robot.joint_names):
         terms = dict(
-            inertia_term=float(m_row[i] * tb.qdd_norm),
-            coriolis_term=float(kc[i] * tb.qd_norm**2),
+            inertia_term=motion * float(m_row[i] * tb.qdd_norm),
+            coriolis_term=motion * float(kc[i] * tb.qd_norm**2),
             gravity_term=float(mb.G[i]),
-            friction_term=float(robot.friction[i] * tb.qd_abs[i]),
+            friction_term=motion * float(robot.friction[i] * tb.qd_abs[i]),
             coulomb_term=float(dry[i]),
             feedback_term=float(fb[i]),
         )
@@ -789,7 +790,7 @@ def design_gains(
         robot, trajectory, duration, method=method, within_limits=within_limits,
         coulomb=controller.compensate_coulomb, spacing=spacing)
     ff, mb, tb = _law_feedforward(controller, fw), fw.model_bounds, fw.trajectory_bounds
-    if against == "eq16":
+    if against == "eq16" and not controller.gravity_feedforward:  # a G-only law: ff is G's
         ff = (mb.m_row * tb.qdd_norm + mb.k_c * tb.qd_norm**2 + mb.G
               + robot.friction * tb.qd_abs)
     # aim 1e-9 (relative) below the target: certify's test is strict (bound < tau_M) and the
