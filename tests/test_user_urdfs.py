@@ -199,3 +199,58 @@ def test_a_robot_name_that_is_a_file_name_is_kept(tmp_path: Path, urdf_name: str
     path = pendulum(tmp_path)
     path.write_text(path.read_text().replace('name="pendulum"', f'name="{urdf_name}"', 1))
     assert bt.load_robot(path).name == urdf_name
+
+
+STL = ("solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0.1 0 0\nvertex 0 0.1 0\n"
+       "endloop\nendfacet\nendsolid t\n")
+
+
+def with_mesh(folder: Path, uri: str) -> Path:
+    """The pendulum, its arm drawn by the mesh ``uri``."""
+    path = pendulum(folder)
+    visual = f'<visual><geometry><mesh filename="{uri}"/></geometry></visual>'
+    path.write_text(path.read_text().replace("</inertial></link>", f"</inertial>{visual}</link>"))
+    return path
+
+
+def test_a_missing_mesh_is_named_by_its_link_and_line_with_the_fix(tmp_path: Path) -> None:
+    """The viewer's robot (load_visuals) with a mesh that is not there: the error was the mesh
+    loader's C++ trace over seven lines ('From file: .../assimp.cpp', 'at line: 91') and, for
+    any mesh, told to pass package folders. It is now one line per mesh, naming the link."""
+    gone = with_mesh(tmp_path, str(tmp_path / "nowhere" / "arm.stl"))
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(gone, load_visuals=True)
+    msg = str(info.value)
+    assert "\n" not in msg and "From file" not in msg, msg
+    line = int(msg.split("(line ")[1].split(")")[0])
+    assert "link 'arm'" in msg and '<link name="arm">' in gone.read_text().splitlines()[line - 1]
+    assert msg.endswith("arm.stl': no such file; fix the filename")
+    assert bt.load_urdf(gone).nv == 1  # the dynamics need no mesh
+    # a package nothing resolves: named, with the option that resolves it
+    unresolved = with_mesh(tmp_path, "package://arm_meshes/meshes/arm.stl")
+    with pytest.raises(bt.ModelError, match="package 'arm_meshes' with package_dirs=.*"
+                                            "--package-dir"):
+        bt.load_urdf(unresolved, load_visuals=True)
+    meshes = tmp_path / "elsewhere" / "arm_meshes" / "meshes"
+    meshes.mkdir(parents=True)
+    (meshes / "arm.stl").write_text(STL)
+    robot = bt.load_urdf(unresolved, load_visuals=True, package_dirs=[str(meshes.parent.parent)])
+    assert robot.visual_model.ngeoms == 1
+    # a mesh that is there but not a mesh: the loader's reason, on one line
+    (tmp_path / "junk.stl").write_text("not a mesh")
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(with_mesh(tmp_path, str(tmp_path / "junk.stl")), load_visuals=True)
+    assert "junk.stl" in str(info.value) and "\n" not in str(info.value)
+    assert "From file" not in str(info.value)
+
+
+def test_package_paths_with_a_third_slash_resolve_like_pinocchio(tmp_path: Path) -> None:
+    """package:///pkg/... (TALOS's full URDFs write it so) is found where package://pkg/... is:
+    the file's own tree is searched for the package."""
+    meshes = tmp_path / "arm_meshes" / "meshes"
+    meshes.mkdir(parents=True)
+    (meshes / "arm.stl").write_text(STL)
+    urdf_dir = tmp_path / "arm_meshes" / "urdf"
+    urdf_dir.mkdir()
+    path = with_mesh(urdf_dir, "package:///arm_meshes/meshes/arm.stl")
+    assert bt.load_urdf(path, load_visuals=True).visual_model.ngeoms == 1

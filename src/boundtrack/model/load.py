@@ -22,7 +22,14 @@ import pinocchio as pin
 from .._checks import check_number
 from ..errors import ModelError
 from .robot import Robot, as_joint_vector, is_revolute_joint, joint_is_supported
-from .validate import Mimic, build_model, read_mimics, validate_model, validate_urdf_file
+from .validate import (
+    Mimic,
+    build_model,
+    check_visual_meshes,
+    read_mimics,
+    validate_model,
+    validate_urdf_file,
+)
 
 
 def load_urdf(
@@ -243,7 +250,7 @@ def package_roots(path: Path, root: ET.Element) -> list[str]:
     for mesh in root.iter("mesh"):
         uri = mesh.get("filename") or ""
         if uri.startswith("package://"):
-            names.add(uri[len("package://"):].split("/", 1)[0])
+            names.add(uri[len("package://"):].lstrip("/").split("/", 1)[0])
     out: list[str] = []
     here = path.resolve().parent
     for name in sorted(names):
@@ -258,12 +265,22 @@ def package_roots(path: Path, root: ET.Element) -> list[str]:
 
 def _load_visuals(model: pin.Model, path: Path, dirs: list[str]) -> pin.GeometryModel:
     search = list(dirs) + [str(path.parent), str(path.parent.parent)]
+    # Pinocchio also searches ROS_PACKAGE_PATH and AMENT_PREFIX_PATH's share folders; a missing
+    # mesh is named here, by link and line, rather than by the mesh loader's C++ trace
+    env = os.environ
+    ros = [d for d in env.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+    ros += [f"{d}/share" for d in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if d]
+    check_visual_meshes(path, search + ros)
     try:
         return pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, package_dirs=search)
     except Exception as exc:
+        # the mesh loader's message without its C++ location lines
+        lines = [ln.strip().removeprefix("message:").strip() for ln in str(exc).splitlines()]
+        why = "; ".join(ln for ln in lines if ln and not ln.startswith(
+            ("From file:", "in function:", "at line:", "Hint:")))
         raise ModelError(
-            f"{path}: visual meshes could not be loaded ({exc}); pass the folder that holds the "
-            "package:// paths with package_dirs=[...] (CLI: --package-dir)"
+            f"{path}: visual meshes could not be loaded ({why}); check the mesh files the "
+            "URDF's <visual> elements name"
         ) from exc
 
 

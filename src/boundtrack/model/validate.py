@@ -646,6 +646,53 @@ def _check_tree(
     return welded
 
 
+def mesh_file(uri: str, search: list[str]) -> Path | None:
+    """The file a URDF ``<mesh filename>`` names, found as Pinocchio finds it
+    (``retrieveResourcePath``): ``package://P/rest`` and relative paths under a folder of
+    ``search``, ``file://`` and absolute paths as they are; None when it does not exist."""
+    if "://" in uri:
+        scheme, rest = uri.split("://", 1)
+        if scheme == "file":
+            candidates = [Path(rest)]
+        elif scheme in ("package", "model"):
+            candidates = [Path(f"{d}/{rest}") for d in search]  # as Pinocchio joins them
+        else:
+            return None
+    elif Path(uri).is_absolute():
+        candidates = [Path(uri)]
+    else:
+        candidates = [Path(f"{d}/{uri}") for d in search]
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def check_visual_meshes(path: str | os.PathLike[str], search: list[str]) -> None:
+    """Every ``<visual>`` mesh of the URDF at ``path`` exists (searched as :func:`mesh_file`
+    does), else :class:`ModelError` listing each missing one with its link, line and fix."""
+    doc = _parse(Path(path))
+    problems = []
+    for link in doc.root.findall("link"):
+        for visual in link.findall("visual"):
+            mesh = visual.find("geometry/mesh")
+            uri = mesh.get("filename") if mesh is not None else None
+            if uri is None or mesh_file(uri, search) is not None:
+                continue
+            if uri.startswith(("package://", "model://")):
+                package = uri.split("://", 1)[1].lstrip("/").split("/", 1)[0]
+                fix = (f"no folder searched holds {uri.split('://', 1)[1]!r} (searched: "
+                       f"{', '.join(search) or 'none'}); pass the folder that holds package "
+                       f"{package!r} with package_dirs=[...] (CLI: --package-dir)")
+            elif "://" in uri and not uri.startswith("file://"):
+                fix = "only package://, file:// and plain paths are read; give the file's path"
+            elif "://" in uri or Path(uri).is_absolute():
+                fix = "no such file; fix the filename"
+            else:
+                fix = (f"no such file under the folders searched ({', '.join(search)}); fix "
+                       "the filename or pass its folder with package_dirs=[...] (CLI: "
+                       "--package-dir)")
+            problems.append(f"{doc.where(link)}: visual mesh {uri!r}: {fix}")
+    _raise(problems)
+
+
 # ----------------------------------------------------------------------------------------------
 # Pinocchio's parser, its notes captured
 
