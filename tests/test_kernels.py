@@ -144,9 +144,8 @@ def test_rhs_kernel_source_equals_the_numpy_right_hand_side(arm2, monkeypatch, n
 
 def test_compiled_continuous_runs_agree(arm2, monkeypatch) -> None:
     pytest.importorskip("numba")
-    from boundtrack.sim.continuous import ClosedLoop
-
     from boundtrack.sim import continuous
+    from boundtrack.sim.continuous import ClosedLoop
 
     c = controller(arm2, "liu_zhu")
     tr = bt.paper_trajectory()
