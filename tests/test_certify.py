@@ -335,3 +335,20 @@ def test_an_unknown_method_suggests_the_closest(paper_ctrl) -> None:
 
     with pytest.raises(UnknownNameError, match="did you mean 'tight'.*known: analytic, tight"):
         certify(paper_ctrl, bt.paper_trajectory(), 1.0, method="tigth")
+
+
+def test_no_room_on_the_analytic_bound_names_the_tight_one(paper_ctrl) -> None:  # noqa: ANN001
+    """When the analytic bound leaves no torque for feedback, the message says the tight bound
+    may (on a 4-joint arm a Coriolis term of 111 N.m took the yaw's 108 N.m where the tight
+    bound of its whole feedforward was 39.5 N.m); a design already on it does not say so."""
+    from dataclasses import replace
+
+    from boundtrack.analysis.certificate import bound_feedforward
+
+    fast = bt.Sinusoid(center=[0.7, -1.2], amplitude=[0.06, 0.08], omega=[40.0, 55.0])
+    with pytest.raises(bt.CheckFailed, match=r"the tight bound \(--method tight"):
+        design_gains(paper_ctrl, fast, 3.0)
+    fw = bound_feedforward(paper_ctrl.robot, fast, 3.0)
+    with pytest.raises(bt.CheckFailed) as err:
+        design_gains(paper_ctrl, fast, 3.0, feedforward=replace(fw, method="tight"))
+    assert "--method tight" not in str(err.value)

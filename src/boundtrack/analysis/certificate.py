@@ -803,6 +803,9 @@ def design_gains(
             "no gains can keep Eq. (16): "
             + explain_no_room(robot, terms, ff, target, mb.region, margin)
             + ("; or a smaller margin" if margin else "")
+            + ("; or the tight bound (--method tight; method='tight'), which bounds the "
+               "feedforward itself instead of each term by the triangle inequality"
+               if fw.method == "analytic" and against == "bound" else "")
         )
     g = controller.gains
     R = room / p
