@@ -214,8 +214,12 @@ def test_gains_only_the_tight_bound_certifies_are_kept() -> None:
     ex = replace(base, robot=robot, gains=gains, margin=0.0)
     analytic = bt.certify(ex.controller(), ex.trajectory, ex.duration)
     assert not analytic.certified and analytic.failing == ["j1"]
-    result = compare(ex, offsets=(0.01,))
+    notes: list[str] = []
+    result = compare(ex, offsets=(0.01,), note=notes.append)
     assert result.gains_source == "experiment"
+    # the user is told before the search, which may take its whole time limit
+    assert notes == [f"the analytic bound does not certify {ex.name}'s gains: searching the "
+                     "tight bound (certify --method tight, up to 60 s)"]
     bounded = result.contenders[0]
     np.testing.assert_array_equal(bounded.controller.gains.kp, kp)
     assert bounded.bound[0] < 2.5 < analytic.joints[0].bound

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from .._io import check_output, write_or_keep
@@ -38,7 +39,9 @@ def run(args: argparse.Namespace) -> int:
         bar.update(done - bar.n)
 
     try:
-        result = compare(ex, sweep, progress=progress)
+        result = compare(ex, sweep, progress=progress,
+                         note=lambda text: print(f"{ex.name}: {text}", file=sys.stderr,
+                                                 flush=True))
     finally:
         bar.close()
     print(result.markdown())

@@ -48,6 +48,7 @@ from ..analysis.certificate import (
     certify,
     design_gains,
 )
+from ..analysis.tight import TIME_LIMIT as TIGHT_TIME_LIMIT
 from ..control.law import CONTROLLERS, Gains, TrackingController, make_controller
 from ..control.saturation import get_saturation
 from ..errors import ConfigError, InputError, SimulationError
@@ -151,14 +152,19 @@ def check_reference(ex: Experiment) -> None:
             f"{', '.join(bounded)} (the baselines are run beside it)")
 
 
-def reference_controller(ex: Experiment) -> tuple[TrackingController, str, Feedforward]:
+def reference_controller(ex: Experiment, note: Callable[[str], None] | None = None
+                         ) -> tuple[TrackingController, str, Feedforward]:
     """The experiment's bounded law under certified gains, where the gains come from
     (``"experiment"`` when they are certified, else ``"designed"``) and the feedforward bound
     that certifies them: the analytic one, or the tight one where the analytic fails (module
-    docstring)."""
+    docstring). ``note`` is told, in a sentence, before the tight search starts (it may take
+    up to its time limit)."""
     check_reference(ex)
     ctrl = ex.controller()
     for method in METHODS:  # the analytic bound first: the tight search only where it fails
+        if method != "analytic" and note is not None:
+            note(f"the analytic bound does not certify {ex.name}'s gains: searching the tight "
+                 f"bound (certify --method tight, up to {TIGHT_TIME_LIMIT:g} s)")
         fw = bound_feedforward(ex.robot, ex.trajectory, ex.duration, method=method,
                                within_limits=ex.within_limits, coulomb=ctrl.compensate_coulomb)
         if certify(ctrl, ex.trajectory, ex.duration, margin=ex.margin, feedforward=fw).certified:
@@ -167,10 +173,11 @@ def reference_controller(ex: Experiment) -> tuple[TrackingController, str, Feedf
     return ctrl.replaced(gains=gains), "designed", fw
 
 
-def contenders(ex: Experiment) -> tuple[list[Contender], Bandwidth, str]:
+def contenders(ex: Experiment, note: Callable[[str], None] | None = None
+               ) -> tuple[list[Contender], Bandwidth, str]:
     """The bounded law (certified) and each baseline at its bandwidth, the bandwidth, and where
-    the bounded law's gains come from."""
-    ref, source, fw = reference_controller(ex)
+    the bounded law's gains come from (``note``: :func:`reference_controller`'s)."""
+    ref, source, fw = reference_controller(ex, note)
     cert = certify(ref, ex.trajectory, ex.duration, feedforward=fw)
     bw = bandwidth(ref, ex.trajectory.evaluate(0.0)[0])
     out = [Contender(f"{ref.name} (certified)", ref, np.array([j.bound for j in cert.joints]))]
@@ -408,12 +415,15 @@ def run_case(contender: Contender, case: Case, ex: Experiment) -> Outcome:
 
 
 def compare(ex: Experiment, offsets: Sequence[float] = DEFAULT_OFFSETS,
-            progress: Callable[[int, int], None] | None = None) -> Comparison:
+            progress: Callable[[int, int], None] | None = None,
+            note: Callable[[str], None] | None = None) -> Comparison:
     """Run the bounded law and each baseline from the experiment's q(0) and each offset
-    (module docstring); ``progress(done, total)`` is called after each run."""
+    (module docstring); ``progress(done, total)`` is called after each run, ``note`` with a
+    sentence before a long step (the tight search, when the analytic bound does not certify
+    the experiment's gains)."""
     if not len(offsets):
         raise InputError("compare needs at least one offset [rad], e.g. 0.1, 0.5, 1, 2")
-    group, bw, source = contenders(ex)
+    group, bw, source = contenders(ex, note)
     todo = cases(ex, offsets)
     results = []
     for case in todo:
