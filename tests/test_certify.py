@@ -352,3 +352,18 @@ def test_no_room_on_the_analytic_bound_names_the_tight_one(paper_ctrl) -> None: 
     with pytest.raises(bt.CheckFailed) as err:
         design_gains(paper_ctrl, fast, 3.0, feedforward=replace(fw, method="tight"))
     assert "--method tight" not in str(err.value)
+
+
+def test_the_table_prints_huge_numbers_in_their_columns(arm2) -> None:
+    """A URDF's placeholder effort limit (1e300 N.m) and the gains designed on it gave 300-digit
+    fixed-point cells that ran together; such cells are in three significant digits, each
+    after a space, so every row splits into the header's columns."""
+    big = bt.load_robot("direct_drive_2dof", effort_limit=1e300)
+    g = bt.Gains.for_robot(big, kp=[1e299, 4.0], kd=[1.5, 0.5], ke=[3, 2], kxi=[3, 2], u=500)
+    table = bt.certify(bt.make_controller("liu_zhu", big, g), bt.paper_trajectory(),
+                       10.0).table()
+    head, first, second = table.splitlines()
+    assert len(first) < 2 * len(head)
+    cells = first.split()
+    assert cells[:1] == ["joint1"] and "1.57e+299" in cells and "certified" in cells
+    assert len(cells) == len(second.split())  # one cell per column, as in an ordinary row

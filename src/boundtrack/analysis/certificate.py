@@ -378,6 +378,15 @@ class JointCertificate:
         return self.tau_max - self.bound
 
 
+def _cell(x: float, width: int, digits: int = 3) -> str:
+    """``x`` right-aligned in ``width`` columns: fixed point with ``digits`` decimals, or, where
+    that would not fit, three significant digits after a space (wider than ``width`` if need
+    be: a URDF's effort limit of 1e300 N.m printed 300 digits)."""
+    text = f"{x:>{width}.{digits}f}"
+    return text if len(text) < width or len(text) == width and text[0] == " " else (
+        f"{' ' + format(x, '.3g'):>{width}}")
+
+
 @dataclass(frozen=True)
 class Certificate:
     """The certificate of one setting: per joint (``joints``, :class:`JointCertificate`) the
@@ -437,11 +446,11 @@ class Certificate:
                 status += " (Eq. (16) as printed does not hold)"
             pct = 100.0 * j.slack / j.tau_max
             rows.append(
-                f"{j.joint:<{w}}{j.inertia_term:>9.3f}{j.coriolis_term:>8.3f}"
-                f"{j.gravity_term:>9.3f}{j.friction_term:>9.3f}"
-                + (f"{j.coulomb_term:>8.3f}" if dry else "") + f"{j.feedback_term:>10.3f}"
-                f"{j.eq16:>10.3f}{j.bound:>10.3f}{j.tau_max:>9.4g}{j.unit:>5}{j.slack:>8.2f} "
-                f"({pct:+.1f}%)  {status}"
+                f"{j.joint:<{w}}{_cell(j.inertia_term, 9)}{_cell(j.coriolis_term, 8)}"
+                f"{_cell(j.gravity_term, 9)}{_cell(j.friction_term, 9)}"
+                + (_cell(j.coulomb_term, 8) if dry else "") + _cell(j.feedback_term, 10)
+                + f"{_cell(j.eq16, 10)}{_cell(j.bound, 10)}{j.tau_max:>9.4g}{j.unit:>5}"
+                f"{_cell(j.slack, 8, 2)} ({pct:+.1f}%)  {status}"
             )
         return "\n".join(rows)
 
