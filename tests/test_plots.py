@@ -591,3 +591,75 @@ def test_the_effort_figure_of_a_prismatic_arm_speaks_of_force():
     mixed = _flat_run(1e-3)
     mixed.metadata["joint_units"] = ["rad"]  # a revolute arm: torque
     assert "applied torque $\\tau$" in run_figures([mixed])["torque"].get_suptitle()
+
+
+# ----------------------------------------------------------------------------------------------
+# runs that stopped early, runs of one sample, non-finite samples, long titles
+
+
+def _inside_figure(fig) -> bool:  # noqa: ANN001
+    """Whether the suptitle and every panel title lie inside the figure once drawn."""
+    renderer = fig.canvas.get_renderer()
+    fig.draw(renderer)
+    box = fig.bbox
+    texts = [fig._suptitle] + [ax._left_title for ax in fig.axes]
+    return all(box.x0 - 0.5 <= t.get_window_extent(renderer).x0
+               and t.get_window_extent(renderer).x1 <= box.x1 + 0.5 for t in texts if t)
+
+
+def test_a_run_that_stopped_early_says_where_and_why(arm2, paper_gains):
+    run = _paper_run(arm2, paper_gains)
+    run.success, run.message = False, "the run diverged at t = 0.2 s: a joint speed reached 2e3"
+    run.metadata["duration"] = 10.0
+    for fig in run_figures([run], ["partial"]).values():
+        title = fig.get_suptitle()
+        assert "partial stopped early (last sample at t\u00a0=\u00a00.2\u00a0s of 10 s)" in title
+        assert "a joint speed reached 2e3" in title.replace("\n", " ")
+        assert _inside_figure(fig)
+
+
+def test_a_run_of_one_sample_is_drawn_as_points_on_a_time_axis_from_it(arm2, paper_gains):
+    full = _paper_run(arm2, paper_gains)
+    one = bt.Run(t=full.t[:1], q=full.q[:1], v=full.v[:1], q_des=full.q_des[:1],
+                 qd_des=full.qd_des[:1], e=full.e[:1], xi=full.xi[:1], tau=full.tau[:1],
+                 metadata=dict(full.metadata, duration=10.0), success=False,
+                 message="the run diverged at t = 0.01 s")
+    figs = run_figures([one], ["one"])
+    for fig in figs.values():
+        assert fig.axes[0].get_xlim() == (0.0, 10.0)  # from the sample to the planned end
+        data = [ln for ax in fig.axes for ln in ax.lines if len(ln.get_xdata()) == 1
+                and ln.get_linestyle() != ":"]
+        assert data and all(ln.get_marker() == "o" for ln in data)
+    # e(0) = (5, 10) deg: the point is on the error panels
+    assert figs["error"].axes[1].lines[0].get_ydata()[0] == pytest.approx(np.deg2rad(10.0))
+
+
+def test_nan_and_inf_samples_are_left_out_and_named(arm2, paper_gains, recwarn):
+    run = _paper_run(arm2, paper_gains)
+    run.e[50:60, 0] = np.nan
+    run.xi[100:, 1] = np.inf
+    run.tau[7, 1] = -np.inf
+    figs = run_figures([run], ["bad"])  # no 'Axis limits cannot be NaN or Inf'
+    note = figs["filter"].get_suptitle().replace("\n", " ")
+    n = 10 + (run.t.size - 100) + 1  # rows with a non-finite value
+    assert rf"bad: $e$, $\xi$, $\tau$ not finite (NaN or inf) at {n} of {run.t.size}" in note
+    lo, hi = figs["filter"].axes[1].get_ylim()
+    assert np.isfinite([lo, hi]).all() and hi > 0
+    nothing = bt.Run(t=run.t, q=run.q, v=run.v, q_des=run.q_des, qd_des=run.qd_des,
+                     e=np.full_like(run.e, np.nan), xi=np.full_like(run.e, np.nan),
+                     tau=np.full_like(run.e, np.nan), metadata=run.metadata)
+    run_figures([nothing])
+    assert not [w for w in recwarn.list if issubclass(w.category, RuntimeWarning)]
+
+
+def test_long_titles_are_wrapped_inside_the_figure(arm2, paper_gains):
+    run = _paper_run(arm2, paper_gains)
+    run.metadata["joint_names"] = ["a_rather_long_shoulder_joint_name_" * 2 + "1", "elbow"]
+    run.metadata["effort_limit"] = [120.0, 20.0]
+    run.metadata["certified_bound"] = [119.98765, 19.87654]
+    for fig in run_figures([run, run], ["first run", "second run"]).values():
+        assert _inside_figure(fig)
+    # 'direct_drive_2dof: tracking error ... linear inside the band)' is wider than 6.4 in
+    error = run_figures([run])["error"]
+    assert "\n" in error.get_suptitle() and _inside_figure(error)
+

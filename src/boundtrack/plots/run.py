@@ -27,6 +27,7 @@ are drawn on the same panels, one colour each, for comparison.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Sequence
@@ -47,6 +48,8 @@ PALETTE = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:
            "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
 #: Colours of the paper's controllers, shared with the paper's figures.
 CONTROLLER_COLORS = {"liu_zhu": "tab:blue", "msc": "tab:green", "loria_ortega": "tab:red"}
+#: Font sizes [pt] of a figure's title and of its panels' titles.
+TITLE_SIZE, PANEL_TITLE_SIZE = 11, 9
 #: Filter time constants 1/U_i [s] skipped when the filter panel's scale is chosen.
 FILTER_LAGS = 5.0
 
@@ -66,12 +69,18 @@ def run_figures(runs: Sequence[Run], labels: Sequence[str] | None = None) -> dic
         raise InputError(f"{len(labels)} labels for {len(runs)} runs; give one label per run")
     _check_same_arm(runs, labels)
     colors = _colors(runs)
-    return {
+    notes = _run_notes(runs, labels)
+    runs = [_finite(r) for r in runs]
+    figures = {
         "error": _error_figure(runs, labels, colors),
         "tracking": _tracking_figure(runs, labels, colors),
         "torque": _torque_figure(runs, labels, colors),
         "filter": _filter_figure(runs, labels, colors),
     }
+    for fig in figures.values():
+        _time_axis(fig, runs)
+        _fit_titles(fig, notes)
+    return figures
 
 
 def save_run_figures(
@@ -137,6 +146,60 @@ def _effort_unit(unit: str) -> str:
     return "N" if unit == "m" else "N.m"
 
 
+def _run_notes(runs: list[Run], labels: list[str]) -> list[str]:
+    """What a reader must know beside the curves: a run that stopped early (where and why), one
+    sample only, samples that are not finite (not drawn)."""
+    notes = []
+    for run, label in zip(runs, labels):
+        name = _text(label)
+        if not run.success:
+            planned = run.metadata.get("duration")
+            of = (f" of {planned:g} s" if isinstance(planned, int | float)
+                  and not isinstance(planned, bool) and math.isfinite(planned) else "")
+            why = f": {_text(run.message)}" if run.message else ""
+            notes.append(f"{name} stopped early (last sample at {_at(run.t[-1])}{of}){why}")
+        elif run.t.size == 1:
+            notes.append(f"{name} has one sample, at {_at(run.t[0])}")
+        bad = [(k, np.flatnonzero(~np.isfinite(getattr(run, k)).all(axis=1))) for k in _SERIES]
+        bad = [(k, rows) for k, rows in bad if rows.size]
+        if bad:
+            rows = np.unique(np.concatenate([r for _, r in bad]))
+            notes.append(f"{name}: {', '.join(_SYMBOLS[k] for k, _ in bad)} not finite (NaN or "
+                         f"inf) at {rows.size} of {run.t.size} samples, the first at "
+                         f"{_at(run.t[rows[0]])} (not drawn)")
+    return notes
+
+
+def _at(t: float) -> str:
+    """'t = 1.5 s' with no-break spaces: a wrapped title keeps it on one line."""
+    return f"t\u00a0=\u00a0{t:.4g}\u00a0s"
+
+
+#: The arrays of a run the figures draw, and their symbols in the figures' notes.
+_SERIES = ("q", "v", "q_des", "qd_des", "e", "xi", "tau")
+_SYMBOLS = {"q": "$q$", "v": r"$\dot q$", "q_des": "$q_d$", "qd_des": r"$\dot q_d$",
+            "e": "$e$", "xi": r"$\xi$", "tau": r"$\tau$"}
+
+
+def _finite(run: Run) -> Run:
+    """``run`` with every NaN or inf sample made NaN: not drawn, and left out of the scales."""
+    if all(np.isfinite(getattr(run, k)).all() for k in _SERIES):
+        return run
+    return dataclasses.replace(run, **{
+        k: np.where(np.isfinite(getattr(run, k)), getattr(run, k), np.nan) for k in _SERIES})
+
+
+def _peak(x: np.ndarray) -> float:
+    """max |x| over its finite values, 0 when it has none."""
+    a = np.abs(x[np.isfinite(x)])
+    return float(a.max()) if a.size else 0.0
+
+
+def _marks(run: Run) -> dict[str, Any]:
+    """The style that makes a run of one sample visible (a line through one point is not)."""
+    return {"marker": "o", "ms": 4, "clip_on": False} if run.t.size == 1 else {}
+
+
 # --------------------------------------------------------------------------------------------
 # layout
 # --------------------------------------------------------------------------------------------
@@ -172,9 +235,88 @@ def _panels(n: int, ratios: tuple[float, ...] = (1.0,)):  # type: ignore[no-unty
 
 def _finish(fig, title: str, handles: list[Any]) -> None:  # type: ignore[no-untyped-def]
     """Suptitle, and one legend below the panels (outside them: it covers no data)."""
-    fig.suptitle(title, fontsize=11)
+    fig.suptitle(title, fontsize=TITLE_SIZE)
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 4),
                fontsize=8, frameon=False)
+
+
+def _time_axis(fig, runs: list[Run]) -> None:  # type: ignore[no-untyped-def]
+    """The time axis where matplotlib would put it at +-0.05 s about 0 (negative times): the
+    runs' span when nothing finite is drawn, and for runs of one sample each from that sample
+    to the planned end of the run (1 s when not recorded)."""
+    start = min(float(r.t[0]) for r in runs)
+    end = max(float(r.t[-1]) for r in runs)
+    if end > start:
+        if not any(np.isfinite(getattr(r, k)).any() for r in runs for k in _SERIES):
+            fig.axes[0].set_xlim(start, end)
+        return
+    planned = runs[0].metadata.get("duration")
+    ok = isinstance(planned, int | float) and not isinstance(planned, bool)
+    span = float(planned) if ok and math.isfinite(planned) and planned > 0 else 1.0
+    fig.axes[0].set_xlim(start, start + span)
+
+
+#: Width [in] a panel's title may take beside its axis' labels and ticks.
+_LABEL_MARGIN = 0.8
+
+
+def _fit_titles(fig, notes: list[str]) -> None:  # type: ignore[no-untyped-def]
+    """Wrap the suptitle (with ``notes`` beneath it, one line each) to the figure's width and
+    each panel's title to its column's, breaking at spaces outside mathtext, so none runs off
+    the figure or into its neighbour."""
+    renderer = fig.canvas.get_renderer()
+    probe = fig.text(0, 0, "")
+
+    def width(text: str, size: float) -> float:  # [in]
+        probe.set_text(text)
+        probe.set_fontsize(size)
+        return float(probe.get_window_extent(renderer).width) / fig.dpi
+
+    def wrap(text: str, size: float, room: float) -> str:
+        lines = []
+        for para in text.split("\n"):
+            if width(para, size) <= room:
+                lines.append(para)
+                continue
+            line = ""
+            for word in _words(para):
+                wider = f"{line} {word}" if line else word
+                if line and width(wider, size) > room:
+                    lines.append(line)
+                    line = word
+                else:
+                    line = wider
+            lines.append(line)
+        return "\n".join(lines)
+
+    fig_width = float(fig.get_figwidth())
+    text = "\n".join([fig.get_suptitle(), *notes])
+    fig.suptitle(wrap(text, TITLE_SIZE, fig_width - 0.2), fontsize=TITLE_SIZE)
+    for ax in fig.axes:
+        title = ax.get_title(loc="left")
+        if title:
+            ncols = ax.get_subplotspec().get_gridspec().ncols
+            ax.set_title(wrap(title, PANEL_TITLE_SIZE, fig_width / ncols - _LABEL_MARGIN),
+                         loc="left", fontsize=PANEL_TITLE_SIZE)
+    probe.remove()
+
+
+def _words(text: str) -> list[str]:
+    """``text`` split at spaces outside ``$...$`` (an escaped ``\\$`` opens no mathtext)."""
+    words, word, math_mode, prev = [], "", False, ""
+    for ch in text:
+        if ch == "$" and prev != "\\":
+            math_mode = not math_mode
+        if ch == " " and not math_mode:
+            if word:
+                words.append(word)
+            word = ""
+        else:
+            word += ch
+        prev = ch
+    if word:
+        words.append(word)
+    return words
 
 
 def _run_handles(labels: list[str], colors: list[str], **style: Any) -> list[Any]:
@@ -235,14 +377,14 @@ def _error_figure(runs: list[Run], labels: list[str], colors: list[str]):  # typ
     for i, (ax,) in enumerate(groups):
         ax.axhspan(-bands[i], bands[i], color="tab:green", alpha=0.18, lw=0)
         for k, (run, c) in enumerate(zip(runs, colors)):
-            ax.plot(run.t, run.e[:, i], color=c, lw=_lw(k, len(runs), 1.1))
+            ax.plot(run.t, run.e[:, i], color=c, lw=_lw(k, len(runs), 1.1), **_marks(run))
         for s, c in zip(settle, colors):
             if np.isfinite(s[i]):
                 ax.axvline(s[i], color=c, ls=":", lw=1.1)
-        _symlog(ax, float(bands[i]), max(float(np.nanmax(np.abs(r.e[:, i]))) for r in runs))
+        _symlog(ax, float(bands[i]), max(_peak(r.e[:, i]) for r in runs))
         ax.set_ylabel(f"$e_{{{i + 1}}}$ [{units[i]}]")
         ax.set_title(f"{_text(runs[0].joint_names[i])}: {_settles([s[i] for s in settle])}",
-                     loc="left", fontsize=9)
+                     loc="left", fontsize=PANEL_TITLE_SIZE)
     handles = _run_handles(labels, colors) + [
         _line(_band_label(units, bands), color="tab:green", alpha=0.4, lw=6)]
     if any(np.isfinite(s).any() for s in settle):  # only for a line that is drawn
@@ -266,15 +408,15 @@ def _tracking_figure(runs: list[Run], labels: list[str], colors: list[str]):  # 
     for i, (top, low) in enumerate(groups):
         for k, (run, c, s) in enumerate(zip(runs, colors, same)):
             top.plot(run.t, run.q[:, i], color=c, lw=_lw(k, len(runs), 2.2), alpha=0.75,
-                     zorder=2)
+                     zorder=2, **_marks(run))
             if not s or run is runs[0]:
                 top.plot(run.t, run.q_des[:, i], color="k" if s else c, ls="--", lw=1.0,
-                         zorder=3)
-            low.plot(run.t, run.e[:, i], color=c, lw=_lw(k, len(runs), 1.0))
+                         zorder=3, **_marks(run))
+            low.plot(run.t, run.e[:, i], color=c, lw=_lw(k, len(runs), 1.0), **_marks(run))
         low.axhline(0.0, color="0.5", lw=0.6)
         top.set_ylabel(f"$q_{{{i + 1}}}$, $q_{{d,{i + 1}}}$ [{units[i]}]")
         low.set_ylabel(f"$e_{{{i + 1}}}$ [{units[i]}]")
-        top.set_title(_text(runs[0].joint_names[i]), loc="left", fontsize=9)
+        top.set_title(_text(runs[0].joint_names[i]), loc="left", fontsize=PANEL_TITLE_SIZE)
     handles = _run_handles(labels, colors) + [
         _line("$q$ (solid, per run)", color="0.4", lw=2.2, alpha=0.75),
         _line("$q_d$ (dashed, on top)", color="k", ls="--", lw=1.0),
@@ -317,12 +459,12 @@ def _torque_figure(runs: list[Run], labels: list[str], colors: list[str]):  # ty
     fig, groups = _panels(runs[0].dof)
     for i, (ax,) in enumerate(groups):
         for k, (run, c) in enumerate(zip(runs, colors)):
-            ax.plot(run.t, run.tau[:, i], color=c, lw=_lw(k, len(runs), 1.0))
+            ax.plot(run.t, run.tau[:, i], color=c, lw=_lw(k, len(runs), 1.0), **_marks(run))
         lims = _levels(ax, [math.nan if a is None else a[i] for a in limits], colors, ":")
         bnds = _levels(ax, [math.nan if a is None else a[i] for a in bounds], colors, "-.")
         ax.set_ylabel(rf"$\tau_{{{i + 1}}}$ [{units[i]}]")
         ax.set_title(_limits_title(runs[0].joint_names[i], i, units[i], lims, bnds),
-                     loc="left", fontsize=9)
+                     loc="left", fontsize=PANEL_TITLE_SIZE)
     handles = _run_handles(labels, colors) + [
         _line(r"$\pm\tau_M$ (effort limit)", color="k", ls=":", lw=1.1)]
     if any(b is not None for b in bounds):
@@ -352,11 +494,11 @@ def _filter_scale(runs: list[Run], i: int, unit: str) -> tuple[float, str]:
     for run in runs:
         edot = run.qd_des[:, i] - run.v[:, i]
         after = run.t >= run.t[0] + _lag(run, i)
-        parts = [np.abs(edot), np.abs(run.xi[after, i])]
-        scale = max(scale, *(float(np.nanmax(p)) if p.size else 0.0 for p in parts))
-        k = int(np.nanargmax(np.abs(run.xi[:, i])))
-        if abs(run.xi[k, i]) > peak:
-            peak, when = float(abs(run.xi[k, i])), float(run.t[k])
+        scale = max(scale, _peak(edot), _peak(run.xi[after, i]))
+        xi = np.abs(np.nan_to_num(run.xi[:, i], nan=0.0))
+        k = int(np.argmax(xi))
+        if xi[k] > peak:
+            peak, when = float(xi[k]), float(run.t[k])
     scale = 1.1 * scale if scale > 0 else 1.0
     if peak <= scale:
         return scale, ""
@@ -369,10 +511,11 @@ def _filter_figure(runs: list[Run], labels: list[str], colors: list[str]):  # ty
     fig, groups = _panels(runs[0].dof)
     for i, (ax,) in enumerate(groups):
         for k, (run, c, ok) in enumerate(zip(runs, colors, recorded)):
-            ax.plot(run.t, run.xi[:, i], color=c, lw=_lw(k, len(runs), 2.0), alpha=0.7)
+            ax.plot(run.t, run.xi[:, i], color=c, lw=_lw(k, len(runs), 2.0), alpha=0.7,
+                    **_marks(run))
             if ok:  # dashed, on top: visible where xi follows the velocity error closely
                 ax.plot(run.t, run.qd_des[:, i] - run.v[:, i], color="k" if len(runs) == 1 else c,
-                        ls="--", lw=1.0, zorder=3)
+                        ls="--", lw=1.0, zorder=3, **_marks(run))
         notes = [] if all(recorded) else ["the velocity error is not recorded in " + ", ".join(
             _text(lab) for lab, ok in zip(labels, recorded) if not ok)]
         if any(recorded):
@@ -380,7 +523,8 @@ def _filter_figure(runs: list[Run], labels: list[str], colors: list[str]):  # ty
             ax.set_ylim(-scale, scale)
             notes = [peak] * bool(peak) + notes
         ax.set_ylabel(rf"$\xi_{{{i + 1}}}$, $\dot e_{{{i + 1}}}$ [{units[i]}]")
-        ax.set_title(": ".join([_text(runs[0].joint_names[i]), *notes]), loc="left", fontsize=9)
+        ax.set_title(": ".join([_text(runs[0].joint_names[i]), *notes]), loc="left",
+                     fontsize=PANEL_TITLE_SIZE)
     handles = _run_handles(labels, colors) + [
         _line(r"$\xi$, filter output (solid)", color="0.4", lw=2.0, alpha=0.7),
         _line(r"$\dot e = \dot q_d - \dot q$, true velocity error (dashed, on top)",
