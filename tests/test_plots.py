@@ -663,3 +663,10 @@ def test_long_titles_are_wrapped_inside_the_figure(arm2, paper_gains):
     error = run_figures([run])["error"]
     assert "\n" in error.get_suptitle() and _inside_figure(error)
 
+
+
+def test_the_torque_legend_says_when_the_torque_was_clipped(arm2, paper_gains):
+    run = _paper_run(arm2, paper_gains)
+    run.metadata["clip"] = True
+    legend = [t.get_text() for t in run_figures([run])["torque"].legends[0].texts]
+    assert r"$\pm\tau_M$ (effort limit; torque clipped at it)" in legend

@@ -465,8 +465,11 @@ def _torque_figure(runs: list[Run], labels: list[str], colors: list[str]):  # ty
         ax.set_ylabel(rf"$\tau_{{{i + 1}}}$ [{units[i]}]")
         ax.set_title(_limits_title(runs[0].joint_names[i], i, units[i], lims, bnds),
                      loc="left", fontsize=PANEL_TITLE_SIZE)
+    clipped = [_text(lab) for run, lab in zip(runs, labels) if run.metadata.get("clip") is True]
+    clip = ("" if not clipped else "; torque clipped at it" if len(clipped) == len(runs)
+            else f"; torque clipped at it in {', '.join(clipped)}")
     handles = _run_handles(labels, colors) + [
-        _line(r"$\pm\tau_M$ (effort limit)", color="k", ls=":", lw=1.1)]
+        _line(rf"$\pm\tau_M$ (effort limit{clip})", color="k", ls=":", lw=1.1)]
     if any(b is not None for b in bounds):
         handles.append(_line(r"$\pm$ certified bound, Eqs. (15)-(16)", color="k", ls="-.",
                              lw=1.1))
