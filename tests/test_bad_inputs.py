@@ -261,6 +261,11 @@ CASES: dict[str, Case] = {
                       {"exp.toml": exp(('mode = "sampled"', 'mode = "sampled"\nclip = "yes"'))}),
     "q0_degrees": Case(TRACK, 2, ("[initial] q0", "joint1", "90 rad", "radians, not degrees"),
                        {"exp.toml": exp(('q0 = "start"', "q0 = [90, 45]"))}),
+    # a ragged list was an unexpected ValueError, a list of one-element lists ran as if flat
+    "q0_ragged_list_of_lists": Case(TRACK, 2, ("[initial] q0", "[[0.0], 0.0]", "list of lists"),
+                                    {"exp.toml": exp(('q0 = "start"', "q0 = [[0.0], 0.0]"))}),
+    "kp_list_of_lists": Case(TRACK, 2, ("gain kp", "list of lists", "a list of 2"),
+                             {"exp.toml": exp(("kp = [4.5, 4.0]", "kp = [[4.5], [4.0]]"))}),
     "v0_nan": Case(TRACK, 2, ("[initial] v0", "joint1", "nan"),
                    {"exp.toml": exp(('q0 = "start"', 'q0 = "start"\nv0 = [nan, 0.0]'))}),
     "v0_beyond_the_velocity_limit": Case(TRACK, 2, ("[initial] v0", "joint1", "1e+308 rad/s",

@@ -42,6 +42,16 @@ def _not_numbers(value: object) -> str | None:
     return None
 
 
+def _nested(value: object) -> bool:
+    """Whether ``value`` (numbers, checked) holds sequences in a sequence, or is an array of
+    more than one dimension: not one value per joint."""
+    if isinstance(value, np.ndarray):
+        return value.ndim > 1
+    return isinstance(value, (list, tuple)) and any(np.ndim(x) > 0 if isinstance(x, np.ndarray)
+                                                     else isinstance(x, (list, tuple))
+                                                     for x in value)
+
+
 def _bound_text(lower: float, strict: bool) -> str:
     return f"{'>' if strict else '>='} {lower:g}"
 
@@ -89,6 +99,10 @@ def joint_vector(
     if why_not is not None:
         _raise(error, what, f"{value!r} is not a number or a list of numbers"
                             + (f" [{unit}]" if unit else "") + (f"; {why_not}" if why_not else ""))
+    if _nested(value):
+        _raise(error, what, f"{value!r} is a list of lists; give one number per {noun} (a "
+                            f"number for every {noun}, or a list of {n})"
+                            + (f" [{unit}]" if unit else ""))
     arr = np.array(value, dtype=float).reshape(-1)
     if np.ndim(value) == 0 and n != 1:  # one number for every joint (a list is per joint)
         arr = np.full(n, arr[0])
