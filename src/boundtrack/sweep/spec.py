@@ -413,7 +413,10 @@ def _tables(raw: dict[str, object], where: str) -> dict[str, dict[str, object]]:
 def _parse_sweep_table(sw: dict[str, object], path: str, where: str) -> tuple[str, int, int, int]:
     """(name, samples, seed, batch_size) of the ``[sweep]`` table."""
     check_keys(sw, SWEEP_KEYS, f"{where} [sweep]", error=ConfigError)
-    name = str(sw.get("name", Path(path).stem))
+    name = sw.get("name", Path(path).stem)
+    if not isinstance(name, str):  # 5 or ["a"] would name the sweep and its folder "['a']"
+        raise ConfigError(f'{where} [sweep] name must be a name in quotes (it names the sweep '
+                          f'and its folder), such as name = "{Path(path).stem}"; got {name!r}')
     samples = int(_number(f"{where} [sweep] samples", sw.get("samples", 1), integer=True))
     seed = int(_number(f"{where} [sweep] seed", sw.get("seed", 0), integer=True))
     batch = int(_number(f"{where} [sweep] batch_size", sw.get("batch_size", 8), integer=True))
