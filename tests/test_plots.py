@@ -670,3 +670,34 @@ def test_the_torque_legend_says_when_the_torque_was_clipped(arm2, paper_gains):
     run.metadata["clip"] = True
     legend = [t.get_text() for t in run_figures([run])["torque"].legends[0].texts]
     assert r"$\pm\tau_M$ (effort limit; torque clipped at it)" in legend
+
+
+DIVERGING = """\
+duration = 10.0
+controller = "loria_ortega"
+mode = "sampled"
+[robot]
+name = "direct_drive_2dof"
+[trajectory]
+type = "paper"
+[gains]
+kp = [1000.0, 1000.0]
+kd = [150.0, 10.0]
+u = 500.0
+[initial]
+q0 = [0.0, 0.0]
+[sampled]
+rate = 100.0
+"""
+
+
+def test_track_plot_of_a_run_that_diverges_draws_the_partial_run(tmp_path, capsys):
+    # K_p = 1000 N.m at 100 Hz on the 2-DOF arm: the sampled loop is unstable within 0.1 s
+    config = tmp_path / "unstable.toml"
+    config.write_text(DIVERGING)
+    out = tmp_path / "unstable.npz"
+    assert main(["track", str(config), "--out", str(out), "--plot", "--no-progress"]) == 3
+    assert "diverged" in capsys.readouterr().err
+    run = bt.load_run(out)
+    assert not run.success and run.t[-1] < 1.0
+    _assert_pngs(tmp_path, "unstable")

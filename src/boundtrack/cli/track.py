@@ -53,6 +53,9 @@ def run(args: argparse.Namespace) -> int:
         if exc.run is not None and len(exc.run.t):  # keep the data up to the failure
             exc.run.save(out)
             print(f"the run up to t = {exc.run.t[-1]:g} s (success = False) saved to {out}")
+            if args.plot:  # the figures say where and why the run stopped
+                figures = plot_runs([exc.run], [out], out.parent)
+                print(f"figures written to {out.parent}/: " + ", ".join(f.name for f in figures))
         _write_config(args, ex)
         raise
     finally:
