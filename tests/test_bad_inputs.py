@@ -571,6 +571,19 @@ CASES: dict[str, Case] = {
                                "--out"),
                               {"sweep.toml": sweep(('name = "corpus"',
                                                     'name = "../../escape"'))}),
+    # a rate the simulators refuse failed in the first batch, after the folder was made
+    "sweep_rate_below_1_hz": Case(["sweep", "{tmp}/sweep.toml", "--workers", "0",
+                                   "--no-progress"], 2,
+                                  ("sweep.toml: member 0", "rate = 0.5 Hz", "at least 1 Hz"),
+                                  {"sweep.toml": sweep(('controller = ["liu_zhu", "msc"]',
+                                                        'controller = ["liu_zhu", "msc"]\n'
+                                                        'rate = [0.5]'))}),
+    "sweep_rate_1e12_hz": Case(["sweep", "{tmp}/sweep.toml", "--workers", "0",
+                                "--no-progress"], 2,
+                               ("sweep.toml: member 0", "1e+12 Hz", "GiB", "lower the rate"),
+                               {"sweep.toml": sweep(('controller = ["liu_zhu", "msc"]',
+                                                     'controller = ["liu_zhu", "msc"]\n'
+                                                     'rate = [1e12]'))}),
     "sweep_name_a_list": Case(["sweep", "{tmp}/sweep.toml", "--workers", "0", "--no-progress"], 2,
                               ("sweep.toml", "[sweep] name must be a name in quotes", "['a']",
                                'name = "sweep"'),

@@ -25,7 +25,6 @@ certificates already built), so a batch pays for them once per process.
 
 from __future__ import annotations
 
-import math
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -46,18 +45,17 @@ from ..sim.sampled import simulate_sampled
 from .certificate import feedforward_part, member_bound
 from .inputs import Inputs, changes, fingerprint_of
 from .perturb import Encoder, moving_links, perturbed_robot
-from .spec import GAINS, Member, MemberFactory, SweepSpec, make_trajectory_table
+from .spec import (
+    GAINS,
+    Member,
+    MemberFactory,
+    SweepSpec,
+    make_trajectory_table,
+    substeps_for,
+)
 
 #: Perturbed models kept per process (grid sweeps reuse a few; random ones rarely repeat).
 MODEL_CACHE = 64
-
-#: Largest plant integration step [s]: periods longer than this are split into RK4 substeps.
-MAX_SUBSTEP = 1e-3
-
-
-def substeps_for(rate: float, max_substep: float = MAX_SUBSTEP) -> int:
-    """RK4 steps per control period 1/rate [s] so that none is longer than ``max_substep``."""
-    return max(1, math.ceil(1.0 / (rate * max_substep) - 1e-9))
 
 
 @dataclass

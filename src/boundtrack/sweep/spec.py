@@ -78,7 +78,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._checks import check_keys, check_number, joint_vector
+from .._checks import MAX_SUBSTEPS, check_keys, check_number, joint_vector
 from ..analysis.metrics import PAPER_BAND
 from ..control.law import CONTROLLERS, GAIN_UNITS, Gains, get_controller_spec
 from ..control.trajectories import TRAJECTORIES
@@ -91,9 +91,19 @@ from ..experiment.config import (
     robot_arguments,
     trajectory_from_dict,
 )
+from ..sim.budget import check_samples
 from .inputs import Inputs, fingerprint_of, sweep_inputs
 
 GAINS = tuple(GAIN_UNITS)  # kp, kd, ke, kxi, u
+
+
+#: Largest plant integration step [s]: periods longer than this are split into RK4 substeps.
+MAX_SUBSTEP = 1e-3
+
+
+def substeps_for(rate: float, max_substep: float = MAX_SUBSTEP) -> int:
+    """RK4 steps per control period 1/rate [s] so that none is longer than ``max_substep``."""
+    return max(1, math.ceil(1.0 / (rate * max_substep) - 1e-9))
 
 
 #: The largest whole number a sweep takes ([sweep] samples, encoder_counts): 2**53, the last
@@ -777,6 +787,7 @@ class MemberFactory:
         self.qd0 = np.asarray(qd0, dtype=float)
         self.limits = limits
         self._checked_gains: set[tuple[object, ...]] = set()
+        self._checked_rates: set[float] = set()
         for a in spec.axes:
             if a.component is None:
                 continue
@@ -819,6 +830,8 @@ class MemberFactory:
         e0 = np.asarray(e0, dtype=float) * float(resolve("e0_scale"))  # type: ignore[arg-type]
         q0 = self.qd0 - e0
         self._check_start(q0, where)
+        rate = float(resolve("rate"))  # type: ignore[arg-type]
+        self._check_rate(rate, where)
         counts = int(resolve("encoder_counts"))  # type: ignore[arg-type]
         return Member(
             index=index,
@@ -834,7 +847,7 @@ class MemberFactory:
             payload=float(resolve("payload")),  # type: ignore[arg-type]
             encoder_counts=counts,
             noise=float(resolve("noise")),  # type: ignore[arg-type]
-            rate=float(resolve("rate")),  # type: ignore[arg-type]
+            rate=rate,
             noise_seed=(spec.seed, sample, zlib.crc32(b"noise")),
             axes=axes_vals,
         )
@@ -852,6 +865,26 @@ class MemberFactory:
                 f"its limits [{lower[i]:.4g}, {upper[i]:.4g}] {u}; give it a smaller e0 (or "
                 "e0_scale)"
             )
+
+    def _check_rate(self, rate: float, where: str) -> None:
+        """ConfigError when a sampled member's control rate [Hz] makes a run the simulators
+        refuse: more RK4 substeps per period than they take, a run shorter than one period or
+        too large to record (said before the sweep's folder is made, not by its first batch)."""
+        if self.spec.setup.mode != "sampled" or rate in self._checked_rates:
+            return
+        substeps = substeps_for(rate)
+        if substeps > MAX_SUBSTEPS:
+            raise ConfigError(
+                f"{where}: rate = {rate:g} Hz: its control period {1.0 / rate:g} s takes "
+                f"{substeps:,} RK4 steps of at most {MAX_SUBSTEP:g} s, more than the "
+                f"{MAX_SUBSTEPS} a period may take; give a rate of at least "
+                f"{1.0 / (MAX_SUBSTEPS * MAX_SUBSTEP):g} Hz"
+            )
+        try:
+            check_samples(self.spec.setup.duration, rate, len(self.joints))
+        except InputError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+        self._checked_rates.add(rate)
 
     def _axis_values(self, point: dict[str, object], sample: int) -> dict[str, object]:
         """Every axis's value for one member: the grid point's, then draw ``sample`` of each
