@@ -584,6 +584,15 @@ CASES: dict[str, Case] = {
                                {"sweep.toml": sweep(('controller = ["liu_zhu", "msc"]',
                                                      'controller = ["liu_zhu", "msc"]\n'
                                                      'rate = [1e12]'))}),
+    # a misspelt payload frame was refused by the first batch (after the folder was made), or
+    # not at all when no member carried a payload
+    "sweep_payload_frame_misspelt": Case(["sweep", "{tmp}/sweep.toml", "--workers", "0",
+                                          "--no-progress"], 2,
+                                         ("sweep.toml [setup] payload_frame", "'tol'",
+                                          "did you mean 'tool'?"),
+                                         {"sweep.toml": sweep(("duration = 0.1",
+                                                               'duration = 0.1\n'
+                                                               'payload_frame = "tol"'))}),
     "sweep_name_a_list": Case(["sweep", "{tmp}/sweep.toml", "--workers", "0", "--no-progress"], 2,
                               ("sweep.toml", "[sweep] name must be a name in quotes", "['a']",
                                'name = "sweep"'),

@@ -44,7 +44,7 @@ from ..sim.run import Run
 from ..sim.sampled import simulate_sampled
 from .certificate import feedforward_part, member_bound
 from .inputs import Inputs, changes, fingerprint_of
-from .perturb import Encoder, moving_links, perturbed_robot
+from .perturb import Encoder, moving_links, perturbed_robot, tool_frame
 from .spec import (
     GAINS,
     Member,
@@ -142,6 +142,11 @@ def member_factory(spec: SweepSpec) -> MemberFactory:
     ctx = context(spec)
     qd0 = ctx.trajectory.evaluate(0.0)[0]
     robot = ctx.robot
+    if spec.setup.payload_frame is not None:  # a misspelt frame: before the folder is made
+        try:
+            tool_frame(robot, spec.setup.payload_frame)
+        except ConfigError as exc:
+            raise ConfigError(f"{spec.path} {exc}") from None
     return MemberFactory(spec, ctx.joints, ctx.links, qd0,
                          limits=(robot.lower, robot.upper, robot.position_units))
 

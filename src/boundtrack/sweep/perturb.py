@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._checks import joint_vector
-from ..errors import ConfigError
+from ..errors import ConfigError, closest
 from ..model.load import robot_from_model
 from ..model.robot import Robot
 from ..sim.measure import Encoder  # noqa: F401 (the sweep's encoder members)
@@ -50,9 +50,11 @@ def tool_frame(robot: Robot, name: str | None = None) -> int:
     if name is not None:
         if not model.existFrame(name):
             bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+            guess = closest(name, [f.name for f in model.frames])
             raise ConfigError(
-                f"[setup] payload_frame: robot {robot.name} has no frame {name!r}; bodies: "
-                f"{', '.join(bodies)}"
+                f"[setup] payload_frame: robot {robot.name} has no frame {name!r}"
+                + (f"; did you mean {guess!r}? " if guess else "; ") + "bodies: "
+                + ", ".join(bodies)
             )
         return int(model.getFrameId(name))
     for cand in TOOL_FRAMES:
