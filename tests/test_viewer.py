@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import fcntl
+import html
 import json
 import os
 import signal
@@ -841,3 +842,36 @@ def test_browser_tests_skip_or_fail_without_chromium(required: str, outcome: str
     assert outcome in done.stdout, done.stdout
     assert done.returncode == (1 if required == "1" else 0), done.stdout
     assert "/nonexistent/chromium not found" in done.stdout  # the reason is printed
+
+
+PENDULUM = """<?xml version="1.0"?>
+<robot name="pendulum">
+  <link name="base"><visual><geometry><box size="0.1 0.1 0.1"/></geometry></visual></link>
+  <link name="arm">
+    <inertial><origin xyz="0 0 -0.5"/><mass value="1.0"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial>
+    <visual><origin xyz="0 0 -0.5"/><geometry><sphere radius="0.03"/></geometry></visual>
+  </link>
+  <joint name="swing" type="revolute">
+    <parent link="base"/><child link="arm"/><axis xyz="1 0 0"/>
+    <limit lower="-3" upper="3" effort="20" velocity="5"/>
+  </joint>
+</robot>
+"""
+
+
+def test_a_one_joint_arm_draws_the_path_of_its_links_far_end(tmp_path: Path) -> None:
+    # the arm's only body frame is on the joint's axis: its path would be one point
+    urdf = tmp_path / "pendulum.urdf"
+    urdf.write_text(PENDULUM)
+    run = bt.default_experiment(bt.load_robot(urdf), duration=0.5).run()
+    scene = viewer.build_scene(run)
+    lines = {m["path"].rsplit("/", 1)[1]: m["object"] for m in _decoded(scene)
+             if m["type"] == "set_object" and "/ee_paths/" in m["path"]}
+    for key, q in (("actual", run.q[:, 0]), ("desired", run.q_des[:, 0])):
+        attr = lines[key]["geometries"][0]["data"]["attributes"]["position"]
+        pts = np.frombuffer(attr["array"].data, dtype=np.float32).reshape(-1, 3)
+        # the sphere's centre, 0.5 m down the link, turned about x by q
+        want = np.column_stack([np.zeros_like(q), 0.5 * np.sin(q), -0.5 * np.cos(q)])
+        np.testing.assert_allclose(pts, want, atol=1e-6)
+    assert "far end of 'arm', whose origin stays on its joint's axis" in html.unescape(scene.legend)

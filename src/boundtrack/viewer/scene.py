@@ -38,6 +38,8 @@ MAX_FRAMES = 20_000
 MAX_PATH_POINTS = 4_000
 #: Most of the run's samples (besides every animation frame) the arm's bounding box is taken over.
 BOX_SAMPLES = 1_000
+#: Spread [m] below which the default end-effector frame's path counts as one point.
+STILL = 1e-6
 #: Colours (0xRRGGBB) of the actual and desired end-effector paths.
 ACTUAL_PATH_COLOR, DESIRED_PATH_COLOR = 0xD62728, 0x2CA02C
 # Framing: meshcat's vertical field of view [deg], the page's width / height assumed, the share of
@@ -128,7 +130,8 @@ def _interpolate(t: np.ndarray, tq: np.ndarray, values: np.ndarray) -> np.ndarra
     return np.column_stack([np.interp(tq, t, values[:, j]) for j in range(values.shape[1])])
 
 
-def _caption(run: Run, robot: Robot, speed: float, ghost: bool, paths: bool) -> str:
+def _caption(run: Run, robot: Robot, speed: float, ghost: bool, paths: bool,
+             tip: str = "") -> str:
     meta = run.metadata
     ctrl = meta.get("controller")
     ctrl_name = ctrl.get("name") if isinstance(ctrl, dict) else ctrl
@@ -147,7 +150,7 @@ def _caption(run: Run, robot: Robot, speed: float, ghost: bool, paths: bool) -> 
         parts.append(
             f'<span class="sw" style="background:#{ACTUAL_PATH_COLOR:06x}"></span>actual and '
             f'<span class="sw" style="background:#{DESIRED_PATH_COLOR:06x}"></span>desired '
-            "end-effector paths"
+            f"end-effector paths{tip}"
         )
     lines = [" &middot; ".join(parts[:1]), " &middot; ".join(parts[1:])]
     lines.append("Controls: Animations &rsaquo; default &rsaquo; play, pause, reset, time (scrub)")
@@ -209,6 +212,7 @@ class _Kinematics:
 
     def __init__(self, robot: Robot, shapes: list[_Drawn], frame: int) -> None:
         self.robot, self.frame = robot, frame
+        self.offset = np.zeros(3)  # [m] the point of the frame whose path is drawn
         self.model, self.vmodel = robot.model, robot.visual_model
         self.data, self.gdata = self.model.createData(), pin.GeometryData(self.vmodel)
         self.ids = [self.vmodel.getGeometryId(d.obj.name) for d in shapes]
@@ -228,8 +232,20 @@ class _Kinematics:
         out = np.empty((theta.shape[0], 3))
         for k, th in enumerate(theta):
             pin.framesForwardKinematics(self.model, self.data, self.robot.configuration(th))
-            out[k] = self.data.oMf[self.frame].translation
+            out[k] = self.data.oMf[self.frame].act(self.offset)
         return out
+
+    def far_point(self, shapes: list[_Drawn]) -> np.ndarray | None:
+        """The point [m] of the visuals on the frame's joint farthest from the frame's origin,
+        in the frame; None when the joint carries no visual."""
+        f = self.model.frames[self.frame]
+        pts = [(f.placement.inverse() * d.obj.placement).homogeneous
+               @ np.vstack([d.points.T, np.ones(len(d.points))]) for d in shapes
+               if d.obj.parentJoint == f.parentJoint and d.points.size]
+        if not pts:
+            return None
+        local = np.hstack(pts)[:3].T
+        return local[int(np.argmax(np.linalg.norm(local, axis=1)))]
 
 
 def _extent(shapes: list[_Drawn], poses: np.ndarray, chunk: int = 256) -> np.ndarray:
@@ -307,6 +323,7 @@ def build_scene(
     ghost = bool(ghost and has_desired)
     robot = robot_for_run(run, robot, package_dirs)
     model = robot.model
+    default_frame = ee_frame is None
     if ee_frame is None:
         ee_frame = end_effector_frame(robot)
     if not model.existFrame(ee_frame):
@@ -320,6 +337,13 @@ def build_scene(
     poses = {key: kin.placements(_interpolate(run.t, t_frames, q)) for key, q in arms.items()}
     idx = np.unique(np.linspace(0, run.t.size - 1, min(run.t.size, MAX_PATH_POINTS)).astype(int))
     ee = {"actual": kin.path(run.q[idx])}
+    tip = ""
+    if default_frame and np.ptp(ee["actual"], axis=0).max() < STILL:
+        far = kin.far_point(shapes)  # a frame on the joint's axis (a link's origin) stays put
+        if far is not None:
+            kin.offset = far
+            ee["actual"], tip = kin.path(run.q[idx]), _html.escape(
+                f" (of the far end of {ee_frame!r}, whose origin stays on its joint's axis)")
     if paths and has_desired:
         ee["desired"] = kin.path(run.q_des[idx])
     paths = bool(paths)
@@ -336,7 +360,7 @@ def build_scene(
         recorder=recorder,
         robot=robot,
         title=f"boundtrack replay: {robot.name}",
-        legend=_caption(run, robot, speed, ghost, paths),
+        legend=_caption(run, robot, speed, ghost, paths, tip),
         duration=run.duration / speed,
         speed=speed,
         fps=fps,
