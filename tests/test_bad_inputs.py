@@ -593,6 +593,16 @@ CASES: dict[str, Case] = {
                                          {"sweep.toml": sweep(("duration = 0.1",
                                                                'duration = 0.1\n'
                                                                'payload_frame = "tol"'))}),
+    # the file and table were said twice: "sweep.toml [setup] trajectory: sweep.toml [setup]
+    # trajectory: unknown key ..."
+    "sweep_trajectory_parameter_unknown": Case(["sweep", "{tmp}/sweep.toml", "--workers", "0",
+                                                "--no-progress"], 2,
+                                               ("error: sweep.toml [setup] trajectory: unknown "
+                                                "key 'omega' in [trajectory]",),
+                                               {"sweep.toml": sweep(("duration = 0.1",
+                                                                     'duration = 0.1\n'
+                                                                     'trajectory = { type = '
+                                                                     '"paper", omega = 1.0 }'))}),
     "sweep_name_a_list": Case(["sweep", "{tmp}/sweep.toml", "--workers", "0", "--no-progress"], 2,
                               ("sweep.toml", "[sweep] name must be a name in quotes", "['a']",
                                'name = "sweep"'),

@@ -572,6 +572,8 @@ def _setup_trajectory(t: dict[str, object], base_dir: Path, w: str) -> dict[str,
     if not (traj["type"] == "spline" and "csv" in traj):  # a CSV needs the robot's joints
         try:
             make_trajectory_table(traj, None, w)
+        except ConfigError:
+            raise  # it names the file and table already
         except InputError as exc:
             raise ConfigError(f"{w} trajectory: {exc}") from None
     return traj
