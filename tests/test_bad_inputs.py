@@ -603,6 +603,13 @@ CASES: dict[str, Case] = {
                                                                      'duration = 0.1\n'
                                                                      'trajectory = { type = '
                                                                      '"paper", omega = 1.0 }'))}),
+    # a robot given as a number was said to be missing ("robot is required")
+    "sweep_robot_a_number": Case(["sweep", "{tmp}/sweep.toml", "--workers", "0",
+                                  "--no-progress"], 2,
+                                 ("sweep.toml [setup]: robot must be a table, got 5",
+                                  '[setup.robot] name = "ur5"'),
+                                 {"sweep.toml": sweep(('[setup.robot]\nname = "direct_drive_2dof"',
+                                                       "robot = 5"))}),
     "sweep_name_a_list": Case(["sweep", "{tmp}/sweep.toml", "--workers", "0", "--no-progress"], 2,
                               ("sweep.toml", "[sweep] name must be a name in quotes", "['a']",
                                'name = "sweep"'),

@@ -546,8 +546,9 @@ def _setup_robot(t: dict[str, object], base_dir: Path, where: str) -> tuple[str,
     or an absolute URDF path (workers may run in another folder), and its load options."""
     table = t.get("robot")
     if not isinstance(table, dict):
+        given = "is required" if table is None else f"must be a table, got {table!r}"
         raise ConfigError(
-            f'{where} [setup]: robot is required: [setup.robot] name = "ur5" (see boundtrack '
+            f'{where} [setup]: robot {given}: [setup.robot] name = "ur5" (see boundtrack '
             'robots) or path = "arm.urdf"'
         )
     target, options = robot_arguments(table, where, base_dir, section="setup.robot")
