@@ -93,16 +93,23 @@ def test_interrupt_exits_130(boom, capsys):
     assert capsys.readouterr().err.strip() == "boundtrack boom: interrupted"
 
 
-def test_debug_shows_the_traceback(boom):
-    boom["do"] = _raise(bt.ModelError("bad"))
-    with pytest.raises(bt.ModelError, match="bad"):
-        cli.main(["--debug", "boom"])
+@pytest.mark.parametrize("case", ["model", "check_failed", "simulation"])
+def test_debug_shows_the_traceback(boom, capsys, case):
+    """--debug adds the traceback; the exit status still says what failed (an exception left
+    to the interpreter would exit 1, which reads as 'a check did not hold')."""
+    exc, status = ERRORS[case]
+    boom["do"] = _raise(exc)
+    assert cli.main(["--debug", "boom"]) == status
+    err = capsys.readouterr().err
+    assert "Traceback (most recent call last)" in err and type(exc).__name__ in err
+    assert err.splitlines()[-1] == f"boundtrack boom: error: {exc}"
 
 
 def test_debug_after_the_command_as_the_error_line_suggests(capsys):
     """'rerun with --debug' is most often done by adding it at the end of the command line."""
-    with pytest.raises(bt.UnknownNameError, match="r2d2"):
-        cli.main(["track", "--robot", "r2d2", "--debug"])
+    assert cli.main(["track", "--robot", "r2d2", "--debug"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "UnknownNameError" in err and "r2d2" in err
     assert cli.main(["track", "--robot", "r2d2"]) == 2  # and without it, one line
     assert "Traceback" not in capsys.readouterr().err
 
@@ -139,7 +146,7 @@ def test_unknown_arm_one_line_exit_2():
 
 def test_debug_flag_shows_traceback():
     proc = _boundtrack("--debug", "robots", "nope")
-    assert proc.returncode != 0
+    assert proc.returncode == 2  # bad input, as without --debug (not 1: a check that failed)
     assert "Traceback" in proc.stderr and "UnknownNameError" in proc.stderr
 
 

@@ -3,7 +3,7 @@
 Exit statuses: 0 success; 1 a certificate or check did not hold; 2 bad input (file, key, gain,
 name); 3 a simulation or other run-time failure; 130 interrupted (Ctrl-C); 141 the reader of
 the output went away (``boundtrack robots | head``), silently. Errors print one line per problem
-and no traceback unless ``--debug`` is given.
+and no traceback unless ``--debug`` is given (the traceback, then the same lines and status).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import contextlib
 import importlib
 import os
 import sys
+import traceback
 from collections.abc import Iterator, Sequence
 
 from ..errors import BoundtrackError
@@ -61,8 +62,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_PIPE_CLOSED
     except BaseException as exc:  # noqa: BLE001 (every failure ends here, as a status)
-        if args.debug or isinstance(exc, SystemExit):
+        if isinstance(exc, SystemExit):
             raise
+        if args.debug:  # the traceback, then the same lines and status as without --debug
+            traceback.print_exc()
         lines, code = describe_failure(exc)
         for line in lines:
             print(f"boundtrack {args.command}: {line}", file=sys.stderr)
