@@ -119,8 +119,6 @@ def bench_reproduce(cfg: dict[str, object]) -> dict[str, object]:
         return {c: paper.run_paper(c, robot=robot, tolerances=tol) for c in paper.CONTROLLERS}
 
     seconds, runs = wall(three, repeats=int(cfg["wall_repeats"]))
-    with numpy_tick():
-        seconds_numpy, _ = wall(three, repeats=int(cfg["wall_repeats"]))
     tight = three(bt.Tolerances(rtol=1e-11, atol=1e-13))
     per_run, rms, rel = {}, {}, {}
     for c, run in runs.items():
@@ -131,7 +129,6 @@ def bench_reproduce(cfg: dict[str, object]) -> dict[str, object]:
     worst = max(v for r in rel.values() for v in r.values())
     return {
         "wall_seconds_three_runs": seconds,
-        "wall_seconds_three_runs_numpy_path": seconds_numpy,
         "wall_seconds_each": per_run,
         "integrator_steps": {c: r.metadata["integrator_steps"] for c, r in runs.items()},
         "rms_deg": rms,
@@ -258,16 +255,13 @@ def bench_throughput(cfg: dict[str, object]) -> dict[str, object]:
     def ours() -> None:
         runs["ours"] = bt.simulate(ctrl, traj, T)
 
-    def ours_np() -> None:
-        with numpy_tick():
-            runs["numpy"] = bt.simulate(ctrl, traj, T)
-
     def bare() -> None:
         runs["bare"] = reference.continuous_reference(robot, gains, traj, T)
 
-    cmp = side_by_side({"boundtrack": ours, "boundtrack_numpy_path": ours_np, "bare": bare},
+    # two joints: the right-hand side runs the kernel's source on floats, with or without numba
+    cmp = side_by_side({"boundtrack": ours, "bare": bare},
                        baseline="bare", repeats=int(cfg["wall_repeats"]), number=1)
-    same = float(np.max(np.abs(runs["numpy"].q - runs["bare"][1][:, : robot.nv])))
+    same = float(np.max(np.abs(runs["ours"].q - runs["bare"][1][:, : robot.nv])))
     out: dict[str, object] = {
         "continuous": {
             "robot": robot.name,
@@ -275,10 +269,8 @@ def bench_throughput(cfg: dict[str, object]) -> dict[str, object]:
             "throughput_sim_s_per_wall_s": {k: T / v for k, v in cmp.times.items()},
             "cost_ratio_vs_bare": cmp.ratios["boundtrack"],
             "integrator_steps": {"boundtrack": runs["ours"].metadata["integrator_steps"],
-                                 "boundtrack_numpy_path": runs["numpy"].metadata[
-                                     "integrator_steps"],
                                  "bare": runs["bare"][2]},
-            "max_abs_q_difference_numpy_path_vs_bare_rad": same,
+            "max_abs_q_difference_vs_bare_rad": same,
             **cmp.to_dict(),
         }
     }
