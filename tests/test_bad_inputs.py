@@ -330,6 +330,12 @@ CASES: dict[str, Case] = {
                                   ("[gains]\nkp = [4.5, 4.0]\nkd = [1.5, 0.5]\n", ""))}),
     "broken_toml": Case(TRACK, 2, ("exp.toml", "not valid TOML", "line 1"),
                         {"exp.toml": "duration = = 3\n"}),
+    # a Latin-1 byte in a comment (an editor's "Western" encoding): the line, as TOML errors say
+    "latin1_comment": Case(TRACK, 2, ("exp.toml", "not a UTF-8 text file", "byte 0xe9",
+                                      "at line 2, column 12)"),
+                           {"exp.toml": exp(("duration = 0.2\n",
+                                             "duration = 0.2\n# 10 s, caf\u00e9 test\n"
+                                             )).encode("latin-1")}),
     "not_utf8": Case(TRACK, 2, ("exp.toml", "not a UTF-8 text file"),
                      {"exp.toml": b"\xff\xfe\x00binary"}),
     "duration_zero": Case(TRACK, 2, ("duration", "0"),

@@ -563,12 +563,20 @@ def read_toml(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}{_not_toml_hint(p, kind)}") from exc
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"{p}: not a UTF-8 text file ({exc}){_not_toml_hint(p, kind)}") from exc
+        raise ConfigError(f"{p}: not a UTF-8 text file ({exc}; {_line_of(exc)})"
+                          f"{_not_toml_hint(p, kind)}") from exc
     except RecursionError:
         raise ConfigError(f"{p}: arrays or tables nested too deeply to read; a file of this kind "
                           "needs at most a few levels") from None
     except OSError as exc:  # unreadable: permissions, a folder, an I/O error
         raise ConfigError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+
+
+def _line_of(exc: UnicodeDecodeError) -> str:
+    """Where the byte that is not UTF-8 is, as a TOML error says it: "at line 3, column 9"."""
+    before = exc.object[: exc.start]
+    line, column = before.count(b"\n") + 1, exc.start - before.rfind(b"\n")
+    return f"at line {line}, column {column}"
 
 
 def _not_toml_hint(p: Path, kind: str) -> str:
