@@ -886,3 +886,29 @@ def test_more_worker_processes_than_four_per_core_need_a_confirmation():
     check_workers(200, 100, 2, yes=True)  # confirmed
     with pytest.raises(InputError, match="would start 9 worker processes on 2 cores.*at most 8"):
         check_workers(9, 100, 2, yes=False)
+
+
+def test_whole_input_values_are_written_in_full_in_the_summary(tmp_path):
+    """4096 counts/rev read '4.1e+03' in the sensitivity table: a value no grid held."""
+    spec = parse_sweep(tomllib.loads(textwrap.dedent("""
+        [sweep]
+        name = "encoders"
+        samples = 2
+        seed = 1
+        [setup]
+        robot = { name = "direct_drive_2dof" }
+        duration = 0.05
+        [base]
+        kp = [4.5, 4.0]
+        kd = [1.5, 0.5]
+        ke = [3.0, 2.0]
+        kxi = "ke"
+        [grid]
+        encoder_counts = [4096, 65536]
+        [random]
+        payload = { uniform = [0.0, 0.5] }
+        """)), path="t.toml")
+    result = run_sweep(spec, tmp_path / "out", workers=0, progress=False)
+    text = (result.out / "summary.md").read_text(encoding="utf-8")
+    row = next(line for line in text.splitlines() if line.startswith("| `encoder_counts`"))
+    assert "| 4096 … 65536 |" in row and "per value (4096, 65536)" in row

@@ -100,6 +100,14 @@ def _fmt(x: object, digits: int = 4) -> str:
     return str(x)
 
 
+def _value(x: float) -> str:
+    """An input's value: whole numbers in full (4096 counts/rev, not 4.1e+03), others to three
+    significant digits."""
+    if np.isfinite(x) and float(x).is_integer() and abs(x) < 1e15:
+        return str(int(x))
+    return _fmt(float(x), 3)
+
+
 def _md_table(head: list[str], rows: list[list[object]]) -> list[str]:
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     out += ["| " + " | ".join(_fmt(x) for x in r) + " |" for r in rows]
@@ -182,7 +190,7 @@ def sensitivity(result: SweepResult, factory: MemberFactory) -> list[dict[str, o
                     rho_abs=float(med[1]),
                     rho_torque=float(med[2]),
                     levels=[float(v) for v in levels],
-                    how="per value (" + ", ".join(_fmt(float(v), 3) for v in values) + ")"
+                    how="per value (" + ", ".join(_value(float(v)) for v in values) + ")"
                     if discrete
                     else "thirds",
                 )
@@ -360,7 +368,7 @@ def _md_sensitivity(result: SweepResult, factory: MemberFactory) -> list[str]:
                 [
                     f"`{r['input']}`",
                     r["controller"],
-                    f"{_fmt(r['lo'], 3)} … {_fmt(r['hi'], 3)}",
+                    f"{_value(r['lo'])} … {_value(r['hi'])}",
                     r["rho_rms"],
                     r["rho_abs"],
                     r["rho_torque"],
