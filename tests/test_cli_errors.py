@@ -11,6 +11,7 @@ import shutil
 import subprocess
 import sys
 import types
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -273,8 +274,42 @@ def test_non_finite_trajectory_at_start_is_bad_input():
 
 def test_step_budget_exhausted():
     robot = bt.load_robot("direct_drive_2dof")
-    with pytest.raises(bt.SimulationError, match="more than 50 integrator steps before t = "):
+    with pytest.raises(bt.SimulationError,
+                       match="more than 50 integrator steps before t = ") as info:
         bt.simulate(_paper_controller(robot), bt.paper_trajectory(), 1.0, max_steps=50)
+    assert "too stiff to integrate" in str(info.value) and 'mode = "sampled"' in str(info.value)
+
+
+def test_the_integrators_own_warning_is_in_the_error_not_on_stderr():
+    """Viscous friction of 1e300 (past the loader's checks) makes LSODA fail at once: scipy's
+    warning, which says why, was printed as two lines of its source; it is in the error."""
+    robot = bt.load_robot("direct_drive_2dof", friction=1e300)
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        with pytest.raises(bt.SimulationError, match="integrator failed at t = 0 s") as info:
+            bt.simulate(_paper_controller(robot), bt.paper_trajectory(), 1.0)
+    assert "Repeated convergence failures" in str(info.value)
+    assert not [w for w in said if "scipy" in w.filename], [str(w.message) for w in said]
+
+
+def test_a_laws_own_warning_still_reaches_the_user_once():
+    """The stepped driver turns the integrator's warnings into its errors, not a user's law's
+    own: the run goes on and the warning reaches the user as Python shows it, not once per
+    step (Python shows it again after any change of the warning filters, as the driver's)."""
+
+    class Noisy(bt.TrackingController):
+        def torque(self, q, e, xi, qd_dot, qd_ddot):  # noqa: ANN001, ANN201
+            warnings.warn("my law's own warning", UserWarning, stacklevel=1)
+            return super().torque(q, e, xi, qd_dot, qd_ddot)
+
+    robot = bt.load_robot("direct_drive_2dof")
+    ctrl = Noisy(robot, _paper_controller(robot).gains, "atan")
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("default")
+        run = bt.simulate(ctrl, bt.paper_trajectory(), 0.05, method="RK45")  # stepped
+    mine = [w for w in said if str(w.message) == "my law's own warning"]
+    assert run.success and run.metadata["integrator_steps"] > 10
+    assert 1 <= len(mine) <= 3
 
 
 # ----------------------------------------------------------------------------------------------

@@ -320,7 +320,9 @@ def _failure(solver: OdeSolver, y: np.ndarray, msg: object, loop: ClosedLoop, st
         return (f"the run diverged at t = {t:.6g} s: a joint speed reached {vmax:.6g} rad/s "
                 f"(> {max_velocity:g} rad/s)")
     if steps >= max_steps:
-        return f"more than {max_steps} integrator steps before t = {t:.6g} s"
+        return (f"more than {max_steps} integrator steps before t = {t:.6g} s: the loop is too "
+                "stiff to integrate (gains, filter rate U or friction far above the arm's scale?"
+                " check them, or simulate sampled, mode = \"sampled\", at the control rate)")
     return ""
 
 
@@ -374,34 +376,40 @@ def _integrate(solver: OdeSolver, loop: ClosedLoop, t_out: np.ndarray, y0: np.nd
                ) -> tuple[np.ndarray, int, int, str, BaseException | None]:
     """Step ``solver`` to the end (or a failure), reading the states at ``t_out`` from its dense
     output: (states, samples filled, integrator steps, failure message or "", the exception a
-    user's law raised, if one did)."""
+    user's law raised, if one did). scipy's own warning of a failing step (LSODA's "Repeated
+    convergence failures ...") is the failure's reason, not two lines on stderr."""
     y_out = np.empty((t_out.size, y0.size))
     y_out[0] = y0
     k, steps, failure, cause = 1, 0, "", None
     n = loop.n
     grid = t_out.tolist()  # bisect on floats: the step's own work is a few microseconds
-    while solver.status == "running":
-        try:
-            msg = solver.step()
-        except SimulationError as exc:  # a user's law: a NaN torque, or an error it raised
-            failure = f"{exc}, in the integrator step after t = {solver.t:.6g} s"
-            cause = exc.__cause__
-            break
-        steps += 1
-        ys = solver.y.tolist()
-        # the usual step at a glance (a nan or inf anywhere makes the sum so); any other is
-        # looked at by _failure, which also says what is wrong
-        if not (max(map(abs, ys[n : 2 * n])) <= max_velocity and math.isfinite(sum(ys))
-                and steps < max_steps and solver.status != "failed"):
-            failure = _failure(solver, solver.y, msg, loop, steps, max_velocity, max_steps)
-            if failure:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", category=UserWarning, module=r"scipy\.integrate")
+        while solver.status == "running":
+            try:
+                msg = solver.step()
+            except SimulationError as exc:  # a user's law: a NaN torque, or an error it raised
+                failure = f"{exc}, in the integrator step after t = {solver.t:.6g} s"
+                cause = exc.__cause__
                 break
-        j = bisect.bisect_right(grid, solver.t)
-        if j > k:
-            y_out[k:j] = solver.dense_output()(t_out[k:j]).T
-            k = j
-        if progress is not None:
-            progress(solver.t)
+            except UserWarning as exc:  # the integrator's own, as it fails
+                failure = f"the integrator failed at t = {solver.t:.6g} s: {exc}"
+                break
+            steps += 1
+            ys = solver.y.tolist()
+            # the usual step at a glance (a nan or inf anywhere makes the sum so); any other is
+            # looked at by _failure, which also says what is wrong
+            if not (max(map(abs, ys[n : 2 * n])) <= max_velocity and math.isfinite(sum(ys))
+                    and steps < max_steps and solver.status != "failed"):
+                failure = _failure(solver, solver.y, msg, loop, steps, max_velocity, max_steps)
+                if failure:
+                    break
+            j = bisect.bisect_right(grid, solver.t)
+            if j > k:
+                y_out[k:j] = solver.dense_output()(t_out[k:j]).T
+                k = j
+            if progress is not None:
+                progress(solver.t)
     return y_out, k, steps, failure, cause
 
 
