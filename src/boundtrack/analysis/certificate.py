@@ -655,6 +655,15 @@ def explain_no_room(robot: Robot, terms: dict[str, np.ndarray], ff: np.ndarray,
             + "; ".join(parts) + ". What would help: " + "; ".join(sorted(hints)))
 
 
+def _other_fixes(margin: float, analytic: bool) -> str:
+    """The end of :func:`design_gains`'s "no gains" message: a smaller margin (if one is
+    asked), the tight bound (if the design was on the analytic one)."""
+    return (("; or a smaller margin" if margin else "")
+            + ("; or the tight bound (--method tight; method='tight'), which bounds the "
+               "feedforward itself instead of each term by the triangle inequality"
+               if analytic else ""))
+
+
 def check_certifiable(controller: TrackingController, what: str) -> None:
     """Raise InputError unless Eq. (15) bounds the controller's torque
     (:attr:`TrackingController.certifiable`): a law of one's own is not bounded by it."""
@@ -811,11 +820,7 @@ def design_gains(
         raise CheckFailed(
             "no gains can keep Eq. (16): "
             + explain_no_room(robot, terms, ff, target, mb.region, margin)
-            + ("; or a smaller margin" if margin else "")
-            + ("; or the tight bound (--method tight; method='tight'), which bounds the "
-               "feedforward itself instead of each term by the triangle inequality"
-               if fw.method == "analytic" and against == "bound" else "")
-        )
+            + _other_fixes(margin, fw.method == "analytic" and against == "bound"))
     g = controller.gains
     R = room / p
     if keep == "ratio":

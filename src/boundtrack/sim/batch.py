@@ -255,6 +255,12 @@ class _Summaries:
         if k == 0:
             self.e2_first[:] = e2
 
+    def stop(self, members: np.ndarray | None) -> None:
+        """Members (a mask, or None for none) that stop running here."""
+        if members is not None and members.any():
+            self.alive &= ~members
+            self.any_dead = True
+
     def rms(self, h: float) -> np.ndarray:
         """Eq. (41) [rad] by the trapezoidal rule over each member's ticks."""
         T = (self.samples - 1) * h
@@ -367,23 +373,25 @@ def simulate_batch(
         out.add(k, q, v, e.reshape(B, n), tick.xi.reshape(B, n), tau.reshape(B, n))
         if k == n_ticks:
             break
-        if one:
-            q1, v1 = plant.step(q[0], v[0], tau)
-            q, v = q1[None], v1[None]
-        else:
-            q, v = plant.step(q, v, tau)
-        stop = _stopped(q, v, out.alive, max_velocity, t_out[k + 1], messages)
-        if stop is not None and stop.any():
-            out.alive &= ~stop
-            out.any_dead = True
+        q, v = _step(plant, q, v, tau, one)
+        out.stop(_stopped(q, v, out.alive, max_velocity, t_out[k + 1], messages))
         if out.any_dead and not _hold_stopped(out.alive, q, v, q_keep, v_keep):
             break
         if progress is not None and k % 1000 == 0:
             progress(float(t_out[k]))
-    final_q = np.where(out.alive[:, None], q, q_keep)
-    final_v = np.where(out.alive[:, None], v, v_keep)
+    final_q, final_v = (np.where(out.alive[:, None], x, keep) for x, keep in ((q, q_keep),
+                                                                            (v, v_keep)))
     return _result(s, controller, trajectory, tick, plant, out, messages, t_out, q_des, qd_des,
                    final_q, final_v, q_init, v_init, filter_init, clip, metadata)
+
+
+def _step(plant: Plant, q: np.ndarray, v: np.ndarray, tau: np.ndarray, one: bool
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """The plant over one period from (q, v) (B, n) with tau held (one member: its own call)."""
+    if one:
+        q1, v1 = plant.step(q[0], v[0], tau)
+        return q1[None], v1[None]
+    return plant.step(q, v, tau)
 
 
 def _law_failed(out: _Summaries, messages: list[str], q: np.ndarray, v: np.ndarray,

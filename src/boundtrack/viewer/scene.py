@@ -336,16 +336,8 @@ def build_scene(
     arms = {"actual": run.q} | ({"desired": run.q_des} if ghost else {})
     poses = {key: kin.placements(_interpolate(run.t, t_frames, q)) for key, q in arms.items()}
     idx = np.unique(np.linspace(0, run.t.size - 1, min(run.t.size, MAX_PATH_POINTS)).astype(int))
-    ee = {"actual": kin.path(run.q[idx])}
-    tip = ""
-    if default_frame and np.ptp(ee["actual"], axis=0).max() < STILL:
-        far = kin.far_point(shapes)  # a frame on the joint's axis (a link's origin) stays put
-        if far is not None:
-            kin.offset = far
-            ee["actual"], tip = kin.path(run.q[idx]), _html.escape(
-                f" (of the far end of {ee_frame!r}, whose origin stays on its joint's axis)")
-    if paths and has_desired:
-        ee["desired"] = kin.path(run.q_des[idx])
+    ee, tip = _end_effector_paths(kin, shapes, run, idx, ee_frame, default_frame,
+                                  bool(paths and has_desired))
     paths = bool(paths)
     box, floor, target, cam = _framing(shapes, kin, arms, poses, ee, idx, camera)
 
@@ -375,6 +367,26 @@ def build_scene(
         box=box,
         floor=floor,
     )
+
+
+def _end_effector_paths(kin: _Kinematics, shapes: list[_Drawn], run: Run, idx: np.ndarray,
+                        ee_frame: str, default_frame: bool, desired: bool
+                        ) -> tuple[dict[str, np.ndarray], str]:
+    """The actual (and, when ``desired``, the desired) path of ``ee_frame`` at the samples
+    ``idx``, and the caption's note on which point of it they trace. A default frame whose
+    origin stays put (on its joint's axis: a link's origin) traces the far end of the visuals
+    on that joint instead."""
+    ee = {"actual": kin.path(run.q[idx])}
+    tip = ""
+    if default_frame and np.ptp(ee["actual"], axis=0).max() < STILL:
+        far = kin.far_point(shapes)
+        if far is not None:
+            kin.offset = far
+            ee["actual"], tip = kin.path(run.q[idx]), _html.escape(
+                f" (of the far end of {ee_frame!r}, whose origin stays on its joint's axis)")
+    if desired:
+        ee["desired"] = kin.path(run.q_des[idx])
+    return ee, tip
 
 
 def _framing(shapes: list[_Drawn], kin: _Kinematics, arms: dict[str, np.ndarray],
