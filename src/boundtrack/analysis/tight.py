@@ -509,8 +509,10 @@ def tight_feedforward_bound(
     heavy = prob.curv.Gsup > GRAVITY_SHARE * prob.scale  # joints whose torque is mostly gravity
     gs = GravitySearch(prob)
     longest = 0.0  # [s] the longest pass so far: the next one may take as long
+    # the last local searches get half as long again as a round took on average: their time
+    # varies with the machine's load (the Panda's limit of 60 s was overrun by 16 ms)
     while (s.upper.size and s.evaluated < max_boxes
-           and _time.perf_counter() - start + longest + finish < time_limit):
+           and _time.perf_counter() - start + longest + 1.5 * finish < time_limit):
         pass_began = _time.perf_counter()
         if pass_began - start > GRAVITY_AFTER * time_limit:
             # joints still far from settled get the search over q alone, one step a pass
