@@ -852,15 +852,15 @@ def test_a_sweep_member_of_a_law_eq15_does_not_bound_is_never_certified(arm2) ->
     np.testing.assert_allclose(bound, ff + 2.0 * np.pi / 2)
 
 
-def test_a_third_of_an_input_without_members_reads_as_a_dash_not_nan(tmp_path):
-    """Two random draws fill two of the three thirds of x: the third is '—' in summary.md."""
-    spec = parse_sweep(tomllib.loads(textwrap.dedent("""
+def _two_draws(name: str, grid: str = ""):  # noqa: ANN202
+    """A sweep of the paper's arm over 0.05 s: two random payloads (and ``grid``'s table)."""
+    return parse_sweep(tomllib.loads(textwrap.dedent(f"""
         [sweep]
-        name = "two_draws"
+        name = "{name}"
         samples = 2
         seed = 1
         [setup]
-        robot = { name = "direct_drive_2dof" }
+        robot = {{ name = "direct_drive_2dof" }}
         duration = 0.05
         [base]
         kp = [4.5, 4.0]
@@ -868,8 +868,13 @@ def test_a_third_of_an_input_without_members_reads_as_a_dash_not_nan(tmp_path):
         ke = [3.0, 2.0]
         kxi = "ke"
         [random]
-        payload = { uniform = [0.0, 0.5] }
-        """)), path="t.toml")
+        payload = {{ uniform = [0.0, 0.5] }}
+        """) + grid), path="t.toml")
+
+
+def test_a_third_of_an_input_without_members_reads_as_a_dash_not_nan(tmp_path):
+    """Two random draws fill two of the three thirds of x: the third is '—' in summary.md."""
+    spec = _two_draws("two_draws")
     result = run_sweep(spec, tmp_path / "out", workers=0, progress=False)
     text = (result.out / "summary.md").read_text(encoding="utf-8")
     row = next(line for line in text.splitlines() if line.startswith("| `payload`"))
@@ -890,24 +895,7 @@ def test_more_worker_processes_than_four_per_core_need_a_confirmation():
 
 def test_whole_input_values_are_written_in_full_in_the_summary(tmp_path):
     """4096 counts/rev read '4.1e+03' in the sensitivity table: a value no grid held."""
-    spec = parse_sweep(tomllib.loads(textwrap.dedent("""
-        [sweep]
-        name = "encoders"
-        samples = 2
-        seed = 1
-        [setup]
-        robot = { name = "direct_drive_2dof" }
-        duration = 0.05
-        [base]
-        kp = [4.5, 4.0]
-        kd = [1.5, 0.5]
-        ke = [3.0, 2.0]
-        kxi = "ke"
-        [grid]
-        encoder_counts = [4096, 65536]
-        [random]
-        payload = { uniform = [0.0, 0.5] }
-        """)), path="t.toml")
+    spec = _two_draws("encoders", "[grid]\nencoder_counts = [4096, 65536]")
     result = run_sweep(spec, tmp_path / "out", workers=0, progress=False)
     text = (result.out / "summary.md").read_text(encoding="utf-8")
     row = next(line for line in text.splitlines() if line.startswith("| `encoder_counts`"))
