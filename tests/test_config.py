@@ -183,3 +183,17 @@ q0 = [0.0, 0.0, 0.5]
     msg = str(err.value)
     assert "q0 of joint 'quill' is 0.5 m, outside its limits [0, 0.2] m" in msg, msg
     assert "radians" not in msg
+
+
+def test_locking_a_joint_the_file_gives_entries_for_says_what_to_do(tmp_path, capsys) -> None:
+    """--lock panda_joint7 on examples/panda.toml (a trajectory of 7 joints) was refused as a
+    bare joint count mismatch; the message names the locked joints and the two fixes."""
+    from boundtrack.cli.main import main
+
+    code = main(["track", str(EXAMPLES / "panda.toml"), "--lock", "panda_joint7=0",
+                 "--out", str(tmp_path / "run.npz"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert "the trajectory has 7 joints, robot panda has 6" in err
+    assert "panda_joint7 locked" in err and "one entry per joint left" in err
+    assert not list(tmp_path.iterdir())  # nothing written

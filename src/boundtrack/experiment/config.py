@@ -502,9 +502,13 @@ def experiment_from_dict(data: dict[str, Any], *, where: str = "experiment",
         data = _with_defaults(data, robot, where, base)
     trajectory = trajectory_from_dict(data["trajectory"], robot, where, base)
     if trajectory.dof != robot.nv:
+        held = [j for j in robot.locked_joints if j not in robot.joint_names]
         raise ConfigError(
             f"{where}: the trajectory has {trajectory.dof} joints, robot {robot.name} has "
             f"{robot.nv} ({', '.join(robot.joint_names)})"
+            + (f"; {', '.join(held)} locked (the file's [robot] locked_joints, or --lock): "
+               "give the trajectory, gains and initial state one entry per joint left, or lock "
+               "fewer joints" if held and trajectory.dof > robot.nv else "")
         )
     gains = gains_from_dict(data.get("gains", {}), robot, where)
     controller = data.get("controller", "liu_zhu")
