@@ -153,9 +153,8 @@ def _run_notes(runs: list[Run], labels: list[str]) -> list[str]:
     for run, label in zip(runs, labels):
         name = _text(label)
         if not run.success:
-            planned = run.metadata.get("duration")
-            of = (f" of {planned:g} s" if isinstance(planned, int | float)
-                  and not isinstance(planned, bool) and math.isfinite(planned) else "")
+            planned = _planned(run)
+            of = f" of {planned:g} s" if planned is not None else ""
             why = f": {_text(run.message)}" if run.message else ""
             notes.append(f"{name} stopped early (last sample at {_at(run.t[-1])}{of}){why}")
         elif run.t.size == 1:
@@ -168,6 +167,15 @@ def _run_notes(runs: list[Run], labels: list[str]) -> list[str]:
                          f"inf) at {rows.size} of {run.t.size} samples, the first at "
                          f"{_at(run.t[rows[0]])} (not drawn)")
     return notes
+
+
+def _planned(run: Run) -> float | None:
+    """The duration [s] the run was asked for (its metadata), None where none is recorded."""
+    planned = run.metadata.get("duration")
+    if isinstance(planned, int | float) and not isinstance(planned, bool) and math.isfinite(
+            planned):
+        return float(planned)
+    return None
 
 
 def _at(t: float) -> str:
@@ -250,10 +258,8 @@ def _time_axis(fig, runs: list[Run]) -> None:  # type: ignore[no-untyped-def]
         if not any(np.isfinite(getattr(r, k)).any() for r in runs for k in _SERIES):
             fig.axes[0].set_xlim(start, end)
         return
-    planned = runs[0].metadata.get("duration")
-    ok = isinstance(planned, int | float) and not isinstance(planned, bool)
-    span = float(planned) if ok and math.isfinite(planned) and planned > 0 else 1.0
-    fig.axes[0].set_xlim(start, start + span)
+    planned = _planned(runs[0])
+    fig.axes[0].set_xlim(start, start + (planned if planned and planned > 0 else 1.0))
 
 
 #: Width [in] a panel's title may take beside its axis' labels and ticks.
