@@ -40,6 +40,19 @@ _NOT_REGULAR = (
 )
 
 
+def user_path(path: str | os.PathLike[str], base: str | os.PathLike[str] | None = None) -> Path:
+    """``path`` as a shell reads it: a leading ``~`` (or ``~user``) is that home folder; a path
+    still relative is then taken from ``base`` when given (an experiment file's folder). A ``~``
+    elsewhere, or of a user this machine does not know, is kept as written."""
+    p = Path(path)
+    if str(p).startswith("~"):
+        try:
+            p = p.expanduser()
+        except RuntimeError:  # no such user, or no home folder known
+            pass
+    return p if base is None or p.is_absolute() else Path(base) / p
+
+
 def existing_file(path: str | os.PathLike[str], error: Callable[[str], Exception], *,
                   missing: str, kind: str, give: str) -> Path:
     """``path`` as a Path when it names a regular file to read; else ``error`` naming it:

@@ -10,8 +10,20 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .._io import user_path
 from .._version import __version__
 from ..plots.names import FIGURES, FORMATS
+
+
+def _path(text: str) -> Path:
+    """A file or folder given on the command line, ``~`` read as the shell reads it (also where
+    the shell leaves it: ``--out=~/runs/a.npz``, or quoted)."""
+    return user_path(text)
+
+
+def _robot(text: str) -> str:
+    """``--robot``: an arm's name as given, or a URDF path with a leading ``~`` expanded."""
+    return str(user_path(text)) if text.startswith("~") else text
 
 
 def _port(text: str) -> int:
@@ -74,8 +86,8 @@ def offsets(text: str) -> list[float]:
 
 def add_experiment_arguments(p: argparse.ArgumentParser, robot_help: str) -> None:
     """The positional experiment file and ``--robot NAME`` (give one of the two)."""
-    p.add_argument("config", nargs="?", type=Path, help="experiment file (.toml)")
-    p.add_argument("--robot", help=robot_help)
+    p.add_argument("config", nargs="?", type=_path, help="experiment file (.toml)")
+    p.add_argument("--robot", type=_robot, help=robot_help)
     p.add_argument("--effort-limit", type=joint_values, default=None, metavar="TAU",
                    help="override the effort limits tau_M [N.m, N for prismatic joints]: one "
                    "number for every joint, a list 50,50,20, or joint=value pairs "
@@ -151,7 +163,7 @@ def add_reproduce(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     )
     p.add_argument(
         "--out",
-        type=Path,
+        type=_path,
         default=Path("results/paper_2dof"),
         help="output folder (default: results/paper_2dof); only the files above are written "
         "in it, replacing those of an earlier run, other files are left alone",
@@ -179,17 +191,17 @@ def add_track(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg
         "NAME and no file, a default trajectory and gains derived from the arm's limits are used.",
     )
     add_experiment_arguments(p, "an arm name (boundtrack robots) for the default experiment")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=_path, default=None,
                    help="run file (default: results/track/<experiment>.npz)")
     p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
     p.add_argument("--mode", choices=("sampled", "continuous"), default=None,
                    help="override sampled-data / continuous-time simulation")
     p.add_argument("--rate", type=float, default=None, help="override the control rate [Hz]")
-    p.add_argument("--write-config", type=Path, default=None,
+    p.add_argument("--write-config", type=_path, default=None,
                    help="also write the experiment actually run as TOML")
     p.add_argument("--view", action="store_true",
                    help="replay the run in the browser viewer when done")
-    p.add_argument("--json", type=Path, default=None, metavar="OUT.json",
+    p.add_argument("--json", type=_path, default=None, metavar="OUT.json",
                    help="also write what was run and measured as JSON (metrics per joint with "
                    "units, gains, certified bound, convergence, paths of the files written)")
     p.add_argument("--plot", action="store_true",
@@ -222,7 +234,7 @@ def add_certify(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-a
     p.add_argument("--keep", choices=("damping", "ratio"), default="damping",
                    help="with --design: keep each joint's damping ratio k_d/sqrt(k_p) (default; "
                    "more room, more bandwidth) or its k_p/k_d ratio")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=_path, default=None,
                    help="with --design: TOML file to write (default: results/certify/"
                    "<experiment>_designed.toml)")
     p.add_argument("--attained", action="store_true",
@@ -237,7 +249,7 @@ def add_certify(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-a
                    help="with --method tight: the bound's wall time, its analytic part and last "
                    "local searches included (default 60 s); the bound stays guaranteed when it "
                    "runs out, only less tight")
-    p.add_argument("--json", type=Path, default=None, help="also write the certificate as JSON")
+    p.add_argument("--json", type=_path, default=None, help="also write the certificate as JSON")
     p.set_defaults(duration=None)
 
 
@@ -248,7 +260,7 @@ def add_robots(sub: argparse._SubParsersAction) -> None:
         description="List the arms boundtrack knows by name (its own 2-DOF arm and fixed-base "
         "arms of example-robot-data), each with its DOF and per-joint limits.",
     )
-    p.add_argument("name", nargs="?",
+    p.add_argument("name", nargs="?", type=_robot,
                    help="show one arm's joints in detail: a name or a URDF file's path")
     p.add_argument("--json", action="store_true",
                    help="print the list (or the one arm) as JSON, every limit with its unit")
@@ -264,9 +276,9 @@ def add_view(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--html it writes one self-contained page that opens offline. The page's Animations "
         "panel plays, pauses and scrubs (time) the replay.",
     )
-    p.add_argument("run", type=Path, metavar="RUN.npz", help="a run saved by boundtrack")
+    p.add_argument("run", type=_path, metavar="RUN.npz", help="a run saved by boundtrack")
     p.add_argument(
-        "--html", type=Path, metavar="OUT.html", help="write one self-contained HTML file instead"
+        "--html", type=_path, metavar="OUT.html", help="write one self-contained HTML file instead"
     )
     p.add_argument(
         "--port",
@@ -292,12 +304,14 @@ def add_view(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument(
         "--robot",
+        type=_robot,
         metavar="NAME_OR_URDF",
         help="the robot of the run, when its recorded URDF is not on this machine",
     )
     p.add_argument(
         "--package-dir",
         action="append",
+        type=_path,
         default=[],
         metavar="DIR",
         help="folder searched for package:// meshes (repeatable)",
@@ -312,7 +326,7 @@ def add_view(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--open", action="store_true", help="open the URL in the default browser")
     p.add_argument(
         "--screenshot",
-        type=Path,
+        type=_path,
         metavar="OUT.png",
         help="save a PNG of the replay (headless Chromium via Playwright) instead of serving",
     )
@@ -343,10 +357,10 @@ def add_sweep(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg
         "again with the same --out. Needs the sweep extra: pip install 'boundtrack[sweep]' "
         "(from a package index) or pip install '.[sweep]' (in a checkout).",
     )
-    p.add_argument("file", type=Path, metavar="SWEEP.toml", help="the sweep file")
+    p.add_argument("file", type=_path, metavar="SWEEP.toml", help="the sweep file")
     p.add_argument(
         "--out",
-        type=Path,
+        type=_path,
         default=None,
         metavar="DIR",
         help="output folder (default: results/sweeps/<sweep name>)",
@@ -386,8 +400,8 @@ def add_plot(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "Several runs of one arm are drawn on the same panels. Files: <stem>_<figure>.<format> "
         f"for the figures {', '.join(FIGURES)}.",
     )
-    p.add_argument("runs", nargs="+", type=Path, metavar="RUN.npz", help="saved run file(s)")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("runs", nargs="+", type=_path, metavar="RUN.npz", help="saved run file(s)")
+    p.add_argument("--out", type=_path, default=None,
                    help="folder of the figures (default: the first run's folder)")
     p.add_argument("--format", choices=FORMATS, default="png",
                    help="file format of the figures (default: png)")
@@ -403,7 +417,7 @@ def add_compare(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-a
         "experiment's rate; write a table (CSV, Markdown) and a figure of error and torque.",
     )
     add_experiment_arguments(p, "an arm name (boundtrack robots) for its default experiment")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=_path, default=None,
                    help="folder for compare.csv, compare.md, compare.png "
                    "(default: results/compare/<experiment>)")
     p.add_argument("--offsets", type=offsets, default=None, metavar="D1,D2,...",

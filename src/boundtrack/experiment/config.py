@@ -46,8 +46,9 @@ An experiment file (read with :mod:`tomllib`; every key is optional except those
                                # over that box; see boundtrack.analysis.certificate)
 
 Unknown keys are rejected with the list of valid ones; relative paths are read from the file's
-folder. :func:`default_experiment` builds a sensible experiment for any arm from its limits (used
-by ``boundtrack track --robot NAME``). A file without [trajectory] takes the default experiment's
+folder, and a leading ``~`` is the user's home folder, as in a shell. :func:`default_experiment`
+builds a sensible experiment for any arm from its limits (used by ``boundtrack track --robot
+NAME``). A file without [trajectory] takes the default experiment's
 trajectory, gains, [initial], [sampled] and [certify] where it gives none (so a file with only
 [robot] is ``track --robot NAME`` for that arm); a file without [gains] takes the default gains
 for its trajectory.
@@ -67,7 +68,7 @@ import numpy as np
 import tomli_w
 
 from .._checks import check_keys, check_number, check_substeps, joint_vector
-from .._io import existing_file
+from .._io import existing_file, user_path
 from ..analysis.certificate import (
     explain_no_room,
     feedforward_bound,
@@ -322,8 +323,8 @@ def robot_arguments(
         dirs = spec["package_dirs"]
         if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
             raise ConfigError(f"{where}: [{section}] package_dirs must be a list of folder names")
-        kwargs["package_dirs"] = [str((base / d).resolve()) for d in dirs]
-    return spec.get("name") or str(base / spec["path"]), kwargs
+        kwargs["package_dirs"] = [str(user_path(d, base).resolve()) for d in dirs]
+    return spec.get("name") or str(user_path(spec["path"], base)), kwargs
 
 
 def load_robot_table(spec: dict[str, Any], where: str, base: Path) -> Robot:
@@ -352,7 +353,7 @@ def trajectory_from_dict(spec: dict[str, Any], robot: Robot, where: str, base: P
         if not isinstance(params["csv"], str) or not params["csv"].strip():
             raise ConfigError(f"{where}: [trajectory] csv must be the name of a CSV file in "
                               f"quotes (csv = \"waypoints.csv\"), got {params['csv']!r}")
-        return spline_from_csv(base / params["csv"], robot.joint_names,
+        return spline_from_csv(user_path(params["csv"], base), robot.joint_names,
                                unit=params.get("unit", "rad"))
     if kind == "spline":
         unit = params.pop("unit", "rad")  # inline points take the unit too, as a CSV does
@@ -482,12 +483,13 @@ def _resolved_specs(data: dict[str, Any], base: Path) -> tuple[dict[str, Any], d
     """The [robot] and [trajectory] tables with their files as absolute paths."""
     robot_spec = dict(data["robot"])
     if "path" in robot_spec:
-        robot_spec["path"] = str((base / robot_spec["path"]).resolve())
+        robot_spec["path"] = str(user_path(robot_spec["path"], base).resolve())
     if isinstance(robot_spec.get("package_dirs"), list):
-        robot_spec["package_dirs"] = [str((base / d).resolve()) for d in robot_spec["package_dirs"]]
+        robot_spec["package_dirs"] = [str(user_path(d, base).resolve())
+                                      for d in robot_spec["package_dirs"]]
     traj_spec = dict(data["trajectory"])
     if "csv" in traj_spec:
-        traj_spec["csv"] = str((base / traj_spec["csv"]).resolve())
+        traj_spec["csv"] = str(user_path(traj_spec["csv"], base).resolve())
     return robot_spec, traj_spec
 
 
