@@ -81,3 +81,42 @@ def test_tilde_in_command_line_paths(home):
 def test_robots_reads_a_urdf_under_the_home_folder(home, capsys):
     assert main(["robots", "~/arms/scara.urdf"]) == 0
     assert "robot 'scara' (3 DOF)" in capsys.readouterr().out
+
+
+# -- package folders must exist ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("make, said", [
+    (lambda p: None, "no such folder"),
+    (lambda p: p.write_text("x"), "is a file, not a folder"),
+    (lambda p: p.symlink_to(p), "is a symbolic link loop"),
+])
+def test_view_refuses_a_package_dir_that_is_not_a_folder(tmp_path, capsys, make, said):
+    pkg = tmp_path / "meshes"
+    make(pkg)
+    with pytest.raises(SystemExit) as stop:
+        main(["view", str(tmp_path / "run.npz"), "--package-dir", str(pkg), "--html",
+              str(tmp_path / "v.html")])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.splitlines()[-1]
+    assert f"argument --package-dir: {pkg}: {said}; give a folder" in err
+    assert not (tmp_path / "v.html").exists()
+
+
+def test_view_takes_a_package_dir_that_is_a_folder(tmp_path):
+    args = build_parser().parse_args(["view", "r.npz", "--package-dir", str(tmp_path)])
+    assert args.package_dir == [tmp_path]
+
+
+def test_experiment_file_refuses_package_dirs_that_are_not_folders(tmp_path):
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "pkgs").mkdir()
+    with pytest.raises(bt.ConfigError) as err:
+        robot_arguments({"path": "arm.urdf", "package_dirs": ["pkgs", "nope", "afile"]},
+                        "e.toml", tmp_path)
+    assert str(err.value).startswith(
+        f"e.toml: [robot] package_dirs: 'nope' ({tmp_path / 'nope'}): no such folder; "
+        f"'afile' ({tmp_path / 'afile'}): is a file, not a folder; give folders that exist")
+    _, options = robot_arguments({"path": "arm.urdf", "package_dirs": ["pkgs"]}, "e.toml",
+                                 tmp_path)
+    assert options["package_dirs"] == [str(tmp_path / "pkgs")]

@@ -69,6 +69,22 @@ def existing_file(path: str | os.PathLike[str], error: Callable[[str], Exception
     return p
 
 
+def folder_problem(path: str | os.PathLike[str]) -> str | None:
+    """Why ``path`` is not a folder to read from ("no such folder", "is a file, not a folder",
+    a broken link or a link loop), or None when it is one."""
+    p = Path(path)
+    if p.is_dir():
+        return None
+    if p.is_symlink():
+        target = Path(os.path.realpath(p))
+        return ("is a symbolic link loop" if target.is_symlink()
+                else f"is a symbolic link to {target}, which does not exist")
+    if p.exists():
+        return "is a file, not a folder" if p.is_file() else "is not a folder (a device, a FIFO " \
+            "or a socket)"
+    return "no such folder"
+
+
 def resolve_destination(path: str | os.PathLike[str]) -> Path:
     """The file a write to ``path`` replaces: ``path`` itself, or a symlink's final target.
 

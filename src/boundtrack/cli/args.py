@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .._io import user_path
+from .._io import folder_problem, user_path
 from .._version import __version__
 from ..plots.names import FIGURES, FORMATS
 
@@ -19,6 +19,18 @@ def _path(text: str) -> Path:
     """A file or folder given on the command line, ``~`` read as the shell reads it (also where
     the shell leaves it: ``--out=~/runs/a.npz``, or quoted)."""
     return user_path(text)
+
+
+def _package_dir(text: str) -> Path:
+    """``--package-dir``: a folder that exists (a typo would otherwise only show as meshes
+    missing from the picture)."""
+    path = user_path(text)
+    problem = folder_problem(path)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(
+            f"{text}: {problem}; give a folder holding a package the meshes name "
+            "(package://NAME/... is read from DIR/NAME/...)")
+    return path
 
 
 def _robot(text: str) -> str:
@@ -311,7 +323,7 @@ def add_view(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--package-dir",
         action="append",
-        type=_path,
+        type=_package_dir,
         default=[],
         metavar="DIR",
         help="folder searched for package:// meshes (repeatable)",

@@ -68,7 +68,7 @@ import numpy as np
 import tomli_w
 
 from .._checks import check_keys, check_number, check_substeps, joint_vector
-from .._io import existing_file, user_path
+from .._io import existing_file, folder_problem, user_path
 from ..analysis.certificate import (
     explain_no_room,
     feedforward_bound,
@@ -324,6 +324,17 @@ def robot_arguments(
         if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
             raise ConfigError(f"{where}: [{section}] package_dirs must be a list of folder names")
         kwargs["package_dirs"] = [str(user_path(d, base).resolve()) for d in dirs]
+        bad = []
+        for d in dirs:
+            full = user_path(d, base)
+            why = folder_problem(full)
+            if why is not None:
+                bad.append(f"{d!r}" + (f" ({full})" if str(full) != d else "") + f": {why}")
+        if bad:
+            raise ConfigError(
+                f"{where}: [{section}] package_dirs: {'; '.join(bad)}; give folders that exist "
+                "(relative to the file's folder), each holding a package the meshes name "
+                "(package://NAME/... is read from DIR/NAME/...)")
     return spec.get("name") or str(user_path(spec["path"], base)), kwargs
 
 
