@@ -503,3 +503,18 @@ def test_install_hint_works_from_an_index_and_from_a_checkout() -> None:
     text = str(bt.errors.MissingDependencyError("dask", "sweep"))
     assert "pip install 'boundtrack[sweep]' (from a package index)" in text
     assert "pip install '.[sweep]' (in a checkout of boundtrack)" in text
+
+
+@pytest.mark.parametrize("command", ["view", "plot"])
+def test_an_empty_run_file_is_said_to_be_empty(tmp_path, capsys, command):
+    empty = tmp_path / "empty.npz"
+    empty.touch()
+    out = ["--html", str(tmp_path / "v.html")] if command == "view" else [
+        "--out", str(tmp_path / "figs")]
+    assert cli.main([command, str(empty), *out]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == [f"boundtrack {command}: error: {empty}: the file is empty (0 bytes), not a "
+                     "run saved by boundtrack; runs are the .npz files that boundtrack track "
+                     "writes (--out RUN.npz), as do boundtrack reproduce (runs/<controller>.npz) "
+                     "and Run.save"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.npz"]

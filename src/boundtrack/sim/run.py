@@ -165,10 +165,9 @@ def load_run(path: str | os.PathLike[str], *, max_bytes: int = MAX_RUN_BYTES) ->
             arrays = {k: _read_member(zf, info) for k, info in members.items()}
     except InputError:
         raise  # already says what is wrong (InputError is a ValueError too)
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError, zlib.error) as exc:
-        raise InputError(f"{p}: not a readable .npz run file ({exc})") from exc
-    except NotImplementedError as exc:  # a compression method zipfile cannot read
-        raise InputError(f"{p}: not a readable .npz run file ({exc})") from exc
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, zlib.error,
+            NotImplementedError) as exc:  # NotImplementedError: a compression zipfile lacks
+        raise InputError(_unreadable(p, exc)) from exc
     _check_times(p, arrays["t"])
     meta = _run_metadata(p, arrays.pop("metadata"), arrays["q"].shape[1])
     n = arrays["q"].shape
@@ -178,6 +177,41 @@ def load_run(path: str | os.PathLike[str], *, max_bytes: int = MAX_RUN_BYTES) ->
     message = meta.pop("message", "")
     meta.pop("units", None)
     return Run(metadata=meta, success=success, message=message, **arrays)
+
+
+#: What makes a run file, for messages about files that are not one.
+WRITTEN_BY = ("runs are the .npz files that boundtrack track writes (--out RUN.npz), as do "
+              "boundtrack reproduce (runs/<controller>.npz) and Run.save")
+
+
+def _unreadable(p: Path, exc: BaseException) -> str:
+    """What a file that cannot be read as a zip of arrays is, said from its first bytes: empty,
+    truncated (a zip without its end), a single .npy array, something else, or damaged."""
+    try:
+        size = p.stat().st_size
+        with open(p, "rb") as fh:
+            head = fh.read(6)
+            fh.seek(max(0, size - (1 << 16) - 22))  # the end record and its comment, at most
+            ends = b"PK\x05\x06" in fh.read()
+    except OSError as err:
+        return f"{p}: cannot be read ({err.strerror or err})"
+    if size == 0:
+        return f"{p}: the file is empty (0 bytes), not a run saved by boundtrack; {WRITTEN_BY}"
+    if head.startswith(b"PK\x03\x04") and not ends:
+        return (f"{p}: not a readable .npz run file: it is truncated ({size} bytes, the end of "
+                "the archive is missing: a copy, download or write cut short); copy it again "
+                f"or write the run again: {WRITTEN_BY}")
+    if head.startswith(b"PK\x03\x04"):
+        return (f"{p}: not a readable .npz run file: the archive is damaged ({exc}); copy it "
+                f"again or write the run again: {WRITTEN_BY}")
+    if isinstance(exc, zipfile.BadZipFile) and head.startswith(b"\x93NUMPY"):
+        return (f"{p}: one numpy array (.npy, as numpy.save writes), not a run saved by "
+                f"boundtrack, which is an archive of several; {WRITTEN_BY}")
+    if isinstance(exc, zipfile.BadZipFile):
+        return (f"{p}: not a .npz archive, so not a run saved by boundtrack ({size} bytes that "
+                f"are not a zip file); {WRITTEN_BY}")
+    return (f"{p}: not a readable .npz run file: the archive is damaged ({exc}); copy it again "
+            f"or write the run again: {WRITTEN_BY}")
 
 
 def _run_members(p: Path, zf: zipfile.ZipFile) -> dict[str, zipfile.ZipInfo]:
@@ -195,8 +229,19 @@ def _run_members(p: Path, zf: zipfile.ZipFile) -> dict[str, zipfile.ZipInfo]:
             )
         members[name] = info
     missing = [k for k in REQUIRED_ARRAYS if k not in members]
+    if len(missing) == len(REQUIRED_ARRAYS):
+        held = [i.filename.removesuffix(".npy") for i in zf.infolist()]
+        raise InputError(
+            f"{p}: not a boundtrack run (missing arrays: {', '.join(missing)}): it holds "
+            + (", ".join(held[:8]) + (f" and {len(held) - 8} more" if len(held) > 8 else "")
+               if held else "nothing") + f"; {WRITTEN_BY}")
     if missing:
-        raise InputError(f"{p}: not a boundtrack run (missing arrays: {', '.join(missing)})")
+        named = ", ".join(k + (f" [{RUN_ARRAYS[k]}]" if k in RUN_ARRAYS else "")
+                          for k in missing)
+        raise InputError(
+            f"{p}: not a boundtrack run (missing arrays: {named}): every run holds "
+            f"{'it' if len(missing) == 1 else 'them'}, so the file was changed after boundtrack "
+            f"wrote it, or written by something else; {WRITTEN_BY}")
     return members
 
 
