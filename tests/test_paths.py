@@ -120,3 +120,36 @@ def test_experiment_file_refuses_package_dirs_that_are_not_folders(tmp_path):
     _, options = robot_arguments({"path": "arm.urdf", "package_dirs": ["pkgs"]}, "e.toml",
                                  tmp_path)
     assert options["package_dirs"] == [str(tmp_path / "pkgs")]
+
+
+# -- joint names holding '=' or ',' --------------------------------------------------------------
+
+
+def test_lock_and_effort_limit_take_joint_names_holding_equals_and_commas(tmp_path, capsys):
+    urdf = tmp_path / "odd.urdf"
+    urdf.write_text((DATA / "scara.urdf").read_text().replace('"j1"', '"j=1"')
+                    .replace('"j2"', '"j,2"'))
+    assert main(["certify", "--robot", str(urdf), "--lock", "j,2=0.1",
+                 "--effort-limit", "j=1=30,quill=90"]) == 0
+    out = capsys.readouterr().out
+    assert "scara: 2 joints" in out
+    assert [ln.split()[0] for ln in out.splitlines() if ln.endswith("certified")][:2] == [
+        "j=1", "quill"]
+    assert any(ln.startswith("j=1 ") and " 30  N.m " in ln for ln in out.splitlines())
+    assert any(ln.startswith("quill ") and " 90    N " in ln for ln in out.splitlines())
+
+
+@pytest.mark.parametrize("option, text, said", [
+    ("--lock", "a=b=c", "the value 'c' of joint 'a=b' is not a number; a joint name may hold "
+     "'=' and ','"),
+    ("--lock", "x,y", "'x,y' has no '=value'; a joint name may hold '=' and ','"),
+    ("--effort-limit", "a=b=c", "effort_limit = { \"NAME\" = 50.0 }"),
+    ("--lock", "x=1,y", "locked_joints = { \"NAME\" = 0.0 }"),
+])
+def test_joint_names_these_options_cannot_take_are_sent_to_the_file(capsys, option, text, said):
+    with pytest.raises(SystemExit) as stop:
+        main(["track", "--robot", "direct_drive_2dof", option, text])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument {option}: {text!r}" in err and said in err
+    assert "an experiment file's [robot] table" in err

@@ -119,50 +119,82 @@ def add_experiment_arguments(p: argparse.ArgumentParser, robot_help: str) -> Non
                    "room for it")
 
 
+#: How a joint whose name holds '=' or ',' is given, for the messages of --effort-limit, --lock.
+_NAMES_HINT = ("a joint name may hold '=' and ',' (the value is the number after the last '='); "
+               "a name these options cannot take goes in an experiment file's [robot] table: "
+               "{key} = {{ \"NAME\" = {value} }}")
+
+
 def joint_values(text: str) -> float | list[float] | dict[str, float]:
-    """``--effort-limit`` text: ``50``, ``50,50,20`` or ``shoulder=50,elbow=20``."""
+    """``--effort-limit`` text: ``50``, ``50,50,20`` or ``shoulder=50,elbow=20`` (joint names
+    may hold '=' and ',': :func:`_pairs`)."""
     parts = [x.strip() for x in text.split(",") if x.strip()]
     if not parts:
         raise argparse.ArgumentTypeError("give a number, a list 50,20 or joint=value pairs")
-    named = ["=" in x for x in parts]
+    forms = ("is not a number, a list of numbers (50,20) or joint=value pairs "
+             "(shoulder=50,elbow=20) [N.m or N]")
+    if any("=" in x for x in parts):
+        return _pairs(text, forms, _NAMES_HINT.format(key="effort_limit", value="50.0"))
     try:
-        if all(named):
-            return _pairs(text, parts)
-        if not any(named):
-            values = [float(x) for x in parts]
-            return values[0] if len(values) == 1 else values
+        values = [float(x) for x in parts]
     except ValueError:
-        pass
-    raise argparse.ArgumentTypeError(
-        f"{text!r} is not a number, a list of numbers (50,20) or joint=value pairs "
-        "(shoulder=50,elbow=20) [N.m or N]"
-    )
+        raise argparse.ArgumentTypeError(f"{text!r} {forms}") from None
+    return values[0] if len(values) == 1 else values
 
 
 def joint_positions(text: str) -> dict[str, float]:
-    """``--lock`` text: ``wrist_3_joint=0,elbow_joint=1.2`` [rad or m]."""
-    parts = [x.strip() for x in text.split(",") if x.strip()]
+    """``--lock`` text: ``wrist_3_joint=0,elbow_joint=1.2`` [rad or m] (joint names may hold
+    '=' and ',': :func:`_pairs`)."""
+    return _pairs(text, "is not joint=value pairs [rad or m], e.g. "
+                  "wrist_3_joint=0,elbow_joint=1.2",
+                  _NAMES_HINT.format(key="locked_joints", value="0.0"))
+
+
+def _number(text: str) -> bool:
     try:
-        if parts and all("=" in x for x in parts):
-            return _pairs(text, parts)
+        float(text)
     except ValueError:
-        pass
-    raise argparse.ArgumentTypeError(
-        f"{text!r} is not joint=value pairs [rad or m], e.g. wrist_3_joint=0,elbow_joint=1.2"
-    )
+        return False
+    return True
 
 
-def _pairs(text: str, parts: list[str]) -> dict[str, float]:
-    """{joint: value} of ``joint=value`` parts; a joint given twice is refused (ValueError
-    when a value is not a number)."""
+def _pairs(text: str, forms: str, hint: str) -> dict[str, float]:
+    """{joint: value} of ``joint=value`` parts separated by commas. A joint's name may hold '='
+    (the value is the number after the last one) and ',' (a piece with no number after an '='
+    belongs to the next piece's name: ``a,b=1`` is joint 'a,b'). A joint given twice, a piece
+    without '=value', a name missing or a value that is not a number is refused, saying
+    ``forms`` (what the option takes) and ``hint`` (how other names are given)."""
+
+    def refuse(why: str, part: str | None = None) -> argparse.ArgumentTypeError:
+        # the hint when a name holding '=' or ',' may be meant
+        odd = part is not None and (part.count("=") != 1 or "," in part)
+        return argparse.ArgumentTypeError(f"{text!r} {forms}: {why}" + (f"; {hint}" if odd
+                                                                          else ""))
+
     out: dict[str, float] = {}
-    for part in parts:
-        key, value = (x.strip() for x in part.split("=", 1))
+    held = ""  # the start of a name that holds ','
+    for piece in text.split(","):
+        if not held and not piece.strip():
+            continue  # a stray comma
+        part = f"{held},{piece}" if held else piece
+        key, eq, value = part.rpartition("=")
+        if not eq or not _number(value):
+            if _number(part) or not part.strip():
+                raise refuse(f"{part.strip()!r} is not a joint=value pair")
+            held = part
+            continue
+        held, key = "", key.strip()
         if not key:
             raise argparse.ArgumentTypeError(f"{text!r}: a joint name is missing before '='")
         if key in out:
             raise argparse.ArgumentTypeError(f"{text!r} gives joint {key!r} twice; give it once")
         out[key] = float(value)
+    if held:  # what is left has no number after an '='
+        name, eq, value = held.rpartition("=")
+        raise refuse(f"the value {value.strip()!r} of joint {name.strip()!r} is not a number"
+                     if eq else f"{held.strip()!r} has no '=value'", held)
+    if not out:
+        raise refuse("no joint given")
     return out
 
 
