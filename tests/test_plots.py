@@ -398,7 +398,7 @@ def test_many_joint_distributions_are_a_grid_with_a_colour_legend(monkeypatch):
     for fig in (rms, torque):
         legend = [t.get_text() for t in fig.legends[0].get_texts()]
         assert legend[:2] == ["liu_zhu", "msc"]
-    assert "encoder [counts/rev] · $K_{p,1}$ [N.m]" in rms.axes[0].get_xlabel()
+    assert rms.axes[0].get_xlabel() == "setting (grid point)"
     axes = torque.axes
     assert len({round(ax.get_position().x0, 3) for ax in axes}) == 3  # three columns
     assert len({round(ax.get_position().y0, 3) for ax in axes}) == 2
@@ -407,6 +407,77 @@ def test_many_joint_distributions_are_a_grid_with_a_colour_legend(monkeypatch):
         lim = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)[i]
         assert label.get_text() == rf"$\tau_{{{i + 1}M}} = {lim:g}$ N.m"
         assert ax.get_ylim()[1] >= 1.15 * lim  # the label above its line is inside the panel
+
+
+def _tick_labels_apart(fig) -> None:  # noqa: ANN001
+    """Drawn, the visible x tick labels of every panel neither overlap nor leave the figure."""
+    renderer = fig.canvas.get_renderer()
+    fig.draw(renderer)
+    for ax in fig.axes:
+        boxes = [t.get_window_extent(renderer) for t in ax.get_xticklabels()
+                 if t.get_visible() and t.get_text()]
+        if not ax.xaxis.get_tick_params().get("labelbottom", True):
+            continue
+        for a, b in zip(boxes, boxes[1:]):
+            assert a.x1 <= b.x0, (a, b)
+        for b in boxes:
+            assert fig.bbox.x0 <= b.x0 and b.x1 <= fig.bbox.x1 and b.y0 >= fig.bbox.y0, b
+
+
+@pytest.mark.parametrize("joints", [["joint1", "joint2"], ["joint1", "joint2", "joint3"]])
+def test_the_distributions_name_each_setting_by_its_parameters_and_units(monkeypatch, joints):
+    """Each box is labelled with its controller and its grid values named with their units,
+    never bare numbers ('4096 · 4.5'); drawn, the labels stay apart and inside the figure."""
+    from types import SimpleNamespace
+
+    from boundtrack.sweep.report import plot_distributions
+
+    figs = _capture(monkeypatch)
+    plot_distributions(_sweep_result(joints), SimpleNamespace(joints=joints), Path("."))
+    for fig in figs:
+        ax = next(ax for ax in fig.axes if ax.get_xlabel())
+        ticks = [t.get_text() for t in ax.get_xticklabels()]
+        assert ticks[0] == "liu_zhu\nencoder = 4096 counts/rev\n$K_{p,1}$ = 4.5 N.m"
+        assert ticks[-1] == "msc\nencoder = 65536 counts/rev\n$K_{p,1}$ = 12 N.m"
+        assert ax.get_xlabel() == "setting (grid point)"
+        _tick_labels_apart(fig)
+
+
+def test_grid_values_every_setting_shares_are_said_once_in_the_title(monkeypatch):
+    """A grid axis of one value is not repeated under every box: the title says it."""
+    from types import SimpleNamespace
+
+    from boundtrack.sweep.report import plot_distributions
+
+    figs = _capture(monkeypatch)
+    result = _sweep_result(["joint1", "joint2"], SWEEP_2X2.replace(
+        "encoder_counts = [4096, 65536]", "encoder_counts = [4096]"), encoders=(4096,))
+    plot_distributions(result, SimpleNamespace(joints=["joint1", "joint2"]), Path("."))
+    rms, torque = figs
+    ticks = [t.get_text() for t in rms.axes[0].get_xticklabels()]
+    assert ticks == ["liu_zhu\n$K_{p,1}$ = 4.5 N.m", "liu_zhu\n$K_{p,1}$ = 12 N.m",
+                     "msc\n$K_{p,1}$ = 4.5 N.m", "msc\n$K_{p,1}$ = 12 N.m"]
+    assert rms.axes[0].get_title().endswith("\nevery setting at encoder = 4096 counts/rev")
+    assert torque.get_suptitle().endswith("\nevery setting at encoder = 4096 counts/rev")
+
+
+def test_many_settings_of_long_names_turn_their_labels_upright_apart(monkeypatch):
+    """Twelve settings whose labels are wider than a box would make a figure 20 in wide: the
+    labels stand upright instead, still apart and inside the figure."""
+    from types import SimpleNamespace
+
+    from boundtrack.sweep.report import MAX_WIDTH, plot_distributions
+
+    text = SWEEP_2X2.replace("joint1 = [4.5, 12.0]", "joint1 = [4.5, 12.0, 20.0]").replace(
+        "encoder_counts = [4096, 65536]", "encoder_counts = [1024, 4096, 65536]")
+    result = _sweep_result(["joint1", "joint2"], text, (1024, 4096, 65536), (4.5, 12.0, 20.0))
+    figs = _capture(monkeypatch)
+    plot_distributions(result, SimpleNamespace(joints=["joint1", "joint2"]), Path("."))
+    for fig in figs:
+        assert fig.get_figwidth() <= MAX_WIDTH
+        ax = next(ax for ax in fig.axes if ax.get_xlabel())
+        assert {t.get_rotation() for t in ax.get_xticklabels()} == {90.0}
+        _tick_labels_apart(fig)
 
 
 @pytest.mark.parametrize("name, label", [
@@ -493,7 +564,10 @@ def test_sweep_figures_of_a_prismatic_joint_are_in_newtons(monkeypatch):
     assert heat.axes[0].get_ylabel() == "$K_{p,3}$ [N]"
     assert "$K_{p,3}$ [N]" in heat.texts[0].get_text()  # the title names both axes
     assert not [p for p in heat.axes[0].patches if str(p.get_gid()).startswith("paper")]
-    assert "$K_{p,2}$ [N.m] · $K_{p,3}$ [N]" in rms.axes[0].get_xlabel()
+    ticks = [t.get_text() for t in rms.axes[0].get_xticklabels()]
+    assert ticks[:2] == ["$K_{p,2}$ = 1 N.m\n$K_{p,3}$ = 5 N",
+                         "$K_{p,2}$ = 1 N.m\n$K_{p,3}$ = 10 N"]
+    assert rms.axes[0].get_xlabel() == "setting (grid point) of liu_zhu"
     j1, _, quill = torque.axes
     assert j1.get_ylabel() == r"peak $|\tau_{1}|$ [N.m]"
     assert quill.get_ylabel() == r"peak $|\tau_{3}|$ [N]"

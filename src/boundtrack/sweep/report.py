@@ -434,30 +434,56 @@ def _unit(p, part: str, joints: Sequence[str], prismatic: Collection[str]) -> st
     return f"{p.unit}; {linear} on {', '.join(_plain(j) for j in named or sorted(prismatic))}"
 
 
-def parameter_label(name: str, joints: Sequence[str] = (), prismatic: Collection[str] = ()) -> str:
-    """A grid axis or perturbation column as a plot label with its unit: ``kp.joint1`` ->
-    ``$K_{p,1}$ [N.m]`` (the joint's index in ``joints``; [N] when ``joint1`` is one of the
-    ``prismatic`` joints, whose positions are in m), ``encoder_counts`` -> ``encoder
-    [counts/rev]``, ``mass_error.link2`` -> ``mass error, link2 (relative)``."""
+def _symbol_and_unit(name: str, joints: Sequence[str], prismatic: Collection[str]
+                     ) -> tuple[str, str]:
+    """(symbol or words, unit) of a grid axis or perturbation column: ``kp.joint1`` ->
+    (``$K_{p,1}$``, ``N.m``); the unit is "" for a dimensionless one."""
     param, _, part = name.partition(".")
     p = PARAMETERS.get(param)
     if p is None:
-        return _plain(name)
+        return _plain(name), ""
     unit = _unit(p, part, joints, prismatic)
-    unit = f" [{unit}]" if unit else (" (relative)" if param.endswith("_error") else "")
     if param in SYMBOLS:
         letter, sub = SYMBOLS[param]
         index = str(list(joints).index(part) + 1) if part in joints else ""
         subs = ",".join(s for s in (sub, index) if s)
         symbol = f"${letter}_{{{subs}}}$" if subs else f"${letter}$"
         named = f" ({_plain(part)})" if part and not index else ""
-        return symbol + named + unit
+        return symbol + named, unit
     base = param.removesuffix("_scale")
     if param.endswith("_scale") and base in SYMBOLS:
         letter, sub = SYMBOLS[base]
-        return f"factor on ${letter}_{{{sub}}}$" if sub else f"factor on ${letter}$"
+        return (f"factor on ${letter}_{{{sub}}}$" if sub else f"factor on ${letter}$"), unit
     word = WORDS.get(param, param.replace("_", " "))
-    return word + (f", {_plain(part)}" if part else "") + unit
+    return word + (f", {_plain(part)}" if part else ""), unit
+
+
+def parameter_label(name: str, joints: Sequence[str] = (), prismatic: Collection[str] = ()) -> str:
+    """A grid axis or perturbation column as a plot label with its unit: ``kp.joint1`` ->
+    ``$K_{p,1}$ [N.m]`` (the joint's index in ``joints``; [N] when ``joint1`` is one of the
+    ``prismatic`` joints, whose positions are in m), ``encoder_counts`` -> ``encoder
+    [counts/rev]``, ``mass_error.link2`` -> ``mass error, link2 (relative)``."""
+    symbol, unit = _symbol_and_unit(name, joints, prismatic)
+    if unit:
+        return f"{symbol} [{unit}]"
+    return symbol + (" (relative)" if name.partition(".")[0].endswith("_error") else "")
+
+
+def value_label(name: str, value: object, joints: Sequence[str] = (),
+                prismatic: Collection[str] = ()) -> str:
+    """A parameter's value as a plot reads it, named and with its unit: ``kp.joint1`` at 4.5 ->
+    ``$K_{p,1}$ = 4.5 N.m``, ``encoder_counts`` at 4096 -> ``encoder = 4096 counts/rev``,
+    ``mass_error.link2`` at 0.1 -> ``mass error, link2 = 0.1`` (relative); a unit that differs
+    between joints stays in brackets (``$K_{p}$ = 4 [N.m; N on quill]``)."""
+    symbol, unit = _symbol_and_unit(name, joints, prismatic)
+    if isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool):
+        x = float(value)
+        text = str(int(x)) if x.is_integer() and abs(x) < 1e15 else f"{x:g}"
+    else:
+        text = _plain(str(value))
+    if not unit:
+        return f"{symbol} = {text}"
+    return f"{symbol} = {text} " + (f"[{unit}]" if ";" in unit else unit)
 
 
 def _joints(table) -> list[str]:  # type: ignore[no-untyped-def]
@@ -680,23 +706,42 @@ MAX_BOXES = 24
 COLORS = {"liu_zhu": "tab:blue", "msc": "tab:green", "loria_ortega": "tab:red"}
 
 
-def _box_groups(result: SweepResult, t) -> tuple[list[tuple[str, str, object]], str]:  # type: ignore[no-untyped-def]
+def _box_groups(result: SweepResult, t) -> tuple[list[tuple[str, str, object]], str, str]:  # type: ignore[no-untyped-def]
     """(label, controller, rows) per setting (grid point), or per controller when there are too
-    many settings; and the x-axis label saying what the labels hold."""
+    many settings; the x-axis label saying what the boxes are; and a note of the grid values
+    every setting shares ("" when none).
+
+    A setting's label names each grid value that differs between settings with its parameter
+    and unit, one per line under its controller (``$K_{p,1}$ = 4.5 N.m``); the values every
+    setting shares are said once, in the note, and a controller common to all in the axis
+    label."""
+    import pandas as pd
+
     cols = [a.name for a in result.spec.grid if a.name in t.columns and a.name != "controller"]
     by_setting = list(t.groupby("grid_index", sort=True))
     if len(by_setting) > MAX_BOXES or not cols:
-        groups = [(str(c), str(c), sub) for c, sub in t.groupby("controller", sort=False)]
-        return groups, "controller"
+        groups = [(_plain(str(c)), str(c), sub) for c, sub in t.groupby("controller", sort=False)]
+        pooled = len(by_setting) > 1 and cols
+        return groups, "controller" + (f" (its {len(by_setting) // max(1, len(groups))} "
+                                       "settings pooled)" if pooled else ""), ""
+    joints, prismatic = _joints(t), prismatic_joints(result)
+    firsts = [sub.iloc[0] for _, sub in by_setting]
+    varies = [c for c in cols if pd.Series([f[c] for f in firsts]).nunique(dropna=False) > 1]
+    ctrls = list(dict.fromkeys(str(f["controller"]) for f in firsts))
     out = []
-    for _, sub in by_setting:
-        first = sub.iloc[0]
-        label = _plain(str(first["controller"])) + "\n" + " · ".join(
-            _fmt(first[c]) for c in cols)
-        out.append((label, str(first["controller"]), sub))
-    prismatic = prismatic_joints(result)
-    names = " · ".join(parameter_label(c, _joints(t), prismatic) for c in cols)
-    return out, f"setting: controller, {names}"
+    for (_, sub), first in zip(by_setting, firsts):
+        lines = ([_plain(str(first["controller"]))] if len(ctrls) > 1 else []) + [
+            value_label(c, first[c], joints, prismatic) for c in varies]
+        out.append(("\n".join(lines) or _plain(ctrls[0]), str(first["controller"]), sub))
+    held = [value_label(c, firsts[0][c], joints, prismatic) for c in cols if c not in varies]
+    what = "setting (grid point)" + (f" of {_plain(ctrls[0])}" if len(ctrls) == 1 else "")
+    return out, what, (f"every setting at {', '.join(held)}" if held else "")
+
+
+#: [pt] of the box plots' tick labels (the settings' names).
+TICK_SIZE = 8
+#: [in] widest distribution figure with horizontal tick labels; a wider one turns them upright.
+MAX_WIDTH = 16.0
 
 
 def _boxes(ax, groups, values) -> None:  # type: ignore[no-untyped-def]
@@ -709,8 +754,25 @@ def _boxes(ax, groups, values) -> None:  # type: ignore[no-untyped-def]
     rng = np.random.default_rng(0)  # fixed jitter: the same plot every run
     for k, d in enumerate(data, start=1):
         ax.plot(k + rng.uniform(-0.15, 0.15, d.size), d, ".", ms=3, color="0.2")
-    ax.set_xticks(range(1, len(groups) + 1), [g[0] for g in groups], fontsize=7)
+    ax.set_xticks(range(1, len(groups) + 1), [g[0] for g in groups], fontsize=TICK_SIZE)
     ax.grid(alpha=0.3, axis="y")
+
+
+def _fit_ticks(fig, axs, n: int, ncols: int, height: float) -> None:  # type: ignore[no-untyped-def]
+    """Size ``fig`` (``ncols`` columns of panels of ``n`` boxes, ``height`` [in] besides the
+    tick labels) so that no two tick labels overlap: each box as wide as its widest label, or,
+    when that would make the figure wider than :data:`MAX_WIDTH`, the labels turned upright and
+    the figure taller by their length."""
+    renderer = fig.canvas.get_renderer()
+    boxes = [lab.get_window_extent(renderer) for lab in axs[-1].get_xticklabels()]
+    wide = max((b.width for b in boxes), default=0.0) / fig.dpi  # [in]
+    tall = max((b.height for b in boxes), default=0.0) / fig.dpi
+    width, below = ncols * (n * max(0.6, wide + 0.2) + 1.2), tall
+    if width > MAX_WIDTH:
+        for ax in axs:
+            ax.tick_params(axis="x", labelrotation=90)
+        width, below = ncols * (n * max(0.45, tall + 0.15) + 1.2), wide
+    fig.set_size_inches(max(6.0, width), height + below)
 
 
 def _colour_legend(fig, groups) -> None:  # type: ignore[no-untyped-def]
@@ -746,15 +808,15 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
         return []
     t = t[t["ok"]]
     plt = pyplot()
-    groups, xlabel = _box_groups(result, t)
-    width = max(6.0, 0.85 * len(groups) + 2.0)
-    fig, ax = plt.subplots(figsize=(width, 4.6), layout="constrained")
+    groups, xlabel, held = _box_groups(result, t)
+    fig, ax = plt.subplots(layout="constrained")
     scale, unit = rms_unit(result)
     _boxes(ax, groups, lambda sub: sub["rms_norm"] * scale)
+    _fit_ticks(fig, [ax], len(groups), 1, 4.2)
     ax.set_ylabel(rf"RMS $\|e\|$ [{unit}]")
     ax.set_xlabel(xlabel)
     ax.set_title(f"{_plain(spec.name)}: RMS of the tracking error over the {spec.samples} "
-                 "draws per setting")
+                 "draws per setting" + (f"\n{held}" if held else ""))
     _colour_legend(fig, groups)
     files = [save_figure(fig, out / "dist_rms.png", DPI)]
 
@@ -763,8 +825,6 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
     lim = np.asarray(result.effort_limit, dtype=float)
     fig = plt.figure(layout="constrained")
     axs, ncols = _torque_panels(fig, len(joints))
-    fig.set_size_inches(max(6.0, (0.8 * len(groups) + 1.2) * ncols),
-                        2.9 * -(-len(joints) // ncols) + 1.2)
     for i, (ax, j) in enumerate(zip(axs, joints)):
         _boxes(ax, groups, lambda sub, j=j: sub[f"peak_tau.{j}"])
         ax.axhline(lim[i], color="k", ls="--", lw=1.0)
@@ -775,9 +835,12 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
                 transform=ax.get_yaxis_transform(), ha="right", va="bottom", fontsize=8)
         ax.set_title(f"{_plain(j)}", fontsize=9, loc="left")
         ax.set_ylabel(rf"peak $|\tau_{{{i + 1}}}|$ [{unit}]")
+    _fit_ticks(fig, axs, len(groups), ncols, 2.9 * -(-len(joints) // ncols) + 0.8)
+    for ax in axs[-ncols:]:  # the lowest panel of each column shows the tick labels
+        ax.set_xlabel(xlabel)
     what = ("force" if prismatic >= set(joints) else "torque (force)") if prismatic else "torque"
     fig.suptitle(f"{_plain(spec.name)}: peak {what} per joint over the draws "
-                 r"($\tau_M$ dashed)")
+                 r"($\tau_M$ dashed)" + (f"\n{held}" if held else ""))
     _colour_legend(fig, groups)
     files.append(save_figure(fig, out / "dist_peak_torque.png", DPI))
     return files
