@@ -361,7 +361,7 @@ def test_a_two_by_two_heatmap_becomes_bars_of_the_means(monkeypatch):
     np.testing.assert_allclose(heights, np.array([1.5, 3.5, 5.5, 7.5]) * 1e-3 * DEG)
     assert [bool(b.get_hatch()) for b in bars] == [False, True, False, True]
     legend = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert legend == ["encoder [counts/rev] = 4096", "encoder [counts/rev] = 65536"]
+    assert legend == ["encoder = 4096 counts/rev", "encoder = 65536 counts/rev"]
     assert fig.axes[1].get_ylabel() == ""  # shared y: labelled once
 
 

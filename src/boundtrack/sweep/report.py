@@ -637,9 +637,11 @@ def _heat_grid(panels, xs, ys, labels: tuple[str, str], unit: str = "deg"):  # t
     return fig
 
 
-def _bar_panels(panels, xs, ys, labels: tuple[str, str], unit: str = "deg"):  # type: ignore[no-untyped-def]
+def _bar_panels(panels, xs, ys, labels: tuple[str, str], unit: str = "deg",  # type: ignore[no-untyped-def]
+                names: Sequence[str] = ()):
     """Fewer than three values on each axis: grouped bars (x values, one bar per y value) per
-    controller instead of a heatmap of a few cells; uncertified bars hatched."""
+    controller instead of a heatmap of a few cells; uncertified bars hatched. ``names``: the
+    legend's name of each y value (:func:`value_label`), else ``label = value``."""
     plt = pyplot()
     fig, axs = plt.subplots(1, len(panels), figsize=(1.7 * len(xs) * len(panels) + 1.6, 3.8),
                             squeeze=False, sharey=True, layout="constrained")
@@ -649,7 +651,7 @@ def _bar_panels(panels, xs, ys, labels: tuple[str, str], unit: str = "deg"):  # 
         for i, y in enumerate(ys):
             pos = np.arange(len(xs)) + (i - (len(ys) - 1) / 2) * width
             bars = ax.bar(pos, np.nan_to_num(grid[i]), width * 0.95, color=colors[i],
-                          label=f"{labels[1]} = {y:g}")
+                          label=names[i] if names else f"{labels[1]} = {y:g}")
             for bar, ok, v in zip(bars, cert[i], grid[i]):
                 if not ok:
                     bar.set_hatch("///")
@@ -688,7 +690,11 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
     joints, prismatic = _joints(t), prismatic_joints(result)
     labels = (parameter_label(xcol, joints, prismatic), parameter_label(ycol, joints, prismatic))
     small = len(xs) < 3 and len(ys) < 3
-    fig = (_bar_panels if small else _heat_grid)(panels, xs, ys, labels, unit=unit)
+    if small:
+        names = [value_label(ycol, y, joints, prismatic) for y in ys]
+        fig = _bar_panels(panels, xs, ys, labels, unit=unit, names=names)
+    else:
+        fig = _heat_grid(panels, xs, ys, labels, unit=unit)
     if not small:
         _mark_paper_points(fig, fig.axes[: len(panels)], paper_points(result, xcol, ycol), xs, ys)
     others = [parameter_label(a.name, joints, prismatic) for a in result.spec.grid
