@@ -153,3 +153,21 @@ def test_joint_names_these_options_cannot_take_are_sent_to_the_file(capsys, opti
     err = capsys.readouterr().err
     assert f"argument {option}: {text!r}" in err and said in err
     assert "an experiment file's [robot] table" in err
+
+
+# -- links that lead nowhere, given to read --------------------------------------------------------
+
+
+def test_a_link_loop_or_a_dangling_link_to_read_is_said_to_be_one(tmp_path):
+    loop = tmp_path / "loop.toml"
+    loop.symlink_to(loop)
+    with pytest.raises(bt.ConfigError) as err:
+        bt.load_experiment(loop)
+    assert str(err.value) == (f"{loop}: is a symbolic link loop; give the path of an experiment "
+                              "file (.toml)")
+    dangling = tmp_path / "run.npz"
+    dangling.symlink_to(tmp_path / "moved" / "run.npz")
+    with pytest.raises(bt.InputError) as err:
+        bt.load_run(dangling)
+    assert str(err.value).startswith(f"{dangling}: is a symbolic link to "
+                                     f"{tmp_path / 'moved' / 'run.npz'}, which does not exist; ")

@@ -61,12 +61,23 @@ def existing_file(path: str | os.PathLike[str], error: Callable[[str], Exception
     give instead."""
     p = Path(path)
     if not p.exists():
-        raise error(f"{p}: {missing}")
+        link = _link_problem(p)
+        raise error(f"{p}: {link}; {give}" if link else f"{p}: {missing}")
     if p.is_dir():
         raise error(f"{p}: is a folder, not {kind}; {give}")
     if not p.is_file():
         raise error(f"{p}: is not a regular file (a device, a FIFO or a socket); {give}")
     return p
+
+
+def _link_problem(p: Path) -> str | None:
+    """What is wrong with ``p`` when it is a symbolic link that leads nowhere: a link loop, or
+    a link to a path that does not exist; None otherwise."""
+    if not p.is_symlink() or p.exists():
+        return None
+    target = Path(os.path.realpath(p))
+    return ("is a symbolic link loop" if target.is_symlink()
+            else f"is a symbolic link to {target}, which does not exist")
 
 
 def folder_problem(path: str | os.PathLike[str]) -> str | None:
@@ -75,10 +86,9 @@ def folder_problem(path: str | os.PathLike[str]) -> str | None:
     p = Path(path)
     if p.is_dir():
         return None
-    if p.is_symlink():
-        target = Path(os.path.realpath(p))
-        return ("is a symbolic link loop" if target.is_symlink()
-                else f"is a symbolic link to {target}, which does not exist")
+    link = _link_problem(p)
+    if link is not None:
+        return link
     if p.exists():
         return "is a file, not a folder" if p.is_file() else "is not a folder (a device, a FIFO " \
             "or a socket)"
