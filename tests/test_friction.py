@@ -15,6 +15,7 @@ import pytest
 
 import boundtrack as bt
 from boundtrack.model.dynamics import forward_dynamics, plant_friction
+from boundtrack.sim.batch import BatchMember, simulate_batch
 from boundtrack.sim.sampled import simulate_sampled
 
 INERTIA = 0.5  # [kg.m^2] about the joint axis
@@ -233,3 +234,41 @@ def test_the_certificate_shows_and_counts_the_compensated_friction(rotor) -> Non
         assert diff == pytest.approx(dry, rel=1e-9)
     assert comp.joints[0].bound <= comp.joints[0].eq16
     assert "F_c" in comp.table().splitlines()[0] and "F_c" not in plain.table().splitlines()[0]
+
+
+def _stiff_rotor(tmp_path, fc: float) -> bt.Robot:
+    path = tmp_path / "stiff.urdf"
+    path.write_text(ROTOR.replace(f'friction="{FC}"', f'friction="{fc:g}"'))
+    return bt.load_urdf(path)
+
+
+def test_huge_dry_friction_is_refused_before_the_run_naming_the_joint_and_the_fix(
+        tmp_path) -> None:
+    # 1e6 N.m on 0.5 kg.m^2: dt F_c / (v_s m) = 2e5 at 1 kHz. RK4 chattered at 2e3 rad/s and
+    # carried the rotor 82 rad under a 10 N.m push that dry friction of 1e6 N.m holds.
+    robot = _stiff_rotor(tmp_path, 1e6)
+    with pytest.raises(bt.InputError, match=r"joint 'spin'.*F_c = 1e\+06 N.m.*locked_joints"):
+        _push(robot, 10.0, 0.1)
+    batch_members = [BatchMember(), BatchMember(plant=robot)]
+    ctrl = Constant(_stiff_rotor(tmp_path, 0.0), bt.Gains.for_robot(robot, kp=1.0, kd=1.0),
+                    "atan")
+    still = bt.Sinusoid(center=[0.0], amplitude=[0.0], omega=[1.0])
+    with pytest.raises(bt.InputError, match=r"batch member 1: .*joint 'spin'"):
+        simulate_batch(ctrl, still, 0.1, batch_members, substeps=4)
+
+
+def test_with_the_proposed_substeps_strong_dry_friction_holds_the_joint(tmp_path) -> None:
+    # F_c = 4000 N.m: dt F_c / (v_s m) = 200 at 4 substeps (refused); the message proposes
+    # ceil(200 * 4 / 2.5) = 320, where a push of half the friction creeps at
+    # v_s atanh(1/2) = 5.5e-3 rad/s, the ideal model's 0: after 0.05 s q <= 2.7e-4 rad.
+    fc, tau, duration = 4000.0, 2000.0, 0.05
+    robot = _stiff_rotor(tmp_path, fc)
+    with pytest.raises(bt.InputError, match="substeps = 320 "):
+        _push(robot, tau, duration)
+    ctrl = Constant(robot, bt.Gains.for_robot(robot, kp=1.0, kd=1.0), "atan")
+    ctrl.level = tau
+    still = bt.Sinusoid(center=[0.0], amplitude=[0.0], omega=[1.0])
+    run = simulate_sampled(ctrl, still, duration, substeps=320)
+    creep = robot.coulomb_velocity * np.arctanh(tau / fc)
+    assert 0.0 < run.q[-1, 0] <= creep * duration
+    assert run.v[-1, 0] == pytest.approx(creep, rel=1e-6)

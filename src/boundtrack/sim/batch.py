@@ -43,7 +43,7 @@ from ..model.robot import Robot, as_joint_vector
 from .budget import check_samples
 from .groups import MIN_MEMBERS_PER_THREAD  # noqa: F401 (documented here for batch users)
 from .measure import Readings
-from .plant import Plant
+from .plant import Plant, check_dry_friction
 from .run import Run, filter_init_metadata, setting_metadata
 from .tick import Law, Tick
 
@@ -353,6 +353,7 @@ def simulate_batch(
     read = Readings([m.measure for m in s.members])
     q = _initial(s.members, "q0", "rad", n, B)
     v = _initial(s.members, "v0", "rad/s", n, B)
+    _check_dry_friction(s, q, tick.period, substeps)
     q_init, v_init = q.copy(), v.copy()
     t_out = np.arange(n_hist) / rate
     q_des, qd_des = np.empty((n_hist, n)), np.empty((n_hist, n))
@@ -383,6 +384,17 @@ def simulate_batch(
                                                                             (v, v_keep)))
     return _result(s, controller, trajectory, tick, plant, out, messages, t_out, q_des, qd_des,
                    final_q, final_v, q_init, v_init, filter_init, clip, metadata)
+
+
+def _check_dry_friction(s: _Setting, q: np.ndarray, period: float, substeps: int) -> None:
+    """:func:`~boundtrack.sim.plant.check_dry_friction` for every member's plant at its q(0)
+    (once per distinct plant and q(0)), naming the member it refuses."""
+    seen: set[tuple[int, bytes]] = set()
+    for j, (plant, qj) in enumerate(zip(s.plants, q)):
+        key = (id(plant), qj.tobytes())
+        if plant.has_coulomb and key not in seen:
+            seen.add(key)
+            check_dry_friction(plant, qj, period, substeps, who=f"batch member {s.order[j]}: ")
 
 
 def _step(plant: Plant, q: np.ndarray, v: np.ndarray, tau: np.ndarray, one: bool

@@ -13,6 +13,12 @@ convention, the one
     q <- q + dt/6 (v + 2 v2 + 2 v3 + v4);  v <- v + dt/6 (a1 + 2 a2 + 2 a3 + a4)
 
 Continuous joints are integrated in their angle; Pinocchio receives (cos, sin).
+
+The dry term's slope at rest, F_c / v_s, is a pole F_c / (v_s m) on a joint of effective inertia
+m = 1 / (M^-1)_ii: RK4 follows it while dt F_c / (v_s m) <= 2.785 (its stability bound on the
+negative real axis). Beyond it the joint chatters at about dt F_c / m and creeps faster than
+v_s atanh(tau / F_c) (25 times at 44); far beyond it (a URDF's friction of 1e6 N.m) the chatter
+throws the arm around. :func:`check_dry_friction` refuses such a run before it starts.
 """
 
 from __future__ import annotations
@@ -22,8 +28,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pinocchio as pin
 
+from .._checks import MAX_SUBSTEPS
 from ..errors import InputError
-from ..model.dynamics import friction_torque
+from ..model.dynamics import friction_torque, mass_matrix
 from ..model.robot import Robot
 from .groups import ModelGroups
 
@@ -96,3 +103,56 @@ class Plant:
             q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
             v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         return q, v
+
+
+#: RK4's stability bound on the negative real axis: it follows a pole lambda while dt |lambda| is
+#: at most this.
+RK4_REAL_BOUND = 2.785
+#: dt F_c / (v_s m) a run may reach: the catalog arms' light wrists reach 44 at their default
+#: substeps (they chatter within v_s-sized speeds); far beyond, the chatter drives the arm off.
+MAX_DRY_STIFFNESS = 100.0
+#: dt F_c / (v_s m) the proposed substeps give: inside RK4's stability bound.
+DRY_STIFFNESS_TARGET = 2.5
+
+
+def dry_friction_stiffness(robot: Robot, q: np.ndarray, dt: float) -> tuple[np.ndarray,
+                                                                            np.ndarray]:
+    """Per joint, dt F_c / (v_s m) at the angles ``q`` [rad or m] for the RK4 step ``dt`` [s],
+    and the effective inertia m = 1 / (M^-1)_ii [kg.m^2 or kg] it uses (module doc)."""
+    m = 1.0 / np.diag(np.linalg.inv(mass_matrix(robot, robot.configuration(q))))
+    return dt * robot.coulomb / (robot.coulomb_velocity * m), m
+
+
+def check_dry_friction(robot: Robot, q0: np.ndarray, period: float, substeps: int,
+                       who: str = "") -> None:
+    """Refuse a run whose RK4 step cannot follow a joint's dry friction (module doc): an
+    :class:`InputError` naming the joint, its F_c, the substeps that would follow it and the
+    other fixes. ``q0`` [rad or m] is where the effective inertia is taken; ``who`` names a
+    batch member."""
+    if not robot.has_coulomb:
+        return
+    dt = float(period) / substeps
+    ratio, m = dry_friction_stiffness(robot, np.asarray(q0, dtype=float), dt)
+    bad = [i for i in np.argsort(-ratio) if ratio[i] > MAX_DRY_STIFFNESS]
+    if not bad:
+        return
+    parts = []
+    for i in bad:
+        name, rev = robot.joint_names[i], bool(robot.revolute[i])
+        force, mass = ("N.m", "kg.m^2") if rev else ("N", "kg")
+        need = int(np.ceil(ratio[i] * substeps / DRY_STIFFNESS_TARGET))
+        fc_max = DRY_STIFFNESS_TARGET * robot.coulomb_velocity * m[i] / dt
+        steps = (f"substeps = {need} (the experiment file's [sampled] substeps, substeps= in "
+                 f"Python)" if need <= MAX_SUBSTEPS else
+                 f"more substeps cannot (it would need {need:.3g}, at most {MAX_SUBSTEPS})")
+        parts.append(
+            f"joint {name!r}: dry friction F_c = {robot.coulomb[i]:g} {force} on an effective "
+            f"inertia m = {m[i]:.3g} {mass} gives dt F_c / (v_s m) = {ratio[i]:.3g} with the "
+            f"RK4 step dt = {dt:.3g} s (v_s = {robot.coulomb_velocity:g} "
+            f"{robot.velocity_units[i]}; at most {MAX_DRY_STIFFNESS:g}, and RK4 follows it "
+            f"only up to {RK4_REAL_BOUND}): the joint would chatter at about dt F_c / m = "
+            f"{ratio[i] * robot.coulomb_velocity:.3g} {robot.velocity_units[i]} instead of "
+            f"sticking. Fix: {steps}; or lock the joint ([robot] locked_joints = "
+            f"{{ {name} = ... }}); or lower its <dynamics friction> to at most {fc_max:.3g} "
+            f"{force} at these substeps (load_urdf(..., coulomb={{{name!r}: ...}}))")
+    raise InputError(f"{who}the plant cannot integrate its dry friction: " + "; ".join(parts))

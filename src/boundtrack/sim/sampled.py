@@ -22,7 +22,7 @@ from ..control.trajectories import Trajectory, check_dof
 from ..errors import InputError, SimulationError
 from ..model.robot import Robot
 from .budget import check_samples
-from .plant import Plant
+from .plant import Plant, check_dry_friction
 from .run import Run, filter_init_metadata, setting_metadata
 from .tick import Law, Tick
 
@@ -153,6 +153,7 @@ def simulate_sampled(
     n_ticks = max(1, int(round(duration * ctrl.rate)))
     q = initial_vector(q0, robot.nv, "q0", "rad")
     v = initial_vector(v0, robot.nv, "v0", "rad/s")
+    check_dry_friction(body, q, ctrl.period, substeps)
     t_out = np.arange(n_ticks + 1) / ctrl.rate
     plant_step = Plant([body], ctrl.period, substeps).step
     cols, m, failure, cause = _loop(ctrl, plant_step, body, t_out, q, v, measure, max_velocity,
