@@ -93,6 +93,61 @@ def test_paper_trajectory_starts_at_rest_at_its_offset() -> None:
     np.testing.assert_array_equal(qdd, 0.0)
 
 
+PAPER_FILES = {
+    "inline": 'trajectory = { type = "paper" }\n[robot]\nname = "direct_drive_2dof"\n',
+    "table": '[robot]\nname = "direct_drive_2dof"\n[trajectory]\ntype = "paper"\n',
+}
+
+
+@pytest.mark.parametrize("form", list(PAPER_FILES))
+def test_track_prints_and_writes_the_paper_trajectory_as_the_paper_s(
+        form: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A file asking for type = "paper" is printed as the paper's, not 'ramped_sinusoid', and
+    --write-config writes type = "paper", which reads back to the same trajectory."""
+    import tomllib
+
+    from boundtrack.cli.main import main
+    from boundtrack.experiment.config import load_experiment
+
+    path = tmp_path / "paper.toml"
+    path.write_text("duration = 0.01\nmode = \"continuous\"\n" + PAPER_FILES[form])
+    written = tmp_path / "written.toml"
+    assert main(["track", str(path), "--out", str(tmp_path / "run.npz"), "--no-progress",
+                 "--write-config", str(written)]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.endswith(", trajectory paper (a ramped sinusoid: the paper's q_d1, q_d2)")
+    assert tomllib.loads(written.read_text())["trajectory"] == {"type": "paper"}
+    again = load_experiment(written).trajectory
+    t = np.linspace(0.0, 10.0, 41)
+    for a, b in zip(again.evaluate_many(t), paper_trajectory().evaluate_many(t)):
+        np.testing.assert_array_equal(a, b)
+    assert bt.load_run(tmp_path / "run.npz").metadata["trajectory"]["type"] == "paper"
+
+
+def test_an_experiment_of_the_paper_trajectory_from_python_writes_type_paper(
+        arm2: bt.Robot, paper_gains: bt.Gains, tmp_path: Path) -> None:
+    """Experiment(trajectory=paper_trajectory()) written to TOML says type = "paper" (not the
+    ramped_sinusoid it is built from) and reads back to the same trajectory."""
+    import tomllib
+
+    from boundtrack.experiment.config import Experiment, load_experiment
+
+    ex = Experiment(robot=arm2, trajectory=paper_trajectory(), gains=paper_gains,
+                    controller_name="liu_zhu", duration=1.0,
+                    robot_spec={"name": "direct_drive_2dof"})
+    path = tmp_path / "ex.toml"
+    path.write_text(ex.to_toml("from Python"))
+    assert tomllib.loads(path.read_text())["trajectory"] == {"type": "paper"}
+    again = load_experiment(path).trajectory
+    t = np.linspace(0.0, 10.0, 41)
+    for a, b in zip(again.evaluate_many(t), ex.trajectory.evaluate_many(t)):
+        np.testing.assert_array_equal(a, b)
+    # the same numbers given as a ramped_sinusoid are what the user asked: ramped_sinusoid
+    ramped = make_trajectory("ramped_sinusoid", **{k: getattr(again, k).tolist() for k in (
+        "offset", "ramp", "amplitude", "omega", "rate")})
+    assert ramped.describe()["type"] == "ramped_sinusoid" and ramped.title() == "ramped_sinusoid"
+
+
 def test_minimum_jerk_passes_waypoints_at_rest_and_holds_the_end() -> None:
     tr = FAMILIES["minimum_jerk"]
     for tk, pk in zip(tr.times, tr.waypoints):

@@ -106,7 +106,7 @@ def _print_setting(ex) -> None:  # noqa: ANN001
     robot, g = ex.robot, ex.gains
     print(f"{robot.name}: {robot.nv} DOF, {ex.controller_name} controller, {ex.mode} "
           + (f"at {ex.rate:g} Hz" if ex.mode == "sampled" else "time (LSODA)")
-          + f", {ex.duration:g} s, trajectory {ex.trajectory.describe()['type']}"
+          + f", {ex.duration:g} s, trajectory {ex.trajectory.title()}"
           + (", dry friction F_c compensated in the feedforward" if ex.compensate_coulomb else ""))
     eff_label = robot.effort_label
     print(f"  K_p [{eff_label}]  = {np.array2string(g.kp, precision=4)}")

@@ -124,6 +124,13 @@ class Trajectory(ABC):
     def describe(self) -> dict[str, object]:
         """JSON-serializable description (type and parameters, SI units)."""
 
+    def title(self) -> str:
+        """The trajectory as ``track`` and ``compare`` print it: its type, as an experiment
+        file's ``[trajectory] type`` names it, with its source file when it has one."""
+        d = self.describe()
+        source = d.get("source")
+        return f"{d['type']} (from {source})" if source else str(d["type"])
+
     def jerk_bound(self) -> np.ndarray | None:
         """Per joint, an upper bound of |d^3 q_di / dt^3| over all t [rad/s^3]; None if unknown."""
         return None
@@ -403,10 +410,29 @@ class RampedSinusoid(Trajectory):
         }
 
 
-def paper_trajectory() -> RampedSinusoid:
+@dataclass(frozen=True)
+class PaperTrajectory(RampedSinusoid):
+    """The paper's q_d1, q_d2 (:func:`paper_trajectory`): a :class:`RampedSinusoid` that
+    describes itself as an experiment file asks for it, ``type = "paper"`` (written back, it
+    reads back to the same trajectory), and prints as the paper's ramped sinusoid."""
+
+    def describe(self) -> dict[str, object]:
+        return {"type": "paper", "source": PAPER_SOURCE}
+
+    def title(self) -> str:
+        return "paper (a ramped sinusoid: the paper's q_d1, q_d2)"
+
+
+#: Where the paper's trajectory comes from, and what it is (its :meth:`describe`).
+PAPER_SOURCE = ("Liu & Zhu (2009), section 'Simulation example and comparisons': q_d1, q_d2, a "
+                "ramped_sinusoid with offset = [5, 10] deg, ramp = [60, 75] deg, amplitude = "
+                "[20, 105] deg, omega = [6, 1.5] rad/s, rate = [3, 2] 1/s^3")
+
+
+def paper_trajectory() -> PaperTrajectory:
     """q_d1, q_d2 of the paper's simulation study (section "Simulation example and comparisons")."""
     d = np.deg2rad
-    return RampedSinusoid(
+    return PaperTrajectory(
         offset=d([5.0, 10.0]),
         ramp=d([60.0, 75.0]),
         amplitude=d([20.0, 105.0]),
