@@ -171,3 +171,26 @@ def test_a_link_loop_or_a_dangling_link_to_read_is_said_to_be_one(tmp_path):
         bt.load_run(dangling)
     assert str(err.value).startswith(f"{dangling}: is a symbolic link to "
                                      f"{tmp_path / 'moved' / 'run.npz'}, which does not exist; ")
+
+
+# -- an output that is an input --------------------------------------------------------------------
+
+
+EXAMPLE = Path(__file__).parents[1] / "examples" / "paper_2dof.toml"
+
+
+@pytest.mark.parametrize("command, option", [
+    ("track", "--write-config"), ("certify", "--out"), ("certify", "--json"),
+])
+def test_an_output_naming_the_experiment_file_is_refused(tmp_path, capsys, command, option):
+    toml = tmp_path / "exp.toml"
+    toml.write_text(EXAMPLE.read_text())
+    link = tmp_path / ("link.json" if option == "--json" else "link.toml")
+    link.symlink_to(toml)
+    extra = ["--design"] if option == "--out" else []
+    assert main([command, str(toml), *extra, option, str(link)]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"boundtrack {command}: error: {option} {link}: is the experiment file this command "
+        f"reads ({toml}); give another name, so that the file stays as it is"]
+    assert toml.read_text() == EXAMPLE.read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["exp.toml", link.name])

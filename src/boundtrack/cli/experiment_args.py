@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -69,6 +70,7 @@ def load(args: argparse.Namespace):  # noqa: ANN201
                                 compensate_coulomb=dry)
     elif box:
         ex = replace(ex, within_limits=True)
+    _check_outputs_are_not_inputs(args, ex)
     if getattr(args, "mode", None):
         ex = replace(ex, mode=args.mode)
     rate = getattr(args, "rate", None)
@@ -76,3 +78,24 @@ def load(args: argparse.Namespace):  # noqa: ANN201
         check_number(rate, "--rate", "Hz", lower=0.0, strict=True)
         ex = replace(ex, rate=float(rate))
     return ex
+
+
+#: The options of track, certify and compare that name a file they write.
+OUTPUT_OPTIONS = (("--out", "out"), ("--write-config", "write_config"), ("--json", "json"))
+
+
+def _check_outputs_are_not_inputs(args: argparse.Namespace, ex) -> None:  # noqa: ANN001
+    """An output option naming a file the experiment is read from (the experiment file itself,
+    its URDF or its CSV, through a link or a hard link too) is refused before any work: the
+    file would be replaced, its comments lost."""
+    inputs = [("the experiment file", args.config), ("the robot's URDF", ex.robot.source),
+              ("the trajectory's CSV", ex.trajectory_spec.get("csv"))]
+    for option, attr in OUTPUT_OPTIONS:
+        out = getattr(args, attr, None)
+        if out is None or not os.path.exists(out):
+            continue
+        for what, given in inputs:
+            if given and os.path.exists(given) and os.path.samefile(out, given):
+                raise InputError(
+                    f"{option} {out}: is {what} this command reads ({given}); give another "
+                    "name, so that the file stays as it is")
