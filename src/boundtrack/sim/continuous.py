@@ -225,16 +225,21 @@ def simulate(
         y_out, k, steps, failure, cause = _integrate(solver, loop, t_out, y0, max_velocity,
                                                      max_steps, progress)
         fail_time = float(solver.t)
-    run = _collect(loop, t_out[:k], y_out[:k], metadata, end, clip, filter_init, tolerances,
-                   method, theta0, vel0)
+    run, recorded, raised = _collect(loop, t_out[:k], y_out[:k], metadata, end, clip,
+                                     filter_init, tolerances, method, theta0, vel0)
     cut, bad = _first_bad_torque(loop, run)
-    if bad:  # a user's law, finite where the integrator asked, not at a recorded sample
+    if raised is not None and cut == run.t.size:  # the law raised at sample `recorded`
+        bad = f"{raised} at t = {t_out[recorded]:.6g} s"
+    if bad:  # a user's law, fine where the integrator asked, not at a recorded sample
         run = _head(run, cut)
         if not failure:  # else the integration's own failure, which came first, says why
-            failure, fail_time, cause = bad, float(t_out[cut]), None
+            failure, fail_time = bad, float(t_out[cut])
+            cause = raised.__cause__ if raised is not None and cut == recorded else None
     if failure:
         run.success, run.message = False, failure
-        raise SimulationError(failure, time=fail_time, run=run) from cause
+        # no sample to keep (the law failed at t = 0): no run, as a sampled run's first tick
+        raise SimulationError(failure, time=fail_time,
+                              run=run if run.t.size else None) from cause
     run.metadata["integrator_steps"] = steps
     return run
 
@@ -425,9 +430,13 @@ def _collect(
     method: str,
     q0: np.ndarray,
     v0: np.ndarray,
-) -> Run:
+) -> tuple[Run, int, SimulationError | None]:
+    """The run of the states ``y`` at times ``t``, with its recorded signals; a user's law that
+    raises at one of them keeps the samples before it: (run, samples kept, the law's error or
+    None)."""
     n = loop.n
-    cols = loop.signals_many(t, y)
+    cols, kept, raised = _recorded_signals(loop, t, y)
+    t, y = t[:kept], y[:kept]
     meta: dict[str, object] = {
         **setting_metadata(loop.controller, loop.trajectory),
         "duration": duration,
@@ -450,4 +459,30 @@ def _collect(
         xi=cols[3],
         tau=cols[4],
         metadata=meta,
-    )
+    ), kept, raised
+
+
+def _recorded_signals(loop: ClosedLoop, t: np.ndarray, y: np.ndarray
+                      ) -> tuple[tuple[np.ndarray, ...], int, SimulationError | None]:
+    """:meth:`ClosedLoop.signals_many` at the samples; where a user's law raises on them (it
+    may, at a state the integrator never asked about), the samples one at a time up to the
+    first it raises at: (signals, samples kept, the law's error or None)."""
+    try:
+        return loop.signals_many(t, y), t.size, None
+    except SimulationError as exc:
+        if loop.law.kind != "custom":
+            raise
+        first = exc
+    rows: list[tuple[np.ndarray, ...]] = []
+    for j in range(t.size):
+        try:
+            rows.append(loop.signals_many(t[j : j + 1], y[j : j + 1]))
+        except SimulationError as exc:
+            first = exc
+            break
+    else:  # every sample alone is fine: the law failed on them together
+        j, first = t.size, None
+    n = loop.n
+    cols = tuple(np.concatenate([r[i] for r in rows]) if rows else np.empty((0, n))
+                 for i in range(5))
+    return cols, j, first
