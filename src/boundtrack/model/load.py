@@ -78,10 +78,7 @@ def load_urdf(
     if locked:
         model, visual = _lock(model, visual, locked, p)
         if model.nv == 0:
-            raise ModelError(
-                f"{p}: every joint is held ({', '.join(locked)}), so the model has no actuated "
-                "joint left; leave at least one out of locked_joints (CLI --lock)"
-            )
+            raise ModelError(_all_held_message(p, locked, set(locked_joints or {}), mimics))
     return robot_from_model(
         model,
         name=name or _file_stem_name(model.name, p),
@@ -182,6 +179,27 @@ def hold_mimic_groups(
             )
         out[follower] = want
     return out
+
+
+def _all_held_message(path: Path, locked: dict[str, float], asked: set[str],
+                      mimics: dict[str, Mimic]) -> str:
+    """Why no joint is left once ``locked`` is held, and the fix: the joints asked in
+    locked_joints (``asked``) are to leave out of it; mimic groups held by themselves need their
+    ``<mimic>`` removed, since a group is never actuated."""
+    text = (f"{path}: every joint is held ({', '.join(locked)}), so the model has no actuated "
+            "joint left")
+    by_mimic = [j for j in locked if j not in asked]
+    if not by_mimic:
+        return text + "; leave at least one out of locked_joints (CLI --lock)"
+    groups = ", ".join(f"{f!r} mimics {m.leader!r}" for f, m in mimics.items())
+    fixes = [f"remove the <mimic> element of {', '.join(map(repr, mimics))} in the URDF to "
+             "actuate those joints on their own"]
+    if asked:
+        fixes.append(f"leave {', '.join(map(repr, sorted(asked)))} out of locked_joints "
+                     "(CLI --lock)")
+    return (f"{text}: {groups}, and a mimic group is held fixed as a whole (boundtrack never "
+            "actuates a follower on its own, and Pinocchio's forward dynamics do not move it with "
+            f"its leader); {', or '.join(fixes)}")
 
 
 def _check_held_within_limits(

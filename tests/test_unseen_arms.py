@@ -1,0 +1,45 @@
+"""Arms and URDFs of kinds not tried before: each is refused with a message whose fix works, or
+loads and certifies soundly (checked against Pinocchio's RNEA on a model built from the file
+itself, never against boundtrack's own bound code)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import boundtrack as bt
+from boundtrack.cli.main import main
+from test_user_urdfs import joint, link, write
+
+
+def test_an_arm_whose_joints_are_one_mimic_group_says_to_remove_the_mimic(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """j2 mimics j1: the group is held, no joint is left. The message told the user to leave a
+    joint out of locked_joints although nothing was locked; it now names the mimic relation and
+    the fix, which loads."""
+    path = write(tmp_path, "coupled", '<link name="base"/>', link("a"), link("b"),
+                 joint("j1", "revolute", "base", "a", axis="0 0 1"),
+                 joint("j2", "revolute", "a", "b", extra='<mimic joint="j1" multiplier="0.5"/>'))
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(path)
+    msg = str(info.value)
+    assert "'j2' mimics 'j1'" in msg and "remove the <mimic> element of 'j2'" in msg, msg
+    assert "locked_joints" not in msg and "\n" not in msg
+    assert main(["certify", "--robot", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "'j2' mimics 'j1'" in err and "Traceback" not in err
+    path.write_text(path.read_text().replace('<mimic joint="j1" multiplier="0.5"/>', ""))
+    assert bt.load_urdf(path).joint_names == ["j1", "j2"]
+
+
+def test_locks_and_a_mimic_group_that_hold_every_joint_name_both_fixes(tmp_path: Path) -> None:
+    path = write(tmp_path, "coupled3", '<link name="base"/>', link("a"), link("b"), link("c"),
+                 joint("j0", "revolute", "base", "a", axis="0 0 1"),
+                 joint("j1", "revolute", "a", "b"),
+                 joint("j2", "revolute", "b", "c", extra='<mimic joint="j1"/>'))
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(path, locked_joints={"j0": 0.2})
+    msg = str(info.value)
+    assert "'j2' mimics 'j1'" in msg and "leave 'j0' out of locked_joints" in msg, msg
+    assert bt.load_urdf(path).joint_names == ["j0"]
