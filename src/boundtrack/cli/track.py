@@ -14,7 +14,9 @@ from .._io import check_output, write_or_keep, write_text_atomic
 from .._progress import progress_bar
 from ..analysis import metrics
 from ..analysis.certificate import certify
+from ..control.law import get_controller_spec
 from ..errors import CheckFailed, InputError, SimulationError
+from ..experiment.compare import unit_label
 from ..sim.budget import check_samples
 from .experiment_args import load
 from .plot import check_figure_outputs, plot_runs
@@ -108,11 +110,13 @@ def _print_setting(ex) -> None:  # noqa: ANN001
           + (f"at {ex.rate:g} Hz" if ex.mode == "sampled" else "time (LSODA)")
           + f", {ex.duration:g} s, trajectory {ex.trajectory.title()}"
           + (", dry friction F_c compensated in the feedforward" if ex.compensate_coulomb else ""))
-    eff_label = robot.effort_label
-    print(f"  K_p [{eff_label}]  = {np.array2string(g.kp, precision=4)}")
-    print(f"  K_d [{eff_label}]  = {np.array2string(g.kd, precision=4)}")
-    print(f"  K_e, K_xi  = {np.array2string(g.ke, precision=3)}, "
-          f"{np.array2string(g.kxi, precision=3)};  U [1/s] = {np.array2string(g.u, precision=4)}")
+    spec = get_controller_spec(ex.controller_name)  # computed_torque reads K_p in 1/s^2
+    rows = [(name, unit_label(robot, spec.gain_unit(key)), getattr(g, key), digits)
+            for name, key, digits in (("K_p", "kp", 4), ("K_d", "kd", 4), ("K_e", "ke", 3),
+                                      ("K_xi", "kxi", 3), ("U", "u", 4))]
+    width = max(len(f"{name} [{unit}]") for name, unit, _, _ in rows)
+    for name, unit, value, digits in rows:  # every gain with its unit
+        print(f"  {f'{name} [{unit}]':<{width}}  = {np.array2string(value, precision=digits)}")
     if ex.within_limits:
         print("  certified within the joint limits (the torque bound holds while q stays inside "
               "the position limits)" + (f", since {ex.region_note}" if ex.region_note else ""))
