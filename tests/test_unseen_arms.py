@@ -43,3 +43,19 @@ def test_locks_and_a_mimic_group_that_hold_every_joint_name_both_fixes(tmp_path:
     msg = str(info.value)
     assert "'j2' mimics 'j1'" in msg and "leave 'j0' out of locked_joints" in msg, msg
     assert bt.load_urdf(path).joint_names == ["j0"]
+
+
+@pytest.mark.parametrize("limit", ["", '<limit effort="100" velocity="1"/>'])
+def test_a_slider_without_its_range_is_not_told_to_turn_continuous(
+        tmp_path: Path, limit: str) -> None:
+    """A prismatic joint without <limit> (or without lower= and upper=) was told to 'make the
+    joint continuous', which turns it into a revolute joint: only a revolute joint is."""
+    slide = joint("slide", "prismatic", "base", "a", axis="0 0 1", limit=limit)
+    path = write(tmp_path, "slider", '<link name="base"/>', link("a"), slide)
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(path)
+    msg = str(info.value)
+    assert "joint 'slide'" in msg and "[m" in msg and "continuous" not in msg, msg
+    turn = joint("turn", "revolute", "base", "a", limit=limit)
+    with pytest.raises(bt.ModelError, match="or make the joint continuous"):
+        bt.load_urdf(write(tmp_path, "pendulum", '<link name="base"/>', link("a"), turn))

@@ -542,9 +542,11 @@ def _check_limit(joint: ET.Element, jtype: str, where: str, problems: list[str])
     force = "N" if jtype == "prismatic" else "N.m"
     if limit is None:
         if jtype in ("revolute", "prismatic"):
+            # a continuous joint turns without limits; nothing slides without them
+            other = " (or make the joint continuous)" if jtype == "revolute" else ""
             problems.append(
                 f"{where}: a {jtype} joint needs <limit lower= upper= effort= velocity=> "
-                f"[{unit}, {unit}, {force}, {speed}]; add it (or make the joint continuous)"
+                f"[{unit}, {unit}, {force}, {speed}]; add it{other}"
             )
         return
     vals: dict[str, float] = {}
@@ -569,9 +571,10 @@ def _check_limit(joint: ET.Element, jtype: str, where: str, problems: list[str])
     has_lo, has_hi = limit.get("lower") is not None, limit.get("upper") is not None
     lo, hi = vals.get("lower", 0.0), vals.get("upper", 0.0)
     if not has_lo and not has_hi:
+        other = " (or make the joint continuous)" if jtype == "revolute" else ""
         problems.append(
             f"{where}: <limit> has no lower= or upper=, so the URDF range is [0, 0] {unit} and the "
-            f"joint cannot move; give both [{unit}] (or make a revolute joint continuous)"
+            f"joint cannot move; give both [{unit}]{other}"
         )
     elif ("lower" in vals or not has_lo) and ("upper" in vals or not has_hi):
         if lo > hi:
