@@ -875,3 +875,50 @@ def test_a_one_joint_arm_draws_the_path_of_its_links_far_end(tmp_path: Path) -> 
         want = np.column_stack([np.zeros_like(q), 0.5 * np.sin(q), -0.5 * np.cos(q)])
         np.testing.assert_allclose(pts, want, atol=1e-6)
     assert "far end of 'arm', whose origin stays on its joint's axis" in html.unescape(scene.legend)
+
+
+class _RecordingPage:
+    """A browser page that records what the screenshot asks of it, in order."""
+
+    def __init__(self, calls: list[str]) -> None:
+        self.calls = calls
+
+    def goto(self, url: str, timeout: float) -> None:
+        self.calls.append("goto")
+
+    def wait_for_function(self, js: str, timeout: float) -> None:
+        self.calls.append("ready")
+
+    def evaluate(self, js: str, *args: object) -> float:
+        self.calls.append(js)
+        return 3.0  # the replay's duration [s]
+
+    def screenshot(self, path: str, type: str) -> None:  # noqa: A002 (Playwright's keyword)
+        self.calls.append("screenshot")
+        Path(path).write_bytes(b"png")
+
+    def close(self) -> None:
+        self.calls.append("close")
+
+
+class _RecordingBrowser:
+    def __init__(self) -> None:
+        self.calls: list[str] = []
+
+    def new_page(self, viewport: dict[str, int]) -> _RecordingPage:
+        return _RecordingPage(self.calls)
+
+
+def test_a_screenshot_collapses_the_control_panel_the_served_page_keeps_open(
+        scene2: viewer.Scene, tmp_path: Path) -> None:
+    # meshcat's panel, open on the page (it plays and scrubs the replay), covered the right
+    # quarter of an 800x600 screenshot; the screenshot's own page closes it before the shot
+    from boundtrack.viewer import browser as shots
+
+    fake = _RecordingBrowser()
+    shots.screenshot(scene2, tmp_path / "shot.png", browser=fake, size=(800, 600))
+    calls = fake.calls
+    assert shots.CLOSE_PANEL_JS in calls and "viewer.gui.close()" in shots.CLOSE_PANEL_JS
+    assert calls.index(shots.CLOSE_PANEL_JS) < calls.index("screenshot")
+    page = viewer.export_html(scene2, tmp_path / "replay.html").read_text()
+    assert page.rstrip().endswith("viewer.gui.open();\n</script>\n</body>\n</html>")

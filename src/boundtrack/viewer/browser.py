@@ -33,6 +33,9 @@ SEEK_JS = """(t) => new Promise((resolve) => {
   viewer.set_dirty();
   requestAnimationFrame(() => requestAnimationFrame(() => resolve(a.duration)));
 })"""
+#: JavaScript run in the page before a screenshot: collapse meshcat's control panel (open on the
+#: served page, where it is used), which would otherwise cover the right quarter of the view.
+CLOSE_PANEL_JS = "() => { viewer.gui.close(); }"
 #: JavaScript condition true once the page holds the scene and its animation (and the loading
 #: note is gone).
 READY_JS = (
@@ -148,6 +151,7 @@ def _shoot(
         page.wait_for_function(READY_JS, timeout=timeout * 1000)
         duration = float(page.evaluate("() => viewer.animator.duration"))
         check_at(at, duration)
+        page.evaluate(CLOSE_PANEL_JS)
         page.evaluate(SEEK_JS, 0.5 * duration if at is None else float(at))
         with atomic_path(out) as tmp:
             page.screenshot(path=str(tmp), type="png")
