@@ -59,3 +59,25 @@ def test_a_slider_without_its_range_is_not_told_to_turn_continuous(
     turn = joint("turn", "revolute", "base", "a", limit=limit)
     with pytest.raises(bt.ModelError, match="or make the joint continuous"):
         bt.load_urdf(write(tmp_path, "pendulum", '<link name="base"/>', link("a"), turn))
+
+
+def test_a_missing_effort_limit_names_the_option_that_gives_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A continuous joint without <limit> and a slider with effort="0": the message named only
+    Python's effort_limit= and said [N.m] for a force. It now gives the command-line option as
+    pairs for the joints at fault, in their unit, and that option runs."""
+    path = write(tmp_path, "no_effort", '<link name="base"/>', link("a"), link("b"),
+                 joint("spin", "continuous", "base", "a", axis="0 0 1", limit=""),
+                 joint("lift", "prismatic", "a", "b", axis="0 0 1",
+                       limit='<limit lower="0" upper="0.2" effort="0" velocity="0.5"/>'))
+    assert main(["certify", "--robot", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "joint(s) spin, lift have no positive <limit effort> [N.m or N]" in err, err
+    assert "--effort-limit spin=TAU,lift=TAU" in err and "Traceback" not in err
+    slider = write(tmp_path, "slider", '<link name="base"/>', link("a"),
+                   joint("lift", "prismatic", "base", "a", axis="0 0 1",
+                         limit='<limit lower="0" upper="0.2" effort="0" velocity="0.5"/>'))
+    with pytest.raises(bt.ModelError, match=r"lift have no positive <limit effort> \[N\];"):
+        bt.load_urdf(slider)
+    assert main(["certify", "--robot", str(path), "--effort-limit", "spin=20,lift=100"]) == 0
+    capsys.readouterr()

@@ -471,14 +471,24 @@ def _effort_limits(
         ok = np.isfinite(effort_urdf) & (effort_urdf > 0)
         bad = [names[i] for i in range(model.nv) if not ok[i]]
         if bad:
+            unit = _effort_unit(model, [model.getJointId(j) for j in bad])
+            pairs = ",".join(f"{j}=TAU" for j in bad)
+            table = ", ".join(f"{j} = TAU" for j in bad)
             raise ModelError(
-                f"{source}: joint(s) {', '.join(bad)} have no positive <limit effort> [N.m]; "
-                "add it to the URDF or pass effort_limit=... (TOML: robot.effort_limit)"
+                f"{source}: joint(s) {', '.join(bad)} have no positive <limit effort> [{unit}]; "
+                f"add it to the URDF, or give it: --effort-limit {pairs} on the command line, "
+                f"[robot] effort_limit = {{ {table} }} in an experiment file, effort_limit= in "
+                f"Python (TAU: the actuator's limit [{unit}])"
             )
         return effort_urdf.copy()
     if isinstance(effort_limit, dict):  # joints left out keep a valid URDF limit
         urdf = {j: float(x) for j, x in zip(names, effort_urdf) if np.isfinite(x) and x > 0}
         effort_limit = urdf | dict(effort_limit)
-    kinds = {is_revolute_joint(model.joints[j]) for j in range(1, model.njoints)}
-    unit = "N.m" if kinds == {True} else "N" if kinds == {False} else "N.m or N"
+    unit = _effort_unit(model, list(range(1, model.njoints)))
     return as_joint_vector(effort_limit, names, "effort limit tau_M", unit)
+
+
+def _effort_unit(model: pin.Model, joint_ids: list[int]) -> str:
+    """The effort unit of these joints: "N.m" (revolute), "N" (prismatic) or "N.m or N"."""
+    kinds = {is_revolute_joint(model.joints[j]) for j in joint_ids}
+    return "N.m" if kinds == {True} else "N" if kinds == {False} else "N.m or N"
