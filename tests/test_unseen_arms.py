@@ -81,3 +81,20 @@ def test_a_missing_effort_limit_names_the_option_that_gives_it(
         bt.load_urdf(slider)
     assert main(["certify", "--robot", str(path), "--effort-limit", "spin=20,lift=100"]) == 0
     capsys.readouterr()
+
+
+def test_a_floating_base_name_gives_the_file_that_loads_with_its_base_fixed() -> None:
+    """example-robot-data's legged robots were refused by name with the list of known arms and
+    no way on: the message now gives the path of the URDF, which loads with its root link fixed
+    (a leg is then an arm on a fixed stand); a robot with no moving joint is told so."""
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_robot("solo12")
+    msg = str(info.value)
+    assert "floating base" in msg and "12 joints" in msg, msg
+    path = msg.split("--robot ")[1].split(" (add --lock")[0]
+    assert path.endswith("solo12.urdf")
+    others = [f"{leg}_{j}" for leg in ("FR", "HL", "HR") for j in ("HAA", "HFE", "KFE")]
+    leg = bt.load_robot(path, locked_joints=dict.fromkeys(others, 0.0))
+    assert leg.joint_names == ["FL_HAA", "FL_HFE", "FL_KFE"]
+    with pytest.raises(bt.ModelError, match="'iris' has a floating base.*no joint that moves"):
+        bt.load_robot("iris")

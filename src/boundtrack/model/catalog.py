@@ -303,13 +303,32 @@ def _locate(text: str) -> tuple[Path, str | None, ArmEntry | None, Path | None]:
                 "Give a path to a .urdf file, or one of these names (boundtrack robots lists them)",
             ) from None
         if floating:
-            raise ModelError(
-                f"example-robot-data's {text!r} has a floating base (a mobile, legged or flying "
-                f"robot); boundtrack controls fixed-base arms: known arms: "
-                f"{', '.join(known_names())}"
-            )
+            raise ModelError(_floating_message(text, sub))
     root = erd_robots_dir(sub)
     return root / sub, text, entry, root
+
+
+def _floating_message(name: str, sub: str) -> str:
+    """Why example-robot-data's floating-base ``name`` is refused, and the fix: its URDF file
+    (``sub``) loaded by path keeps the root link fixed, so its limbs are arms on a fixed stand
+    (the legs or a mounted arm, the other joints locked); a file without moving joints has
+    nothing to control."""
+    text = (f"example-robot-data's {name!r} has a floating base (a mobile, legged or flying "
+            "robot); boundtrack controls fixed-base arms")
+    path = erd_robots_dir(sub) / sub
+    try:
+        moving = [str(j.get("name")) for j in ET.parse(path).getroot().iter("joint")
+                  if j.get("type") in ("revolute", "continuous", "prismatic")]
+    except (OSError, ET.ParseError):
+        moving = []
+    if moving:
+        text += (f". To control its {len(moving)} joints with the base held fixed (a limb as an "
+                 f"arm on a fixed stand), give the path of its URDF, which boundtrack loads "
+                 f"with the root link fixed: --robot {os.path.normpath(path)} (add --lock "
+                 "joint=value for the joints that are not the arm's)")
+    else:
+        text += "; its URDF has no joint that moves, so there is nothing to control"
+    return f"{text}. Known arms: {', '.join(known_names())}"
 
 
 def urdf_file(name_or_path: str | os.PathLike[str]) -> Path:
