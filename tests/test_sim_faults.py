@@ -67,3 +67,15 @@ def test_a_law_failing_on_the_first_recorded_sample_gives_no_run(arm2) -> None:
     with pytest.raises(bt.SimulationError, match=r"torque_many raised .* at t = 0 s") as info:
         bt.simulate(law, bt.paper_trajectory(), 0.05)
     assert info.value.run is None and info.value.time == 0.0
+
+
+@pytest.mark.parametrize("bad", [float("nan"), 0.0, -1.0])
+@pytest.mark.parametrize("sim", ["sampled", "batch", "continuous"])
+def test_a_speed_limit_that_is_not_positive_is_refused(arm2, sim, bad) -> None:
+    # a NaN max_velocity switched a sampled or batched run's divergence check off (every
+    # comparison with NaN is false), and 0 stopped it at its first step as 'diverged'
+    ctrl = bt.TrackingController(arm2, _gains(arm2), "atan")
+    run = {"sampled": bt.simulate_sampled, "continuous": bt.simulate,
+           "batch": lambda *a, **k: bt.simulate_batch(*a, members=2, **k)}[sim]
+    with pytest.raises(bt.InputError, match=r"max_velocity \[rad/s\] must be a positive"):
+        run(ctrl, bt.paper_trajectory(), 0.01, max_velocity=bad)

@@ -40,7 +40,7 @@ from ..control.law import Gains, TrackingController
 from ..control.trajectories import Trajectory, check_dof
 from ..errors import InputError, SimulationError
 from ..model.robot import Robot, as_joint_vector
-from .budget import check_samples
+from .budget import check_max_velocity, check_samples
 from .groups import MIN_MEMBERS_PER_THREAD  # noqa: F401 (documented here for batch users)
 from .measure import Readings
 from .plant import Plant, check_dry_friction
@@ -342,6 +342,7 @@ def simulate_batch(
     n, B, rate = base.nv, len(members), float(rate)
     check_dof(trajectory, base)
     check_samples(duration, rate, n)  # the shared reference and summaries
+    max_velocity = check_max_velocity(max_velocity)
     n_ticks = max(1, int(round(duration * rate)))
     n_hist = n_ticks + 1
     _check_record(B, n_hist, n, record)

@@ -7,6 +7,9 @@ duration or a rate mistyped by a few orders of magnitude would ask for terabytes
 
 from __future__ import annotations
 
+import math
+
+from .._checks import check_number
 from ..errors import InputError
 
 #: Largest history one run (or one batch) may record [bytes].
@@ -44,3 +47,12 @@ def check_samples(duration: float, rate: float, n: int, *, what: str = "control"
             f"{fits:.3g} s: shorten the duration or lower the rate"
         )
     return int(samples)
+
+
+def check_max_velocity(max_velocity: float) -> float:
+    """A run's divergence threshold ``max_velocity`` > 0 [rad/s] (inf: no speed limit), as a
+    float: a NaN one switched the check off without a word (every comparison with it is
+    false), and 0 stopped every run at its first step."""
+    if max_velocity != math.inf:
+        check_number(max_velocity, "max_velocity", "rad/s", lower=0.0, strict=True)
+    return float(max_velocity)

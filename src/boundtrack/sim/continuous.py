@@ -31,7 +31,7 @@ from ..errors import SimulationError, TrajectoryError
 from ..model.dynamics import plant_friction
 from ..registry import Registry
 from . import kernels
-from .budget import check_samples
+from .budget import check_max_velocity, check_samples
 from .run import RUN_ARRAYS, Run, filter_init_metadata, setting_metadata
 from .tick import Law, checked_torque, user_law
 
@@ -264,8 +264,7 @@ def _check_limits(max_velocity: float, max_steps: int) -> int:
     """``max_velocity`` > 0 [rad/s] (inf: no speed limit) and ``max_steps`` a whole number >= 1,
     returned as an int: a NaN speed limit used to switch the divergence check off without a
     word, and 0 steps failed at the first one."""
-    if max_velocity != math.inf:
-        check_number(max_velocity, "max_velocity", "rad/s", lower=0.0, strict=True)
+    check_max_velocity(max_velocity)
     return int(check_number(max_steps, "max_steps", lower=1.0, integer=True))
 
 

@@ -21,7 +21,7 @@ from ..control.law import TrackingController
 from ..control.trajectories import Trajectory, check_dof
 from ..errors import InputError, SimulationError
 from ..model.robot import Robot
-from .budget import check_samples
+from .budget import check_max_velocity, check_samples
 from .plant import Plant, check_dry_friction
 from .run import Run, filter_init_metadata, setting_metadata
 from .tick import Law, Tick
@@ -148,6 +148,7 @@ def simulate_sampled(
     substeps = check_substeps(substeps)
     check_rate(rate)
     check_samples(duration, rate, robot.nv)
+    max_velocity = check_max_velocity(max_velocity)
     ctrl = SampledController(controller, trajectory, rate, filter_init=filter_init, clip=clip,
                              horizon=duration)
     n_ticks = max(1, int(round(duration * ctrl.rate)))
