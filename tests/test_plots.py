@@ -386,6 +386,25 @@ def test_a_heatmap_numbers_its_cells_in_ink_that_reads(monkeypatch):
     assert {t.get_text(): t.get_color() for t in msc.texts}["2.03"] == "w"
 
 
+def test_a_heatmap_cell_whose_members_all_failed_says_so(monkeypatch):
+    """A cell with no member that ran to the end has no mean: it reads 'all failed', not a
+    blank cell a reader takes for a missing value."""
+    from boundtrack.sweep.report import FAILED, plot_heatmap
+
+    kps, encoders = (4.5, 12.0, 20.0), (1024, 4096, 65536)
+    text = SWEEP_2X2.replace("joint1 = [4.5, 12.0]", "joint1 = [4.5, 12.0, 20.0]").replace(
+        "encoder_counts = [4096, 65536]", "encoder_counts = [1024, 4096, 65536]")
+    result = _sweep_result(["joint1", "joint2"], text, encoders, kps)
+    t = result.table
+    t.loc[t["grid_index"] == 0, ["ok", "rms_norm"]] = [False, np.nan]  # liu_zhu (1024, 4.5)
+    figs = _capture(monkeypatch)
+    plot_heatmap(result, Path("h.png"))
+    liu = figs[0].axes[0]
+    (failed,) = [tx for tx in liu.texts if tx.get_text() == FAILED]
+    assert failed.get_position() == (0, 0)  # column K_p,1 = 4.5, row 1024 counts/rev
+    assert len(liu.texts) == 9
+
+
 def test_many_joint_distributions_are_a_grid_with_a_colour_legend(monkeypatch):
     from types import SimpleNamespace
 

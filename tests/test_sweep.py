@@ -493,6 +493,26 @@ def test_a_diverging_member_is_a_failed_row_not_a_crash():
     assert np.isnan(row["rms_norm"]) and row["limit_hit"] is True
 
 
+def test_a_sweep_whose_every_member_diverged_draws_no_empty_figure(tmp_path, capsys):
+    """Every member diverges: no box plot or heatmap without a box or a cell (it used to
+    draw empty axes, then to fail), summary.md and the command say why."""
+    from boundtrack.cli.main import main
+
+    text = small(duration=2.0, base="rate = 20.0", grid="[grid.kp]\njoint1 = [4.5, 6.0]")
+    path = write(tmp_path, text.replace('controller = ["liu_zhu", "msc"]',
+                                        'controller = ["loria_ortega"]').replace(
+        "samples = 3", "samples = 2"))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "0",
+                 "--no-progress"]) == 0
+    out, err = capsys.readouterr()
+    assert not list((tmp_path / "out").glob("*.png"))
+    assert "results.parquet, summary.md" in out
+    assert "warning: every member failed, so no figure was drawn (most often: the run " \
+           "diverged at t = " in err
+    summary = (tmp_path / "out" / "summary.md").read_text(encoding="utf-8")
+    assert "No member ran to the end, so no figure was drawn" in summary
+
+
 # -- runs, resume, report ------------------------------------------------------------------------
 
 

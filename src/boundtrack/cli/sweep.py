@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from ..errors import InputError
@@ -32,6 +33,10 @@ def run(args: argparse.Namespace) -> int:
         f"wrote {len(result.files)} files to {out}/: "
         + ", ".join(str(f.relative_to(out)) for f in result.files)
     )
+    if len(t) and not t["ok"].any():  # nothing to draw: say why, not only which files
+        common = t["message"].value_counts().index[0]
+        print(f"warning: every member failed, so no figure was drawn (most often: {common}); "
+              f"summary.md lists the failures", file=sys.stderr)
     return 0
 
 

@@ -218,6 +218,9 @@ def summary_markdown(result: SweepResult, factory: MemberFactory) -> str:
     lines += _md_best(result)
     lines += _md_limits(result, factory)
     lines += _md_sensitivity(result, factory)
+    if not result.table["ok"].any():
+        lines += ["", "No member ran to the end, so no figure was drawn: see the failures "
+                      "above."]
     units = {"deg": "Units: angles in degrees, torques in N.m",
              "m": "Units: RMS ‖e‖ in m, forces in N (every joint is prismatic)",
              "rad, m": "Units: RMS ‖e‖ in rad and m (the arm has a prismatic joint), torques in "
@@ -537,6 +540,9 @@ def _ink(rgba) -> str:  # type: ignore[no-untyped-def]
     return "k" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "w"
 
 
+#: The word in a heatmap cell (or over a bar) none of whose members ran to the end.
+FAILED = "all failed"
+
 #: How the paper's own settings are drawn on a heatmap: (legend label, outline style).
 PAPER_MARKS = {
     "table2": ("the paper's setting (Table 2, Figs. 3-5)", {"ls": "-", "lw": 2.6}),
@@ -625,6 +631,8 @@ def _heat_grid(panels, xs, ys, labels: tuple[str, str], unit: str = "deg"):  # t
             if np.isfinite(v):
                 ax.text(j, i, _cell(v), ha="center", va="center", fontsize=size,
                         color=_ink(cmap(norm(v))))
+            else:  # no member of the cell ran to the end: no mean to colour
+                ax.text(j, i, FAILED, ha="center", va="center", fontsize=size - 2, color="0.3")
             if not cert[i, j]:
                 ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="///",
                                            edgecolor="0.3", lw=0))
@@ -655,10 +663,10 @@ def _bar_panels(panels, xs, ys, labels: tuple[str, str], unit: str = "deg",  # t
             for bar, ok, v in zip(bars, cert[i], grid[i]):
                 if not ok:
                     bar.set_hatch("///")
-                if np.isfinite(v):
-                    ax.annotate(_cell(v), (bar.get_x() + bar.get_width() / 2, v),
-                                xytext=(0, 2), textcoords="offset points", ha="center",
-                                va="bottom", fontsize=8)
+                ax.annotate(_cell(v) if np.isfinite(v) else FAILED,
+                            (bar.get_x() + bar.get_width() / 2, v if np.isfinite(v) else 0.0),
+                            xytext=(0, 2), textcoords="offset points", ha="center",
+                            va="bottom", fontsize=8)
         ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
         ax.set_xlabel(labels[0])
         ax.set_title(_plain(ctrl))
@@ -687,6 +695,8 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
     xs, ys = np.sort(t[xcol].unique()), np.sort(t[ycol].unique())
     scale, unit = rms_unit(result)
     panels = _heat_panels(t, xcol, ycol, xs, ys, scale)
+    if not any(np.isfinite(g).any() for _, g, _ in panels):
+        return None  # every member failed: nothing to colour (summary.md says so)
     joints, prismatic = _joints(t), prismatic_joints(result)
     labels = (parameter_label(xcol, joints, prismatic), parameter_label(ycol, joints, prismatic))
     small = len(xs) < 3 and len(ys) < 3
@@ -813,6 +823,8 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
     if spec.samples < 2 and not spec.random:
         return []
     t = t[t["ok"]]
+    if t.empty:  # every member failed: no distribution to draw (summary.md says so)
+        return []
     plt = pyplot()
     groups, xlabel, held = _box_groups(result, t)
     fig, ax = plt.subplots(layout="constrained")
