@@ -98,3 +98,20 @@ def test_a_floating_base_name_gives_the_file_that_loads_with_its_base_fixed() ->
     assert leg.joint_names == ["FL_HAA", "FL_HFE", "FL_KFE"]
     with pytest.raises(bt.ModelError, match="'iris' has a floating base.*no joint that moves"):
         bt.load_robot("iris")
+
+
+def test_an_axis_too_large_to_normalize_is_named_by_its_line_with_the_unit_vector(
+        tmp_path: Path) -> None:
+    """<axis xyz="1e200 1e200 0">: Pinocchio's normalization overflows to a zero axis, which
+    was reported as 'its axis has norm 0', without the line. The direction given is fine, so
+    the message now says it is too large and gives the unit vector, which loads."""
+    turn = joint("turn", "revolute", "base", "a", axis="1e200 1e200 0")
+    path = write(tmp_path, "big_axis", '<link name="base"/>', link("a"), turn)
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(path)
+    msg = str(info.value)
+    assert "joint 'turn' (line 5)" in msg and "too large to normalize" in msg, msg
+    unit = msg.split("give it as a unit vector, ")[1].strip('"')
+    assert unit == "0.707107 0.707107 0"
+    path.write_text(path.read_text().replace("1e200 1e200 0", unit))
+    assert bt.load_urdf(path).nv == 1

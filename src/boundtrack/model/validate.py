@@ -527,11 +527,20 @@ def _check_axis(joint: ET.Element, where: str, problems: list[str]) -> None:
     if why:
         problems.append(f"{where}: {why}")
         return
-    norm = float(np.linalg.norm(_numbers(raw)))
+    xyz = np.array(_numbers(raw), dtype=float)
+    norm = float(np.linalg.norm(xyz))
     if not norm > 1e-9:
         problems.append(
             f"{where}: <axis xyz={raw!r}> is a zero vector (Pinocchio would then return NaN "
             'accelerations); give the direction the joint turns or slides about, e.g. "0 0 1"'
+        )
+    elif not np.isfinite(float(np.sum(xyz * xyz))):
+        # Pinocchio normalizes by the square root of the squared norm, which overflows to inf
+        unit = xyz / float(np.max(np.abs(xyz)))
+        unit = unit / float(np.linalg.norm(unit))
+        problems.append(
+            f"{where}: <axis xyz={raw!r}> is too large to normalize (Pinocchio would turn it "
+            f'into a zero vector); give it as a unit vector, "{" ".join(f"{c:.6g}" for c in unit)}"'
         )
 
 
