@@ -115,3 +115,20 @@ def test_an_axis_too_large_to_normalize_is_named_by_its_line_with_the_unit_vecto
     assert unit == "0.707107 0.707107 0"
     path.write_text(path.read_text().replace("1e200 1e200 0", unit))
     assert bt.load_urdf(path).nv == 1
+
+
+def test_locking_a_fixed_or_misspelt_joint_says_which_it_is(tmp_path: Path) -> None:
+    """--lock tool=0 on a fixed joint was told 'no such joint' although the URDF has it; a
+    misspelt name got no suggestion. Now a fixed joint is named as fixed (nothing to lock) and a
+    near miss gets the joint meant."""
+    path = write(tmp_path, "tooled", '<link name="base"/>', link("a"), link("b"), link("tool"),
+                 joint("shoulder", "revolute", "base", "a", axis="0 0 1"),
+                 joint("elbow", "revolute", "a", "b"),
+                 joint("flange", "fixed", "b", "tool", limit=""))
+    with pytest.raises(bt.ModelError) as info:
+        bt.load_urdf(path, locked_joints={"flange": 0.0})
+    assert "'flange': it is a fixed joint in the URDF" in str(info.value), info.value
+    assert "no such joint" not in str(info.value)
+    with pytest.raises(bt.ModelError, match="'elbw': no such joint; joints: shoulder, elbow; "
+                                            "did you mean 'elbow'"):
+        bt.load_urdf(path, locked_joints={"elbw": 0.0})

@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._checks import check_number
-from ..errors import ModelError
+from ..errors import ModelError, closest
 from .robot import Robot, as_joint_vector, is_revolute_joint, joint_is_supported
 from .validate import (
     Mimic,
@@ -310,8 +310,17 @@ def _lock(
     for jname, value in locked.items():
         if not model.existJointName(jname):
             names = [n for n in model.names[1:]]
+            fixed = [f.name for f in model.frames if f.type == pin.FrameType.FIXED_JOINT]
+            if jname in fixed:
+                raise ModelError(
+                    f"{path}: cannot lock joint {jname!r}: it is a fixed joint in the URDF, so it "
+                    "never moves; leave it out of locked_joints (CLI --lock); joints that move: "
+                    f"{', '.join(names)}"
+                )
+            guess = closest(jname, names)
             raise ModelError(
                 f"{path}: cannot lock joint {jname!r}: no such joint; joints: {', '.join(names)}"
+                + (f"; did you mean {guess!r}?" if guess else "")
             )
         jid = model.getJointId(jname)
         jm = model.joints[jid]
