@@ -480,6 +480,29 @@ def test_grid_values_every_setting_shares_are_said_once_in_the_title(monkeypatch
     assert torque.get_suptitle().endswith("\nevery setting at encoder = 4096 counts/rev")
 
 
+def test_the_sweep_figures_wrap_a_long_sweep_name_inside_the_figure(monkeypatch):
+    """A sweep named at length: every title is wrapped to the figure's width, none cut off."""
+    from types import SimpleNamespace
+
+    from boundtrack.sweep.report import plot_distributions, plot_heatmap
+
+    name = "robustness_of_the_bounded_controllers_to_payload_and_encoder_resolution_study"
+    text = SWEEP_2X2.replace('name = "two_by_two"', f'name = "{name}"')
+    result = _sweep_result(["joint1", "joint2"], text)
+    figs = _capture(monkeypatch)
+    plot_heatmap(result, Path("h.png"))
+    plot_distributions(result, SimpleNamespace(joints=["joint1", "joint2"]), Path("."))
+    assert len(figs) == 3
+    for fig in figs:
+        renderer = fig.canvas.get_renderer()
+        fig.draw(renderer)
+        titles = [t for t in [fig._suptitle, *(ax.title for ax in fig.axes)] if t and t.get_text()]
+        assert any(name in t.get_text().replace("\n", " ") for t in titles)
+        for t in titles:
+            box = t.get_window_extent(renderer)
+            assert fig.bbox.x0 - 0.5 <= box.x0 and box.x1 <= fig.bbox.x1 + 0.5, t.get_text()
+
+
 def test_many_settings_of_long_names_turn_their_labels_upright_apart(monkeypatch):
     """Twelve settings whose labels are wider than a box would make a figure 20 in wide: the
     labels stand upright instead, still apart and inside the figure."""

@@ -270,41 +270,45 @@ def _fit_titles(fig, notes: list[str]) -> None:  # type: ignore[no-untyped-def]
     """Wrap the suptitle (with ``notes`` beneath it, one line each) to the figure's width and
     each panel's title to its column's, breaking at spaces outside mathtext, so none runs off
     the figure or into its neighbour."""
-    renderer = fig.canvas.get_renderer()
-    probe = fig.text(0, 0, "")
-
-    def width(text: str, size: float) -> float:  # [in]
-        probe.set_text(text)
-        probe.set_fontsize(size)
-        return float(probe.get_window_extent(renderer).width) / fig.dpi
-
-    def wrap(text: str, size: float, room: float) -> str:
-        lines = []
-        for para in text.split("\n"):
-            if width(para, size) <= room:
-                lines.append(para)
-                continue
-            line = ""
-            for word in _words(para):
-                wider = f"{line} {word}" if line else word
-                if line and width(wider, size) > room:
-                    lines.append(line)
-                    line = word
-                else:
-                    line = wider
-            lines.append(line)
-        return "\n".join(lines)
-
     fig_width = float(fig.get_figwidth())
     text = "\n".join([fig.get_suptitle(), *notes])
-    fig.suptitle(wrap(text, TITLE_SIZE, fig_width - 0.2), fontsize=TITLE_SIZE)
+    fig.suptitle(wrap_to_width(fig, text, TITLE_SIZE, fig_width - 0.2), fontsize=TITLE_SIZE)
     for ax in fig.axes:
         title = ax.get_title(loc="left")
         if title:
             ncols = ax.get_subplotspec().get_gridspec().ncols
-            ax.set_title(wrap(title, PANEL_TITLE_SIZE, fig_width / ncols - _LABEL_MARGIN),
+            ax.set_title(wrap_to_width(fig, title, PANEL_TITLE_SIZE,
+                                       fig_width / ncols - _LABEL_MARGIN),
                          loc="left", fontsize=PANEL_TITLE_SIZE)
+
+
+def wrap_to_width(fig, text: str, size: float, room: float) -> str:  # type: ignore[no-untyped-def]
+    """``text`` with each of its lines broken at spaces outside mathtext so that none is wider
+    than ``room`` [in] at ``size`` [pt] on ``fig`` (a word wider than that keeps its line)."""
+    renderer = fig.canvas.get_renderer()
+    probe = fig.text(0, 0, "")
+
+    def width(line: str) -> float:  # [in]
+        probe.set_text(line)
+        probe.set_fontsize(size)
+        return float(probe.get_window_extent(renderer).width) / fig.dpi
+
+    lines = []
+    for para in text.split("\n"):
+        if width(para) <= room:
+            lines.append(para)
+            continue
+        line = ""
+        for word in _words(para):
+            wider = f"{line} {word}" if line else word
+            if line and width(wider) > room:
+                lines.append(line)
+                line = word
+            else:
+                line = wider
+        lines.append(line)
     probe.remove()
+    return "\n".join(lines)
 
 
 def _words(text: str) -> list[str]:

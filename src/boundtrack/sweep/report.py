@@ -39,6 +39,7 @@ from .._io import write_text_atomic
 from .._plotting import pyplot, save_figure
 from ..analysis.metrics import PRISMATIC_BAND
 from ..paper import study as paper
+from ..plots.run import wrap_to_width
 from .evaluate import context
 from .result import SweepResult
 from .spec import GAINS, PARAMETERS, MemberFactory
@@ -710,10 +711,10 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
     others = [parameter_label(a.name, joints, prismatic) for a in result.spec.grid
               if a.name not in (xcol, ycol, "controller")]
     pooled = (["the random draws"] if result.spec.samples > 1 else []) + others
-    fig.suptitle(
-        f"{_plain(result.spec.name)}: RMS of $\\|e\\|$ over {labels[0]} and {labels[1]}\n"
-        + (f"mean over {', '.join(pooled)}; " if pooled else "")
-        + "hatched: not certified by Eq. (16)", fontsize=10)
+    title = (f"{_plain(result.spec.name)}: RMS of $\\|e\\|$ over {labels[0]} and {labels[1]}\n"
+             + (f"mean over {', '.join(pooled)}; " if pooled else "")
+             + "hatched: not certified by Eq. (16)")
+    fig.suptitle(wrap_to_width(fig, title, 10, fig.get_figwidth() - 0.3), fontsize=10)
     return save_figure(fig, path, DPI)
 
 
@@ -754,6 +755,8 @@ def _box_groups(result: SweepResult, t) -> tuple[list[tuple[str, str, object]], 
     return out, what, (f"every setting at {', '.join(held)}" if held else "")
 
 
+#: [pt] of the distribution figures' titles.
+TITLE_SIZE = 11
 #: [pt] of the box plots' tick labels (the settings' names).
 TICK_SIZE = 8
 #: [in] widest distribution figure with horizontal tick labels; a wider one turns them upright.
@@ -833,8 +836,10 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
     _fit_ticks(fig, [ax], len(groups), 1, 4.2)
     ax.set_ylabel(rf"RMS $\|e\|$ [{unit}]")
     ax.set_xlabel(xlabel)
-    ax.set_title(f"{_plain(spec.name)}: RMS of the tracking error over the {spec.samples} "
-                 "draws per setting" + (f"\n{held}" if held else ""))
+    title = (f"{_plain(spec.name)}: RMS of the tracking error over the {spec.samples} draws "
+             "per setting" + (f"\n{held}" if held else ""))
+    ax.set_title(wrap_to_width(fig, title, TITLE_SIZE, fig.get_figwidth() - 1.2),
+                 fontsize=TITLE_SIZE)
     _colour_legend(fig, groups)
     files = [save_figure(fig, out / "dist_rms.png", DPI)]
 
@@ -857,8 +862,10 @@ def plot_distributions(result: SweepResult, factory: MemberFactory, out: Path) -
     for ax in axs[-ncols:]:  # the lowest panel of each column shows the tick labels
         ax.set_xlabel(xlabel)
     what = ("force" if prismatic >= set(joints) else "torque (force)") if prismatic else "torque"
-    fig.suptitle(f"{_plain(spec.name)}: peak {what} per joint over the draws "
-                 r"($\tau_M$ dashed)" + (f"\n{held}" if held else ""))
+    title = (f"{_plain(spec.name)}: peak {what} per joint over the draws ($\\tau_M$ dashed)"
+             + (f"\n{held}" if held else ""))
+    fig.suptitle(wrap_to_width(fig, title, TITLE_SIZE, fig.get_figwidth() - 0.3),
+                 fontsize=TITLE_SIZE)
     _colour_legend(fig, groups)
     files.append(save_figure(fig, out / "dist_peak_torque.png", DPI))
     return files
