@@ -15,7 +15,7 @@ from boundtrack.analysis import boxes, tight
 from boundtrack.analysis.levers import lever_sup
 from boundtrack.analysis.tight import feedforward_at, region_box
 from boundtrack.experiment.config import load_experiment
-from test_tight_bound import G1, G2, random_tree_urdf, tree_trajectory
+from test_tight_bound import FV, G1, G2, P1, P2, P3, random_tree_urdf, tree_trajectory
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -132,3 +132,48 @@ def test_lever_and_rest_tighten_the_panda_shoulder() -> None:
     coefficients = prob.coefficient_bound(np.array([1]), prob.global_sups[0][None],
                                           prob.global_sups[1][None])[0]
     assert coefficients >= 1.5 * best[1]
+
+
+def test_moving_bounds_of_the_two_dof_arm_are_the_closed_form(arm2: bt.Robot) -> None:
+    """Over every configuration, tau_1 - G_1 = K + A cos q2 + B sin q2 + f_v1 q̇d1 with
+    K = P1 q̈d1 + P2 q̈d2, A = P3 (2 q̈d1 + q̈d2), B = -P3 (2 q̇d1 q̇d2 + q̇d2^2) (for joint 2
+    K = P2 (q̈d1 + q̈d2), A = P3 q̈d1, B = P3 q̇d1^2). Its modes 0 and +-1 in q2 have the
+    moduli |K| and hypot(A, B) / 2 twice, so the combined modes' sums are |K| + hypot(A, B)
+    (the sup over q2 of |K + A cos q2 + B sin q2|), + f_v |q̇d|; the bound is their max over t,
+    found by the refined grid to 1e-3. The sums of each term's moduli (the triangle over the
+    terms) are well above it."""
+    traj, duration = bt.paper_trajectory(), 10.0
+    prob = problem(arm2, traj, duration, False)
+    rest, whole = boxes.moving_bounds(prob)
+    t = np.linspace(0.0, duration, 200_001)
+    _, v, a = traj.evaluate_many(t)
+    v1, v2, a1, a2 = v.T[0], v.T[1], a.T[0], a.T[1]
+    exact = np.array([
+        np.max(np.abs(P1 * a1 + P2 * a2) + np.hypot(P3 * (2 * a1 + a2), P3 * (2 * v1 * v2 + v2**2))
+               + FV[0] * np.abs(v1)),
+        np.max(np.abs(P2 * (a1 + a2)) + np.hypot(P3 * a1, P3 * v1**2) + FV[1] * np.abs(v2)),
+    ])
+    assert np.all(rest >= exact), (rest, exact)
+    assert np.all(rest <= exact * (1 + 2e-3)), (rest, exact)
+    # the whole torque's: + G1 + G2 and G2 (gravity's modes, of moduli G1/2, G2/2 twice)
+    assert whole == pytest.approx(rest + np.array([G1 + G2, G2]), rel=2e-3)
+    V, A, _ = prob.global_sups
+    triangle = prob.curv.Mabs @ A + prob.curv.Gabs.reshape(2, 4) @ np.outer(V, V).ravel()
+    assert np.all(rest < 0.9 * (triangle + prob.fv * V)), (rest, triangle)
+
+
+def test_moving_bounds_hold(tmp_path: Path) -> None:
+    """boxes.moving_bounds >= |tau_i - G_i| and >= |tau_i| at 20,000 sampled (q, t) of the
+    region and the run, on the UR5, the Panda and two random trees (one with prismatic
+    joints)."""
+    rng = np.random.default_rng(11)
+    for robot, traj, duration, within in arms(tmp_path):
+        prob = problem(robot, traj, duration, within)
+        n = robot.nv
+        lo, hi = region_box(robot, within)
+        z = rng.uniform(np.append(lo, 0.0), np.append(hi, duration), size=(20_000, n + 1))
+        tau = feedforward_at(robot, traj, z)
+        rest, whole = boxes.moving_bounds(prob)
+        seen_rest = np.abs(tau - gravity(robot, z[:, :n])).max(axis=0)
+        assert np.all(seen_rest <= rest), (robot.name, seen_rest, rest)
+        assert np.all(np.abs(tau).max(axis=0) <= whole), (robot.name, whole)

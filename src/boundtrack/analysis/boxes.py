@@ -41,8 +41,9 @@ upper bound (:meth:`Problem.bounds`) is the smallest of five, all guaranteed:
    |H| w^2 / 2.
 
 
-The lower bound of a box is |tau_i(c)|, a value the arm attains. :func:`rest_bound` bounds
-|tau_i - G_i| over the whole region and run (the coefficient sums on a time grid).
+The lower bound of a box is |tau_i(c)|, a value the arm attains. :func:`moving_bounds` bounds
+|tau_i - G_i| and |tau_i| over the whole region and run (each mode's terms combined at each time
+of a refined grid, their moduli summed).
 
 Structure used: joint i's torque does not depend on joints on other branches of the tree, nor on
 the root joints that turn about the gravity axis through their own origins (a vertical first
@@ -87,8 +88,10 @@ FD_STEP = 2.0**-17
 #: The Fourier disc is evaluated for the joints with at most this many modes (its cost per box
 #: grows with them: thousands on a 7-joint arm without parallel axes, where it is left out).
 DISC_MODES = 256
-#: Points of the time grid on which :func:`rest_bound` takes the maximum of the coefficient sums.
-REST_GRID = 4001
+#: Points of the first time grid on which :func:`moving_bounds` takes the maximum of the
+#: coefficient sums (refined where needed), and the most times it evaluates in one refinement.
+REST_GRID = 257
+REST_EDGES = 16384
 
 ALL = "all configurations"
 LIMITS = "the joint-limit box (q inside the position limits)"
@@ -556,27 +559,68 @@ def halves(zc: np.ndarray, zw: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, n
     return c2, w2
 
 
-def rest_bound(prob: Problem, points: int = REST_GRID) -> np.ndarray:
-    """Per joint, >= |tau_i - G_i| over the region and [0, T] [N.m or N]: the coefficient bound
-    without gravity (:meth:`Problem.coefficient_bound`) at each time of a grid of step h,
-    sum_j sup|M_ij| |q̈dj(t)| + sum_jk sup|Gamma_ijk| |q̇dj(t)| |q̇dk(t)| + f_vi |q̇di(t)|, its
-    largest value plus h / 2 times its slope bound (sum_j sup|M_ij| J_j + sum_jk sup|Gamma_ijk|
-    (A_j V_k + V_j A_k) + f_vi A_i, with V, A, J the trajectory's guaranteed bounds of |q̇d|,
-    |q̈d|, |jerk| over [0, T]: between two grid points a function of slope <= L is at most the
-    larger end plus L h / 2); + F_ci and the allowance. Where the trajectory gives no
-    guaranteed jerk bound, the coefficient bound with V and A alone. The accelerations of the
-    joints do not all peak at once, which the grid sees and V, A do not."""
+def moving_bounds(prob: Problem, points: int = REST_GRID, rounds: int = 8
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint, bounds over the region and [0, T] of |tau_i - G_i| and of |tau_i| [N.m or N].
+
+    At each time the Fourier modes of sum_j M_ij q̈dj(t) + sum_jk Gamma_ijk q̇dj(t) q̇dk(t)
+    (and with G_i) are combined and their moduli summed
+    (:meth:`~boundtrack.analysis.spectrum.Spectrum.moving_sums`, valid for every configuration),
+    + f_vi |q̇di(t)|: the terms' cancellations within a mode count, and the joints'
+    accelerations do not all peak at once. Over [0, T] the maximum of that is found on a grid
+    that is refined where it could still be exceeded: between two grid points h apart a
+    function of slope <= L is at most the larger end plus L h / 2, with L from the
+    trajectory's guaranteed bounds V, A, J of |q̇d|, |q̈d|, |jerk| (the modes' moduli times
+    (J, A_j V_k + V_j A_k), + f_vi A_i); intervals whose bound is within 1e-3 of the best
+    value are kept as they are, the others split in 4, ``rounds`` times at most (the bound of
+    every interval left counts). Where the trajectory gives no guaranteed jerk bound, the sums
+    of each term's moduli with V and A alone (``Mabs``, ``Gabs``). + F_ci and the allowance."""
     c, n = prob.curv, prob.n
     V, A, J = prob.global_sups
     Gabs = c.Gabs.reshape(n, n * n)
-    whole = c.Mabs @ A + Gabs @ np.outer(V, V).reshape(n * n) + prob.fv * V
+    rest = c.Mabs @ A + Gabs @ np.outer(V, V).reshape(n * n) + prob.fv * V
+    whole = c.Gsup + rest
     if prob.time_guaranteed:
-        t = np.linspace(0.0, prob.duration, points)
-        _, v, a = prob.trajectory.evaluate_many(t)
-        v, a = np.abs(v), np.abs(a)
-        vv = (v[:, :, None] * v[:, None, :]).reshape(points, n * n)
-        grid = (a @ c.Mabs.T + vv @ Gabs.T + v * prob.fv) * (1 + 1e-12)
-        slope = (c.Mabs @ J + Gabs @ (np.outer(A, V) + np.outer(V, A)).reshape(n * n)
-                 + prob.fv * A)
-        whole = np.minimum(whole, grid.max(axis=0) + 0.5 * (t[1] - t[0]) * slope)
-    return (whole + prob.fc + prob.eps) * UP
+        speed = np.concatenate((J, (np.outer(A, V) + np.outer(V, A)).reshape(n * n)))
+        for i in range(n):
+            got = _sums_over_time(prob, i, speed, points, rounds)
+            rest[i], whole[i] = min(rest[i], got[0]), min(whole[i], got[1])
+    return ((rest + prob.fc + prob.eps) * UP, (whole + prob.fc + prob.eps) * UP)
+
+
+def _sums_over_time(prob: Problem, i: int, speed: np.ndarray, points: int, rounds: int
+                    ) -> tuple[float, float]:
+    """max over [0, T] of joint i's two sums (:func:`moving_bounds`), each a guaranteed bound:
+    the grid's values, refined where an interval's bound (larger end + slope h / 2) could
+    exceed them."""
+    n, fv = prob.n, float(prob.fv[i])
+    edges = np.linspace(0.0, prob.duration, points)
+    found = np.zeros(2)
+    held = np.zeros(2)  # the bounds of intervals no longer refined
+    for depth in range(rounds + 1):
+        _, v, a = prob.trajectory.evaluate_many(edges)
+        vv = (v[:, :, None] * v[:, None, :]).reshape(edges.size, n * n)
+        rest, whole, total = prob.curv.moving_sums(i, a, vv)
+        friction = fv * np.abs(v[:, i]) * UP
+        values = np.stack((rest + friction, whole + friction))  # (2, P)
+        slope = (total[1:] @ speed + fv * prob.global_sups[1][i]) * UP
+        pairs = edges.reshape(-1, 2) if depth else np.stack((edges[:-1], edges[1:]), axis=1)
+        ends = (values.reshape(2, -1, 2) if depth
+                else np.stack((values[:, :-1], values[:, 1:]), axis=2))
+        upper = (ends.max(axis=2) + 0.5 * slope * (pairs[:, 1] - pairs[:, 0])) * UP
+        found = np.maximum(found, values.max(axis=1))
+        open_ = np.any(upper > found[:, None] * (1 + 1e-3), axis=0)
+        if depth == rounds or not open_.any() or 8 * np.count_nonzero(open_) > REST_EDGES:
+            return tuple(np.maximum(np.maximum(held, found), upper.max(axis=1)))
+        held = np.maximum(held, upper[:, ~open_].max(axis=1, initial=0.0))
+        sub = np.linspace(0.0, 1.0, 5)
+        lo, hi = pairs[open_, 0:1], pairs[open_, 1:2]
+        cut = lo + (hi - lo) * sub  # 4 intervals per open one, as pairs of their ends
+        edges = np.stack((cut[:, :-1], cut[:, 1:]), axis=2).reshape(-1)
+    raise AssertionError("unreachable")
+
+
+def rest_bound(prob: Problem, points: int = REST_GRID) -> np.ndarray:
+    """Per joint, >= |tau_i - G_i| over the region and [0, T] [N.m or N]
+    (:func:`moving_bounds`)."""
+    return moving_bounds(prob, points)[0]

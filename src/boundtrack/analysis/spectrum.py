@@ -37,6 +37,10 @@ TURN = 3.1415926535898
 #: Turns a sum of non-negative terms rounded to nearest into an upper bound (fewer than 60
 #: roundings of at most 2^-53 each).
 UP = 1.0 + 1e-13
+#: Share of the weight of the modes of tau_i - G_i (at the trajectory's largest |q̈d| and |q̇d|)
+#: that :meth:`Spectrum.moving_sums` bounds mode by mode (the modes' own moduli, summed)
+#: instead of keeping their combinations: it costs at most that share of the rest's bound.
+MOVING_SHARE = 1e-3
 
 
 def parallel_map(ch: Chain, whole_turn: np.ndarray) -> np.ndarray:
@@ -79,6 +83,23 @@ def _axis_rule(revolute: bool, lo: float, hi: float) -> tuple[np.ndarray, ...]:
     mid, half = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-12)
     return (np.array([mid - half, mid, mid + half]), np.array([0.0, 1.0, 2.0]) / half,
             np.array([0.0, 0.0, 2.0]) / half**2, np.zeros(3))
+
+
+def _combined_modes(coef: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The modes (rows of ``coef``, columns G_i, M_ij, Gamma_ijk) that :meth:`Spectrum.
+    moving_sums` keeps whole: the heaviest at ``scale`` (the largest |q̈d| and |q̇dj q̇dk|)
+    until what is left weighs less than :data:`MOVING_SHARE`, and every mode of G_i (few:
+    degree 1 per angle); with the moduli of the others summed per column and of all of them
+    (each (columns,))."""
+    size = np.abs(coef)
+    weight = size @ scale
+    order = np.argsort(weight)[::-1]
+    cum = np.cumsum(weight[order])
+    keep = np.zeros(coef.shape[0], dtype=bool)
+    if cum.size and cum[-1] > 0:
+        keep[order[: int(np.searchsorted(cum, (1.0 - MOVING_SHARE) * cum[-1])) + 1]] = True
+    keep |= size[:, 0] > 1e-12 * (size[:, 0].sum() + weight.sum())
+    return coef[keep], size[~keep].sum(axis=0) * (1 + 1e-9), size.sum(axis=0)
 
 
 def _to_coefficients(values: np.ndarray, axis: int, revolute: bool) -> np.ndarray:
@@ -142,7 +163,7 @@ class Spectrum:
         self._rev = [bool(rev[k]) for k in axes]
         self._half = [max(0.5 * (hi[k] - lo[k]), 1e-12) for k in axes]
         d1, d2, d3, moving = self._weights(rules)
-        self._fill(CG, CM, d1, d2, d3, vmax)
+        self._fill(CG, CM, d1, d2, d3, vmax, amax)
         self._relevance(CG, CM, moving, vmax, amax)
         self.modes = self._modes(CG, CM, amax) if all(self._rev) else None
 
@@ -201,7 +222,7 @@ class Spectrum:
         return 0.5 * (row + np.swapaxes(row, nd, nd + 1) - dq[..., :, :, i])
 
     def _fill(self, CG: np.ndarray, CM: np.ndarray, d1: np.ndarray, d2: np.ndarray,
-              d3: Callable[[slice], np.ndarray], vmax: np.ndarray) -> None:
+              d3: Callable[[slice], np.ndarray], vmax: np.ndarray, amax: np.ndarray) -> None:
         n = self.n
         N = d1.shape[0]
         pair = d2.reshape(N, n * n)
@@ -219,8 +240,13 @@ class Spectrum:
         dq = self._dM(CM)
         coriolis = np.zeros((N, n))  # per coefficient, sum_jk |Gamma_ijk's| vmax_j vmax_k
         vv = np.outer(vmax, vmax).reshape(n * n)
+        self._moving = []
         for i in range(n):
-            ag = np.abs(self._christoffel(dq, i)).reshape(N, n * n)
+            gam = self._christoffel(dq, i).reshape(N, n * n)
+            self._moving.append(_combined_modes(
+                np.concatenate((CG.reshape(N, n)[:, i:i + 1], CM.reshape(N, n, n)[:, i], gam),
+                               axis=1), np.concatenate(([0.0], amax, vv))))
+            ag = np.abs(gam)
             self._agam[i] = ag.reshape(N, n, n)
             self.Gabs[i] = ag.sum(axis=0).reshape(n, n)
             self.DG[i] = (ag.T @ d1).reshape(n, n, n)
@@ -346,6 +372,26 @@ class Spectrum:
                 Htt[sel] = (ss[sel] @ self.Mabs[i] + 2.0 * (aa @ ga) + 2.0 * (vj @ ga)
                             + fv[i] * j[:, i])
         return Hqq, Hqt, Htt, lips
+
+    def moving_sums(self, i: int, acc: np.ndarray, vv: np.ndarray) -> tuple[np.ndarray, ...]:
+        """For joint i, at times where q̈d = ``acc`` (P, n) and q̇dj q̇dk = ``vv`` (P, n * n):
+        bounds over the region of |sum_j M_ij q̈dj + sum_jk Gamma_ijk q̇dj q̇dk| and of
+        |G_i + the same| (P,) each, and a bound of their slope in time per unit of |dx/dt|
+        (x = (q̈d, q̇d q̇d), (1 + n + n^2,)). Each mode's coefficients are combined before
+        their modulus is taken, so the terms' cancellations within a mode count (the triangle
+        inequality over j and k, as in ``Mabs`` and ``Gabs``, loses them); the modes left out
+        (:data:`MOVING_SHARE`) add their own moduli."""
+        coef, tail, total = self._moving[i]
+        x = np.concatenate((acc, vv), axis=1)
+        absx = np.abs(x)
+        moving = x @ coef[:, 1:].T
+        left = absx @ tail[1:]
+        # rounding: sums of at most a few 10^4 terms, each off by < 2^-53 relative, so 1e-9 of
+        # the modes' moduli summed covers them
+        guard = 1e-9 * (absx @ total[1:] + total[0])
+        rest = np.abs(moving).sum(axis=1) + left + guard
+        whole = np.abs(moving + coef[:, 0]).sum(axis=1) + left + tail[0] + guard
+        return rest * UP, whole * UP, total * (1 + 1e-9)
 
     def moving_hessian(self, i: int, acc: np.ndarray, sv: np.ndarray) -> np.ndarray:
         """For joint i: sum_j Hm[i, j] acc_j + sum_jk HG[i, j, k] sv_j sv_k (B, n, n), a bound

@@ -13,12 +13,15 @@ angles along chains of parallel axes: :mod:`~boundtrack.analysis.spectrum`). Eac
 bound is the smallest of five guaranteed ones, and its lower bound a value the arm attains
 (:mod:`~boundtrack.analysis.boxes`).
 
-Before the search, each joint whose torque is mostly gravity gets a sixth, global bound:
+Before the search, every joint gets a sixth, global bound. Its parts come from
+:func:`~boundtrack.analysis.boxes.moving_bounds`: at each time of a refined grid, the Fourier
+modes of the inertial and Coriolis terms combined (so that they cancel where they do) and their
+moduli summed, bounds of |tau_i - G_i| and of |tau_i| valid for every configuration, where the
+joints' accelerations do not all peak at once. A joint whose torque is mostly gravity also gets
 sup|G_i| over the region from gravity's lever, searched over the coordinates of the joints below
 i alone (:func:`~boundtrack.analysis.levers.lever_sup`: the joints above only turn the lever, so
-the region's dimensions above i drop out), plus :func:`~boundtrack.analysis.boxes.rest_bound`
-of |tau_i - G_i| (the coefficient sums on a time grid, where the joints' accelerations do not all
-peak at once). A joint it already settles (within rtol of its best value) leaves the branch and
+the region's dimensions above i drop out), plus the bound of |tau_i - G_i|; the sixth bound is
+the smaller. A joint it already settles (within rtol of its best value) leaves the branch and
 bound at once; for the others it caps the result.
 
 For each joint the boxes with the largest upper bounds are split in half along the variable that
@@ -53,7 +56,7 @@ from ..control.trajectories import Trajectory
 from ..errors import InputError
 from ..model.dynamics import feedforward_many
 from ..model.robot import Robot
-from .boxes import ALL, LIMITS, Problem, halves, region_box, rest_bound
+from .boxes import ALL, LIMITS, Problem, halves, moving_bounds, region_box, rest_bound
 from .gravity_search import GravitySearch
 from .levers import lever_sup
 from .spectrum import UP
@@ -271,12 +274,13 @@ class _Search:
 
 
 def _lever_rest(prob: Problem, rtol: float, time_limit: float) -> np.ndarray:
-    """Per joint, >= F_i: sup|G_i| over the region from its lever (:func:`~boundtrack.analysis.
-    levers.lever_sup`, over the coordinates below i alone, to LEVER_RTOL rtol) plus
-    :func:`rest_bound` (module doc, bound 6), for the joints whose torque is mostly gravity
-    (inf for the others); ``time_limit`` [s] shared by them."""
+    """Per joint, >= F_i (module doc, bound 6): the modes' sums of |tau_i|
+    (:func:`~boundtrack.analysis.boxes.moving_bounds`) or, for the joints whose torque is
+    mostly gravity, sup|G_i| over the region from its lever (:func:`~boundtrack.analysis.
+    levers.lever_sup`, over the coordinates below i alone, to LEVER_RTOL rtol) plus those of
+    |tau_i - G_i|, whichever is smaller; ``time_limit`` [s] shared by the levers."""
     n = prob.n
-    rest = rest_bound(prob)
+    rest, whole = moving_bounds(prob)
     grav = np.full(n, np.inf)
     heavy = np.flatnonzero(prob.curv.Gsup > GRAVITY_SHARE * prob.scale)
     # fewest coordinates below first: the time a joint leaves goes to the next ones
@@ -286,7 +290,7 @@ def _lever_rest(prob: Problem, rtol: float, time_limit: float) -> np.ndarray:
         share = max(0.0, end - _time.perf_counter()) / (len(heavy) - k)
         grav[i], _ = lever_sup(prob.levers, int(i), prob.lo[:n], prob.hi[:n],
                                rtol=LEVER_RTOL * rtol, time_limit=share)
-    return (grav + rest) * UP
+    return np.minimum((grav + rest) * UP, whole)
 
 
 def feedforward_at(robot: Robot, trajectory: Trajectory, z: np.ndarray, coulomb: bool = False
