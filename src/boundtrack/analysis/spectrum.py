@@ -90,7 +90,7 @@ def _combined_modes(coef: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, ..
     moving_sums` keeps whole: the heaviest at ``scale`` (the largest |q̈d| and |q̇dj q̇dk|)
     until what is left weighs less than :data:`MOVING_SHARE`, and every mode of G_i (few:
     degree 1 per angle); with the moduli of the others summed per column and of all of them
-    (each (columns,))."""
+    (each (columns,)), and the rows kept."""
     size = np.abs(coef)
     weight = size @ scale
     order = np.argsort(weight)[::-1]
@@ -99,7 +99,7 @@ def _combined_modes(coef: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, ..
     if cum.size and cum[-1] > 0:
         keep[order[: int(np.searchsorted(cum, (1.0 - MOVING_SHARE) * cum[-1])) + 1]] = True
     keep |= size[:, 0] > 1e-12 * (size[:, 0].sum() + weight.sum())
-    return coef[keep], size[~keep].sum(axis=0) * (1 + 1e-9), size.sum(axis=0)
+    return coef[keep], size[~keep].sum(axis=0) * (1 + 1e-9), size.sum(axis=0), np.flatnonzero(keep)
 
 
 def _to_coefficients(values: np.ndarray, axis: int, revolute: bool) -> np.ndarray:
@@ -381,7 +381,7 @@ class Spectrum:
         their modulus is taken, so the terms' cancellations within a mode count (the triangle
         inequality over j and k, as in ``Mabs`` and ``Gabs``, loses them); the modes left out
         (:data:`MOVING_SHARE`) add their own moduli."""
-        coef, tail, total = self._moving[i]
+        coef, tail, total, _ = self._moving[i]
         x = np.concatenate((acc, vv), axis=1)
         absx = np.abs(x)
         moving = x @ coef[:, 1:].T
@@ -392,6 +392,25 @@ class Spectrum:
         rest = np.abs(moving).sum(axis=1) + left + guard
         whole = np.abs(moving + coef[:, 0]).sum(axis=1) + left + tail[0] + guard
         return rest * UP, whole * UP, total * (1 + 1e-9)
+
+    def combined_modes(self, i: int) -> tuple[np.ndarray, ...]:
+        """Joint i's modes that :meth:`moving_sums` keeps: their mode vectors a (K, n) (the
+        coordinates the spectrum does not vary get 0), whether each coordinate is revolute
+        (n,), the coefficients of exp(i a.phi) over the revolute coordinates (K, 1 + n + n^2:
+        G_i, M_ij, Gamma_ijk), and the left-out and total moduli per column."""
+        coef, tail, total, rows = self._moving[i]
+        idx = (np.array(list(itertools.product(*[range(s) for s in self.shape])))[rows]
+               if self.shape else np.zeros((rows.size, 0), dtype=int))
+        freq = np.array([0, 1, 2, -2, -1])
+        modes = np.zeros((rows.size, self.n), dtype=int)
+        revolute = np.zeros(self.n, dtype=bool)
+        for a, k in enumerate(self.axes):
+            modes[:, k] = freq[idx[:, a]] if self._rev[a] else idx[:, a]
+            revolute[k] = self._rev[a]
+        # the FFT's samples start at -pi: the coefficient of exp(i a.phi) is c_a (-1)^(a), per
+        # revolute coordinate
+        sign = np.where(modes[:, revolute].sum(axis=1) % 2 == 0, 1.0, -1.0)
+        return modes, revolute, coef * sign[:, None], tail, total
 
     def moving_hessian(self, i: int, acc: np.ndarray, sv: np.ndarray) -> np.ndarray:
         """For joint i: sum_j Hm[i, j] acc_j + sum_jk HG[i, j, k] sv_j sv_k (B, n, n), a bound

@@ -34,6 +34,13 @@ then at most (1 + rtol) times a value attained. The bound is guaranteed whatever
 (``max_boxes``, ``time_limit``): when it runs out the largest open upper bound is reported
 (``converged`` says so).
 
+A joint still far from settled after a fifth of the time limit gets a seventh bound
+(:func:`~boundtrack.analysis.partial.partial_bound`): its modes with three revolute coordinates
+kept exact over their range and the others summed by their moduli, bounded by a branch and bound
+of its own over boxes of those three and t. On the Panda's first joint, which has no gravity and
+whose limits bind joints 2, 4 and 6, it brings the bound from 2.4 to 1.05-1.07 times the torque
+attained, where the main search's boxes in seven dimensions stay near the first.
+
 For a joint whose torque is mostly gravity and whose search is still far from settled after a
 fifth of the time limit, a second search over q alone runs in turns with it
 (:class:`~boundtrack.analysis.gravity_search.GravitySearch`): per box of q, sup|G_i| (bounds 1,
@@ -59,6 +66,7 @@ from ..model.robot import Robot
 from .boxes import ALL, LIMITS, Problem, halves, moving_bounds, region_box, rest_bound
 from .gravity_search import GravitySearch
 from .levers import lever_sup
+from .partial import partial_bound
 from .spectrum import UP
 
 __all__ = ["ALL", "LIMITS", "TightBound", "feedforward_at", "region_box", "rest_bound",
@@ -91,6 +99,13 @@ POLISH_EVERY = 2.0
 GRAVITY_SHARE = 0.25
 GRAVITY_AFTER = 0.2
 GRAVITY_GAP = 0.1
+#: Joints whose bound is still above (1 + PARTIAL_GAP) times their best value after
+#: PARTIAL_AFTER of the time limit get the partial sums' search
+#: (:func:`~boundtrack.analysis.partial.partial_bound`, bound 7), the worst first, for at most
+#: PARTIAL_SHARE of the time limit in all.
+PARTIAL_AFTER = 0.2
+PARTIAL_GAP = 0.1
+PARTIAL_SHARE = 0.45
 #: Share of the time limit given to gravity's lever over the joints below each joint (bound 6).
 LEVER_SHARE = 0.05
 #: The lever's own tolerance, as a share of the search's rtol (the rest's slack adds to it).
@@ -291,6 +306,36 @@ def _lever_rest(prob: Problem, rtol: float, time_limit: float) -> np.ndarray:
         grav[i], _ = lever_sup(prob.levers, int(i), prob.lo[:n], prob.hi[:n],
                                rtol=LEVER_RTOL * rtol, time_limit=share)
     return np.minimum((grav + rest) * UP, whole)
+
+
+def _partial_sums(prob: Problem, s: _Search, gs: GravitySearch, outer: np.ndarray,
+                  done: np.ndarray, rtol: float, progress: Callable[[float, float], None] | None,
+                  start: float, budget: float) -> np.ndarray:
+    """Bound 7 per joint (inf where it did not run): the partial sums' search for the joints
+    whose bound is still above (1 + PARTIAL_GAP) times their best value, the worst first,
+    each stopped at rtol of it or when ``budget`` [s] is spent."""
+    n = prob.n
+    out = np.full(n, np.inf)
+    end = _time.perf_counter() + budget
+    bound = _bound_so_far(s, gs, outer, done)
+    ratio = bound / np.maximum(s.best, 1e-300)
+    shown = [_time.perf_counter()]
+    for i in np.argsort(ratio)[::-1]:
+        left = end - _time.perf_counter()
+        if ratio[i] <= 1.0 + PARTIAL_GAP or left < 1.0:
+            break
+
+        def tick(value: float, i: int = int(i)) -> None:
+            if _time.perf_counter() - shown[0] >= 0.5:
+                now = bound.copy()
+                now[i] = min(now[i], value)
+                _report(progress, start, now, s.best)
+                shown[0] = _time.perf_counter()
+
+        out[i], _ = partial_bound(prob, int(i), float(s.best[i]), rtol=rtol, time_limit=left,
+                                  t_peak=float(s.best_z[i, n]), tick=tick)
+        bound[i] = min(bound[i], out[i])
+    return out
 
 
 def feedforward_at(robot: Robot, trajectory: Trajectory, z: np.ndarray, coulomb: bool = False
@@ -513,11 +558,22 @@ def tight_feedforward_bound(
     heavy = prob.curv.Gsup > GRAVITY_SHARE * prob.scale  # joints whose torque is mostly gravity
     gs = GravitySearch(prob)
     longest = 0.0  # [s] the longest pass so far: the next one may take as long
+    partial: np.ndarray | None = None  # bound 7, once it has run
     # the last local searches get half as long again as a round took on average: their time
     # varies with the machine's load (the Panda's limit of 60 s was overrun by 16 ms)
     while (s.upper.size and s.evaluated < max_boxes
            and _time.perf_counter() - start + longest + 1.5 * finish < time_limit):
         pass_began = _time.perf_counter()
+        if partial is None and pass_began - start > PARTIAL_AFTER * time_limit:
+            partial = _partial_sums(prob, s, gs, outer, done, rtol, progress, start,
+                                    min(PARTIAL_SHARE * time_limit,
+                                        time_limit - (pass_began - start) - longest
+                                        - 1.5 * finish))
+            outer = np.minimum(outer, partial)
+            settled = outer <= s.best * (1.0 + rtol)
+            s.drop(settled & ~done)
+            done |= settled
+            continue
         if pass_began - start > GRAVITY_AFTER * time_limit:
             # joints still far from settled get the search over q alone, one step a pass
             gs.turn(heavy & (s.open_max(n) > (1.0 + GRAVITY_GAP) * s.best), s.best, rtol, batch)
