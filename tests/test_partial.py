@@ -72,3 +72,14 @@ def test_partial_bound_holds_on_a_random_tree(tmp_path: Path, seed: int, prismat
             ran += 1
             assert _sampled(robot, traj, duration, False, i, seed) <= bound, i
     assert ran >= 1
+
+
+def test_partial_bound_gives_up_below_what_it_samples(arm2: bt.Robot) -> None:
+    """Given a bound already held (``ceiling``) that F at the points it tries reaches, the
+    search cannot do better: it is not run (inf), and it is run for a ceiling above them."""
+    prob = Problem(arm2, bt.paper_trajectory(), 10.0, False, False)
+    assert partial.partial_bound(prob, 0, 0.0, rtol=0.02, time_limit=5.0, t_peak=1.3,
+                                 ceiling=1.0) == (np.inf, 0.0)
+    bound, _ = partial.partial_bound(prob, 0, 0.0, rtol=0.02, time_limit=5.0, t_peak=1.3,
+                                     ceiling=1e3)
+    assert np.isfinite(bound)

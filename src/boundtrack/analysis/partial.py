@@ -221,16 +221,16 @@ def _disc(m: _Modes, d: np.ndarray, size: np.ndarray, arcs: np.ndarray, zw: np.n
 
 
 def _choose(prob: Problem, i: int, lo: np.ndarray, hi: np.ndarray, t_peak: float, seed: int,
-            end: float = np.inf) -> tuple[int, ...] | None:
+            end: float = np.inf) -> tuple[tuple[int, ...] | None, float]:
     """The kept coordinates for joint i: of every choice of :data:`KEPT` revolute coordinates
     its torque depends on, the one whose F is smallest at :data:`TRIES` random points at the
     time ``t_peak`` [s] (None: fewer than two such coordinates); the choices tried by the time
-    ``end`` (perf_counter) when that comes first."""
+    ``end`` (perf_counter) when that comes first. Also that smallest F (sup F is above it)."""
     n = prob.n
     modes, revolute, _, _, _ = prob.curv.combined_modes(i)
     free = [k for k in range(n) if revolute[k] and np.any(modes[:, k]) and hi[k] > lo[k]]
     if len(free) < 2:
-        return None
+        return None, np.inf
     rng = np.random.default_rng(seed)
     best, choice = np.inf, None
     for kept in itertools.combinations(free, min(KEPT, len(free))):
@@ -242,26 +242,29 @@ def _choose(prob: Problem, i: int, lo: np.ndarray, hi: np.ndarray, t_peak: float
         _, value, _ = _bounds(prob, m, zc, np.zeros_like(zc))
         if value.max() < best:
             best, choice = float(value.max()), kept
-    return choice
+    return choice, best
 
 
 def partial_bound(prob: Problem, i: int, target: float, *, rtol: float, time_limit: float,
-                  t_peak: float, seed: int = 0, share: float = SHARE,
+                  t_peak: float, seed: int = 0, share: float = SHARE, ceiling: float = np.inf,
                   tick: Callable[[float], None] | None = None) -> tuple[float, float]:
     """(a guaranteed bound of |tau_i| over the region and [0, T], the largest F found at a box
     centre, the modes left out counted at their largest) by the branch and bound of the module
     doc, stopped when the bound is within ``rtol`` of max(``target``, that F) or after
     ``time_limit`` [s] (inf, 0 when the joint's
     torque depends on fewer than two revolute coordinates or the trajectory has no guaranteed
-    jerk bound). ``share``: the weight of the modes bounded by their moduli (:data:`SHARE`);
+    jerk bound, or F at the points :func:`_choose` tries already reaches ``ceiling``, a bound
+    held: sup F is above it, so the search could not do better). ``share``: the weight of the
+    modes bounded by their moduli (:data:`SHARE`);
     ``tick``, when given, is called after each batch with the bound so far."""
     if not prob.time_guaranteed:
         return np.inf, 0.0
     end = _time.perf_counter() + time_limit
     n = prob.n
     lo, hi = prob.lo[:n], prob.hi[:n]
-    kept = _choose(prob, i, lo, hi, t_peak, seed, end=_time.perf_counter() + 0.1 * time_limit)
-    if kept is None:
+    kept, floor = _choose(prob, i, lo, hi, t_peak, seed,
+                          end=_time.perf_counter() + 0.1 * time_limit)
+    if kept is None or floor >= ceiling:
         return np.inf, 0.0
     m = _Modes(prob, i, kept, share)
     s = len(kept)

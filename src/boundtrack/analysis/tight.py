@@ -333,7 +333,8 @@ def _partial_sums(prob: Problem, s: _Search, gs: GravitySearch, outer: np.ndarra
                 shown[0] = _time.perf_counter()
 
         out[i], _ = partial_bound(prob, int(i), float(s.best[i]), rtol=rtol, time_limit=left,
-                                  t_peak=float(s.best_z[i, n]), tick=tick)
+                                  t_peak=float(s.best_z[i, n]), ceiling=float(bound[i]),
+                                  tick=tick)
         bound[i] = min(bound[i], out[i])
     return out
 
