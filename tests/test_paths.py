@@ -51,6 +51,17 @@ def test_tilde_in_a_robot_table_read_by_sweep_files_too(home, tmp_path):
     assert target == str(home / "arms" / "scara.urdf") and options == {}
 
 
+def test_tilde_in_a_sweep_files_trajectory_csv(home, tmp_path):
+    """A sweep's ``[setup] trajectory`` CSV under ``~`` is read from the home folder (its path
+    is resolved for the workers, who may run elsewhere)."""
+    from boundtrack.sweep.spec import _setup_trajectory
+
+    (home / "w.csv").write_text("t,j1,j2,quill\n0,0,0,0.1\n2,0.2,-0.2,0.1\n")
+    traj = _setup_trajectory({"trajectory": {"type": "spline", "csv": "~/w.csv"}}, tmp_path,
+                             "s.toml [setup]")
+    assert traj["csv"] == str((home / "w.csv").resolve())
+
+
 def test_tilde_in_command_line_paths(home):
     parse = build_parser().parse_args
     a = parse(["track", "~/e.toml", "--out=~/r.npz", "--json", "~/r.json",

@@ -79,6 +79,7 @@ from pathlib import Path
 import numpy as np
 
 from .._checks import MAX_SUBSTEPS, check_keys, check_number, joint_vector
+from .._io import user_path
 from ..analysis.metrics import PAPER_BAND
 from ..control.law import CONTROLLERS, GAIN_UNITS, Gains, get_controller_spec
 from ..control.trajectories import TRAJECTORIES
@@ -569,7 +570,7 @@ def _setup_trajectory(t: dict[str, object], base_dir: Path, w: str) -> dict[str,
             "trajectory type", str(traj["type"]), TRAJECTORIES, hint=f"It is set in {w} trajectory"
         )
     if isinstance(traj.get("csv"), str):  # workers may run elsewhere: the path, resolved
-        traj["csv"] = str((base_dir / traj["csv"]).resolve())
+        traj["csv"] = str(user_path(traj["csv"], base_dir).resolve())
     if not (traj["type"] == "spline" and "csv" in traj):  # a CSV needs the robot's joints
         try:
             make_trajectory_table(traj, None, w)
