@@ -153,3 +153,19 @@ def test_a_robot_repr_is_one_line_naming_its_joints_and_limits(tmp_path) -> None
     assert "\n" not in text and "Nb joints" not in text
     assert text.startswith("Robot('direct_drive_2dof', 2 DOF: joint1, joint2; tau_M [120 20] N.m")
     assert text.endswith("direct_drive_2dof.urdf)")
+
+
+def test_robots_table_keeps_its_columns_apart(capsys: pytest.CaptureFixture[str]) -> None:
+    """`robots kinova`: the Jaco's velocity limits have six digits in its URDF (0.628319 rad/s),
+    which ran into the tau_M column ("40 N.m0.628319 rad/s"); every row now splits into its
+    five cells at gaps of two spaces or more, each column ending where its heading ends."""
+    assert main(["robots", "kinova"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    head = next(k for k, line in enumerate(lines) if line.strip().startswith("joint"))
+    table = lines[head:head + 7]
+    ends = [m.end() for m in re.finditer(r"\S+(?: \S+)*", table[0])]
+    for line in table:
+        cells = re.split(r"\s{2,}", line.strip())
+        assert len(cells) == 5, line
+        assert [m.end() for m in re.finditer(r"\S+(?: \S+)*", line)][1:] == ends[1:], line
+    assert re.split(r"\s{2,}", table[1].strip())[1:3] == ["40 N.m", "0.6283 rad/s"]

@@ -65,15 +65,20 @@ def run(args: argparse.Namespace) -> int:
         print(f"  URDF: {info.source}")
         if info.locked:
             print(f"  locked joints: {', '.join(info.locked)}")
-        print(f"  {'joint':<22}{'tau_M':>14}{'|qdot| <=':>14}{'range':>26}{'f_v':>18}")
+        rows = [("joint", "tau_M", "|qdot| <=", "range", "f_v")]
         for i, j in enumerate(info.joint_names):
             lo, hi = info.lower[i], info.upper[i]
             pos, vel, eff, fric = _units(info.units[i])
             limited = np.isfinite(lo) and np.isfinite(hi)
-            rng = f"[{lo:.4g}, {hi:.4g}] {pos}" if limited else "continuous"
-            print(f"  {j:<22}{f'{info.effort_limit[i]:g} {eff}':>14}"
-                  f"{f'{info.velocity_limit[i]:g} {vel}':>14}{rng:>26}"
-                  f"{f'{info.friction[i]:g} {fric}':>18}")
+            rows.append((j, f"{info.effort_limit[i]:.4g} {eff}",
+                         f"{info.velocity_limit[i]:.4g} {vel}",
+                         f"[{lo:.4g}, {hi:.4g}] {pos}" if limited else "continuous",
+                         f"{info.friction[i]:.4g} {fric}"))
+        # each column as wide as its widest cell, two spaces apart: no cell runs into the next
+        widths = [max(len(r[k]) for r in rows) for k in range(5)]
+        for r in rows:
+            print("  " + r[0].ljust(widths[0])
+                  + "".join("  " + r[k].rjust(widths[k]) for k in range(1, 5)))
         return 0
     infos = list_arms()
     taus = [_fmt(i.effort_limit, i.units, "N") for i in infos]
