@@ -76,3 +76,16 @@ def test_table_says_never_and_none_instead_of_nan(arm2) -> None:  # noqa: ANN001
     assert "'never': not within the run" in text
     assert m.overshoot[0] == 0.0 and rows[1].split()[2] == "none"
     assert "'none': e_i never crossed zero" in text
+
+
+def test_rms_of_the_error_norm_is_in_metres_on_an_arm_of_sliders() -> None:
+    """Errors of 3 mm and 4 mm on two prismatic joints: ||e|| = 5 mm throughout, so its RMS is
+    0.005 m, printed in metres (a mix of revolute and prismatic joints has no single unit)."""
+    t = np.linspace(0.0, 1.0, 11)
+    e = np.tile([0.003, 0.004], (11, 1))
+    run = _run(t, e)
+    run.metadata["joint_units"] = ["m", "m"]
+    text = metrics.evaluate(run).table(["x", "y"])
+    assert "RMS of ||e||: 0.005 m" in text
+    run.metadata["joint_units"] = ["rad", "m"]
+    assert "(rad and m together)" in metrics.evaluate(run).table(["x", "y"])

@@ -176,7 +176,9 @@ class Metrics:
         if not np.all(self.overshoot > 0):
             rows.append(f"overshoot: largest error past zero; '{NO_OVERSHOOT}': e_i never "
                         "crossed zero")
-        if "m" in units:
+        if all(u == "m" for u in units):
+            rows.append(f"RMS of ||e||: {self.rms_norm:.4g} m")
+        elif "m" in units:
             rows.append(f"RMS of ||e||: {self.rms_norm:.4g} (rad and m together)")
         else:
             rows.append(f"RMS of ||e||: {np.rad2deg(self.rms_norm):.4f} deg")
