@@ -164,6 +164,7 @@ def test_runs_of_different_arms_and_bad_files_are_refused(tmp_path, arm2, paper_
     assert main(["plot", str(two), str(six)]) == 2
     err = capsys.readouterr().err
     assert "six: its joints (shoulder_pan_joint" in err and "of the same arm" in err
+    assert "one boundtrack plot per arm" in err
     assert not list(tmp_path.glob("*.png"))
 
     not_run = tmp_path / "notes.npz"

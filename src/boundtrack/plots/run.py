@@ -114,7 +114,8 @@ def _check_same_arm(runs: list[Run], labels: list[str]) -> None:
             raise InputError(
                 f"{label}: its joints ({', '.join(run.joint_names)}) are not those of "
                 f"{labels[0]} ({', '.join(first.joint_names)}); runs drawn on one figure must "
-                "be of the same arm"
+                "be of the same arm: plot each arm's runs on their own (one boundtrack plot "
+                "per arm)"
             )
 
 
