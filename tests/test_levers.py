@@ -1,5 +1,5 @@
 """Gravity's lever over boxes of q (boundtrack.analysis.levers) and the bound it gives the tight
-certificate with the coefficient sums on a time grid (boxes.rest_bound): known answers on the
+certificate with the modes' sums on a time grid (boxes.moving_bounds): known answers on the
 2-DOF arm, and no sampled torque above them on the example arms and random trees."""
 
 from __future__ import annotations
@@ -106,19 +106,6 @@ def test_lever_sup_is_sound_and_tight(tmp_path: Path) -> None:
                 assert bound <= 1.02 * seen, (robot.name, i, seen, bound)
 
 
-def test_rest_bound_holds(tmp_path: Path) -> None:
-    """boxes.rest_bound >= |tau_i - G_i| at 20,000 sampled (q, t) of the region and the run."""
-    rng = np.random.default_rng(5)
-    for robot, traj, duration, within in arms(tmp_path):
-        prob = problem(robot, traj, duration, within)
-        n = robot.nv
-        lo, hi = region_box(robot, within)
-        z = rng.uniform(np.append(lo, 0.0), np.append(hi, duration), size=(20_000, n + 1))
-        rest = np.abs(feedforward_at(robot, traj, z) - gravity(robot, z[:, :n])).max(axis=0)
-        bound = boxes.rest_bound(prob)
-        assert np.all(rest <= bound), (robot.name, rest, bound)
-
-
 def test_lever_and_rest_tighten_the_panda_shoulder() -> None:
     """On examples/panda.toml (the joint-limit box) the shoulder's torque is mostly gravity:
     the lever plus the rest bound it within 8 % of a torque the arm reaches, where the
@@ -163,9 +150,9 @@ def test_moving_bounds_of_the_two_dof_arm_are_the_closed_form(arm2: bt.Robot) ->
 
 
 def test_moving_bounds_hold(tmp_path: Path) -> None:
-    """boxes.moving_bounds >= |tau_i - G_i| and >= |tau_i| at 20,000 sampled (q, t) of the
-    region and the run, on the UR5, the Panda and two random trees (one with prismatic
-    joints)."""
+    """boxes.moving_bounds (and rest_bound, its first part) >= |tau_i - G_i| and >= |tau_i| at
+    20,000 sampled (q, t) of the region and the run, on the UR5, the Panda and two random trees
+    (one with prismatic joints)."""
     rng = np.random.default_rng(11)
     for robot, traj, duration, within in arms(tmp_path):
         prob = problem(robot, traj, duration, within)
@@ -177,3 +164,4 @@ def test_moving_bounds_hold(tmp_path: Path) -> None:
         seen_rest = np.abs(tau - gravity(robot, z[:, :n])).max(axis=0)
         assert np.all(seen_rest <= rest), (robot.name, seen_rest, rest)
         assert np.all(np.abs(tau).max(axis=0) <= whole), (robot.name, whole)
+        assert np.array_equal(boxes.rest_bound(prob), rest)

@@ -308,6 +308,26 @@ def _lever_rest(prob: Problem, rtol: float, time_limit: float) -> np.ndarray:
     return np.minimum((grav + rest) * UP, whole)
 
 
+def _split(prob: Problem, s: _Search, batch: int, rtol: float) -> None:
+    """One pass: the open boxes with the largest upper bounds split in half, the halves
+    evaluated and kept (up to 1/16 of the open boxes a batch: each pass copies them all once; at
+    most 16 batches, ~1 s of work past the time limit)."""
+    pc, pw, pj, pu, pk = s.pop(min(max(batch, s.upper.size // 16), 16 * batch))
+    cc, cw = halves(pc, pw, pk)
+    cc, cw, cj, up, split, seen_z, seen_j, seen_low = _evaluate(
+        prob, cc, cw, np.repeat(pj, 2), np.repeat(pu, 2), s.best * (1.0 + rtol))
+    s.take(seen_low, seen_z, seen_j)
+    s.push(cc, cw, cj, up, split)
+
+
+def _leave(s: _Search, outer: np.ndarray, done: np.ndarray, rtol: float) -> np.ndarray:
+    """The joints the bound ``outer`` settles (within rtol of their best value); those not
+    ``done`` yet leave the main search."""
+    settled = outer <= s.best * (1.0 + rtol)
+    s.drop(settled & ~done)
+    return settled
+
+
 def _partial_sums(prob: Problem, s: _Search, gs: GravitySearch, outer: np.ndarray,
                   done: np.ndarray, rtol: float, progress: Callable[[float, float], None] | None,
                   start: float, budget: float) -> np.ndarray:
@@ -554,8 +574,7 @@ def tight_feedforward_bound(
     next_report = _time.perf_counter()
     # gravity's lever plus the rest: joints it settles leave the branch and bound at once
     outer = _lever_rest(prob, rtol, LEVER_SHARE * time_limit)
-    done = outer <= s.best * (1.0 + rtol)
-    s.drop(done)
+    done = _leave(s, outer, np.zeros(n, dtype=bool), rtol)
     heavy = prob.curv.Gsup > GRAVITY_SHARE * prob.scale  # joints whose torque is mostly gravity
     gs = GravitySearch(prob)
     longest = 0.0  # [s] the longest pass so far: the next one may take as long
@@ -571,21 +590,12 @@ def tight_feedforward_bound(
                                         time_limit - (pass_began - start) - longest
                                         - 1.5 * finish))
             outer = np.minimum(outer, partial)
-            settled = outer <= s.best * (1.0 + rtol)
-            s.drop(settled & ~done)
-            done |= settled
+            done |= _leave(s, outer, done, rtol)
             continue
         if pass_began - start > GRAVITY_AFTER * time_limit:
             # joints still far from settled get the search over q alone, one step a pass
             gs.turn(heavy & (s.open_max(n) > (1.0 + GRAVITY_GAP) * s.best), s.best, rtol, batch)
-        # up to 1/16 of the open boxes a batch (each pass copies them all once), at most
-        # 16 batches (~1 s of work past the time limit)
-        pc, pw, pj, pu, pk = s.pop(min(max(batch, s.upper.size // 16), 16 * batch))
-        cc, cw = halves(pc, pw, pk)
-        cc, cw, cj, up, split, seen_z, seen_j, seen_low = _evaluate(
-            prob, cc, cw, np.repeat(pj, 2), np.repeat(pu, 2), s.best * (1.0 + rtol))
-        s.take(seen_low, seen_z, seen_j)
-        s.push(cc, cw, cj, up, split)
+        _split(prob, s, batch, rtol)
         if _time.perf_counter() > next_polish:
             _polish_best(prob, coulomb, s, polished)
             next_polish = _time.perf_counter() + POLISH_EVERY
@@ -594,14 +604,21 @@ def tight_feedforward_bound(
             _report(progress, start, _bound_so_far(s, gs, outer, done), s.best)
             next_report = _time.perf_counter() + 0.5
         longest = max(longest, _time.perf_counter() - pass_began)
-    open_max = s.open_max(n)
     bound = _bound_so_far(s, gs, outer, done)
     _report(progress, start, bound, s.best)
-    attained, where = _best_points(robot, trajectory, prob.lo, prob.hi, coulomb,
+    return _result(prob, s, bound, coulomb, rtol, within_limits, start)
+
+
+def _result(prob: Problem, s: _Search, bound: np.ndarray, coulomb: bool, rtol: float,
+            within_limits: bool, start: float) -> TightBound:
+    """The search's outcome: ``bound`` per joint, the best points evaluated again by Pinocchio
+    and polished (:func:`_best_points`), and how the search went."""
+    n = prob.n
+    attained, where = _best_points(prob.robot, prob.trajectory, prob.lo, prob.hi, coulomb,
                                    prob.to_q(s.best_z))
     return TightBound(
         bound=bound, attained=attained, where_q=where[:, :n], where_t=where[:, n],
-        converged=~np.isfinite(open_max) | (bound <= attained * (1 + rtol)),
+        converged=~np.isfinite(s.open_max(n)) | (bound <= attained * (1 + rtol)),
         boxes=int(s.evaluated), seconds=_time.perf_counter() - start, rtol=rtol,
         region=LIMITS if within_limits else ALL, scale=prob.scale,
         time_guaranteed=prob.time_guaranteed,

@@ -340,9 +340,7 @@ def simulate_batch(
     members, substeps, nt = _check_arguments(members, duration, rate, substeps, num_threads)
     base = controller.robot
     n, B, rate = base.nv, len(members), float(rate)
-    check_dof(trajectory, base)
-    check_samples(duration, rate, n)  # the shared reference and summaries
-    max_velocity = check_max_velocity(max_velocity)
+    max_velocity = _check_run(trajectory, base, duration, rate, max_velocity)
     n_ticks = max(1, int(round(duration * rate)))
     n_hist = n_ticks + 1
     _check_record(B, n_hist, n, record)
@@ -385,6 +383,15 @@ def simulate_batch(
                                                                             (v, v_keep)))
     return _result(s, controller, trajectory, tick, plant, out, messages, t_out, q_des, qd_des,
                    final_q, final_v, q_init, v_init, filter_init, clip, metadata)
+
+
+def _check_run(trajectory: Trajectory, base: Robot, duration: float, rate: float,
+               max_velocity: float) -> float:
+    """The trajectory's joints, the samples the shared reference and summaries hold, and
+    ``max_velocity`` [rad/s] (returned as a float), checked."""
+    check_dof(trajectory, base)
+    check_samples(duration, rate, base.nv)
+    return check_max_velocity(max_velocity)
 
 
 def _check_dry_friction(s: _Setting, q: np.ndarray, period: float, substeps: int) -> None:
