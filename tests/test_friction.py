@@ -272,3 +272,79 @@ def test_with_the_proposed_substeps_strong_dry_friction_holds_the_joint(tmp_path
     creep = robot.coulomb_velocity * np.arctanh(tau / fc)
     assert 0.0 < run.q[-1, 0] <= creep * duration
     assert run.v[-1, 0] == pytest.approx(creep, rel=1e-6)
+
+
+SWEEP = """
+[sweep]
+name = "rotor"
+batch_size = 2
+
+[setup]
+duration = 0.2
+mode = "sampled"
+{substeps}
+
+[setup.robot]
+path = "stiff.urdf"
+
+[setup.trajectory]
+type = "ramped_sinusoid"
+offset = [0.0]
+amplitude = [0.5]
+omega = [2.0]
+
+[base]
+kp = [10.0]
+kd = [5.0]
+rate = 1000.0
+
+[grid]
+controller = ["liu_zhu", "msc"]
+"""
+
+
+def _rotor_sweep(tmp_path, substeps: int | None = None):  # noqa: ANN202
+    from boundtrack.sweep import load_sweep
+
+    path = tmp_path / "rotor_sweep.toml"
+    path.write_text(SWEEP.format(substeps="" if substeps is None else f"substeps = {substeps}"))
+    return load_sweep(path)
+
+
+def test_a_sweep_refuses_dry_friction_it_cannot_integrate_before_making_its_folder(
+        tmp_path) -> None:
+    pytest.importorskip("pandas")
+    from boundtrack.errors import ConfigError
+    from boundtrack.sweep import run_sweep
+
+    # F_c = 4000 N.m on 0.5 kg.m^2: dt F_c / (v_s m) = 800 at 1 kHz and one substep, so
+    # ceil(800 / 2.5) = 320 substeps, which the message proposes in the sweep file's own key
+    _stiff_rotor(tmp_path, 4000.0)
+    out = tmp_path / "out"
+    with pytest.raises(ConfigError, match=r"member 0 .*joint 'spin'.*substeps = 320 \(the sweep "
+                       r"file's \[setup\] substeps\).*\[setup\.robot\] locked_joints"):
+        run_sweep(_rotor_sweep(tmp_path), out, workers=0, progress=False)
+    assert not out.exists()  # refused before the folder was made
+    done = run_sweep(_rotor_sweep(tmp_path, substeps=320), out, workers=0, progress=False)
+    assert done.table["ok"].all() and len(done.table) == 2
+
+
+def test_a_sweep_takes_the_substeps_an_arms_viscous_friction_needs(tmp_path) -> None:
+    pytest.importorskip("pandas")
+    from boundtrack.sweep import run_sweep
+    from boundtrack.sweep.evaluate import context
+
+    # f_v = 2500 N.m.s/rad on I = 0.5 kg.m^2: the pole f_v / I = 5000 1/s. One RK4 step of 1 ms
+    # has dt |lambda| = 5, past RK4's stability bound 2.785 (its amplification there is 13.7);
+    # an experiment's default keeps dt |lambda| <= 0.5: ceil(5000 / (0.5 * 1000)) = 10 substeps
+    path = tmp_path / "stiff.urdf"
+    path.write_text(ROTOR.replace(f'damping="0.0" friction="{FC}"',
+                                  'damping="2500" friction="0"'))
+    spec = _rotor_sweep(tmp_path)
+    assert context(spec).substeps(1000.0) == 10
+    assert context(spec).substeps(250.0) == 40  # 4 ms periods: 40 steps of 0.1 ms
+    good = run_sweep(spec, tmp_path / "good", workers=0, progress=False, report=False)
+    assert good.table["ok"].all()
+    one = run_sweep(_rotor_sweep(tmp_path, substeps=1), tmp_path / "one", workers=0,
+                    progress=False, report=False)
+    assert not one.table["ok"].any()  # one step a period diverges, as the stability bound says

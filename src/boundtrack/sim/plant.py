@@ -124,11 +124,13 @@ def dry_friction_stiffness(robot: Robot, q: np.ndarray, dt: float) -> tuple[np.n
 
 
 def check_dry_friction(robot: Robot, q0: np.ndarray, period: float, substeps: int,
-                       who: str = "") -> None:
+                       who: str = "", substeps_key: str = "the experiment file's [sampled] "
+                       "substeps, substeps= in Python", robot_table: str = "[robot]") -> None:
     """Refuse a run whose RK4 step cannot follow a joint's dry friction (module doc): an
     :class:`InputError` naming the joint, its F_c, the substeps that would follow it and the
     other fixes. ``q0`` [rad or m] is where the effective inertia is taken; ``who`` names a
-    batch member."""
+    batch member; ``substeps_key`` and ``robot_table`` where the substeps and the locked joints
+    are set."""
     if not robot.has_coulomb:
         return
     dt = float(period) / substeps
@@ -142,8 +144,7 @@ def check_dry_friction(robot: Robot, q0: np.ndarray, period: float, substeps: in
         force, mass = ("N.m", "kg.m^2") if rev else ("N", "kg")
         need = int(np.ceil(ratio[i] * substeps / DRY_STIFFNESS_TARGET))
         fc_max = DRY_STIFFNESS_TARGET * robot.coulomb_velocity * m[i] / dt
-        steps = (f"substeps = {need} (the experiment file's [sampled] substeps, substeps= in "
-                 f"Python)" if need <= MAX_SUBSTEPS else
+        steps = (f"substeps = {need} ({substeps_key})" if need <= MAX_SUBSTEPS else
                  f"more substeps cannot (it would need {need:.3g}, at most {MAX_SUBSTEPS})")
         parts.append(
             f"joint {name!r}: dry friction F_c = {robot.coulomb[i]:g} {force} on an effective "
@@ -152,7 +153,7 @@ def check_dry_friction(robot: Robot, q0: np.ndarray, period: float, substeps: in
             f"{robot.velocity_units[i]}; at most {MAX_DRY_STIFFNESS:g}, and RK4 follows it "
             f"only up to {RK4_REAL_BOUND}): the joint would chatter at about dt F_c / m = "
             f"{ratio[i] * robot.coulomb_velocity:.3g} {robot.velocity_units[i]} instead of "
-            f"sticking. Fix: {steps}; or lock the joint ([robot] locked_joints = "
+            f"sticking. Fix: {steps}; or lock the joint ({robot_table} locked_joints = "
             f"{{ {name} = ... }}); or lower its <dynamics friction> to at most {fc_max:.3g} "
             f"{force} at these substeps (load_urdf(..., coulomb={{{name!r}: ...}}))")
     raise InputError(f"{who}the plant cannot integrate its dry friction: " + "; ".join(parts))

@@ -35,11 +35,13 @@ from ..analysis.metrics import PRISMATIC_BAND
 from ..analysis.metrics import evaluate as evaluate_metrics
 from ..control.law import Gains, TrackingController, make_controller
 from ..control.trajectories import Trajectory, check_limits
-from ..errors import ConfigError, SimulationError, TrajectoryError
+from ..errors import ConfigError, InputError, ModelError, SimulationError, TrajectoryError
+from ..experiment.config import default_substeps
 from ..model.catalog import load_robot
 from ..model.robot import Robot
 from ..sim.batch import BatchMember, simulate_batch
 from ..sim.continuous import simulate
+from ..sim.plant import check_dry_friction
 from ..sim.run import Run
 from ..sim.sampled import simulate_sampled
 from .certificate import feedforward_part, member_bound
@@ -69,6 +71,37 @@ class Context:
     links: list[str]
     _models: OrderedDict[tuple[object, ...], Robot] = field(default_factory=OrderedDict)
     _feedforward: dict[tuple[object, ...], np.ndarray] = field(default_factory=dict)
+    _substeps: dict[float, int] = field(default_factory=dict)
+
+    def substeps(self, rate: float) -> int:
+        """RK4 steps per control period at ``rate`` [Hz]: none longer than MAX_SUBSTEP, and as
+        many as the nominal arm's viscous friction needs (:func:`default_substeps`, an
+        experiment's default), so a sweep integrates the plant as ``track`` does; or [setup]
+        substeps where the file gives it."""
+        if self.spec.setup.substeps is not None:
+            return self.spec.setup.substeps
+        hit = self._substeps.get(rate)
+        if hit is None:
+            try:
+                friction = default_substeps(self.robot, self.trajectory, self.spec.setup.duration,
+                                            rate=rate)
+            except ModelError as exc:
+                raise ConfigError(f"{self.spec.path}: rate = {rate:g} Hz: {exc}") from None
+            hit = self._substeps[rate] = max(substeps_for(rate), friction)
+        return hit
+
+    def check_plant(self, q0: np.ndarray, rate: float, where: str) -> None:
+        """ConfigError when the nominal plant's dry friction cannot be integrated from ``q0``
+        [rad or m] at ``rate`` [Hz] (:func:`~boundtrack.sim.plant.check_dry_friction`): said
+        before the sweep's folder is made, not by its first batch."""
+        if self.spec.setup.mode != "sampled":
+            return
+        try:
+            check_dry_friction(self.robot, q0, 1.0 / rate, self.substeps(rate),
+                               substeps_key="the sweep file's [setup] substeps",
+                               robot_table="[setup.robot]")
+        except InputError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
 
     def perturbed(
         self, mass: np.ndarray, inertia: np.ndarray, friction: np.ndarray, payload: float
@@ -148,7 +181,8 @@ def member_factory(spec: SweepSpec) -> MemberFactory:
         except ConfigError as exc:
             raise ConfigError(f"{spec.path} {exc}") from None
     return MemberFactory(spec, ctx.joints, ctx.links, qd0,
-                         limits=(robot.lower, robot.upper, robot.position_units))
+                         limits=(robot.lower, robot.upper, robot.position_units),
+                         check_plant=ctx.check_plant)
 
 
 # -- simulation ----------------------------------------------------------------------------------
@@ -181,7 +215,7 @@ def simulate_member(spec: SweepSpec, m: Member) -> Run:
         ctx.trajectory,
         setup.duration,
         rate=m.rate,
-        substeps=substeps_for(m.rate),
+        substeps=ctx.substeps(m.rate),
         q0=m.q0,
         filter_init=setup.filter_init,
         clip=setup.clip,
@@ -331,7 +365,7 @@ def _evaluate_batched(ctx: Context, members: Sequence[Member]) -> list[dict[str,
         setup.duration,
         batch,
         rate=rate,
-        substeps=substeps_for(rate),
+        substeps=ctx.substeps(rate),
         filter_init=setup.filter_init,
         clip=setup.clip,
         num_threads=1,  # parallelism comes from the worker processes

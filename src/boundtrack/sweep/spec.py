@@ -78,7 +78,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._checks import MAX_SUBSTEPS, check_keys, check_number, joint_vector
+from .._checks import MAX_SUBSTEPS, check_keys, check_number, check_substeps, joint_vector
 from .._io import user_path
 from ..analysis.metrics import PAPER_BAND
 from ..control.law import CONTROLLERS, GAIN_UNITS, Gains, get_controller_spec
@@ -208,6 +208,7 @@ SETUP_KEYS = (
     "payload_frame",
     "payload_radius",
     "band",
+    "substeps",
 )
 #: Keys of [setup] that older sweep files spell differently: old key -> the key that replaced it
 #: ("robot.name": a key of the [setup.robot] table). They are still read, with a FutureWarning.
@@ -288,6 +289,9 @@ class Setup:
     payload_frame: str | None
     payload_radius: float
     band: float
+    #: RK4 steps per control period of a sampled member; None: as many as the period (none
+    #: longer than 1 ms) and the arm's viscous friction need (an experiment's default).
+    substeps: int | None = None
 
 
 @dataclass(frozen=True)
@@ -618,6 +622,8 @@ def _parse_setup(t: dict[str, object], base_dir: Path, where: str) -> Setup:
         payload_radius=_number(f"{w} payload_radius", t.get("payload_radius", 0.0), unit="m",
                                lower=0.0),
         band=_number(f"{w} band", t.get("band", PAPER_BAND), unit="rad", lower=0.0, strict=True),
+        substeps=(None if t.get("substeps") is None else
+                  check_substeps(t["substeps"], f"{w} substeps", error=ConfigError)),
     )
 
 
@@ -784,8 +790,12 @@ class MemberFactory:
     joint limits q(0) must keep to: (lower, upper, units), [rad or m])."""
 
     def __init__(self, spec: SweepSpec, joints: list[str], links: list[str], qd0: np.ndarray,
-                 limits: tuple[np.ndarray, np.ndarray, list[str]] | None = None):
+                 limits: tuple[np.ndarray, np.ndarray, list[str]] | None = None,
+                 check_plant: Callable[[np.ndarray, float, str], None] | None = None):
         self.spec = spec
+        #: (q0 [rad or m], rate [Hz], where) -> None, raising ConfigError when the plant cannot
+        #: be integrated from q0 at that rate (its dry friction); checked once per rate
+        self.check_plant = check_plant
         self.joints = joints
         self.links = links
         self.qd0 = np.asarray(qd0, dtype=float)
@@ -835,7 +845,7 @@ class MemberFactory:
         q0 = self.qd0 - e0
         self._check_start(q0, where)
         rate = float(resolve("rate"))  # type: ignore[arg-type]
-        self._check_rate(rate, where)
+        self._check_rate(rate, q0, where)
         counts = int(resolve("encoder_counts"))  # type: ignore[arg-type]
         return Member(
             index=index,
@@ -870,14 +880,15 @@ class MemberFactory:
                 "e0_scale)"
             )
 
-    def _check_rate(self, rate: float, where: str) -> None:
+    def _check_rate(self, rate: float, q0: np.ndarray, where: str) -> None:
         """ConfigError when a sampled member's control rate [Hz] makes a run the simulators
         refuse: more RK4 substeps per period than they take, a run shorter than one period or
-        too large to record (said before the sweep's folder is made, not by its first batch)."""
+        too large to record, a dry friction the plant cannot integrate from ``q0`` (said before
+        the sweep's folder is made, not by its first batch)."""
         if self.spec.setup.mode != "sampled" or rate in self._checked_rates:
             return
         substeps = substeps_for(rate)
-        if substeps > MAX_SUBSTEPS:
+        if substeps > MAX_SUBSTEPS and self.spec.setup.substeps is None:
             raise ConfigError(
                 f"{where}: rate = {rate:g} Hz: its control period {1.0 / rate:g} s takes "
                 f"{substeps:,} RK4 steps of at most {MAX_SUBSTEP:g} s, more than the "
@@ -888,6 +899,8 @@ class MemberFactory:
             check_samples(self.spec.setup.duration, rate, len(self.joints))
         except InputError as exc:
             raise ConfigError(f"{where}: {exc}") from None
+        if self.check_plant is not None:
+            self.check_plant(q0, rate, where)
         self._checked_rates.add(rate)
 
     def _axis_values(self, point: dict[str, object], sample: int) -> dict[str, object]:
