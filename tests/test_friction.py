@@ -348,3 +348,23 @@ def test_a_sweep_takes_the_substeps_an_arms_viscous_friction_needs(tmp_path) -> 
     one = run_sweep(_rotor_sweep(tmp_path, substeps=1), tmp_path / "one", workers=0,
                     progress=False, report=False)
     assert not one.table["ok"].any()  # one step a period diverges, as the stability bound says
+
+
+def test_a_sweep_whose_first_batch_is_refused_leaves_no_folder(tmp_path) -> None:
+    pytest.importorskip("pandas")
+    from boundtrack.sweep import load_sweep, run_sweep
+
+    # F_c = 475 N.m: dt F_c / (v_s m) = 95 on the nominal 0.5 kg.m^2 (allowed, at most 100), 119
+    # on the plant whose inertia is 20 % lower: the members' own check refuses it in the batch
+    _stiff_rotor(tmp_path, 475.0)
+    path = tmp_path / "rotor_sweep.toml"
+    path.write_text(SWEEP.format(substeps="").replace(
+        "rate = 1000.0", "rate = 1000.0\nmass_error = -0.2\ninertia_error = -0.2"))
+    out = tmp_path / "out"
+    with pytest.raises(bt.InputError, match=r"batch member 0: .*joint 'spin'.*= 119 "):
+        run_sweep(load_sweep(path), out, workers=0, progress=False)
+    assert not out.exists()
+    out.mkdir()  # a folder the user made is kept, empty as it was
+    with pytest.raises(bt.InputError, match="batch member 0"):
+        run_sweep(load_sweep(path), out, workers=0, progress=False)
+    assert out.is_dir() and not any(out.iterdir())

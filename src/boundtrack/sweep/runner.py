@@ -30,6 +30,7 @@ import asyncio
 import multiprocessing as mp
 import os
 import re
+import shutil
 import signal
 import socket
 import sys
@@ -49,7 +50,7 @@ from .evaluate import context, evaluate_batch, member_factory
 from .inputs import Inputs, fingerprint_of
 from .report import write_report
 from .result import SweepResult
-from .spec import Member, SweepSpec
+from .spec import Member, MemberFactory, SweepSpec
 from .store import SweepStore
 
 #: Seconds to wait for a Dask scheduler to answer: the TCP connection, then Dask's handshake and
@@ -395,6 +396,36 @@ def run_sweep(
     inputs = spec.inputs()  # checked again by every batch (evaluate_batch)
     store = SweepStore(out, fingerprint_of(inputs), spec.name, len(members), inputs)
     store.check()  # a folder of other inputs is refused before its lock is touched
+    before = set(store.out.iterdir()) if store.out.is_dir() else None
+    try:
+        result = _compute(spec, store, factory, members, inputs, scheduler, workers, progress,
+                          report)
+    except Exception:
+        if not store.part_files():  # nothing computed: nothing of this run left behind
+            _remove_new(store.out, before)
+        raise
+    result.wall_time = time.perf_counter() - start
+    return result
+
+
+def _remove_new(folder: Path, before: set[Path] | None) -> None:
+    """Remove ``folder`` (``before`` None: it did not exist) or what it holds that is not in
+    ``before``."""
+    if before is None:
+        shutil.rmtree(folder, ignore_errors=True)
+        return
+    for p in set(folder.iterdir()) - before:
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+
+
+def _compute(spec: SweepSpec, store: SweepStore, factory: MemberFactory, members: list[Member],
+             inputs: Inputs, scheduler: str | None, workers: int, progress: bool, report: bool
+             ) -> SweepResult:
+    """The members not yet in ``store``, computed and stored under its lock; the results
+    table and (with ``report``) the report written."""
     with store.locked():
         store.open()
         done = store.done()
@@ -424,5 +455,4 @@ def run_sweep(
         )
         if report:
             result.files += write_report(result, factory)
-    result.wall_time = time.perf_counter() - start
     return result
