@@ -7,6 +7,7 @@ Exit statuses (boundtrack.cli.main): 0 success, 1 a certificate or check did not
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -219,13 +220,18 @@ def test_impossible_plant_diverges_with_time_and_partial_run(tmp_path):
         bt.simulate(_paper_controller(robot), bt.paper_trajectory(), 5.0)
     exc = info.value
     assert exc.exit_status == 3
-    assert f"t = {exc.time:.6g} s" in str(exc) and "joint speed reached" in str(exc)
+    assert f"t = {exc.time:.6g} s" in str(exc)
+    named = re.search(r"joint '(joint\d)' reached ([\d.]+) rad/s \(> max_velocity = 1000 "
+                      r"rad/s\)", str(exc))
+    assert named and float(named[2]) > 1000.0
     assert 0.0 < exc.time < 5.0
     run = exc.run
     assert run.success is False and run.message == str(exc)
     assert 0 < len(run.t) and run.t[-1] <= exc.time
     assert all(np.isfinite(getattr(run, k)).all() for k in ("q", "v", "e", "xi", "tau"))
     np.testing.assert_allclose(np.diff(run.t), 1e-3)  # the uniform grid, cut at the failure
+    # the joint named is the fastest one, as it is in the last sample before the failure
+    assert named[1] == run.joint_names[int(np.argmax(np.abs(run.v[-1])))]
     # the partial run saves and loads, marked as failed
     back = bt.load_run(run.save(tmp_path / "diverged.npz"))
     assert back.success is False and "diverged" in back.message
@@ -235,7 +241,8 @@ def test_impossible_plant_diverges_with_time_and_partial_run(tmp_path):
 def test_speed_limit_is_the_divergence_threshold():
     robot = bt.load_robot("direct_drive_2dof")
     with pytest.raises(
-        bt.SimulationError, match=r"joint speed reached [\d.]+ rad/s \(> 0.5 rad/s\)"
+        bt.SimulationError, match=r"joint 'joint\d' reached [\d.]+ rad/s \(> max_velocity = 0.5 "
+                                  r"rad/s\)"
     ):
         bt.simulate(_paper_controller(robot), bt.paper_trajectory(), 1.0, max_velocity=0.5)
 
@@ -438,6 +445,26 @@ def test_track_divergence_exits_3_and_keeps_the_data(tmp_path, capsys):
     assert run.success is False and "diverged" in run.message
     assert 0 < run.t[-1] < 2.0 and np.isfinite(run.q).all()
     assert f"saved to {out}" in captured.out
+
+
+def test_a_diverged_run_of_uncertified_gains_says_so_and_what_designs_some(tmp_path, capsys):
+    """The bounded law with K_p = 4.5e12 N.m on joint 1 throws the arm in the first period; its
+    torque bound is at least K_p times the arctangent saturation's bound pi/2, far above tau_M =
+    120 N.m: the message names the joint, the bound and the command that designs certified
+    gains."""
+    text = (_EXAMPLES / "paper_2dof.toml").read_text()
+    text = re.sub(r"(?m)^kp = .*$", "kp = [4.5e12, 4.0]", text)
+    text = re.sub(r"(?m)^mode = .*$", 'mode = "sampled"', text).replace("duration = 10.0",
+                                                                         "duration = 0.2")
+    path = _toml(tmp_path, text)
+    assert cli.main(["track", str(path), "--out", str(tmp_path / "r.npz"), "--no-progress"]) == 3
+    err = capsys.readouterr().err.splitlines()
+    named = re.search(r"diverged at t = .*; the gains are not certified: on joint 'joint1' the "
+                      r"torque bound of Eq. \(16\) is ([\d.e+]+) N.m, above its limit tau_M = "
+                      r"120 N.m; boundtrack certify (\S+) --design proposes gains that are$",
+                      err[0])
+    assert len(err) == 1 and named, err
+    assert float(named[1]) >= 4.5e12 * np.pi / 2 and named[2] == str(path)
 
 
 def test_a_reader_that_goes_away_ends_the_command_silently() -> None:

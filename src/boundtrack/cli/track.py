@@ -15,7 +15,7 @@ from .._progress import progress_bar
 from ..analysis import metrics
 from ..analysis.certificate import certify
 from ..control.law import get_controller_spec
-from ..errors import CheckFailed, InputError, SimulationError
+from ..errors import BoundtrackError, CheckFailed, InputError, SimulationError
 from ..experiment.compare import unit_label
 from ..sim.budget import check_samples
 from .experiment_args import load
@@ -59,6 +59,9 @@ def run(args: argparse.Namespace) -> int:
                 figures = plot_runs([exc.run], [out], out.parent)
                 print(f"figures written to {out.parent}/: " + ", ".join(f.name for f in figures))
         _write_config(args, ex)
+        hint = _uncertified(ex, args)
+        if hint:
+            raise SimulationError(f"{exc}; {hint}", exc.time, exc.run) from None
         raise
     finally:
         bar.close()
@@ -182,6 +185,28 @@ def _certified_bound(ex) -> list[float] | None:  # noqa: ANN001
     cert = certify(ctrl, ex.trajectory, ex.duration, within_limits=ex.within_limits)
     bound = [j.bound for j in cert.joints]
     return bound if all(math.isfinite(b) for b in bound) else None
+
+
+def _uncertified(ex, args: argparse.Namespace) -> str:  # noqa: ANN001
+    """What a failed run's message adds when the setting's gains are not certified (Eq. (16)
+    bounds a joint's torque above tau_M): the joint, its bound and limit, and the command that
+    designs gains; "" when they are certified or the law has no bound."""
+    try:
+        ctrl = ex.controller()
+        if not math.isfinite(float(ctrl.saturation.p)):
+            return ""
+        cert = certify(ctrl, ex.trajectory, ex.duration, within_limits=ex.within_limits)
+    except BoundtrackError:
+        return ""
+    bad = [j for j in cert.joints if not j.certified]
+    if not bad:
+        return ""
+    j = max(bad, key=lambda j: j.bound / j.tau_max)
+    what = str(args.config) if args.config is not None else f"--robot {args.robot}"
+    return (f"the gains are not certified: on joint {j.joint!r} the torque bound of Eq. (16) is "
+            f"{j.bound:.4g} {j.unit}, above its limit tau_M = {j.tau_max:g} {j.unit}"
+            + (f" (and {len(bad) - 1} other joint(s))" if len(bad) > 1 else "")
+            + f"; boundtrack certify {what} --design proposes gains that are")
 
 
 def _inside_limits(result, robot) -> tuple[bool, str]:  # noqa: ANN001

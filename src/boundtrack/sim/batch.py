@@ -40,7 +40,7 @@ from ..control.law import Gains, TrackingController
 from ..control.trajectories import Trajectory, check_dof
 from ..errors import InputError, SimulationError
 from ..model.robot import Robot, as_joint_vector
-from .budget import check_max_velocity, check_samples
+from .budget import check_max_velocity, check_samples, diverged
 from .groups import MIN_MEMBERS_PER_THREAD  # noqa: F401 (documented here for batch users)
 from .measure import Readings
 from .plant import Plant, check_dry_friction
@@ -270,8 +270,9 @@ class _Summaries:
 
 
 def _stopped(q: np.ndarray, v: np.ndarray, alive: np.ndarray, max_velocity: float,
-             t_next: float, messages: list[str]) -> np.ndarray | None:
-    """Members that diverged in the last period (messages filled in), or None."""
+             t_next: float, messages: list[str], robot: Robot) -> np.ndarray | None:
+    """Members that diverged in the last period (messages filled in, naming the fastest of
+    ``robot``'s joints), or None."""
     if np.isfinite(q).all() and np.isfinite(v).all() and np.abs(v).max() <= max_velocity:
         return None  # whole-batch checks first (cheap); per member only when something is wrong
     bad = ~(np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1))
@@ -280,8 +281,7 @@ def _stopped(q: np.ndarray, v: np.ndarray, alive: np.ndarray, max_velocity: floa
     for i in np.flatnonzero(stop):
         messages[i] = (
             f"the state became non-finite at t = {t_next:.6g} s" if bad[i] else
-            f"the run diverged at t = {t_next:.6g} s: a joint speed reached "
-            f"{np.max(np.abs(v[i])):.3g} rad/s (> {max_velocity:g} rad/s)"
+            diverged(t_next, v[i], max_velocity, robot)
         )
     return stop
 
@@ -374,7 +374,7 @@ def simulate_batch(
         if k == n_ticks:
             break
         q, v = _step(plant, q, v, tau, one)
-        out.stop(_stopped(q, v, out.alive, max_velocity, t_out[k + 1], messages))
+        out.stop(_stopped(q, v, out.alive, max_velocity, t_out[k + 1], messages, base))
         if out.any_dead and not _hold_stopped(out.alive, q, v, q_keep, v_keep):
             break
         if progress is not None and k % 1000 == 0:

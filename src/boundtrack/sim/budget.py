@@ -8,9 +8,15 @@ duration or a rate mistyped by a few orders of magnitude would ask for terabytes
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from .._checks import check_number
 from ..errors import InputError
+
+if TYPE_CHECKING:
+    from ..model.robot import Robot
 
 #: Largest history one run (or one batch) may record [bytes].
 MAX_RUN_BYTES = 4 * 2**30
@@ -56,3 +62,12 @@ def check_max_velocity(max_velocity: float) -> float:
     if max_velocity != math.inf:
         check_number(max_velocity, "max_velocity", "rad/s", lower=0.0, strict=True)
     return float(max_velocity)
+
+
+def diverged(t: float, v: np.ndarray, max_velocity: float, robot: Robot) -> str:
+    """What a run stopped for a speed above ``max_velocity`` [rad/s, m/s on a prismatic joint]
+    says: when, and the fastest of ``robot``'s joints with its speed ``v`` (n,)."""
+    i = int(np.argmax(np.abs(v)))
+    unit = robot.velocity_units[i]
+    return (f"the run diverged at t = {t:.6g} s: joint {robot.joint_names[i]!r} reached "
+            f"{abs(float(v[i])):.4g} {unit} (> max_velocity = {max_velocity:g} {unit})")

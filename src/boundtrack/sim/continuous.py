@@ -31,7 +31,7 @@ from ..errors import SimulationError, TrajectoryError
 from ..model.dynamics import plant_friction
 from ..registry import Registry
 from . import kernels
-from .budget import check_max_velocity, check_samples
+from .budget import check_max_velocity, check_samples, diverged
 from .run import RUN_ARRAYS, Run, filter_init_metadata, setting_metadata
 from .tick import Law, checked_torque, user_law
 
@@ -319,10 +319,8 @@ def _failure(solver: OdeSolver, y: np.ndarray, msg: object, loop: ClosedLoop, st
         if not all(np.isfinite(x).all() for x in loop.trajectory.evaluate(t)):
             out += " (the desired trajectory is not finite there)"
         return out
-    vmax = float(np.abs(y[n : 2 * n]).max())
-    if vmax > max_velocity:
-        return (f"the run diverged at t = {t:.6g} s: a joint speed reached {vmax:.6g} rad/s "
-                f"(> {max_velocity:g} rad/s)")
+    if float(np.abs(y[n : 2 * n]).max()) > max_velocity:
+        return diverged(t, y[n : 2 * n], max_velocity, loop.robot)
     if steps >= max_steps:
         return (f"more than {max_steps} integrator steps before t = {t:.6g} s: the loop is too "
                 "stiff to integrate (gains, filter rate U or friction far above the arm's scale?"

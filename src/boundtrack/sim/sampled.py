@@ -21,7 +21,7 @@ from ..control.law import TrackingController
 from ..control.trajectories import Trajectory, check_dof
 from ..errors import InputError, SimulationError
 from ..model.robot import Robot
-from .budget import check_max_velocity, check_samples
+from .budget import check_max_velocity, check_samples, diverged
 from .plant import Plant, check_dry_friction
 from .run import Run, filter_init_metadata, setting_metadata
 from .tick import Law, Tick
@@ -209,10 +209,7 @@ def _loop(ctrl: SampledController, plant_step: Callable, body: Robot, t_out: np.
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
             failure = f"the state became non-finite at t = {t_out[k + 1]:.6g} s"
         elif np.abs(v).max() > max_velocity:
-            failure = (
-                f"the run diverged at t = {t_out[k + 1]:.6g} s: a joint speed reached "
-                f"{np.max(np.abs(v)):.3g} rad/s (> {max_velocity:g} rad/s)"
-            )
+            failure = diverged(float(t_out[k + 1]), v, max_velocity, body)
         if failure:
             return cols, k + 1, failure, None
         if progress is not None and k % 1000 == 0:
