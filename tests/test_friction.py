@@ -368,3 +368,59 @@ def test_a_sweep_whose_first_batch_is_refused_leaves_no_folder(tmp_path) -> None
     with pytest.raises(bt.InputError, match="batch member 0"):
         run_sweep(load_sweep(path), out, workers=0, progress=False)
     assert out.is_dir() and not any(out.iterdir())
+
+
+def test_a_joint_sticking_too_stiffly_for_rk4_creeps_at_its_stated_speed(tmp_path) -> None:
+    # F_c = 400 N.m: dt F_c / (v_s m) = 20 at 4 substeps, past RK4's stability bound 2.785 (it
+    # chattered) yet under the refusal's 100. Pushed at half its friction from rest the rotor
+    # creeps at v_s atanh(1/2) (the smooth model's steady state, a zero of its right-hand side)
+    robot = _stiff_rotor(tmp_path, 400.0)
+    run = _push(robot, 200.0, 0.5)
+    creep = robot.coulomb_velocity * np.arctanh(0.5)
+    assert run.v[-1, 0] == pytest.approx(creep, rel=1e-9)
+    assert np.all(np.abs(run.v[:, 0]) <= creep * (1 + 1e-9))  # no chatter: it never overshoots
+
+
+def _dry_arm(tmp_path, fc: float) -> bt.Robot:
+    """The paper's 2-DOF arm with dry friction F_c = ``fc`` [N.m] on joint 2."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "models" / "direct_drive_2dof.urdf"
+            ).read_text()
+    assert 'damping="0.2" friction="0"' in text
+    path = tmp_path / "dry_2dof.urdf"
+    path.write_text(text.replace('damping="0.2" friction="0"',
+                                 f'damping="0.2" friction="{fc:g}"'))
+    return bt.load_urdf(path)
+
+
+def test_near_sticking_the_default_substeps_agree_with_rk4_substeps_that_follow_the_friction(
+        tmp_path) -> None:
+    # joint 2 (effective inertia ~0.1 kg.m^2) with F_c = 24 N.m: dt F_c / (v_s m) ~ 24 at one
+    # substep of 1 ms, as the xArm7's last joint at its 30. At 40 substeps (0.6) plain RK4
+    # follows the friction; at one, the periods near sticking are taken by ROS2: the two agree
+    robot = _dry_arm(tmp_path, 24.0)
+    gains = bt.Gains.for_robot(robot, kp=[4.5, 4.0], kd=[1.5, 0.5], ke=[3, 2], kxi=[3, 2])
+    ctrl = bt.make_controller("liu_zhu", robot, gains)
+    tr = bt.paper_trajectory()
+    coarse = simulate_sampled(ctrl, tr, 1.0, substeps=1)
+    fine = simulate_sampled(ctrl, tr, 1.0, substeps=40)
+    assert np.abs(fine.v[:, 1]).min() < 0.03  # joint 2 does come near sticking
+    assert np.abs(coarse.q - fine.q).max() < 1e-5
+    assert np.abs(coarse.v - fine.v).max() < 1e-3
+
+
+def test_a_member_near_sticking_gives_the_same_numbers_in_a_batch_as_alone(tmp_path) -> None:
+    robot = _dry_arm(tmp_path, 24.0)
+    gains = bt.Gains.for_robot(robot, kp=[4.5, 4.0], kd=[1.5, 0.5], ke=[3, 2], kxi=[3, 2])
+    ctrl = bt.make_controller("liu_zhu", robot, gains)
+    tr = bt.paper_trajectory()
+    nominal = bt.load_robot("direct_drive_2dof")
+    batch = simulate_batch(ctrl, tr, 0.3, [BatchMember(), BatchMember(plant=nominal),
+                                           BatchMember(q0=[0.1, -0.1])], substeps=1)
+    alone = [simulate_sampled(ctrl, tr, 0.3, substeps=1),
+             simulate_sampled(ctrl, tr, 0.3, substeps=1, plant=nominal),
+             simulate_sampled(ctrl, tr, 0.3, substeps=1, q0=[0.1, -0.1])]
+    for i, run in enumerate(alone):
+        np.testing.assert_array_equal(batch.run(i).q, run.q)
+        np.testing.assert_array_equal(batch.run(i).v, run.v)

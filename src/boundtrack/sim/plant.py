@@ -18,7 +18,11 @@ The dry term's slope at rest, F_c / v_s, is a pole F_c / (v_s m) on a joint of e
 m = 1 / (M^-1)_ii: RK4 follows it while dt F_c / (v_s m) <= 2.785 (its stability bound on the
 negative real axis). Beyond it the joint chatters at about dt F_c / m and creeps faster than
 v_s atanh(tau / F_c) (25 times at 44); far beyond it (a URDF's friction of 1e6 N.m) the chatter
-throws the arm around. :func:`check_dry_friction` refuses such a run before it starts.
+throws the arm around. :func:`check_dry_friction` refuses such a run before it starts. Below
+it, a period in which a joint comes near sticking (its speed within a few v_s, where the slope
+is steep) is stepped again by ROS2, a second-order L-stable Rosenbrock method whose matrix holds
+the friction's slope: RK4's substeps follow the arm's motion, ROS2 the sticking joint (the
+xArm7's last joint, dt F_c / (v_s m) = 24 at its 30 substeps, chattered 0.07 rad off in 1.5 s).
 """
 
 from __future__ import annotations
@@ -52,6 +56,14 @@ class Plant:
         self.num_threads = int(num_threads)
         self.groups: ModelGroups | None = None if self.single else ModelGroups(robots, num_threads)
         self.acceleration = self._single() if self.single else self._batched()
+        self.period = float(period)
+        # dry friction: which joints have it, and the speed under which they are near sticking
+        self.has_coulomb = any(r.has_coulomb for r in robots)
+        if self.has_coulomb:
+            dry = [r.coulomb > 0.0 for r in robots]
+            near = [NEAR_STICK * r.coulomb_velocity for r in robots]
+            self._dry = dry[0] if self.single else np.array(dry)
+            self._near = near[0] if self.single else np.array(near)[:, None]
 
     def _single(self) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
         robot = self.robots[0]
@@ -86,10 +98,53 @@ class Plant:
 
     def step(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray]:
-        """(q, q̇) one control period later [rad, rad/s], ``tau`` [N.m] held (module doc)."""
-        f, dt = self.acceleration, self.dt
+        """(q, q̇) one control period later [rad, rad/s], ``tau`` [N.m] held (module doc).
+
+        On an arm with dry friction, a member whose dry joint came near sticking in the period
+        (|q̇| under :data:`NEAR_STICK` v_s, or q̇ changing sign, at a substep's end) where the
+        substeps cannot follow the friction's slope (:func:`fine_substeps`) is stepped again
+        from the period's start by :func:`rosenbrock`, alone: the same numbers in a batch and
+        by itself."""
+        if not self.has_coulomb:
+            return self._integrate(q, v, tau, self.substeps, self.dt)[:2]
+        if self.single:  # near sticking already: no RK4 pass to throw away
+            start = self._sticking(v, v, self._dry, self._near)
+            if start.any() and fine_substeps(self.robots[0], q, self.period,
+                                             start) > self.substeps:
+                return self._refine(0, q, v, tau, q, v, start)
+        q1, v1, near = self._integrate(q, v, tau, self.substeps, self.dt, watch=True)
+        if self.single:
+            if near.any():
+                q1, v1 = self._refine(0, q, v, tau, q1, v1, near)
+            return q1, v1
+        for i in np.flatnonzero(near.any(axis=1)):
+            q1[i], v1[i] = self._refine(int(i), q[i], v[i], tau[i], q1[i], v1[i], near[i])
+        return q1, v1
+
+    def _refine(self, i: int, q: np.ndarray, v: np.ndarray, tau: np.ndarray, q1: np.ndarray,
+                v1: np.ndarray, near: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Member ``i``'s period from (q, v) again by :func:`rosenbrock` when its joints
+        ``near`` sticking need more substeps than RK4's (:func:`fine_substeps`); else (q1,
+        v1), the RK4 result."""
+        robot = self.robots[i]
+        k = fine_substeps(robot, q, self.period, near)
+        if k <= self.substeps:
+            return q1, v1
+        steps = max(ROS_MIN_STEPS, -(-self.substeps // ROS_FACTOR))
+        return rosenbrock(robot, q, v, tau, steps, self.period / steps)
+
+    def _integrate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, substeps: int,
+                   dt: float, watch: bool = False
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``substeps`` RK4 steps of ``dt`` [s] (module doc); with ``watch``, also the dry
+        joints of each member that came near sticking at a step's end (like ``v``)."""
+        f = self.acceleration
         half, sixth = 0.5 * dt, dt / 6.0
-        for _ in range(self.substeps):
+        near: np.ndarray | None = None
+        if watch:
+            dry, slow = self._dry, self._near
+            near = self._sticking(v, v, dry, slow)
+        for _ in range(substeps):
             a1 = f(q, v, tau)
             q2 = q + half * v
             v2 = v + half * a1
@@ -101,18 +156,75 @@ class Plant:
             v4 = v + dt * a3
             a4 = f(q4, v4, tau)
             q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return q, v
+            v_next = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            if watch:
+                near = near | self._sticking(v, v_next, dry, slow)
+            v = v_next
+        return q, v, near
+
+    @staticmethod
+    def _sticking(v0: np.ndarray, v1: np.ndarray, dry: np.ndarray, slow: object) -> np.ndarray:
+        """The dry joints near sticking between the velocities ``v0`` and ``v1``."""
+        return ((np.abs(v1) < slow) | (v0 * v1 <= 0.0)) & dry
 
 
 #: RK4's stability bound on the negative real axis: it follows a pole lambda while dt |lambda| is
 #: at most this.
 RK4_REAL_BOUND = 2.785
 #: dt F_c / (v_s m) a run may reach: the catalog arms' light wrists reach 44 at their default
-#: substeps (they chatter within v_s-sized speeds); far beyond, the chatter drives the arm off.
+#: substeps (ROS2 takes their periods near sticking, where RK4 chattered); far beyond, RK4's
+#: periods away from sticking no longer follow the friction's slope at NEAR_STICK v_s.
 MAX_DRY_STIFFNESS = 100.0
 #: dt F_c / (v_s m) the proposed substeps give: inside RK4's stability bound.
 DRY_STIFFNESS_TARGET = 2.5
+#: A dry joint is near sticking under this many v_s: above it the slope of F_c tanh(v / v_s) is
+#: at most sech^2(3) = 1 % of F_c / v_s, which the coarse substeps follow (dt F_c / (v_s m) <=
+#: MAX_DRY_STIFFNESS makes dt times the slope at most 0.99, inside RK4's stability bound).
+NEAR_STICK = 3.0
+
+
+#: RK4 substeps per step of the Rosenbrock method in a period near sticking (it takes the
+#: friction's slope implicitly, so its steps need not follow it): on the xArm7's default run
+#: (30 substeps) q is within 7.2e-6 rad of RK4 with 600 substeps over 1.5 s, where RK4's own 30
+#: substeps chattered 0.066 rad away on joint 7.
+ROS_FACTOR = 3
+#: ROS2 steps per period near sticking, at least.
+ROS_MIN_STEPS = 4
+_GAMMA = 1.0 + 1.0 / np.sqrt(2.0)
+
+
+def rosenbrock(robot: Robot, q: np.ndarray, v: np.ndarray, tau: np.ndarray, steps: int,
+               dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``steps`` steps of ``dt`` [s] of ROS2 (a second-order, L-stable Rosenbrock W-method) on
+    (q, q̇), ``tau`` held, with the friction's slope as its matrix: W = M + gamma dt D with
+    D = diag(f_v + F_c sech^2(q̇ / v_s) / v_s), the stiff part of the friction."""
+    model, data, cfg = robot.model, robot.data, robot.configuration
+    fv, fc, vs = robot.friction, robot.coulomb, robot.coulomb_velocity
+    world, aba = pin.Convention.WORLD, pin.aba
+
+    def acc(qq: np.ndarray, vv: np.ndarray) -> np.ndarray:
+        return aba(model, data, cfg(qq), vv, tau - friction_torque(fv, fc, vs, vv), world)
+
+    for _ in range(steps):
+        M = mass_matrix(robot, cfg(q))
+        W = M + np.diag(_GAMMA * dt * (fv + fc / vs / np.cosh(v / vs) ** 2))
+        k1q, k1v = v, np.linalg.solve(W, M @ acc(q, v))
+        q2, v2 = q + dt * k1q, v + dt * k1v
+        k2q = v2 - 2.0 * k1q
+        k2v = np.linalg.solve(W, M @ (acc(q2, v2) - 2.0 * k1v))
+        q = q + dt * (1.5 * k1q + 0.5 * k2q)
+        v = v + dt * (1.5 * k1v + 0.5 * k2v)
+    return q, v
+
+
+def fine_substeps(robot: Robot, q: np.ndarray, period: float,
+                  joints: np.ndarray | None = None) -> int:
+    """RK4 steps per control period ``period`` [s] that follow ``robot``'s dry friction at its
+    steepest from the angles ``q`` [rad or m]: dt F_c / (v_s m) <= :data:`DRY_STIFFNESS_TARGET`
+    on every joint (or on the ``joints`` of a mask), at most :data:`MAX_SUBSTEPS`."""
+    ratio, _ = dry_friction_stiffness(robot, np.asarray(q, dtype=float), float(period))
+    worst = float(ratio.max() if joints is None else ratio[joints].max(initial=0.0))
+    return int(min(MAX_SUBSTEPS, max(1, np.ceil(worst / DRY_STIFFNESS_TARGET))))
 
 
 def dry_friction_stiffness(robot: Robot, q: np.ndarray, dt: float) -> tuple[np.ndarray,
