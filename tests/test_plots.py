@@ -406,6 +406,33 @@ def test_a_heatmap_cell_whose_members_all_failed_says_so(monkeypatch):
     assert len(liu.texts) == 9
 
 
+def test_a_heatmap_cell_some_of_whose_members_failed_counts_them(monkeypatch):
+    """A cell's mean is over the members that ran to the end, and it says how many did not:
+    member 1 of liu_zhu's (1024, 4.5) cell failed with a partial run's RMS of 1 rad, which no
+    mean takes; member 0 alone gives 1 mrad = 0.0573 deg."""
+    from boundtrack.sweep.report import plot_heatmap
+
+    kps, encoders = (4.5, 12.0, 20.0), (1024, 4096, 65536)
+    text = SWEEP_2X2.replace("joint1 = [4.5, 12.0]", "joint1 = [4.5, 12.0, 20.0]").replace(
+        "encoder_counts = [4096, 65536]", "encoder_counts = [1024, 4096, 65536]")
+    result = _sweep_result(["joint1", "joint2"], text, encoders, kps)
+    t = result.table
+    t.loc[t["member"] == 1, ["ok", "rms_norm"]] = [False, 1.0]
+    figs = _capture(monkeypatch)
+    plot_heatmap(result, Path("h.png"))
+    liu = figs[0].axes[0]
+    cells = {tx.get_position(): tx.get_text() for tx in liu.texts}
+    assert cells[(0, 0)] == "0.0573\n1/2 failed" and cells[(1, 0)] == "0.201"
+    assert "k/N failed: the mean of the members that ran to the end" in (
+        figs[0]._suptitle.get_text().replace("\n", " "))
+    # summary.md's tables leave the setting out, and say so: 9 K_p x encoder points x 2 laws
+    from boundtrack.sweep.report import _md_best
+
+    t["peak_ratio"], t["limit_hit"] = 0.5, False  # columns the table's tests did not need
+    assert ("1 of 18 setting(s) had a member that failed (see Failures above) and are left out "
+            "of these tables.") in _md_best(result)
+
+
 def test_many_joint_distributions_are_a_grid_with_a_colour_legend(monkeypatch):
     from types import SimpleNamespace
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Collection, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -307,6 +308,10 @@ def _md_best(result: SweepResult) -> list[str]:
     if len(uncert):
         lines += ["", "Best settings that are not certified (for comparison):", ""]
         lines += _md_table(head, rows_of(uncert))
+    failing = int((~settings["ok"]).sum())
+    if failing:
+        lines += ["", f"{failing} of {len(settings)} setting(s) had a member that failed (see "
+                  "Failures above) and are left out of these tables."]
     lines.append("")
     return lines
 
@@ -512,20 +517,43 @@ def rms_unit(result: SweepResult) -> tuple[float, str]:
     return 1.0, "m" if len(prismatic) == len(context(result.spec).robot.joint_names) else "rad, m"
 
 
+@dataclass(frozen=True)
+class _Panel:
+    """One controller's cells on the (y, x) grid: the mean RMS ||e|| of the members that ran
+    to the end (times the unit's scale from SI; NaN where none did), whether Eq. (16) certifies
+    every member, and how many of how many members failed."""
+
+    name: str
+    mean: np.ndarray
+    certified: np.ndarray
+    failed: np.ndarray
+    members: np.ndarray
+
+    def text(self, i: int, j: int) -> str:
+        """Cell (i, j)'s words: its mean, with the members that failed when some did."""
+        k, n = int(self.failed[i, j]), int(self.members[i, j])
+        if not np.isfinite(self.mean[i, j]):
+            return FAILED
+        return _cell(float(self.mean[i, j])) + (f"\n{k}/{n} failed" if k else "")
+
+
 def _heat_panels(t, xcol: str, ycol: str, xs, ys, scale: float = DEG  # type: ignore[no-untyped-def]
-                 ) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """Per controller: (name, mean RMS ||e|| on the (y, x) grid times ``scale`` (from SI),
-    all certified)."""
+                 ) -> list[_Panel]:
+    """Per controller, its cells (:class:`_Panel`)."""
     panels = []
     for ctrl in dict.fromkeys(t["controller"]):
         sub = t[t["controller"] == ctrl]
         grid = np.full((len(ys), len(xs)), np.nan)
         cert = np.zeros_like(grid, dtype=bool)
+        failed, members = np.zeros(grid.shape, dtype=int), np.zeros(grid.shape, dtype=int)
         for (xv, yv), g in sub.groupby([xcol, ycol]):
             i, j = int(np.searchsorted(ys, yv)), int(np.searchsorted(xs, xv))
-            grid[i, j] = float(g["rms_norm"].mean()) * scale
+            ran = g[g["ok"]]
+            if len(ran):
+                grid[i, j] = float(ran["rms_norm"].mean()) * scale
             cert[i, j] = bool(g["certified"].all())
-        panels.append((str(ctrl), grid, cert))
+            failed[i, j], members[i, j] = int((~g["ok"]).sum()), len(g)
+        panels.append(_Panel(str(ctrl), grid, cert, failed, members))
     return panels
 
 
@@ -618,7 +646,7 @@ def _mark_paper_points(fig, axs, points, xs, ys) -> None:  # type: ignore[no-unt
 def _heat_grid(panels, xs, ys, labels: tuple[str, str], unit: str = "deg"):  # type: ignore[no-untyped-def]
     """One heatmap per controller, cells numbered, uncertified cells hatched."""
     plt = pyplot()
-    values = np.concatenate([g.ravel() for _, g, _ in panels])
+    values = np.concatenate([p.mean.ravel() for p in panels])
     norm = plt.Normalize(float(np.nanmin(values)), float(np.nanmax(values)))
     cmap = plt.get_cmap("viridis_r")
     size = 9 if len(xs) * len(ys) <= 42 else 7
@@ -626,11 +654,13 @@ def _heat_grid(panels, xs, ys, labels: tuple[str, str], unit: str = "deg"):  # t
                             0.55 * len(ys) + 2.6), squeeze=False, sharey=True,
                             layout="constrained")
     im = None
-    for ax, (ctrl, grid, cert) in zip(axs[0], panels):
+    for ax, panel in zip(axs[0], panels):
+        ctrl, grid, cert = panel.name, panel.mean, panel.certified
         im = ax.imshow(grid, origin="lower", aspect="auto", cmap=cmap, norm=norm)
         for (i, j), v in np.ndenumerate(grid):
             if np.isfinite(v):
-                ax.text(j, i, _cell(v), ha="center", va="center", fontsize=size,
+                ax.text(j, i, panel.text(i, j), ha="center", va="center",
+                        fontsize=size if not panel.failed[i, j] else size - 2,
                         color=_ink(cmap(norm(v))))
             else:  # no member of the cell ran to the end: no mean to colour
                 ax.text(j, i, FAILED, ha="center", va="center", fontsize=size - 2, color="0.3")
@@ -656,15 +686,16 @@ def _bar_panels(panels, xs, ys, labels: tuple[str, str], unit: str = "deg",  # t
                             squeeze=False, sharey=True, layout="constrained")
     width = 0.8 / len(ys)
     colors = plt.get_cmap("viridis")(np.linspace(0.25, 0.8, len(ys)))
-    for ax, (ctrl, grid, cert) in zip(axs[0], panels):
+    for ax, panel in zip(axs[0], panels):
+        ctrl, grid, cert = panel.name, panel.mean, panel.certified
         for i, y in enumerate(ys):
             pos = np.arange(len(xs)) + (i - (len(ys) - 1) / 2) * width
             bars = ax.bar(pos, np.nan_to_num(grid[i]), width * 0.95, color=colors[i],
                           label=names[i] if names else f"{labels[1]} = {y:g}")
-            for bar, ok, v in zip(bars, cert[i], grid[i]):
+            for j, (bar, ok, v) in enumerate(zip(bars, cert[i], grid[i])):
                 if not ok:
                     bar.set_hatch("///")
-                ax.annotate(_cell(v) if np.isfinite(v) else FAILED,
+                ax.annotate(panel.text(i, j),
                             (bar.get_x() + bar.get_width() / 2, v if np.isfinite(v) else 0.0),
                             xytext=(0, 2), textcoords="offset points", ha="center",
                             va="bottom", fontsize=8)
@@ -696,7 +727,7 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
     xs, ys = np.sort(t[xcol].unique()), np.sort(t[ycol].unique())
     scale, unit = rms_unit(result)
     panels = _heat_panels(t, xcol, ycol, xs, ys, scale)
-    if not any(np.isfinite(g).any() for _, g, _ in panels):
+    if not any(np.isfinite(p.mean).any() for p in panels):
         return None  # every member failed: nothing to colour (summary.md says so)
     joints, prismatic = _joints(t), prismatic_joints(result)
     labels = (parameter_label(xcol, joints, prismatic), parameter_label(ycol, joints, prismatic))
@@ -713,7 +744,9 @@ def plot_heatmap(result: SweepResult, path: Path) -> Path | None:
     pooled = (["the random draws"] if result.spec.samples > 1 else []) + others
     title = (f"{_plain(result.spec.name)}: RMS of $\\|e\\|$ over {labels[0]} and {labels[1]}\n"
              + (f"mean over {', '.join(pooled)}; " if pooled else "")
-             + "hatched: not certified by Eq. (16)")
+             + "hatched: not certified by Eq. (16)"
+             + ("; k/N failed: the mean of the members that ran to the end"
+                if any(((p.failed > 0) & (p.failed < p.members)).any() for p in panels) else ""))
     fig.suptitle(wrap_to_width(fig, title, 10, fig.get_figwidth() - 0.3), fontsize=10)
     return save_figure(fig, path, DPI)
 
