@@ -74,6 +74,13 @@ def _append(xml: str) -> Callable[[ET.Element], None]:
     return mutate
 
 
+def _append_to(link: str, xml: str) -> Callable[[ET.Element], None]:
+    def mutate(root: ET.Element) -> None:
+        _link(root, link).append(ET.fromstring(xml))
+
+    return mutate
+
+
 def _write(tmp_path: Path, mutate: Callable[[ET.Element], None], name: str = "arm.urdf") -> Path:
     tree = _tree()
     mutate(tree.getroot())
@@ -87,6 +94,16 @@ _ZERO_INERTIA = dict(ixx="0", iyy="0", izz="0")
 #: id -> (mutation, substrings the message must contain)
 BAD_URDFS: dict[str, tuple[Callable[[ET.Element], None], tuple[str, ...]]] = {
     "negative_mass": (_set("link:link2/inertial/mass", value="-2"), ("link 'link2'", "negative")),
+    "negative_mass_of_the_root": (
+        _append_to("base_link", '<inertial><mass value="-3"/><inertia ixx="1" ixy="0" ixz="0" '
+                   'iyy="1" iyz="0" izz="1"/></inertial>'),
+        ("link 'base_link'", "mass -3 kg is negative"),
+    ),
+    "two_inertials": (
+        _append_to("link2", '<inertial><mass value="20"/><inertia ixx="1" ixy="0" ixz="0" '
+                   'iyy="1" iyz="0" izz="1"/></inertial>'),
+        ("link 'link2'", "2 <inertial> elements", "reads the first (mass 2.0 kg)", "merge"),
+    ),
     "nan_mass": (_set("link:link2/inertial/mass", value="nan"), ("link 'link2'", "not finite")),
     "text_mass": (_set("link:link2/inertial/mass", value="two"), ("link 'link2'", "not a number")),
     "no_mass": (_remove("link:link2/inertial/mass"), ("link 'link2'", "no <mass")),

@@ -212,8 +212,11 @@ def _validate_document(doc: _Document) -> ET.Element:
             + ' type="revolute", "continuous" or "prismatic" (with their <limit>)'
         )
     for name, (m, I) in bodies.items():
-        # links welded to the root link do not move: their inertia never enters M(q)
-        why = None if name in welded else _inertia_problem(m, I)
+        # links welded to the root link do not move: their inertia never enters M(q), but a
+        # negative mass is a mistake wherever it is
+        why = (_inertia_problem(m, I) if name not in welded else
+               f"mass {m:g} kg is negative; a mass must be >= 0 [kg] (the link does not move, "
+               "but its number is wrong)" if m < 0 else None)
         if why:
             problems.append(f"{doc.where(links[name])}: {why}")
     _raise(problems)
@@ -293,6 +296,14 @@ def _check_links(
     for name, link, where in _uniquely_named(doc, doc.root.findall("link"), "link", problems):
         links[name] = link
         inertial = link.find("inertial")
+        extra = len(link.findall("inertial")) - 1
+        if extra > 0:
+            first = inertial.find("mass") if inertial is not None else None
+            kept = "" if first is None else f" (mass {first.get('value')} kg)"
+            problems.append(
+                f"{where}: {extra + 1} <inertial> elements; a link has one, and the URDF parser "
+                f"reads the first{kept} and drops the others: merge them into one <inertial> "
+                "(the masses added, the centre of mass and the inertia combined about it)")
         if inertial is not None:
             body = _read_inertial(where, inertial, problems)
             if body is not None:
