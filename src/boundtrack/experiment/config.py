@@ -88,6 +88,7 @@ from ..control.trajectories import (
 from ..errors import (
     CheckFailed,
     ConfigError,
+    GainError,
     InputError,
     ModelError,
     UnknownNameError,
@@ -422,7 +423,11 @@ def gains_from_dict(table: dict[str, Any], robot: Robot, where: str) -> Gains:
     check_keys(table, SCHEMA["gains"], where, section="gains", error=ConfigError)
     if "kp" not in table or "kd" not in table:
         raise ConfigError(f"{where}: [gains] needs kp and kd [N.m] (ke, kxi, u are optional)")
-    return Gains.for_robot(robot, **table)
+    try:
+        return Gains.for_robot(robot, **table)
+    except GainError as exc:  # the file and its table before the gain's own words
+        exc.args = (f"{where}: [gains] {exc}",)
+        raise
 
 
 def initial_state(
