@@ -80,6 +80,16 @@ def test_unknown_keys_are_rejected_with_the_valid_ones(section: str, key: str,
         (lambda d: d["gains"].pop("kd"), "\\[gains\\] needs kp and kd"),
         (lambda d: d["robot"].update(path="x.urdf"), "exactly one of name"),
         (lambda d: d["initial"].update(q0=[7.0, 0.0]), "q0 of joint 'joint1' is 7 rad, outside"),
+        # the paper's q_d1(0) = 5 deg = 0.08727 rad, 7 rad more is outside +-2 pi: both parts named
+        (lambda d: d["initial"].update(q0="start", offset=[7.0, 0.0]),
+         "q0 of joint 'joint1' is 7.087 rad \\(q_d\\(0\\) = 0.08727 rad plus \\[initial\\] offset "
+         "7 rad\\), outside"),
+        # a trajectory that starts outside: said of the trajectory, in rad and deg
+        (lambda d: d.update(trajectory={"type": "ramped_sinusoid", "offset": [7.0, 0.0],
+                                        "amplitude": [0.1, 0.1], "omega": [1.0, 1.0]},
+                            initial={"q0": "start"}),
+         "the trajectory starts outside the limits of joint 'joint1': q_d\\(0\\) = 7 rad "
+         "\\(401.1 deg\\), limits \\[-6.283, 6.283\\] rad"),
         (lambda d: d["trajectory"].update(type="cubic"), "type 'cubic' is unknown; valid: paper"),
         (lambda d: d.update(sampled={"substeps": 0}), "substeps must be a whole number >= 1"),
         (lambda d: d.update(certify={"margin": 2.0}), "margin must be a fraction"),

@@ -596,6 +596,8 @@ BAD_CSVS: dict[str, tuple[str | bytes, tuple[str, ...]]] = {
     ),
     "one_waypoint": ("t,joint1,joint2\n0,0,0\n", ("at least two waypoints", "got 1")),
     "unknown_column": ("t,joint1,elbow\n0,0,0\n1,1,1\n", ("elbow", "not joints of the robot")),
+    "misspelt_column": ("t,joint1,jiont2\n0,0,0\n1,1,1\n",
+                        ("jiont2", "did you mean 'joint2' for 'jiont2'?")),
     "missing_joint": ("t,joint1\n0,0\n1,1\n", ("no column for joint(s) joint2",)),
     "duplicate_column": ("t,joint1,joint1\n0,0,0\n1,1,1\n", ("joint1 appear in more than one",)),
     "no_joint_columns": ("t\n0\n1\n", ("no joint columns",)),

@@ -35,7 +35,7 @@ import numpy as np
 
 from .._checks import check_keys, check_number
 from .._io import existing_file
-from ..errors import ConfigError, InputError, TrajectoryError
+from ..errors import ConfigError, InputError, TrajectoryError, closest
 from ..registry import Registry
 
 if TYPE_CHECKING:
@@ -753,8 +753,10 @@ def _in_joint_order(
     """The columns reordered to the robot's ``joints``, which they must be exactly."""
     unknown = [n for n in names if n not in joints]
     if unknown:
+        guesses = [(n, closest(n, [j for j in joints if j not in names])) for n in unknown]
+        hint = "".join(f"; did you mean {g!r} for {n!r}?" for n, g in guesses if g)
         raise ConfigError(
-            f"{p}: column(s) {', '.join(unknown)} are not joints of the robot; joints: "
+            f"{p}: column(s) {', '.join(unknown)} are not joints of the robot{hint}; joints: "
             f"{', '.join(joints)}"
         )
     missing = [j for j in joints if j not in names]

@@ -445,16 +445,8 @@ def initial_state(
         q0 = _per_joint(q0_spec, robot, f"{where}: [initial] q0", "rad or m")
     if "offset" in init:
         q0 = q0 + _per_joint(init["offset"], robot, f"{where}: [initial] offset", "rad or m")
+    _check_start(q0, q0_spec == "start", robot, trajectory, where)
     units = robot.position_units
-    for i, j in enumerate(robot.joint_names):
-        if not (robot.lower[i] <= q0[i] <= robot.upper[i]):
-            u = units[i]
-            raise ConfigError(
-                f"{where}: [initial] q0 of joint {j!r} is {q0[i]:.4g} {u}, outside its limits "
-                f"[{robot.lower[i]:.4g}, {robot.upper[i]:.4g}] {u}"
-                + (" (angles here are radians, not degrees)"
-                   if u == "rad" and abs(q0[i]) > 2 * np.pi else "")
-            )
     v0 = (_per_joint(init["v0"], robot, f"{where}: [initial] v0", "rad/s or m/s")
           if "v0" in init else None)
     for i, j in enumerate(robot.joint_names if v0 is not None else ()):
@@ -468,6 +460,31 @@ def initial_state(
     filt = initial_filter(init.get("filter", "zero"), where, robot)
     given = not (isinstance(q0_spec, str) and "offset" not in init)
     return (q0 if given else None), v0, filt
+
+
+def _check_start(q0: np.ndarray, from_start: bool, robot: Robot, trajectory: Trajectory,
+                 where: str) -> None:
+    """ConfigError naming the first joint whose q(0) [rad or m] is outside its limits: the
+    trajectory's own start when it is outside (``from_start``: q(0) is q_d(0), plus any
+    offset), else q(0) with its parts."""
+    units = robot.position_units
+    for i, j in enumerate(robot.joint_names):
+        if robot.lower[i] <= q0[i] <= robot.upper[i]:
+            continue
+        u, lim = units[i], f"[{robot.lower[i]:.4g}, {robot.upper[i]:.4g}] {units[i]}"
+        start = trajectory.evaluate(0.0)[0][i] if from_start else 0.0
+        if from_start and not (robot.lower[i] <= start <= robot.upper[i]):
+            deg = f" ({np.degrees(start):.4g} deg)" if u == "rad" else ""
+            raise ConfigError(
+                f"{where}: the trajectory starts outside the limits of joint {j!r}: q_d(0) = "
+                f"{start:.4g} {u}{deg}, limits {lim} ([initial] q0 = \"start\" starts the arm "
+                "there); bring the trajectory inside the limits")
+        parts = (f" (q_d(0) = {start:.4g} {u} plus [initial] offset {q0[i] - start:.4g} {u})"
+                 if from_start else "")
+        raise ConfigError(
+            f"{where}: [initial] q0 of joint {j!r} is {q0[i]:.4g} {u}{parts}, outside its "
+            f"limits {lim}" + (" (angles here are radians, not degrees)"
+                               if u == "rad" and abs(q0[i]) > 2 * np.pi else ""))
 
 
 def _sampled_and_margin(data: dict[str, Any], where: str) -> tuple[float, int, float, bool]:
