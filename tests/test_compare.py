@@ -121,6 +121,10 @@ def test_offsets_are_clipped_to_the_joint_limits() -> None:
         np.testing.assert_allclose(np.abs(case.q0 - qd0), np.minimum(case.offset,
                                                                      np.maximum(up, down)))
     assert np.all(np.maximum(up, down) < 10.0)  # so the 10 rad offset was clipped on every joint
+    # the labels say where the limits kept a joint from the full offset: 0.1 rad fits every
+    # joint of the Panda (its narrowest range is 3.0 rad), 10 rad none
+    labels = [c.label for c in cases(ex, (0.1, 10.0))]
+    assert labels[1] == "0.1 rad" and labels[2] == "10 rad (limits reached)"
 
 
 def test_compare_on_the_command_line(tmp_path, capsys) -> None:
@@ -192,7 +196,7 @@ def test_offsets_clipped_to_the_same_initial_state_are_run_once() -> None:
     limit, one initial state, so one case labelled with both."""
     ex = bt.default_experiment(bt.load_urdf(DATA / "slider.urdf"), duration=0.05)
     found = cases(ex, (0.01, 1.0, 2.0))
-    assert [c.label for c in found][1:] == ["0.01 m", "1 m = 2 m"]
+    assert [c.label for c in found][1:] == ["0.01 m", "1 m = 2 m (limits reached)"]
     assert len({tuple(c.q0) for c in found}) == len(found)  # no initial state twice
     assert found[2].offset == 1.0
     assert np.isin(found[2].q0, [ex.robot.lower, ex.robot.upper]).all()  # at the stroke's end

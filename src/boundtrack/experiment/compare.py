@@ -203,13 +203,15 @@ def cases(ex: Experiment, offsets: Sequence[float]) -> list[Case]:
     the experiment's q_i(0) - q_di(0) (+1 where it is 0), turned to the other side where that
     side has more room, and clipped to the joint limits. An offset giving a q(0) already there
     (the experiment's own, or a smaller offset's clipped to the same limits) is not run twice:
-    that case's label says both (``experiment = <d> rad``, ``1 m = 2 m``)."""
+    that case's label says both (``experiment = <d> rad``, ``1 m = 2 m``); a label ends in
+    "(limits reached)" where a joint's limits leave less room than the offset."""
     robot = ex.robot
     qd0 = ex.trajectory.evaluate(0.0)[0]
     q0 = ex.initial_state()[0]
     out = [Case("experiment", None, np.array(q0, dtype=float))]
     sign = np.where(q0 - qd0 < 0, -1.0, 1.0)
     room_up, room_down = robot.upper - qd0, qd0 - robot.lower
+    short: set[int] = set()  # cases some joint's limits kept from the full offset
     for d in offsets:
         d = check_number(d, "offset", "rad", lower=0.0, strict=True, error=InputError)
         room = np.where(sign > 0, room_up, room_down)
@@ -221,11 +223,15 @@ def cases(ex: Experiment, offsets: Sequence[float]) -> list[Case]:
         same = next((k for k, c in enumerate(out) if np.array_equal(q, c.q0)), None)
         if same is None:
             out.append(Case(label, float(d), q))
+            same = len(out) - 1
         else:  # a q(0) already there: not run twice
             old = out[same]
             first = old.offset if old.offset is not None else float(d)
             out[same] = Case(f"{old.label} = {label}", first, old.q0)
-    return out
+        if np.any(step < d):  # a joint's limits left less room than d
+            short.add(same)
+    return [Case(c.label + " (limits reached)", c.offset, c.q0) if k in short else c
+            for k, c in enumerate(out)]
 
 
 @dataclass
