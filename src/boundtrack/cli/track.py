@@ -52,17 +52,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = ex.run(progress=progress)
     except SimulationError as exc:
-        if exc.run is not None and len(exc.run.t):  # keep the data up to the failure
-            exc.run.save(out)
-            print(f"the run up to t = {exc.run.t[-1]:g} s (success = False) saved to {out}")
-            if args.plot:  # the figures say where and why the run stopped
-                figures = plot_runs([exc.run], [out], out.parent)
-                print(f"figures written to {out.parent}/: " + ", ".join(f.name for f in figures))
-        _write_config(args, ex)
-        hint = _uncertified(ex, args)
-        if hint:
-            raise SimulationError(f"{exc}; {hint}", exc.time, exc.run) from None
-        raise
+        failed = _failed(args, ex, out, exc)
+        if failed is exc:
+            raise  # its cause kept, for --debug
+        raise failed from None
     finally:
         bar.close()
     _write_config(args, ex)
@@ -185,6 +178,22 @@ def _certified_bound(ex) -> list[float] | None:  # noqa: ANN001
     cert = certify(ctrl, ex.trajectory, ex.duration, within_limits=ex.within_limits)
     bound = [j.bound for j in cert.joints]
     return bound if all(math.isfinite(b) for b in bound) else None
+
+
+def _failed(args: argparse.Namespace, ex, out: Path,  # noqa: ANN001
+            exc: SimulationError) -> SimulationError:
+    """What ``track`` does when the run fails: the run up to the failure saved (and drawn with
+    --plot), the --write-config file written; the error to raise, with what it adds when the
+    gains are not certified."""
+    if exc.run is not None and len(exc.run.t):  # keep the data up to the failure
+        exc.run.save(out)
+        print(f"the run up to t = {exc.run.t[-1]:g} s (success = False) saved to {out}")
+        if args.plot:  # the figures say where and why the run stopped
+            figures = plot_runs([exc.run], [out], out.parent)
+            print(f"figures written to {out.parent}/: " + ", ".join(f.name for f in figures))
+    _write_config(args, ex)
+    hint = _uncertified(ex, args)
+    return SimulationError(f"{exc}; {hint}", exc.time, exc.run) if hint else exc
 
 
 def _uncertified(ex, args: argparse.Namespace) -> str:  # noqa: ANN001
