@@ -148,9 +148,10 @@ ARMS: Registry[ArmEntry] = Registry(
 
 
 def erd_robots_dir(subpath: str) -> Path:
-    """The example-robot-data ``robots`` folder that holds ``subpath``."""
+    """The example-robot-data ``robots`` folder that holds ``subpath`` (its ``..`` folded away,
+    so messages name the file plainly)."""
     try:
-        return Path(example_robot_data.getModelPath(subpath))
+        return Path(os.path.normpath(example_robot_data.getModelPath(subpath)))
     except OSError as exc:
         raise ModelError(
             f"example-robot-data does not hold {subpath} ({exc}); reinstall "
