@@ -350,6 +350,26 @@ def test_perturbed_model_identities(arm2, rng):
     np.testing.assert_allclose(dG, m * g * np.array([l1 * s1 + l2 * s12, l2 * s12]), atol=1e-12)
 
 
+def test_a_payload_frame_a_fixed_joint_shares_with_its_link(tmp_path, arm2, rng):
+    """The Z1's gripperStator names a fixed joint and its child link, so Pinocchio holds two
+    frames of that name and its own lookup refused it ("Several frames match"): the payload
+    goes on the link's frame, as on the 2-DOF arm's tool when its joint takes the tool's name
+    (the same point payload as at "tool": the identity of the test above)."""
+    text = (Path(__file__).resolve().parent.parent / "models" / "direct_drive_2dof.urdf"
+            ).read_text()
+    assert 'joint name="tool_joint"' in text
+    path = tmp_path / "same_names.urdf"
+    path.write_text(text.replace('joint name="tool_joint"', 'joint name="tool"'))
+    robot = bt.load_urdf(path)
+    assert sum(f.name == "tool" for f in robot.model.frames) == 2
+    q = rng.uniform(-np.pi, np.pi, 2)
+    np.testing.assert_allclose(
+        mass_matrix(perturbed_robot(robot, payload=1.0, payload_frame="tool"), q),
+        mass_matrix(perturbed_robot(arm2, payload=1.0, payload_frame="tool"), q), rtol=1e-14)
+    z1 = bt.load_robot("z1")
+    assert perturbed_robot(z1, payload=0.2, payload_frame="gripperStator").nv == z1.nv
+
+
 def test_model_error_in_the_controller_and_payload_in_the_plant(arm2, rng):
     text = small(setup='model_error = "controller"',
                  base="mass_error = 0.2\ninertia_error = 0.2\npayload = 1.0")

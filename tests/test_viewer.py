@@ -922,3 +922,19 @@ def test_a_screenshot_collapses_the_control_panel_the_served_page_keeps_open(
     assert calls.index(shots.CLOSE_PANEL_JS) < calls.index("screenshot")
     page = viewer.export_html(scene2, tmp_path / "replay.html").read_text()
     assert page.rstrip().endswith("viewer.gui.open();\n</script>\n</body>\n</html>")
+
+
+def test_an_end_effector_frame_a_fixed_joint_shares_with_its_link(tmp_path, run2) -> None:
+    """A fixed joint named like its child link gives Pinocchio two frames of that name (its
+    lookup refused it as ambiguous): the paths follow the link's frame, the same points as the
+    tool's on the arm as shipped."""
+    text = (Path(__file__).resolve().parent.parent / "models" / "direct_drive_2dof.urdf"
+            ).read_text()
+    path = tmp_path / "same_names.urdf"
+    path.write_text(text.replace('joint name="tool_joint"', 'joint name="tool"'))
+    scene = viewer.build_scene(run2, robot=path, ee_frame="tool")
+    lines = {m["path"].rsplit("/", 1)[1]: m["object"] for m in _decoded(scene)
+             if m["type"] == "set_object" and "/ee_paths/" in m["path"]}
+    attr = lines["actual"]["geometries"][0]["data"]["attributes"]["position"]
+    pts = np.frombuffer(attr["array"].data, dtype=np.float32).reshape(-1, 3)
+    np.testing.assert_allclose(pts[[0, -1]], _planar(run2.q[[0, -1]], L2), atol=1e-6)

@@ -280,3 +280,12 @@ def joint_is_supported(jmodel: pin.JointModel) -> tuple[bool, bool]:
     if jmodel.nv != 1:
         return False, False
     return True, jmodel.nq == 2
+
+
+def frame_id(model: pin.Model, name: str) -> int | None:
+    """Id of the frame ``name`` (None when there is none): the link's frame where a fixed joint
+    and its child link share the name (Pinocchio keeps both, and its own lookup refuses the
+    name as ambiguous), else the first of that name."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+    return (bodies or ids or [None])[0]

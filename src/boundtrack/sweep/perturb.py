@@ -23,7 +23,7 @@ import pinocchio as pin
 from .._checks import joint_vector
 from ..errors import ConfigError, closest
 from ..model.load import robot_from_model
-from ..model.robot import Robot
+from ..model.robot import Robot, frame_id
 from ..sim.measure import Encoder  # noqa: F401 (the sweep's encoder members)
 
 #: Frames tried, in order, as the tool when [setup] payload_frame is not given.
@@ -48,7 +48,8 @@ def tool_frame(robot: Robot, name: str | None = None) -> int:
     body."""
     model = robot.model
     if name is not None:
-        if not model.existFrame(name):
+        found = frame_id(model, name)
+        if found is None:
             bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
             guess = closest(name, [f.name for f in model.frames])
             raise ConfigError(
@@ -56,10 +57,11 @@ def tool_frame(robot: Robot, name: str | None = None) -> int:
                 + (f"; did you mean {guess!r}? " if guess else "; ") + "bodies: "
                 + ", ".join(bodies)
             )
-        return int(model.getFrameId(name))
+        return found
     for cand in TOOL_FRAMES:
-        if model.existFrame(cand):
-            return int(model.getFrameId(cand))
+        found = frame_id(model, cand)
+        if found is not None:
+            return found
     bodies = [i for i, f in enumerate(model.frames) if f.type == pin.FrameType.BODY]
     return int(max(bodies, key=lambda i: (model.frames[i].parentJoint, i)))
 

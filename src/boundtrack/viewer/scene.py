@@ -21,7 +21,7 @@ from meshcat.animation import Animation
 from .._checks import check_number
 from .._io import write_text_atomic
 from ..errors import InputError, ModelError
-from ..model.robot import Robot
+from ..model.robot import Robot, frame_id
 from ..sim.run import Run, load_run
 from .geometry import GHOST_COLOR, geometry_to_meshcat, materials, shape_points, urdf_colors
 from .page import render_page
@@ -326,11 +326,12 @@ def build_scene(
     default_frame = ee_frame is None
     if ee_frame is None:
         ee_frame = end_effector_frame(robot)
-    if not model.existFrame(ee_frame):
+    ee_id = frame_id(model, ee_frame)
+    if ee_id is None:
         names = ", ".join(f.name for f in model.frames)
         raise InputError(f"robot {robot.name!r} has no frame {ee_frame!r}; frames: {names}")
     shapes = _drawn_shapes(robot)
-    kin = _Kinematics(robot, shapes, model.getFrameId(ee_frame))
+    kin = _Kinematics(robot, shapes, ee_id)
     frames, t_frames = _playback_times(run, speed, fps)
 
     arms = {"actual": run.q} | ({"desired": run.q_des} if ghost else {})
