@@ -6,6 +6,7 @@ Exit statuses (boundtrack.cli.main): 0 success, 1 a certificate or check did not
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -457,8 +458,14 @@ def test_a_diverged_run_of_uncertified_gains_says_so_and_what_designs_some(tmp_p
     text = re.sub(r"(?m)^mode = .*$", 'mode = "sampled"', text).replace("duration = 10.0",
                                                                          "duration = 0.2")
     path = _toml(tmp_path, text)
-    assert cli.main(["track", str(path), "--out", str(tmp_path / "r.npz"), "--no-progress"]) == 3
+    report = tmp_path / "r.json"
+    assert cli.main(["track", str(path), "--out", str(tmp_path / "r.npz"), "--no-progress",
+                     "--json", str(report)]) == 3
     err = capsys.readouterr().err.splitlines()
+    # --json says the run failed, with the same error, and lists the run kept up to it
+    data = json.loads(report.read_text())
+    assert data["success"] is False and err[0] == f"boundtrack track: error: {data['error']}"
+    assert data["files"] == [str(tmp_path / "r.npz")] and 0.0 < data["failed_at_s"] < 0.2
     named = re.search(r"diverged at t = .*; the gains are not certified: on joint 'joint1' the "
                       r"torque bound of Eq. \(16\) is ([\d.e+]+) N.m, above its limit tau_M = "
                       r"120 N.m; boundtrack certify (\S+) --design proposes gains that are$",

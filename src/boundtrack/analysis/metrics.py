@@ -54,16 +54,21 @@ def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.trapezoid(y, t, axis=0)
 
 
+def _mean_square(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The time average of ``y`` over ``t`` (trapezoids); of a run that stopped at its first
+    sample (no time elapsed), that sample's value."""
+    T = t[-1] - t[0]
+    return _trapz(y, t) / T if T > 0 else y[0]
+
+
 def rms(run: Run) -> np.ndarray:
     """RMS of each joint's error over the run, Eq. (41) [rad or m]."""
-    T = run.t[-1] - run.t[0]
-    return np.sqrt(_trapz(run.e**2, run.t) / T)
+    return np.sqrt(_mean_square(run.e**2, run.t))
 
 
 def rms_norm(run: Run) -> float:
     """RMS of the error norm ||e||, Eq. (42) [rad]."""
-    T = run.t[-1] - run.t[0]
-    return float(np.sqrt(_trapz(np.sum(run.e**2, axis=1), run.t) / T))
+    return float(np.sqrt(_mean_square(np.sum(run.e**2, axis=1), run.t)))
 
 
 def adjusting_time(run: Run, band: float | np.ndarray | None = None) -> np.ndarray:

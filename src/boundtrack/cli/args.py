@@ -247,7 +247,8 @@ def add_track(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg
                    help="replay the run in the browser viewer when done")
     p.add_argument("--json", type=_path, default=None, metavar="OUT.json",
                    help="also write what was run and measured as JSON (metrics per joint with "
-                   "units, gains, certified bound, convergence, paths of the files written)")
+                   "units, gains, certified bound, convergence, paths of the files written; "
+                   "for a run that fails, success false, the error and what was kept)")
     p.add_argument("--plot", action="store_true",
                    help="also draw the run's figures (error, tracking, torque, filter) as PNG "
                    "next to the run file (boundtrack plot draws them from a saved run)")

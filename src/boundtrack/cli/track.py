@@ -183,17 +183,29 @@ def _certified_bound(ex) -> list[float] | None:  # noqa: ANN001
 def _failed(args: argparse.Namespace, ex, out: Path,  # noqa: ANN001
             exc: SimulationError) -> SimulationError:
     """What ``track`` does when the run fails: the run up to the failure saved (and drawn with
-    --plot), the --write-config file written; the error to raise, with what it adds when the
-    gains are not certified."""
-    if exc.run is not None and len(exc.run.t):  # keep the data up to the failure
-        exc.run.save(out)
+    --plot), the --write-config file and the --json report (success false, the error) written;
+    the error to raise, with what it adds when the gains are not certified."""
+    written: list[Path] = []
+    kept = exc.run is not None and len(exc.run.t) > 0
+    if kept:  # keep the data up to the failure
+        written.append(exc.run.save(out))
         print(f"the run up to t = {exc.run.t[-1]:g} s (success = False) saved to {out}")
         if args.plot:  # the figures say where and why the run stopped
             figures = plot_runs([exc.run], [out], out.parent)
+            written += figures
             print(f"figures written to {out.parent}/: " + ", ".join(f.name for f in figures))
     _write_config(args, ex)
     hint = _uncertified(ex, args)
-    return SimulationError(f"{exc}; {hint}", exc.time, exc.run) if hint else exc
+    error = SimulationError(f"{exc}; {hint}", exc.time, exc.run) if hint else exc
+    if args.json is not None:  # the report says it failed, why, and what it kept
+        written += [args.write_config] if args.write_config else []
+        report = (_report(ex, exc.run, metrics.evaluate(exc.run), written) if kept else
+                  {"robot": ex.robot.name, "controller": ex.controller_name, "success": False,
+                   "files": [str(p) for p in written]})
+        report |= {"error": str(error), "failed_at_s": exc.time}
+        write_text_atomic(args.json, json.dumps(report, indent=2))
+        print(f"report written to {args.json}")
+    return error
 
 
 def _uncertified(ex, args: argparse.Namespace) -> str:  # noqa: ANN001
