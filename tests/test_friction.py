@@ -424,3 +424,18 @@ def test_a_member_near_sticking_gives_the_same_numbers_in_a_batch_as_alone(tmp_p
     for i, run in enumerate(alone):
         np.testing.assert_array_equal(batch.run(i).q, run.q)
         np.testing.assert_array_equal(batch.run(i).v, run.v)
+
+
+def test_a_period_near_sticking_beside_a_fast_joint_raises_no_warning(tmp_path) -> None:
+    # joint 1 spins at 20 rad/s = 2000 v_s while joint 2 sticks: the friction's slope there,
+    # F_c sech^2(v / v_s) / v_s, must come out 0, not from cosh(2000) = inf (an overflow
+    # warning on every such period)
+    import warnings
+
+    robot = _dry_arm(tmp_path, 24.0)
+    ctrl = Constant(robot, bt.Gains.for_robot(robot, kp=1.0, kd=1.0), "atan")
+    still = bt.Sinusoid(center=[0.0, 0.0], amplitude=[0.0, 0.0], omega=[1.0, 1.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        run = simulate_sampled(ctrl, still, 0.01, substeps=1, v0=[20.0, 0.0])
+    assert np.isfinite(run.v).all() and abs(run.v[-1, 0]) > 10.0

@@ -207,7 +207,8 @@ def rosenbrock(robot: Robot, q: np.ndarray, v: np.ndarray, tau: np.ndarray, step
 
     for _ in range(steps):
         M = mass_matrix(robot, cfg(q))
-        W = M + np.diag(_GAMMA * dt * (fv + fc / vs / np.cosh(v / vs) ** 2))
+        # sech^2 as 1 - tanh^2: cosh overflows (a warning) on a joint far above v_s
+        W = M + np.diag(_GAMMA * dt * (fv + fc / vs * (1.0 - np.tanh(v / vs) ** 2)))
         k1q, k1v = v, np.linalg.solve(W, M @ acc(q, v))
         q2, v2 = q + dt * k1q, v + dt * k1v
         k2q = v2 - 2.0 * k1q
