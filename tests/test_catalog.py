@@ -22,6 +22,8 @@ def test_every_catalog_arm_loads_with_limits(name: str) -> None:
     assert np.all(r.friction >= 0)
     q = r.default_posture()
     assert np.all(q >= r.lower) and np.all(q <= r.upper)
+    # messages name the URDF by a plain path (example-robot-data's has "../../../share")
+    assert ".." not in Path(r.source).parts and Path(r.source).is_file()
 
 
 def test_panda_fingers_locked_by_default_and_unlockable() -> None:
