@@ -106,7 +106,8 @@ def test_bad_values_name_the_key_and_the_fix(change, message: str) -> None:
 def test_bad_gain_names_the_joint() -> None:
     data = _paper_dict()
     data["gains"]["kp"] = {"joint1": 4.5, "joint2": -1.0}
-    with pytest.raises(bt.GainError, match="gain kp \\(joint 'joint2'\\)"):
+    # the file (here the dict's default name) and its table come first, as in its other errors
+    with pytest.raises(bt.GainError, match="^experiment: \\[gains\\] gain kp \\(joint 'joint2'\\)"):
         experiment_from_dict(data)
 
 
