@@ -35,6 +35,18 @@ def test_rms_of_a_sine_and_a_constant():
     np.testing.assert_allclose(metrics.rms_norm(run), np.sqrt(0.5 + 0.25), rtol=1e-8)
 
 
+def test_rms_of_a_run_stopped_at_its_first_sample_is_that_samples_error():
+    """A run that failed at once (no time elapsed) has RMS |e(0)| per joint and ||e(0)||, not
+    0/0 with a RuntimeWarning."""
+    import warnings
+
+    run = _run(np.array([0.0]), np.array([[0.3, -0.4]]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        np.testing.assert_allclose(metrics.rms(run), [0.3, 0.4], rtol=1e-15)
+        assert metrics.rms_norm(run) == 0.5
+
+
 def test_adjusting_time_is_the_last_exit_from_the_band():
     t = np.linspace(0, 10, 10001)
     e = np.stack([np.exp(-t), np.where(t < 3, 1.0, 0.0)], axis=1)
