@@ -111,7 +111,7 @@ class Plant:
             start = self._sticking(v, v, self._dry, self._near)
             if start.any() and fine_substeps(self.robots[0], q, self.period,
                                              start) > self.substeps:
-                return self._refine(0, q, v, tau, q, v, start)
+                return self._rosenbrock(0, q, v, tau)
         q1, v1, near = self._integrate(q, v, tau, self.substeps, self.dt, watch=True)
         if self.single:
             if near.any():
@@ -126,12 +126,15 @@ class Plant:
         """Member ``i``'s period from (q, v) again by :func:`rosenbrock` when its joints
         ``near`` sticking need more substeps than RK4's (:func:`fine_substeps`); else (q1,
         v1), the RK4 result."""
-        robot = self.robots[i]
-        k = fine_substeps(robot, q, self.period, near)
-        if k <= self.substeps:
+        if fine_substeps(self.robots[i], q, self.period, near) <= self.substeps:
             return q1, v1
+        return self._rosenbrock(i, q, v, tau)
+
+    def _rosenbrock(self, i: int, q: np.ndarray, v: np.ndarray, tau: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """Member ``i``'s period from (q, v) by :func:`rosenbrock`."""
         steps = max(ROS_MIN_STEPS, -(-self.substeps // ROS_FACTOR))
-        return rosenbrock(robot, q, v, tau, steps, self.period / steps)
+        return rosenbrock(self.robots[i], q, v, tau, steps, self.period / steps)
 
     def _integrate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, substeps: int,
                    dt: float, watch: bool = False
