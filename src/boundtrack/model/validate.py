@@ -212,11 +212,13 @@ def _validate_document(doc: _Document) -> ET.Element:
             + ' type="revolute", "continuous" or "prismatic" (with their <limit>)'
         )
     for name, (m, I) in bodies.items():
-        # links welded to the root link do not move: their inertia never enters M(q), but a
-        # negative mass is a mistake wherever it is
-        why = (_inertia_problem(m, I) if name not in welded else
-               f"mass {m:g} kg is negative; a mass must be >= 0 [kg] (the link does not move, "
-               "but its number is wrong)" if m < 0 else None)
+        if name not in welded:
+            why = _inertia_problem(m, I)
+        elif m < 0:  # a welded link never moves (its inertia never enters M(q)), yet is wrong
+            why = (f"mass {m:g} kg is negative; a mass must be >= 0 [kg] (the link does not "
+                   "move, but its number is wrong)")
+        else:
+            why = None
         if why:
             problems.append(f"{doc.where(links[name])}: {why}")
     _raise(problems)
