@@ -109,10 +109,11 @@ def test_lever_sup_is_sound_and_tight(tmp_path: Path) -> None:
 def test_lever_and_rest_tighten_the_panda_shoulder() -> None:
     """On examples/panda.toml (the joint-limit box) the shoulder's torque is mostly gravity:
     the lever plus the rest bound it within 8 % of a torque the arm reaches, where the
-    coefficient sums alone are 70 % above it."""
+    coefficient sums alone are 70 % above it, within a lever budget of 4 s (the shoulder, with
+    the fewest coordinates below it, goes first; 3 s bring it to 1.04 times on this machine)."""
     ex = load_experiment(EXAMPLES / "panda.toml")
     prob = problem(ex.robot, ex.trajectory, ex.duration, True)
-    bound = tight._lever_rest(prob, 0.02, 20.0)
+    bound = tight._lever_rest(prob, 0.02, 4.0)
     best, _, _ = tight._start(prob, False, 4096, 0)
     assert np.all(best <= bound)
     assert bound[1] <= 1.08 * best[1], (bound[1], best[1])

@@ -641,7 +641,10 @@ def _gone(procs: list[psutil.Process], timeout: float = 15.0) -> list[psutil.Pro
     return [p for p in alive if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL],
+# SIGTERM takes the path of SIGINT (Ctrl-C, in the default run): in the slow step
+@pytest.mark.parametrize("sig", [signal.SIGINT,
+                                 pytest.param(signal.SIGTERM, marks=pytest.mark.slow),
+                                 signal.SIGKILL],
                          ids=["SIGINT", "SIGTERM", "SIGKILL"])
 def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, sig):
     text = small(duration=1.0).replace("samples = 3", "samples = 6").replace(

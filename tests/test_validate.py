@@ -974,18 +974,17 @@ def test_the_bad_input_table_names_real_tests():
     doc = (tests.parent / "docs" / "bad_inputs.md").read_text()
     refs = re.findall(r"(test_\w+\.py)::(test_\w+)(?:\[([^\]]*)\])?", doc)
     assert len(refs) > 100
+    # each test file read and parsed once: (source, its function names)
+    files = {f.name: (src := f.read_text(),
+                      {n.name for n in ast.walk(ast.parse(src)) if isinstance(n, ast.FunctionDef)})
+             for f in tests.glob("test_*.py")}
     for file, name, cases in refs:
-        source = (tests / file).read_text()
-        names = {n.name for n in ast.walk(ast.parse(source)) if isinstance(n, ast.FunctionDef)}
+        assert file in files, f"{file} named in docs/bad_inputs.md does not exist"
+        source, names = files[file]
         assert name in names, f"{file}::{name} named in docs/bad_inputs.md does not exist"
         for case in filter(None, (c.strip() for c in cases.split(","))):
             assert f'"{case}"' in source, f"{file}::{name}[{case}]: no such case"
-    defined = {
-        n.name
-        for f in tests.glob("test_*.py")
-        for n in ast.walk(ast.parse(f.read_text()))
-        if isinstance(n, ast.FunctionDef)
-    }
+    defined = set().union(*(names for _, names in files.values()))
     for name in re.findall(r"`(test_\w+)(?![\w.])", doc):  # bare names too
         assert name in defined, f"{name} named in docs/bad_inputs.md does not exist"
     for table, test in (
