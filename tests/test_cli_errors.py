@@ -468,10 +468,41 @@ def test_a_diverged_run_of_uncertified_gains_says_so_and_what_designs_some(tmp_p
     assert data["files"] == [str(tmp_path / "r.npz")] and 0.0 < data["failed_at_s"] < 0.2
     named = re.search(r"diverged at t = .*; the gains are not certified: on joint 'joint1' the "
                       r"torque bound of Eq. \(16\) is ([\d.e+]+) N.m, above its limit tau_M = "
-                      r"120 N.m; boundtrack certify (\S+) --design proposes gains that are$",
+                      r"120 N.m; boundtrack certify (\S+) --design proposes certified gains$",
                       err[0])
     assert len(err) == 1 and named, err
     assert float(named[1]) >= 4.5e12 * np.pi / 2 and named[2] == str(path)
+
+
+def test_a_run_of_uncertified_gains_that_stays_inside_warns_and_says_what_designs_some(
+        tmp_path, capsys):
+    """From the trajectory's start (zero error) the bounded law with K_p = 4.5e6 N.m on joint 1
+    tracks with the feedforward alone, well inside tau_M: the run succeeds (exit 0), but its
+    gains are not certified (Eq. (16) is at least K_p pi/2 there), so one warning says so, names
+    the joint and the command, and --json records ``certified`` false. The paper's own gains:
+    no warning, ``certified`` true."""
+    text = (_EXAMPLES / "paper_2dof.toml").read_text().replace("duration = 10.0",
+                                                               "duration = 0.5")
+    good = _toml(tmp_path, text, "good.toml")
+    text = re.sub(r"(?m)^kp = .*$", "kp = [4.5e6, 4.0]", text)
+    text = re.sub(r"(?ms)^\[initial\].*", "", text)  # q0 = q_d(0): no error to correct
+    bad = _toml(tmp_path, text, "bad.toml")
+    for path, certified in ((good, True), (bad, False)):
+        report = tmp_path / f"{path.stem}.json"
+        assert cli.main(["track", str(path), "--out", str(tmp_path / f"{path.stem}.npz"),
+                         "--no-progress", "--json", str(report)]) == 0
+        err = capsys.readouterr().err.splitlines()
+        assert json.loads(report.read_text())["certified"] is certified
+        if certified:
+            assert not [line for line in err if "certified" in line], err
+            continue
+        named = re.fullmatch(
+            r"warning: the gains are not certified: on joint 'joint1' the torque bound of Eq. "
+            r"\(16\) is ([\d.e+]+) N.m, above its limit tau_M = 120 N.m; this run's torque "
+            r"stayed inside, but nothing guarantees it from another initial error; boundtrack "
+            r"certify (\S+) --design proposes certified gains", err[-1])
+        assert named, err
+        assert float(named[1]) >= 4.5e6 * np.pi / 2 and named[2] == str(path)
 
 
 def test_a_reader_that_goes_away_ends_the_command_silently() -> None:

@@ -13,7 +13,7 @@ import numpy as np
 from .._io import check_output, write_or_keep, write_text_atomic
 from .._progress import progress_bar
 from ..analysis import metrics
-from ..analysis.certificate import certify
+from ..analysis.certificate import Certificate, certify
 from ..control.law import get_controller_spec
 from ..errors import BoundtrackError, CheckFailed, InputError, SimulationError
 from ..experiment.compare import unit_label
@@ -70,9 +70,14 @@ def run(args: argparse.Namespace) -> int:
     ratio = np.max(peak / robot.effort_limit)
     print(f"peak |tau_i| / tau_iM: max {ratio:.3f} "
           + ("(every joint inside its effort limit)" if not over else "(LIMIT EXCEEDED)"))
-    bound = _certified_bound(ex)
+    cert = _certificate(ex)
+    bound = _bound_of(cert)
     if bound is not None:
         result.metadata["certified_bound"] = bound
+    hint = _uncertified(cert, ex, args, "; this run's torque stayed inside, but nothing "
+                        "guarantees it from another initial error")
+    if hint:
+        print(f"warning: {hint}", file=sys.stderr)
     if ex.within_limits:
         inside, line = _inside_limits(result, robot)
         result.metadata["certified_region"] = "joint limits" if inside else "none"
@@ -84,7 +89,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"figures written to {out.parent}/: " + ", ".join(f.name for f in figures))
     if args.json is not None:
         written = [out, *([args.write_config] if args.write_config else []), *figures]
-        write_text_atomic(args.json, json.dumps(_report(ex, result, m, written), indent=2))
+        report = _report(ex, result, m, written) | {"certified": None if cert is None
+                                                    else not hint}
+        write_text_atomic(args.json, json.dumps(report, indent=2))
         print(f"report written to {args.json}")
     if args.view:
         from ..viewer import replay  # the browser viewer (meshcat, tornado): only for --view
@@ -168,14 +175,23 @@ def _write_config(args: argparse.Namespace, ex) -> None:  # noqa: ANN001
         print(f"experiment written to {args.write_config}")
 
 
-def _certified_bound(ex) -> list[float] | None:  # noqa: ANN001
-    """Per joint, the certified bound of |tau_i| of Eqs. (15)-(16) [N.m or N] for the plots'
-    torque figure; None when the law has no finite bound (an unbounded saturation)."""
-
-    ctrl = ex.controller()
-    if not math.isfinite(float(ctrl.saturation.p)):
+def _certificate(ex) -> Certificate | None:  # noqa: ANN001
+    """The certificate of Eqs. (15)-(16) of the experiment's law and gains; None when the law
+    has no finite bound (an unbounded saturation) or cannot be certified."""
+    try:
+        ctrl = ex.controller()
+        if not math.isfinite(float(ctrl.saturation.p)):
+            return None
+        return certify(ctrl, ex.trajectory, ex.duration, within_limits=ex.within_limits)
+    except BoundtrackError:
         return None
-    cert = certify(ctrl, ex.trajectory, ex.duration, within_limits=ex.within_limits)
+
+
+def _bound_of(cert: Certificate | None) -> list[float] | None:
+    """Per joint, the certified bound of |tau_i| [N.m or N] for the plots' torque figure; None
+    without a finite one."""
+    if cert is None:
+        return None
     bound = [j.bound for j in cert.joints]
     return bound if all(math.isfinite(b) for b in bound) else None
 
@@ -195,7 +211,7 @@ def _failed(args: argparse.Namespace, ex, out: Path,  # noqa: ANN001
             written += figures
             print(f"figures written to {out.parent}/: " + ", ".join(f.name for f in figures))
     _write_config(args, ex)
-    hint = _uncertified(ex, args)
+    hint = _uncertified(_certificate(ex), ex, args)
     error = SimulationError(f"{exc}; {hint}", exc.time, exc.run) if hint else exc
     if args.json is not None:  # the report says it failed, why, and what it kept
         written += [args.write_config] if args.write_config else []
@@ -208,16 +224,12 @@ def _failed(args: argparse.Namespace, ex, out: Path,  # noqa: ANN001
     return error
 
 
-def _uncertified(ex, args: argparse.Namespace) -> str:  # noqa: ANN001
-    """What a failed run's message adds when the setting's gains are not certified (Eq. (16)
-    bounds a joint's torque above tau_M): the joint, its bound and limit, and the command that
-    designs gains; "" when they are certified or the law has no bound."""
-    try:
-        ctrl = ex.controller()
-        if not math.isfinite(float(ctrl.saturation.p)):
-            return ""
-        cert = certify(ctrl, ex.trajectory, ex.duration, within_limits=ex.within_limits)
-    except BoundtrackError:
+def _uncertified(cert: Certificate | None, ex, args: argparse.Namespace,  # noqa: ANN001
+                 meaning: str = "") -> str:
+    """What ``track`` says when the setting's gains are not certified (Eq. (16) bounds a
+    joint's torque above tau_M): the joint, its bound and limit, ``meaning``, and the command
+    that designs gains; "" when they are certified or the law has no bound (``cert`` None)."""
+    if cert is None:
         return ""
     bad = [j for j in cert.joints if not j.certified]
     if not bad:
@@ -226,8 +238,8 @@ def _uncertified(ex, args: argparse.Namespace) -> str:  # noqa: ANN001
     what = str(args.config) if args.config is not None else f"--robot {args.robot}"
     return (f"the gains are not certified: on joint {j.joint!r} the torque bound of Eq. (16) is "
             f"{j.bound:.4g} {j.unit}, above its limit tau_M = {j.tau_max:g} {j.unit}"
-            + (f" (and {len(bad) - 1} other joint(s))" if len(bad) > 1 else "")
-            + f"; boundtrack certify {what} --design proposes gains that are")
+            + (f" (and {len(bad) - 1} other joint(s))" if len(bad) > 1 else "") + meaning
+            + f"; boundtrack certify {what} --design proposes certified gains")
 
 
 def _inside_limits(result, robot) -> tuple[bool, str]:  # noqa: ANN001
