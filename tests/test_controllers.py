@@ -105,3 +105,56 @@ def test_torque_many_equals_row_by_row(arm2, paper_gains, rng):
     e, xi = rng.normal(0, 0.5, (50, 2)), rng.normal(0, 5, (50, 2))
     rows = np.array([ctrl.torque(*a) for a in zip(q, e, xi, qd, qdd)])
     np.testing.assert_allclose(ctrl.torque_many(q, e, xi, qd, qdd), rows, rtol=1e-13, atol=1e-12)
+
+
+def test_gains_built_directly_are_checked_by_the_controller(arm2):
+    """``bt.Gains(...)`` skips ``Gains.for_robot``'s checks; a controller given it checks it the
+    same way (a wrong length, a negative K_p, K_e < 1 refused naming the gain and the joint;
+    a scalar U broadcast), so a run of such gains torques like the validated ones."""
+    def direct(**change):
+        return bt.Gains(**({"kp": KP, "kd": KD, "ke": KE, "kxi": KE, "u": 500.0} | change))
+
+    for change, words in (({"kp": [4.5]}, ("gain kp", "has 1 values", "2 joints")),
+                          ({"kp": np.array([4.5, -4.0])}, ("gain kp", "'joint2'", "> 0")),
+                          ({"ke": np.array([0.5, 2.0])}, ("gain ke", "'joint1'", ">= 1")),
+                          ({"u": float("nan")}, ("gain u", "'joint1'"))):
+        with pytest.raises(bt.GainError) as err:
+            bt.make_controller("liu_zhu", arm2, direct(**change))
+        assert all(w in str(err.value) for w in words), (change, str(err.value))
+    ctrl = bt.make_controller("liu_zhu", arm2, direct())
+    assert ctrl.gains.u.tolist() == [500.0, 500.0]
+    with pytest.raises(bt.GainError, match="gain kd .*'joint1'.* > 0"):
+        ctrl.replaced(gains=direct(kd=np.zeros(2)))
+    checked = bt.make_controller("liu_zhu", arm2, bt.Gains.for_robot(arm2, kp=KP, kd=KD, ke=KE,
+                                                                      kxi=KE, u=500))
+    q, e, xi, v, a = (np.array([0.3, -0.2]), np.array([0.1, -0.4]), np.array([2.0, 1.0]),
+                      np.array([0.5, 1.0]), np.array([-1.0, 3.0]))
+    assert np.array_equal(ctrl.torque(q, e, xi, v, a), checked.torque(q, e, xi, v, a))
+
+
+@pytest.mark.parametrize("entry", ["certify", "design_gains", "simulate", "simulate_sampled",
+                                   "simulate_batch"])
+def test_public_entry_points_given_a_robot_say_what_they_take(arm2, entry):
+    """A robot (or a controller's name) where a controller is expected: an InputError naming
+    the function and how to make a controller, not an AttributeError from inside."""
+    traj = bt.paper_trajectory()
+    args = {"simulate_batch": (arm2, traj, [], 1.0)}.get(entry, (arm2, traj, 1.0))
+    with pytest.raises(bt.InputError, match=rf"^{entry} takes a controller, not a Robot: make "
+                                            r"one with boundtrack.make_controller"):
+        getattr(bt, entry)(*args)
+    with pytest.raises(bt.InputError, match=rf"^{entry} takes a controller, not a str"):
+        getattr(bt, entry)("liu_zhu", *args[1:])
+
+
+def test_a_bad_initial_state_names_its_joint(arm2, paper_gains):
+    """q0 / v0 entries are checked per joint by name (a mapping by name too)."""
+    ctrl = bt.make_controller("liu_zhu", arm2, paper_gains)
+    traj = bt.paper_trajectory()
+    with pytest.raises(bt.InputError, match=r"q0 of joint 'joint2' is nan rad"):
+        bt.simulate(ctrl, traj, 0.1, q0=[0.0, float("nan")])
+    with pytest.raises(bt.InputError, match=r"v0: unknown joint\(s\) joint3.*did you mean"):
+        bt.simulate_sampled(ctrl, traj, 0.1, v0={"joint3": 1.0})
+    with pytest.raises(bt.InputError, match=r"q0: no value for joint\(s\) joint1 \[rad\]"):
+        bt.simulate_sampled(ctrl, traj, 0.01, q0={"joint2": 0.1})
+    run = bt.simulate_sampled(ctrl, traj, 0.01, q0={"joint2": 0.1, "joint1": -0.2})
+    assert run.q[0].tolist() == [-0.2, 0.1]

@@ -229,8 +229,11 @@ def check_substeps(substeps: int, what: str = "substeps",
                             error=error))
 
 
-def initial_vector(value: object, n: int, what: str, unit: str) -> np.ndarray:
-    """An initial state ``what`` [``unit``] as n floats: ``None`` is zeros, a scalar is repeated."""
+def initial_vector(value: object, joint_names: Sequence[str], what: str,
+                   units: Sequence[str]) -> np.ndarray:
+    """An initial state ``what`` as one float per joint of ``joint_names`` (``units``: each
+    joint's, "rad" or "m" say): ``None`` is zeros, a scalar is repeated, a mapping gives one by
+    joint name (every joint's); a bad value is refused naming its joint."""
     if value is None:
-        return np.zeros(n)
-    return joint_vector(value, n, what, unit)
+        return np.zeros(len(joint_names))
+    return joint_vector(value, list(joint_names), what, " or ".join(dict.fromkeys(units)))

@@ -71,7 +71,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._checks import check_number
-from ..control.law import LAW_METHODS, Gains, TrackingController
+from ..control.law import LAW_METHODS, Gains, TrackingController, check_controller
 from ..control.saturation import Saturation
 from ..control.trajectories import Trajectory, TrajectoryBounds, check_dof, time_grid
 from ..errors import CheckFailed, InputError, UnknownNameError
@@ -667,6 +667,7 @@ def _other_fixes(margin: float, analytic: bool) -> str:
 def check_certifiable(controller: TrackingController, what: str) -> None:
     """Raise InputError unless Eq. (15) bounds the controller's torque
     (:attr:`TrackingController.certifiable`): a law of one's own is not bounded by it."""
+    check_controller(controller, what)
     if controller.certifiable:
         return
     cls = type(controller)

@@ -108,6 +108,28 @@ class Gains:
         return {k: [float(x) for x in getattr(self, k)] for k in GAIN_UNITS}
 
 
+def check_controller(controller: object, what: str) -> None:
+    """Raise InputError unless ``controller`` is a :class:`TrackingController` (what
+    ``what``, e.g. "certify", takes: a robot or gains alone are not one)."""
+    if not isinstance(controller, TrackingController):
+        raise InputError(
+            f"{what} takes a controller, not a {type(controller).__name__}: make one with "
+            "boundtrack.make_controller(name, robot, gains), e.g. name 'liu_zhu'")
+
+
+def gains_for(robot: Robot, gains: Gains) -> Gains:
+    """``gains`` checked for ``robot`` as :meth:`Gains.for_robot` checks them (one finite value
+    per joint, scalars broadcast, K_p, K_d, U > 0 and K_e, K_xi >= 1), whoever made them: a
+    ``Gains(...)`` built directly is checked when a controller takes it, not when a simulation
+    trips over it. Gains named for other joints are refused."""
+    if gains.joint_names and list(gains.joint_names) != robot.joint_names:
+        raise GainError(
+            "joints",
+            f"gains are for joints {gains.joint_names}, the robot has {robot.joint_names}",
+        )
+    return Gains.for_robot(robot, **{k: getattr(gains, k) for k in GAIN_UNITS})
+
+
 @dataclass(frozen=True)
 class ControllerSpec:
     """A named controller: its saturation, whether it fixes the error gains, and the class that
@@ -240,11 +262,7 @@ class TrackingController:
         *,
         compensate_coulomb: bool = False,
     ) -> None:
-        if gains.joint_names and gains.joint_names != robot.joint_names:
-            raise GainError(
-                "joints",
-                f"gains are for joints {gains.joint_names}, the robot has {robot.joint_names}",
-            )
+        gains = gains_for(robot, gains)
         self.robot = robot
         self.gains = gains
         self.saturation = get_saturation(saturation)
@@ -270,12 +288,7 @@ class TrackingController:
         """A shallow copy with another believed model and/or other gains (same class and
         saturation), e.g. one member of a batch."""
         robot = self.robot if robot is None else robot
-        gains = self.gains if gains is None else gains
-        if gains.joint_names and gains.joint_names != robot.joint_names:
-            raise GainError(
-                "joints",
-                f"gains are for joints {gains.joint_names}, the robot has {robot.joint_names}",
-            )
+        gains = gains_for(robot, self.gains if gains is None else gains)
         other = copy.copy(self)
         other.robot, other.gains, other.filter = robot, gains, LinearFilter(gains.u)
         return other

@@ -36,7 +36,7 @@ import numpy as np
 
 from .._checks import check_duration, check_rate, check_substeps, initial_vector
 from .._version import __version__
-from ..control.law import Gains, TrackingController
+from ..control.law import Gains, TrackingController, check_controller
 from ..control.trajectories import Trajectory, check_dof
 from ..errors import InputError, SimulationError
 from ..model.robot import Robot, as_joint_vector
@@ -337,6 +337,7 @@ def simulate_batch(
     only on cores nobody else uses: Pinocchio's OpenMP threads wait for each other at every
     call, so one descheduled thread stalls the batch.
     """
+    check_controller(controller, "simulate_batch")
     members, substeps, nt = _check_arguments(members, duration, rate, substeps, num_threads)
     base = controller.robot
     n, B, rate = base.nv, len(members), float(rate)
@@ -350,8 +351,8 @@ def simulate_batch(
                 filter_init=modes if B > 1 else modes[0], horizon=duration)
     plant = Plant(s.plants, tick.period, substeps, num_threads=nt)
     read = Readings([m.measure for m in s.members])
-    q = _initial(s.members, "q0", "rad", n, B)
-    v = _initial(s.members, "v0", "rad/s", n, B)
+    q = _initial(s.members, "q0", base.joint_names, base.position_units, B)
+    v = _initial(s.members, "v0", base.joint_names, base.velocity_units, B)
     _check_dry_friction(s, q, tick.period, substeps)
     q_init, v_init = q.copy(), v.copy()
     t_out = np.arange(n_hist) / rate
@@ -447,9 +448,10 @@ def _hold_stopped(alive: np.ndarray, q: np.ndarray, v: np.ndarray, q_keep: np.nd
     return bool(alive.any())
 
 
-def _initial(members: list[BatchMember], key: str, unit: str, n: int, B: int) -> np.ndarray:
-    values = [initial_vector(getattr(m, key), n, key, unit) for m in members]
-    return np.ascontiguousarray(np.array(values, dtype=float).reshape(B, n))
+def _initial(members: list[BatchMember], key: str, joints: list[str], units: list[str],
+             B: int) -> np.ndarray:
+    values = [initial_vector(getattr(m, key), joints, key, units) for m in members]
+    return np.ascontiguousarray(np.array(values, dtype=float).reshape(B, len(joints)))
 
 
 def _result(s: _Setting, controller: TrackingController, trajectory: Trajectory, tick: Tick,

@@ -25,7 +25,7 @@ from scipy.integrate import BDF, DOP853, LSODA, RK45, OdeSolver, Radau, odeint
 
 from .._checks import check_duration, check_number, check_rate, initial_vector
 from .._version import __version__
-from ..control.law import TrackingController, law_result
+from ..control.law import TrackingController, check_controller, law_result
 from ..control.trajectories import Trajectory, check_dof
 from ..errors import SimulationError, TrajectoryError
 from ..model.dynamics import plant_friction
@@ -203,6 +203,7 @@ def simulate(
     ``max_velocity`` [rad/s] stops the run with :class:`SimulationError`, whose ``run``
     attribute holds the samples up to the last good step.
     """
+    check_controller(controller, "simulate")
     check_duration(duration)
     check_rate(rate, "output")
     check_samples(duration, rate, controller.robot.nv, what="output")
@@ -248,9 +249,9 @@ def _initial_state(loop: ClosedLoop, q0: object, v0: object, filter_init: str | 
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(q(0) [rad or m], q̇(0), y(0) = [q, q̇, rho]) from the user's q0, v0 and filter start,
     checked; a trajectory not finite at t = 0 is refused."""
-    robot, controller, n = loop.robot, loop.controller, loop.n
-    theta0 = initial_vector(q0, n, "q0", "rad")
-    vel0 = initial_vector(v0, n, "v0", "rad/s")
+    robot, controller = loop.robot, loop.controller
+    theta0 = initial_vector(q0, robot.joint_names, "q0", robot.position_units)
+    vel0 = initial_vector(v0, robot.joint_names, "v0", robot.velocity_units)
     start = loop.trajectory.evaluate(0.0)
     if not all(np.isfinite(x).all() for x in start):
         raise TrajectoryError(

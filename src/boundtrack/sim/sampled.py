@@ -17,7 +17,7 @@ import numpy as np
 
 from .._checks import check_duration, check_rate, check_substeps, initial_vector
 from .._version import __version__
-from ..control.law import TrackingController
+from ..control.law import TrackingController, check_controller
 from ..control.trajectories import Trajectory, check_dof
 from ..errors import InputError, SimulationError
 from ..model.robot import Robot
@@ -137,6 +137,7 @@ def simulate_sampled(
     here (describe it in ``metadata``). With a ``measure`` the run's ``e`` is still the true
     error q_d (-) q, not the measured one the controller acted on.
     """
+    check_controller(controller, "simulate_sampled")
     robot = controller.robot
     if plant is not None and plant.joint_names != robot.joint_names:
         raise InputError(
@@ -152,8 +153,8 @@ def simulate_sampled(
     ctrl = SampledController(controller, trajectory, rate, filter_init=filter_init, clip=clip,
                              horizon=duration)
     n_ticks = max(1, int(round(duration * ctrl.rate)))
-    q = initial_vector(q0, robot.nv, "q0", "rad")
-    v = initial_vector(v0, robot.nv, "v0", "rad/s")
+    q = initial_vector(q0, robot.joint_names, "q0", robot.position_units)
+    v = initial_vector(v0, robot.joint_names, "v0", robot.velocity_units)
     check_dry_friction(body, q, ctrl.period, substeps)
     t_out = np.arange(n_ticks + 1) / ctrl.rate
     plant_step = Plant([body], ctrl.period, substeps).step
