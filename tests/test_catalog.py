@@ -171,3 +171,15 @@ def test_robots_table_keeps_its_columns_apart(capsys: pytest.CaptureFixture[str]
         assert len(cells) == 5, line
         assert [m.end() for m in re.finditer(r"\S+(?: \S+)*", line)][1:] == ends[1:], line
     assert re.split(r"\s{2,}", table[1].strip())[1:3] == ["40 N.m", "0.6283 rad/s"]
+
+
+def test_a_misspelt_option_of_load_robot_is_named_with_the_closest() -> None:
+    """load_robot passes its keywords to load_urdf: one it does not take is refused in
+    boundtrack's words, with the option meant, not by Python's TypeError from inside."""
+    with pytest.raises(bt.InputError, match=r"^load_robot has no option 'efort_limit'; did you "
+                                            r"mean 'effort_limit'\? Its options: effort_limit, "):
+        bt.load_robot("ur5", efort_limit=100.0)
+    with pytest.raises(bt.InputError, match=r"load_robot has no option 'locked'; did you mean "
+                                            r"'locked_joints'\?"):
+        bt.load_robot(bt.model_path("direct_drive_2dof"), locked={})
+    assert bt.load_robot(bt.model_path("direct_drive_2dof"), name="mine").name == "mine"

@@ -63,3 +63,14 @@ def test_a_misspelt_initial_state_is_suggested():
     with pytest.raises(bt.InputError) as info:
         f.initial_state(np.zeros(2), "warm")
     assert "did you mean" not in str(info.value)
+
+
+@pytest.mark.parametrize("u", [[500.0, -1.0], [0.0, 1.0], [1.0, float("nan")], [float("inf")]])
+def test_a_filter_gain_that_is_not_a_stable_pole_is_refused(u):
+    """mu_i <= 0 or non-finite makes -mu_i no stable pole (or no number): refused at once,
+    naming the entry, instead of a filter that grows without bound."""
+    with pytest.raises(bt.InputError, match=r"^filter gain U: entry \d is .* 1/s; each mu_i must "
+                                            r"be a finite number > 0"):
+        bt.LinearFilter(np.array(u))
+    assert bt.LinearFilter(np.array([500.0, 1e-3])).derivative(np.ones(2)).tolist() == [500.0,
+                                                                                        1e-3]

@@ -101,3 +101,19 @@ def test_rms_of_the_error_norm_is_in_metres_on_an_arm_of_sliders() -> None:
     assert "RMS of ||e||: 0.005 m" in text
     run.metadata["joint_units"] = ["rad", "m"]
     assert "(rad and m together)" in metrics.evaluate(run).table(["x", "y"])
+
+
+def test_adjusting_time_checks_its_band():
+    """e_1 = 1 - t, e_2 = 0.5 (1 - t) on [0, 1]: within a band of 0.1 from t = 0.9 and 0.8 (by
+    hand); one band for every joint or one per joint; a negative band or a list of another
+    length is refused naming it, not broadcast by numpy."""
+    import pytest
+
+    t = np.linspace(0.0, 1.0, 1001)
+    run = _run(t, np.stack([1.0 - t, 0.5 * (1.0 - t)], axis=1))
+    assert np.allclose(metrics.adjusting_time(run, 0.1), [0.9, 0.8], atol=1.5e-3)
+    assert np.allclose(metrics.adjusting_time(run, [0.1, 0.25]), [0.9, 0.5], atol=1.5e-3)
+    with pytest.raises(bt.InputError, match=r"settling band of joint 'joint1' is -0.1 rad"):
+        metrics.adjusting_time(run, -0.1)
+    with pytest.raises(bt.InputError, match=r"settling band: has 3 values but the robot has 2"):
+        metrics.adjusting_time(run, [0.1, 0.1, 0.1])

@@ -232,3 +232,12 @@ def test_ragged_parameters_are_rejected() -> None:
         Sinusoid(center=[0.0, 0.0], amplitude=[1.0, 2.0, 3.0], omega=1.0)
     with pytest.raises(bt.TrajectoryError, match="times must increase strictly"):
         MinimumJerk(times=[0.0, 1.0, 1.0], waypoints=[[0.0], [1.0], [2.0]])
+
+
+def test_spline_joint_names_must_match_its_columns() -> None:
+    """One name per column of waypoints: a list of another length is refused, naming both."""
+    with pytest.raises(bt.TrajectoryError, match=r"spline: 1 joint names \(a\) for waypoints "
+                                                 r"of 2 joints; give one name per column"):
+        bt.SplineTrajectory([0.0, 1.0], np.zeros((2, 2)), joint_names=["a"])
+    assert bt.SplineTrajectory([0.0, 1.0], np.zeros((2, 2)),
+                               joint_names=["a", "b"]).joint_names == ["a", "b"]

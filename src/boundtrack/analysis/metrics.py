@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._checks import joint_vector
 from ..sim.run import Run
 
 #: The paper's adjusting-time band, for revolute joints: +-0.02 deg [rad].
@@ -77,9 +78,11 @@ def adjusting_time(run: Run, band: float | np.ndarray | None = None) -> np.ndarr
     ``band``: one number or one per joint, in each joint's unit [rad or m]; default
     :func:`settling_bands` of the run's joint units."""
     out = np.full(run.dof, np.nan)
-    if band is None:
-        band = settling_bands(joint_units(run))
-    inside = np.abs(run.e) <= np.broadcast_to(np.asarray(band, dtype=float), (run.dof,))
+    units = joint_units(run)
+    band = (settling_bands(units) if band is None else
+            joint_vector(band, run.joint_names, "settling band", " or ".join(dict.fromkeys(units)),
+                         lower=0.0))
+    inside = np.abs(run.e) <= band
     for i in range(run.dof):
         outside = np.flatnonzero(~inside[:, i])
         if outside.size == 0:

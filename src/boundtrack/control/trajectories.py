@@ -588,6 +588,11 @@ class SplineTrajectory(Trajectory):
         self.dof = p.shape[1]
         self.source = source
         self.joint_names = list(joint_names) if joint_names is not None else None
+        if self.joint_names is not None and len(self.joint_names) != self.dof:
+            raise TrajectoryError(
+                f"{source or 'spline'}: {len(self.joint_names)} joint names "
+                f"({', '.join(map(str, self.joint_names))}) for waypoints of {self.dof} joints; "
+                "give one name per column")
         zero = np.zeros(self.dof)
         bc = ([(1, zero), (2, zero)], [(1, zero), (2, zero)])
         from scipy.interpolate import make_interp_spline  # 0.2-0.6 s: only when a spline is built

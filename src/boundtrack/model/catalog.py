@@ -31,6 +31,7 @@ F_v is (close to) 0 for them unless ``friction=...`` is passed.
 
 from __future__ import annotations
 
+import inspect
 import os
 import re
 import xml.etree.ElementTree as ET
@@ -41,7 +42,7 @@ import example_robot_data
 import numpy as np
 import pinocchio as pin
 
-from ..errors import BoundtrackError, ModelError, UnknownNameError
+from ..errors import BoundtrackError, InputError, ModelError, UnknownNameError, closest
 from ..registry import Registry
 from .load import load_urdf
 from .robot import SHIPPED_MODELS, Robot, model_path
@@ -355,6 +356,18 @@ def default_locks(name_or_path: str | os.PathLike[str]) -> dict[str, float]:
     return {} if root is None else _default_locks(urdf, entry)[0]
 
 
+def _check_keywords(kwargs: dict[str, object]) -> None:
+    """Refuse keywords :func:`~boundtrack.model.load.load_urdf` does not take, with the closest
+    one (``efort_limit``: ``effort_limit``), rather than Python's TypeError from inside."""
+    known = [p for p in inspect.signature(load_urdf).parameters if p != "path"]
+    for key in kwargs:
+        if key not in known:
+            guess = closest(key, known)
+            raise InputError(f"load_robot has no option {key!r}"
+                             + (f"; did you mean {guess!r}?" if guess else "")
+                             + f" Its options: {', '.join(known)}")
+
+
 def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:
     """A :class:`Robot` from a URDF path, a catalog arm name, or an example-robot-data name.
 
@@ -364,6 +377,7 @@ def resolve(name_or_path: str | os.PathLike[str], **kwargs: object) -> Robot:
     (mimic followers are held all the same). ``package_dirs`` defaults to example-robot-data's
     folders.
     """
+    _check_keywords(kwargs)
     text = str(name_or_path)
     urdf, name, entry, root = _locate(text)
     if root is None:  # boundtrack's own models and paths
