@@ -82,6 +82,33 @@ def test_plot_of_a_two_dof_run_writes_figures_in_its_units(tmp_path, arm2, paper
     assert figs["filter"].axes[1].get_ylim()[1] < 500 * np.deg2rad(10.0)
 
 
+def test_a_bound_above_the_limit_is_called_uncertified_and_kept_off_a_flattened_scale(arm2):
+    """Two runs on one figure: one whose gains Eq. (16) certifies (the paper's: a bound below
+    tau_1M = 120 N.m on joint 1, drawn) and one with K_p = 4.5e6 N.m (bound >= K_p pi / 2,
+    above tau_1M). The title calls that bound uncertified and off scale and it is not drawn,
+    so the panel keeps the torques' scale (a y range within 1.5 tau_1M, where the torques and
+    +-tau_1M are)."""
+    traj = bt.paper_trajectory()
+    runs = []
+    for kp in (4.5, 4.5e6):
+        gains = bt.Gains.for_robot(arm2, kp=[kp, 4.0], kd=[1.5, 0.5], ke=[3.0, 2.0],
+                                   kxi=[3.0, 2.0], u=500.0)
+        ctrl = bt.make_controller("liu_zhu", arm2, gains)
+        run = bt.simulate(ctrl, traj, 0.3, q0=traj.evaluate(0.0)[0])
+        cert = bt.certify(ctrl, traj, 0.3)
+        run.metadata["certified_bound"] = [j.bound for j in cert.joints]
+        runs.append((run, cert.joints[0].bound))
+    (good, within), (bad, above) = runs
+    assert within < 120.0 < 4.5e6 * np.pi / 2 <= above
+    ax = run_figures([good, bad], labels=["paper", "stiff"])["torque"].axes[0]
+    title = ax.get_title(loc="left").replace("\n", " ")  # the title wraps
+    assert rf"certified $|\tau_{{1}}| \leq$ {within:.4g} N.m" in title
+    assert rf"bound {above:.4g} N.m (off scale) above $\tau_{{1M}}$: gains not certified" in title
+    assert _levels(ax, "-.") == {within, -within}
+    assert _levels(ax, ":") == {120.0, -120.0}
+    assert max(abs(y) for y in ax.get_ylim()) < 1.5 * 120.0
+
+
 def test_plot_of_a_ur5_run_lays_the_six_joints_in_a_grid(tmp_path, capsys):
     ex = bt.default_experiment(bt.load_robot("ur5"), duration=0.2)
     assert ex.mode == "sampled"

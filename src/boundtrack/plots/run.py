@@ -18,7 +18,8 @@ are drawn on the same panels, one colour each, for comparison.
 - ``torque``: tau_i [N.m or N] with +-tau_iM from ``metadata["effort_limit"]`` and the certified
   bound of |tau_i| from ``metadata["certified_bound"]`` (``boundtrack track`` records it for
   controllers whose law is bounded, Eqs. (15)-(16)). A panel title says so when a run records
-  neither.
+  neither, and calls a bound above tau_iM what it is (the gains are not certified); a bound
+  more than OFF_SCALE times the torques and limits is named there rather than drawn.
 - ``filter``: the filter output xi_i (solid) against the true velocity error
   q̇_di - q̇_i (dashed) [rad/s or m/s]. The scale is set by the velocity error and by xi after
   its initial lag of a few 1/U_i; a peak of xi beyond it (xi(0) = U e(0) with r(0) = 0) is
@@ -52,6 +53,9 @@ CONTROLLER_COLORS = {"liu_zhu": "tab:blue", "msc": "tab:green", "loria_ortega": 
 TITLE_SIZE, PANEL_TITLE_SIZE = 11, 9
 #: Filter time constants 1/U_i [s] skipped when the filter panel's scale is chosen.
 FILTER_LAGS = 5.0
+#: A certified bound above this many times the larger of the torques and the limits drawn is
+#: named in its panel's title (off scale) instead of drawn: the panel keeps the torques' scale.
+OFF_SCALE = 3.0
 
 
 def run_figures(runs: Sequence[Run], labels: Sequence[str] | None = None) -> dict[str, Any]:
@@ -437,18 +441,27 @@ def _tracking_figure(runs: list[Run], labels: list[str], colors: list[str]):  # 
     return fig
 
 
-def _limits_title(name: str, i: int, unit: str, limits: list[float], bounds: list[float]) -> str:
+def _limits_title(name: str, i: int, unit: str, limits: list[float],
+                  bounds: list[tuple[float, float]], off: list[float]) -> str:
+    """Joint i's panel title: its limits, and each run's bound of Eqs. (15)-(16) (with the
+    run's limit, NaN if none) as certified (not above the limit) or not, ``off`` those not drawn."""
     head = f"{_text(name)}: "
     if limits:
         values = ", ".join(f"{x:g}" for x in dict.fromkeys(limits))
         head += rf"$\tau_{{{i + 1}M}}$ = {values} {unit}"
     else:
         head += "no effort limit recorded in the run"
-    if bounds:
-        values = ", ".join(f"{x:.4g}" for x in dict.fromkeys(bounds))
+    if not bounds:
+        return head + "; no certified bound recorded"
+    within = list(dict.fromkeys(b for b, lim in bounds if not b > lim))
+    above = list(dict.fromkeys(b for b, lim in bounds if b > lim))
+    if within:
+        values = ", ".join(f"{x:.4g}" for x in within)
         head += rf"; certified $|\tau_{{{i + 1}}}| \leq$ {values} {unit}"
-    else:
-        head += "; no certified bound recorded"
+    if above:
+        values = ", ".join(f"{x:.4g} {unit}" + (" (off scale)" if x in off else "")
+                           for x in above)
+        head += rf"; bound {values} above $\tau_{{{i + 1}M}}$: gains not certified"
     return head
 
 
@@ -471,11 +484,18 @@ def _torque_figure(runs: list[Run], labels: list[str], colors: list[str]):  # ty
     for i, (ax,) in enumerate(groups):
         for k, (run, c) in enumerate(zip(runs, colors)):
             ax.plot(run.t, run.tau[:, i], color=c, lw=_lw(k, len(runs), 1.0), **_marks(run))
-        lims = _levels(ax, [math.nan if a is None else a[i] for a in limits], colors, ":")
-        bnds = _levels(ax, [math.nan if a is None else a[i] for a in bounds], colors, "-.")
+        lim_i = [math.nan if a is None else a[i] for a in limits]
+        lims = _levels(ax, lim_i, colors, ":")
+        bnd_i = [math.nan if a is None else a[i] for a in bounds]
+        # a bound far above the torques and the limits (gains Eq. (16) does not certify) would
+        # flatten them against zero: it is named in the title instead of drawn
+        scale = max([*lims, *(_peak(run.tau[:, i]) for run in runs)], default=0.0)
+        off = [b for b in bnd_i if scale > 0 and b > OFF_SCALE * scale]
+        _levels(ax, [math.nan if b in off else b for b in bnd_i], colors, "-.")
         ax.set_ylabel(rf"$\tau_{{{i + 1}}}$ [{units[i]}]")
-        ax.set_title(_limits_title(runs[0].joint_names[i], i, units[i], lims, bnds),
-                     loc="left", fontsize=PANEL_TITLE_SIZE)
+        ax.set_title(_limits_title(runs[0].joint_names[i], i, units[i], lims,
+                                   [(b, lim) for b, lim in zip(bnd_i, lim_i) if np.isfinite(b)],
+                                   off), loc="left", fontsize=PANEL_TITLE_SIZE)
     clipped = [_text(lab) for run, lab in zip(runs, labels) if run.metadata.get("clip") is True]
     clip = ("" if not clipped else "; torque clipped at it" if len(clipped) == len(runs)
             else f"; torque clipped at it in {', '.join(clipped)}")
