@@ -472,6 +472,10 @@ def test_a_diverged_run_of_uncertified_gains_says_so_and_what_designs_some(tmp_p
                       err[0])
     assert len(err) == 1 and named, err
     assert float(named[1]) >= 4.5e12 * np.pi / 2 and named[2] == str(path)
+    # the run kept records the bound as a finished run does (its torque figure says it)
+    kept = bt.load_run(tmp_path / "r.npz")
+    assert not kept.success
+    assert kept.metadata["certified_bound"][0] == pytest.approx(float(named[1]), rel=1e-3)
 
 
 def test_a_run_of_uncertified_gains_that_stays_inside_warns_and_says_what_designs_some(

@@ -203,7 +203,11 @@ def _failed(args: argparse.Namespace, ex, out: Path,  # noqa: ANN001
     the error to raise, with what it adds when the gains are not certified."""
     written: list[Path] = []
     kept = exc.run is not None and len(exc.run.t) > 0
-    if kept:  # keep the data up to the failure
+    cert = _certificate(ex)
+    if kept:  # keep the data up to the failure, with the bound as a finished run has it
+        bound = _bound_of(cert)
+        if bound is not None:
+            exc.run.metadata["certified_bound"] = bound
         written.append(exc.run.save(out))
         print(f"the run up to t = {exc.run.t[-1]:g} s (success = False) saved to {out}")
         if args.plot:  # the figures say where and why the run stopped
@@ -211,7 +215,7 @@ def _failed(args: argparse.Namespace, ex, out: Path,  # noqa: ANN001
             written += figures
             print(f"figures written to {out.parent}/: " + ", ".join(f.name for f in figures))
     _write_config(args, ex)
-    hint = _uncertified(_certificate(ex), ex, args)
+    hint = _uncertified(cert, ex, args)
     error = SimulationError(f"{exc}; {hint}", exc.time, exc.run) if hint else exc
     if args.json is not None:  # the report says it failed, why, and what it kept
         written += [args.write_config] if args.write_config else []
