@@ -356,6 +356,17 @@ def test_substeps_cap_refuses_a_light_damped_joint_naming_it(tmp_path: Path, cap
     assert main(["track", "--robot", str(path), "--no-progress", "--out",
                  str(tmp_path / "r.npz")]) == 2
     assert "joint 'rotor'" in capsys.readouterr().err and not (tmp_path / "r.npz").exists()
+    # certify runs nothing: the cap is no reason to refuse it, and the experiment it designs
+    # carries the 83 substeps a run of it needs
+    assert default_experiment(str(path), for_runs=False).substeps == 83
+    designed = tmp_path / "designed.toml"
+    assert main(["certify", "--robot", str(path), "--design", "--out", str(designed)]) == 0
+    assert "substeps = 83" in designed.read_text()
+    capsys.readouterr()
+    # the README's `boundtrack certify --robot tiago_no_hand --within-limits`: its arm_7_joint
+    # needs 504 substeps, and it is certified all the same
+    assert main(["certify", "--robot", "tiago_no_hand", "--within-limits"]) == 0
+    assert "while q stays inside the joint limits" in capsys.readouterr().out
 
     # what it proposes works: 0.239 / 7.5e-6 / 500 = 63.7 -> 64 substeps; the rotor locked, the
     # hub alone has no friction -> 1

@@ -123,7 +123,7 @@ def _check_option_pairs(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     _check_option_pairs(args)
-    ex = load(args)
+    ex = load(args, for_runs=False)  # it runs nothing: no RK4 substeps to refuse
     margin = args.margin
     if margin is None:
         margin = ex.margin if (ex.margin or not args.design) else 0.05

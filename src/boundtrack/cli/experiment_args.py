@@ -20,9 +20,11 @@ from ..experiment.config import (
 from ..model.catalog import default_locks
 
 
-def load(args: argparse.Namespace):  # noqa: ANN201
+def load(args: argparse.Namespace, for_runs: bool = True):  # noqa: ANN201
     """The experiment named by ``args.config`` / ``args.robot``, with command-line overrides;
-    its trajectory is checked against the robot's limits over the duration that will run."""
+    its trajectory is checked against the robot's limits over the duration that will run.
+    ``for_runs=False`` (certify): a default experiment is not refused for the RK4 substeps a
+    run of it would need."""
     if args.config is None and args.robot is None:
         raise InputError("an experiment is needed: give an experiment file (EXPERIMENT.toml) or "
                          "--robot NAME (boundtrack robots lists the names)")
@@ -67,7 +69,7 @@ def load(args: argparse.Namespace):  # noqa: ANN201
     if args.config is None:  # checks the limits
         ex = default_experiment(args.robot, duration=float(duration or 10.0), effort_limit=effort,
                                 within_limits=True if box else None, lock=lock,
-                                compensate_coulomb=dry)
+                                compensate_coulomb=dry, for_runs=for_runs)
     elif box:
         ex = replace(ex, within_limits=True)
     _check_outputs_are_not_inputs(args, ex)

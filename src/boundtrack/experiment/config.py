@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from .._checks import check_keys, check_number, check_substeps, joint_vector
+from .._checks import MAX_SUBSTEPS, check_keys, check_number, check_substeps, joint_vector
 from .._io import existing_file, folder_problem, user_path
 from ..analysis.certificate import (
     explain_no_room,
@@ -743,7 +743,7 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
                        effort_limit: object = None,
                        within_limits: bool | None = None,
                        lock: dict[str, float] | None = None,
-                       compensate_coulomb: bool = False) -> Experiment:
+                       compensate_coulomb: bool = False, for_runs: bool = True) -> Experiment:
     """A sensible experiment for any arm, from its limits alone (``track --robot NAME``).
 
     ``effort_limit`` (with a name) overrides tau_M as in :func:`~boundtrack.model.load.load_urdf`
@@ -763,6 +763,8 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     steady state; 1 kHz sampled-data control, with the RK4 substeps :func:`default_substeps`
     gives for the friction of light joints (at most 64; a joint that needs more is refused with
     a :class:`~boundtrack.errors.ModelError` saying how to lock it or lower its friction).
+    ``for_runs=False`` (``certify``, which runs nothing) takes the substeps needed without that
+    cap: the certificate does not depend on them.
     """
     override: dict[str, Any] = {} if effort_limit is None else {"effort_limit": effort_limit}
     if lock:
@@ -787,7 +789,7 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     if robot.locked_joints:
         spec["locked_joints"] = dict(robot.locked_joints)
     spec.update(override)
-    substeps = default_substeps(robot, tr, duration, spec=spec)
+    substeps = default_substeps(robot, tr, duration, spec=spec, capped=for_runs)
     return Experiment(
         robot=robot, trajectory=tr, gains=gains, compensate_coulomb=compensate_coulomb,
         duration=duration, q0=q0, v0=None,
@@ -808,7 +810,8 @@ def default_offset(robot: Robot) -> np.ndarray:
 
 
 def default_substeps(robot: Robot, trajectory: Trajectory, duration: float, *,
-                     rate: float = DEFAULT_RATE, spec: dict[str, Any] | None = None) -> int:
+                     rate: float = DEFAULT_RATE, spec: dict[str, Any] | None = None,
+                     capped: bool = True) -> int:
     """RK4 steps per control period at ``rate`` [Hz] that keep every joint's friction pole
     inside RK4's accurate region: f_vi / m_i h <= 0.5 with h = 1 / (rate substeps) and m_i the
     joint's smallest effective inertia over the trajectory (:func:`effective_inertia`, the
@@ -817,11 +820,14 @@ def default_substeps(robot: Robot, trajectory: Trajectory, duration: float, *,
     At most :data:`DEFAULT_MAX_SUBSTEPS` (64): a joint that needs more (a light wrist roll with
     a large damping) would make a run take minutes, so it raises :class:`ModelError` naming the
     joint, its f_v / m and what to do. ``spec`` (the experiment's [robot] table) shapes the
-    experiment file the message proposes.
+    experiment file the message proposes. ``capped=False``: no such cap, only that of
+    :data:`~boundtrack._checks.MAX_SUBSTEPS` (for an experiment that is not run).
     """
     m = effective_inertia(robot, trajectory, duration)
     pole = robot.friction / m  # [1/s]
     need = np.maximum(1, np.ceil(pole / (DEFAULT_POLE_STEP * rate))).astype(int)
+    if not capped:
+        return int(min(need.max(), MAX_SUBSTEPS))
     if np.all(need <= DEFAULT_MAX_SUBSTEPS):
         return int(need.max())
     raise ModelError(_too_stiff_message(robot, m, pole, need, rate, spec))
