@@ -79,3 +79,89 @@ def test_a_speed_limit_that_is_not_positive_is_refused(arm2, sim, bad) -> None:
            "batch": lambda *a, **k: bt.simulate_batch(*a, members=2, **k)}[sim]
     with pytest.raises(bt.InputError, match=r"max_velocity \[rad/s\] must be a positive"):
         run(ctrl, bt.paper_trajectory(), 0.01, max_velocity=bad)
+
+
+# ----------------------------------------------------------------------------------------------
+# a user's measurement of q, and a user's metadata
+
+
+def _after(calls: int, bad):  # noqa: ANN001, ANN202
+    """A measurement that reads q exactly ``calls`` times, then returns ``bad(q)``."""
+    seen = {"n": 0}
+
+    def sensor(q):  # noqa: ANN001, ANN202
+        seen["n"] += 1
+        return q if seen["n"] <= calls else bad(q)
+
+    return sensor
+
+
+@pytest.mark.parametrize("bad, error, words", [
+    (lambda q: q[:1], bt.InputError, "returned an array of shape (1,); it must return the "
+                                     "measured joint positions [rad or m], an array of shape (2,)"),
+    (lambda q: None, bt.InputError, "returned None (no return statement?)"),
+    (lambda q: q * np.nan, bt.SimulationError, "returned a non-finite reading, nan on joint "
+                                               "'joint1'"),
+    (lambda q: 1 / 0, bt.SimulationError, "raised ZeroDivisionError: division by zero"),
+], ids=["shape", "none", "nan", "raises"])
+def test_a_bad_measurement_is_named_and_a_run_keeps_what_came_before(arm2, bad, error, words):
+    """A ``measure`` that returns another shape, None or a NaN, or raises: an error naming the
+    function and what is wrong (before: Pinocchio's C++ argument error, or, in a batch, numpy
+    broadcasting one reading to both joints without a word). A NaN or an exception 10 ticks in
+    ends the run there, its 10 good samples kept."""
+    ctrl = bt.make_controller("liu_zhu", arm2, _gains(arm2))
+    traj = bt.paper_trajectory()
+    with pytest.raises(error) as info:
+        bt.simulate_sampled(ctrl, traj, 0.05, measure=_after(10, bad))
+    assert str(info.value).startswith("the measurement sensor ") and words in str(info.value)
+    if error is bt.SimulationError:
+        assert info.value.run.t.size == 10 and info.value.time == pytest.approx(0.01)
+    batch = [bt.BatchMember(), bt.BatchMember(), bt.BatchMember(measure=_after(10, bad))]
+    if error is bt.InputError:
+        with pytest.raises(error, match=r"^batch member 2: the measurement sensor returned"):
+            bt.simulate_batch(ctrl, traj, 0.05, batch)
+    else:  # the law runs for every member at once: all stop at that tick, and say why
+        out = bt.simulate_batch(ctrl, traj, 0.05, batch)
+        assert not out.success.any() and out.samples.tolist() == [10, 10, 10]
+        assert all(m.startswith("batch member 2: the measurement sensor") for m in out.messages)
+
+
+def test_metadata_is_checked_before_the_run(arm2, tmp_path):
+    """``metadata=`` is kept in the run file as JSON: a value JSON does not take, a key that is
+    not text, or one of the keys the simulator writes itself (a wrong ``joint_names`` would
+    make every reader misread the run) is refused before the run, naming the key; numpy arrays
+    and scalars are kept as lists and numbers."""
+    ctrl = bt.make_controller("liu_zhu", arm2, _gains(arm2))
+    traj = bt.paper_trajectory()
+    for simulate in (bt.simulate, bt.simulate_sampled,
+                     lambda *a, **k: bt.simulate_batch(*a[:3], 1, **k)):
+        with pytest.raises(bt.InputError, match=r"metadata\['x'\] cannot be kept with the run"):
+            simulate(ctrl, traj, 0.01, metadata={"x": object()})
+        with pytest.raises(bt.InputError, match=r"metadata key 'joint_names' is one the run "
+                                                r"records itself; put yours under another"):
+            simulate(ctrl, traj, 0.01, metadata={"joint_names": ["a", "b", "c"]})
+        with pytest.raises(bt.InputError, match=r"metadata key 1 is not text \(int\)"):
+            simulate(ctrl, traj, 0.01, metadata={1: "one"})
+    run = bt.simulate_sampled(ctrl, traj, 0.01, metadata={"gains_grid": np.arange(3),
+                                                          "scale": np.float64(2.5)})
+    back = bt.load_run(run.save(tmp_path / "run.npz")).metadata
+    assert back["gains_grid"] == [0, 1, 2] and back["scale"] == 2.5
+    assert back["joint_names"] == ["joint1", "joint2"]
+
+
+def test_every_key_a_simulator_writes_is_reserved(arm2):
+    """The reserved keys are those the simulators write (an identity: a key added to a run's
+    metadata without being reserved could be replaced by a user's)."""
+    from boundtrack.sim.run import RESERVED_METADATA
+
+    ctrl = bt.make_controller("liu_zhu", arm2, _gains(arm2))
+    traj = bt.paper_trajectory()
+    locked = bt.load_robot("ur5", locked_joints={"wrist_3_joint": 0.0})
+    ur5 = bt.make_controller("liu_zhu", locked, bt.Gains.for_robot(locked, kp=1.0, kd=1.0))
+    written = set()
+    for run in (bt.simulate(ctrl, traj, 0.01), bt.simulate_sampled(ctrl, traj, 0.01, plant=arm2),
+                bt.simulate_batch(ctrl, traj, 0.01, 2).run(1),
+                bt.simulate_sampled(ur5, bt.Sinusoid(np.zeros(5), np.full(5, 0.1), np.ones(5)),
+                                    0.01)):
+        written |= set(run.metadata)
+    assert written == RESERVED_METADATA

@@ -44,7 +44,7 @@ from .budget import check_max_velocity, check_samples, diverged
 from .groups import MIN_MEMBERS_PER_THREAD  # noqa: F401 (documented here for batch users)
 from .measure import Readings
 from .plant import Plant, check_dry_friction
-from .run import Run, filter_init_metadata, setting_metadata
+from .run import Run, filter_init_metadata, setting_metadata, user_metadata
 from .tick import Law, Tick
 
 #: Largest recorded history (q, v, e, xi, tau of every member at every tick) [bytes].
@@ -338,6 +338,7 @@ def simulate_batch(
     call, so one descheduled thread stalls the batch.
     """
     check_controller(controller, "simulate_batch")
+    metadata = user_metadata(metadata)
     members, substeps, nt = _check_arguments(members, duration, rate, substeps, num_threads)
     base = controller.robot
     n, B, rate = base.nv, len(members), float(rate)
@@ -350,7 +351,7 @@ def simulate_batch(
     tick = Tick(Law(s.controllers, clip=clip, num_threads=nt), trajectory, rate,
                 filter_init=modes if B > 1 else modes[0], horizon=duration)
     plant = Plant(s.plants, tick.period, substeps, num_threads=nt)
-    read = Readings([m.measure for m in s.members])
+    read = Readings([m.measure for m in s.members], base.joint_names, s.order)
     q = _initial(s.members, "q0", base.joint_names, base.position_units, B)
     v = _initial(s.members, "v0", base.joint_names, base.velocity_units, B)
     _check_dry_friction(s, q, tick.period, substeps)
@@ -481,7 +482,7 @@ def _result(s: _Setting, controller: TrackingController, trajectory: Trajectory,
                   "feedforward_calls_per_tick": tick.law.feedforward_calls},
         "boundtrack_version": __version__,
     }
-    meta.update(metadata or {})
+    meta.update(metadata)
     member_meta = []
     for j in inv:
         mm, ctrl = s.members[j], s.controllers[j]

@@ -32,7 +32,7 @@ from ..model.dynamics import plant_friction
 from ..registry import Registry
 from . import kernels
 from .budget import check_max_velocity, check_samples, diverged
-from .run import RUN_ARRAYS, Run, filter_init_metadata, setting_metadata
+from .run import RUN_ARRAYS, Run, filter_init_metadata, setting_metadata, user_metadata
 from .tick import Law, checked_torque, user_law
 
 #: scipy's integrators by name (``simulate(..., method=...)``).
@@ -204,6 +204,7 @@ def simulate(
     attribute holds the samples up to the last good step.
     """
     check_controller(controller, "simulate")
+    metadata = user_metadata(metadata)
     check_duration(duration)
     check_rate(rate, "output")
     check_samples(duration, rate, controller.robot.nv, what="output")
@@ -446,7 +447,7 @@ def _collect(
         "integrator": {"method": method, "rtol": tol.rtol, "atol": tol.atol},
         "boundtrack_version": __version__,
     }
-    meta.update(metadata or {})
+    meta.update(metadata)
     return Run(
         t=t,
         q=y[:, :n],

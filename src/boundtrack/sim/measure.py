@@ -12,6 +12,40 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from ..errors import BoundtrackError, InputError, SimulationError
+
+
+def read(measure: Callable[[np.ndarray], np.ndarray], q: np.ndarray,
+         joint_names: Sequence[str] | None = None, who: str = "") -> np.ndarray:
+    """``measure(q)``, the reading of a user's measurement, checked: an InputError for a result
+    that is not one float per joint (None, another shape or type), a SimulationError for a
+    non-finite reading or an exception the function raised (the run ends there, its data
+    kept), each naming the function (after ``who``: "batch member 3", say)."""
+    what = (f"{who}: " if who else "") + (
+        f"the measurement {getattr(measure, '__name__', type(measure).__name__)}")
+    try:
+        y = measure(q)
+    except (BoundtrackError, KeyboardInterrupt):
+        raise
+    except Exception as exc:
+        raise SimulationError(f"{what} raised {type(exc).__name__}: {exc}") from exc
+    try:
+        out = None if y is None else np.asarray(y, dtype=float)
+    except (TypeError, ValueError):
+        out = None
+    if out is None or out.shape != np.shape(q):
+        got = ("None (no return statement?)" if y is None else f"a {type(y).__name__}"
+               if out is None else "a scalar" if out.ndim == 0 else
+               f"an array of shape {out.shape}")
+        raise InputError(f"{what} returned {got}; it must return the measured joint positions "
+                         f"[rad or m], an array of shape {np.shape(q)} like q")
+    if not np.all(np.isfinite(out)):
+        j = int(np.flatnonzero(~np.isfinite(out))[0])
+        joint = repr(joint_names[j]) if joint_names is not None else str(j + 1)
+        raise SimulationError(f"{what} returned a non-finite reading, {out[j]} on joint {joint}, "
+                              f"for q = {np.array2string(np.asarray(q), precision=4)}")
+    return out
+
 
 class Encoder:
     """The controller's reading of q: Gaussian noise, then quantized to 2 pi / counts [rad]."""
@@ -44,11 +78,17 @@ class Readings:
     """The readings of B members' joint angles (B, n): each member's measurement on its row.
 
     ``measures[i]`` is None (q read exactly), an :class:`Encoder` (noise drawn from its own
-    generator, then quantized, vectorized over the members that quantize) or any callable q -> y.
+    generator, then quantized, vectorized over the members that quantize) or any callable q -> y,
+    whose result is checked (:func:`read`).
     """
 
-    def __init__(self, measures: Sequence[Callable[[np.ndarray], np.ndarray] | None]) -> None:
+    def __init__(self, measures: Sequence[Callable[[np.ndarray], np.ndarray] | None],
+                 joint_names: Sequence[str] | None = None, ids: Sequence[int] | None = None
+                 ) -> None:
         self.measures = list(measures)
+        #: For messages: the joints, and each row's member index as the user gave it.
+        self.joint_names = joint_names
+        self.ids = list(range(len(self.measures))) if ids is None else list(ids)
         enc = [i for i, m in enumerate(self.measures) if isinstance(m, Encoder)]
         self.noisy = [i for i in enc if self.measures[i].noise > 0.0]
         self.quantized = np.array([i for i in enc if self.measures[i].step > 0.0], dtype=int)
@@ -69,5 +109,6 @@ class Readings:
             rows = self.quantized
             y[rows] = np.round(y[rows] / self.step) * self.step
         for i in self.other:
-            y[i] = self.measures[i](q[i])
+            y[i] = read(self.measures[i], q[i], self.joint_names,
+                        f"batch member {self.ids[i]}" if len(self.measures) > 1 else "")
         return y

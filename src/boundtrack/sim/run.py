@@ -128,6 +128,58 @@ def setting_metadata(controller: TrackingController, trajectory: Trajectory) -> 
     }
 
 
+#: The metadata keys the simulators write themselves: a user's ``metadata=`` may not replace
+#: them (a run whose ``joint_names`` were not its robot's would be misread by every reader).
+RESERVED_METADATA = frozenset({
+    "robot", "robot_source", "robot_sha256", "joint_names", "joint_units", "locked_joints",
+    "effort_limit", "friction", "plant_friction", "controller", "trajectory", "duration", "q0",
+    "v0", "filter_init", "clip", "mode", "rate", "substeps", "integrator", "integrator_steps",
+    "batch", "boundtrack_version",
+})
+
+
+def _plain(value: object) -> object:
+    """numpy arrays and scalars in ``value`` as Python lists and numbers (JSON takes those)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def user_metadata(metadata: object) -> dict[str, object]:
+    """A simulator's ``metadata=``, checked before the run: a mapping of text keys to what the
+    run file keeps as JSON (numbers, text, lists and mappings; numpy arrays become lists), none
+    of :data:`RESERVED_METADATA`. Refused naming the key and the fix, rather than failing when
+    the run is saved."""
+    if metadata is None:
+        return {}
+    if not isinstance(metadata, dict):
+        raise InputError(f"metadata must be a dict of names to values, got a "
+                         f"{type(metadata).__name__}")
+    out: dict[str, object] = {}
+    for key, value in metadata.items():
+        if not isinstance(key, str):
+            raise InputError(f"metadata key {key!r} is not text ({type(key).__name__}); keys "
+                             "are text")
+        if key in RESERVED_METADATA:
+            raise InputError(f"metadata key {key!r} is one the run records itself; put yours "
+                             f"under another name (the run's own: "
+                             f"{', '.join(sorted(RESERVED_METADATA))})")
+        plain = _plain(value)
+        try:
+            json.dumps(plain, allow_nan=True)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"metadata[{key!r}] cannot be kept with the run, which stores its "
+                             f"metadata as JSON (numbers, text, lists, mappings): {exc}") from None
+        out[key] = plain
+    return out
+
+
 def filter_init_metadata(filter_init: object) -> object:
     """r(0) as the run records it: the mode's name, or the vector [rad/s] as a list."""
     return filter_init if isinstance(filter_init, str) else np.asarray(filter_init).tolist()

@@ -22,8 +22,9 @@ from ..control.trajectories import Trajectory, check_dof
 from ..errors import InputError, SimulationError
 from ..model.robot import Robot
 from .budget import check_max_velocity, check_samples, diverged
+from .measure import read
 from .plant import Plant, check_dry_friction
-from .run import Run, filter_init_metadata, setting_metadata
+from .run import Run, filter_init_metadata, setting_metadata, user_metadata
 from .tick import Law, Tick
 
 
@@ -138,6 +139,7 @@ def simulate_sampled(
     error q_d (-) q, not the measured one the controller acted on.
     """
     check_controller(controller, "simulate_sampled")
+    metadata = user_metadata(metadata)
     robot = controller.robot
     if plant is not None and plant.joint_names != robot.joint_names:
         raise InputError(
@@ -175,7 +177,7 @@ def simulate_sampled(
     }
     if plant is not None:
         meta["plant_friction"] = plant.friction.tolist()
-    meta.update(metadata or {})
+    meta.update(metadata)
     run = Run(t=t_out[:m], metadata=meta, **{key: val[:m] for key, val in cols.items()})
     if failure:
         run.success, run.message = False, failure
@@ -193,7 +195,8 @@ def _loop(ctrl: SampledController, plant_step: Callable, body: Robot, t_out: np.
     cols = {k: np.empty((n_ticks + 1, n)) for k in ("q", "v", "q_des", "qd_des", "e", "xi", "tau")}
     for k in range(n_ticks + 1):
         try:
-            tau = ctrl.compute(float(t_out[k]), q if measure is None else measure(q))
+            tau = ctrl.compute(float(t_out[k]), q if measure is None
+                               else read(measure, q, body.joint_names))
         except SimulationError as exc:  # a user's law: a NaN torque, or an error it raised
             if k == 0:
                 raise
