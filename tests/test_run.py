@@ -99,3 +99,24 @@ def test_a_run_missing_one_array_names_it(tmp_path, run_bytes):
     assert str(err.value).startswith(
         f"{tmp_path / 'no_tau.npz'}: not a boundtrack run (missing arrays: tau [N.m]): every run "
         "holds it, so the file was changed after boundtrack wrote it")
+
+
+def test_a_run_built_by_hand_is_checked_as_a_run_file_is(tmp_path):
+    """``bt.Run(...)`` with an array of another length or width, a 1-D q, text, or times that
+    go back is refused naming the array, as load_run refuses such a file; before, it was kept,
+    drawn into numpy's "x and y must have same first dimension", and saved to a file load_run
+    could not read. A good one (and an empty one, what a run stopped at once keeps) is kept."""
+    t, z = np.linspace(0.0, 1.0, 11), np.zeros((11, 2))
+    good = dict(t=t, q=z, v=z, q_des=z, qd_des=z, e=z, xi=z, tau=z)
+    for change, words in (({"q": np.zeros((10, 2))}, "Run: q has shape (10, 2); every array "
+                                                     "but t is (samples, joints) = (11, 2)"),
+                          ({"e": np.zeros((11, 3))}, "Run: e has shape (11, 3)"),
+                          ({"q": np.zeros(11)}, "Run: t must be (N,) and q (N, n)"),
+                          ({"tau": "abc"}, "Run: tau is not an array of numbers"),
+                          ({"t": t[::-1]}, "Run: t does not increase at sample 1")):
+        with pytest.raises(bt.InputError) as info:
+            bt.Run(**(good | change))
+        assert str(info.value).startswith(words), str(info.value)
+    run = bt.Run(**good)
+    assert bt.load_run(run.save(tmp_path / "hand.npz")).t.tolist() == t.tolist()
+    assert bt.Run(**{k: v[:0] for k, v in good.items()}).t.size == 0

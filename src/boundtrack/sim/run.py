@@ -57,6 +57,28 @@ class Run:
     success: bool = True
     message: str = ""
 
+    def __post_init__(self) -> None:
+        """The arrays as floats, their shapes and the times checked as :func:`load_run` checks
+        a file's (a run built by hand that no reader could use, or that would save to a file
+        :func:`load_run` refuses, is refused here, naming the array)."""
+        for name in RUN_ARRAYS:
+            try:
+                setattr(self, name, np.asarray(getattr(self, name), dtype=float))
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"Run: {name} is not an array of numbers ({exc})") from None
+        t, q = self.t, self.q
+        if t.ndim != 1 or q.ndim != 2 or q.shape[1] < 1:
+            raise InputError(f"Run: t must be (N,) and q (N, n) with n >= 1 joints, got shapes "
+                             f"{t.shape} and {q.shape}")
+        for name in (k for k in RUN_ARRAYS if k != "t"):
+            shape = getattr(self, name).shape
+            if shape != (t.size, q.shape[1]):
+                raise InputError(f"Run: {name} has shape {shape}; every array but t is "
+                                 f"(samples, joints) = {(t.size, q.shape[1])}: t's {t.size} "
+                                 f"samples, q's {q.shape[1]} joints")
+        if t.size:
+            _check_times(Path("Run"), t)
+
     @property
     def joint_names(self) -> list[str]:
         return list(self.metadata.get("joint_names", [f"joint{i + 1}" for i in range(self.dof)]))  # type: ignore[arg-type]
