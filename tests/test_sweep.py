@@ -943,3 +943,21 @@ def test_whole_input_values_are_written_in_full_in_the_summary(tmp_path):
     text = (result.out / "summary.md").read_text(encoding="utf-8")
     row = next(line for line in text.splitlines() if line.startswith("| `encoder_counts`"))
     assert "| 4096 … 65536 |" in row and "per value (4096, 65536)" in row
+
+
+def test_run_sweep_takes_a_path_and_says_what_else_it_takes(tmp_path):
+    """From Python, the path of a sweep file runs as its loaded spec does (the same table);
+    anything else, or a --workers that is not a whole number, is refused in words."""
+    path = write(tmp_path, small(duration=0.2))
+    by_path = run_sweep(path, tmp_path / "a", workers=0, progress=False, report=False)
+    by_spec = run_sweep(load_sweep(path), tmp_path / "b", workers=0, progress=False,
+                        report=False)
+    a = pd.read_parquet(tmp_path / "a" / "results.parquet")
+    b = pd.read_parquet(tmp_path / "b" / "results.parquet")
+    assert by_path.computed == by_spec.computed > 0
+    pd.testing.assert_frame_equal(a, b)
+    with pytest.raises(bt.InputError, match=r"run_sweep takes a sweep .* got int 42"):
+        run_sweep(42, tmp_path / "c")
+    with pytest.raises(bt.InputError, match=r"--workers must be a whole number >= 0 .* got '2'"):
+        run_sweep(path, tmp_path / "c", workers="2")
+    assert not (tmp_path / "c").exists()

@@ -50,7 +50,7 @@ from .evaluate import context, evaluate_batch, member_factory
 from .inputs import Inputs, fingerprint_of
 from .report import write_report
 from .result import SweepResult
-from .spec import Member, MemberFactory, SweepSpec
+from .spec import Member, MemberFactory, SweepSpec, load_sweep
 from .store import SweepStore
 
 #: Seconds to wait for a Dask scheduler to answer: the TCP connection, then Dask's handshake and
@@ -365,7 +365,7 @@ def _store_rows(source, store: SweepStore, total: int, todo: int, name: str,  # 
 
 
 def run_sweep(
-    spec: SweepSpec,
+    spec: SweepSpec | str | os.PathLike[str],
     out: str | os.PathLike[str],
     *,
     scheduler: str | None = None,
@@ -377,12 +377,19 @@ def run_sweep(
     """Run (or resume) ``spec`` into folder ``out``; write results.parquet, summary.md, plots.
 
     A very large sweep (:mod:`boundtrack.sweep.budget`: more than a million members, or more
-    than an hour estimated on this machine) is refused with the estimate unless ``yes``."""
+    than an hour estimated on this machine) is refused with the estimate unless ``yes``.
+    ``spec`` may be the path of a sweep file (read by :func:`load_sweep`)."""
     start = time.perf_counter()
+    if isinstance(spec, (str, os.PathLike)):
+        spec = load_sweep(spec)
+    elif not isinstance(spec, SweepSpec):
+        raise InputError(f"run_sweep takes a sweep (boundtrack.sweep.load_sweep(PATH)) or the "
+                         f"path of a sweep file, got {type(spec).__name__} {spec!r:.40}")
     if workers is None:
         workers = os.cpu_count() or 1
-    if workers < 0:
-        raise InputError(f"--workers must be >= 0 (0: run in this process), got {workers}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        raise InputError(f"--workers must be a whole number >= 0 (0: run in this process), got "
+                         f"{workers!r}")
     check_output(out, "--out", kind="folder")  # before the scheduler and the folder
     for name in ("results.parquet",) + (("summary.md",) if report else ()):
         check_output(Path(out) / name, "--out")  # not found a folder after every member ran
