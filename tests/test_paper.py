@@ -263,3 +263,19 @@ def test_sending_runs_does_not_wait_for_the_drawing(monkeypatch):
         assert set(drawing.pngs()) == set(figures.FIGURE_RUNS)
     finally:
         drawing.close()
+
+
+def test_an_adjusting_time_the_run_does_not_reach_is_a_word_and_differs():
+    """A run shorter than its settling (reproduce --duration 3) has no adjusting time: the
+    tables say "never", as the metrics tables do, not "nan", and table2.md flags it against
+    the paper's figure; the CSV keeps NaN for machines."""
+    from boundtrack.paper.study import COLUMNS
+    from boundtrack.paper.table2 import side_by_side, table2_csv, table2_markdown
+
+    row = {c: 1.0 for c, _ in COLUMNS} | {"adjust_1": 4.4, "adjust_2": float("nan")}
+    md = table2_markdown({"liu_zhu": row}, 3.0)
+    assert "| liu_zhu | adjust_2 [s] | never | 1.6 | — | **differs** |" in md
+    assert "| liu_zhu | adjust_1 [s] | 4.400 | 4.4 | +0.0% |  |" in md
+    assert "('never': not within T" in md and "nan" not in md
+    assert "never / 1.6" in side_by_side({"liu_zhu": row})
+    assert table2_csv({"liu_zhu": row}).splitlines()[1].startswith("liu_zhu,4.400,nan,")

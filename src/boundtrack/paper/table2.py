@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import write_text_atomic
+from ..analysis.metrics import NEVER
 from .study import APPROXIMATE, COLUMNS, PAPER_TABLE2
 
 #: Relative difference above which table2.md flags a figure.
@@ -32,6 +33,12 @@ def relative_difference(ours: float, paper: float | None) -> float:
     return (ours - paper) / abs(paper)
 
 
+def _figure(value: float, unit: str) -> str:
+    """A figure as the tables print it: an adjusting time that does not exist (|e_i| leaves the
+    band until T: a NaN) is the word of the metrics tables, not "nan"."""
+    return f"{value:.{_DECIMALS[unit]}f}" if np.isfinite(value) else NEVER
+
+
 def table2_markdown(rows: dict[str, dict[str, float]], duration: float) -> str:
     """Every figure beside the paper's Table 2 value, with the relative difference and flags."""
     out = [
@@ -54,17 +61,19 @@ def table2_markdown(rows: dict[str, dict[str, float]], duration: float) -> str:
             rel = relative_difference(ours, ref)
             ref_s = "—" if ref is None else (f"about {ref:g}" if col in APPROXIMATE else f"{ref:g}")
             rel_s = "—" if not np.isfinite(rel) else f"{rel:+.1%}"
-            flag = "**differs**" if np.isfinite(rel) and abs(rel) > FLAG_ABOVE else ""
-            out.append(
-                f"| {name} | {col} [{unit}] | {ours:.{_DECIMALS[unit]}f} | {ref_s} | {rel_s} | "
-                f"{flag} |"
-            )
+            # a figure the run does not reach (never settles) differs from one the paper has
+            differs = abs(rel) > FLAG_ABOVE if np.isfinite(rel) else (
+                ref is not None and not np.isfinite(ours))
+            flag = "**differs**" if differs else ""
+            out.append(f"| {name} | {col} [{unit}] | {_figure(ours, unit)} | {ref_s} | {rel_s} | "
+                       f"{flag} |")
     out += [
         "",
         "How the figures are read: adjusting time = the time after which |e_i| stays within "
-        "+-0.02 deg until T; overshoot = the largest error of opposite sign to e_i(0) after the "
-        "first zero crossing; RMS by Eqs. (41)-(42) (trapezoidal rule on the 1 kHz output grid); "
-        "peak torque = max |tau_i| on that grid. See boundtrack.analysis.metrics.",
+        f"+-0.02 deg until T ('{NEVER}': not within T, as in a run shorter than the "
+        "controller's settling); overshoot = the largest error of opposite sign to e_i(0) after "
+        "the first zero crossing; RMS by Eqs. (41)-(42) (trapezoidal rule on the 1 kHz output "
+        "grid); peak torque = max |tau_i| on that grid. See boundtrack.analysis.metrics.",
         "",
     ]
     return "\n".join(out)
@@ -92,6 +101,6 @@ def side_by_side(rows: dict[str, dict[str, float]]) -> str:
         for n in names:
             ref = PAPER_TABLE2.get(n, {}).get(col)
             ref_s = "—" if ref is None else f"{ref:g}"
-            cells.append(f"{rows[n][col]:.{_DECIMALS[unit]}f} / {ref_s}".rjust(width))
+            cells.append(f"{_figure(rows[n][col], unit)} / {ref_s}".rjust(width))
         lines.append(f"{col + ' [' + unit + ']':<18}" + "".join(cells))
     return "\n".join(lines)
