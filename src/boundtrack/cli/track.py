@@ -70,14 +70,7 @@ def run(args: argparse.Namespace) -> int:
     ratio = np.max(peak / robot.effort_limit)
     print(f"peak |tau_i| / tau_iM: max {ratio:.3f} "
           + ("(every joint inside its effort limit)" if not over else "(LIMIT EXCEEDED)"))
-    cert = _certificate(ex)
-    bound = _bound_of(cert)
-    if bound is not None:
-        result.metadata["certified_bound"] = bound
-    hint = _uncertified(cert, ex, args, "; this run's torque stayed inside, but nothing "
-                        "guarantees it from another initial error")
-    if hint:
-        print(f"warning: {hint}", file=sys.stderr)
+    certified = _record_certificate(ex, args, result)
     if ex.within_limits:
         inside, line = _inside_limits(result, robot)
         result.metadata["certified_region"] = "joint limits" if inside else "none"
@@ -89,8 +82,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"figures written to {out.parent}/: " + ", ".join(f.name for f in figures))
     if args.json is not None:
         written = [out, *([args.write_config] if args.write_config else []), *figures]
-        report = _report(ex, result, m, written) | {"certified": None if cert is None
-                                                    else not hint}
+        report = _report(ex, result, m, written) | {"certified": certified}
         write_text_atomic(args.json, json.dumps(report, indent=2))
         print(f"report written to {args.json}")
     if args.view:
@@ -98,12 +90,26 @@ def run(args: argparse.Namespace) -> int:
 
         replay(result)
     if over:
-
         raise CheckFailed("; ".join(
             f"joint {j!r}: peak |tau| {p:.4g} {u} exceeds its effort limit {lim:g} {u}"
             for j, p, lim, u in over
         ) + " (certify the setting first: boundtrack certify, or set clip = true)")
     return 0
+
+
+def _record_certificate(ex, args: argparse.Namespace, result) -> bool | None:  # noqa: ANN001
+    """The setting's certified bound into the run's metadata (for its torque figure), and a
+    warning when the gains are not certified, though this run stayed inside: whether they
+    are (None for a law without a bound)."""
+    cert = _certificate(ex)
+    bound = _bound_of(cert)
+    if bound is not None:
+        result.metadata["certified_bound"] = bound
+    hint = _uncertified(cert, ex, args, "; this run's torque stayed inside, but nothing "
+                        "guarantees it from another initial error")
+    if hint:
+        print(f"warning: {hint}", file=sys.stderr)
+    return None if cert is None else not hint
 
 
 def _print_setting(ex) -> None:  # noqa: ANN001

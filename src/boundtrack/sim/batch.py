@@ -286,8 +286,10 @@ def _stopped(q: np.ndarray, v: np.ndarray, alive: np.ndarray, max_velocity: floa
     return stop
 
 
-def _check_arguments(members: Sequence[BatchMember] | int, duration: float, rate: float,
-                     substeps: int, num_threads: int | None) -> tuple[list[BatchMember], int, int]:
+def _check_arguments(controller: object, members: Sequence[BatchMember] | int,
+                     duration: float, rate: float, substeps: int, num_threads: int | None
+                     ) -> tuple[list[BatchMember], int, int]:
+    check_controller(controller, "simulate_batch")
     if isinstance(members, int):
         if members < 1:
             raise InputError(f"a batch needs at least one member, got {members}")
@@ -331,20 +333,19 @@ def simulate_batch(
     why) while the others go on; a user's law that fails after the first tick (a NaN torque,
     or an exception it raises) stops every running member there, the same way. ``record``
     keeps every member's history (needed by :meth:`BatchRun.run`); without it only the
-    summaries are kept. ``num_threads`` for
-    Pinocchio's parallel calls (default 1; a group of members sharing a model uses at most one
-    thread per :data:`~boundtrack.sim.groups.MIN_MEMBERS_PER_THREAD` members). More threads pay
-    only on cores nobody else uses: Pinocchio's OpenMP threads wait for each other at every
-    call, so one descheduled thread stalls the batch.
+    summaries are kept. ``num_threads`` for Pinocchio's parallel calls (default 1; a group of
+    members sharing a model uses at most one thread per
+    :data:`~boundtrack.sim.groups.MIN_MEMBERS_PER_THREAD` members). More threads pay only on
+    cores nobody else uses: Pinocchio's OpenMP threads wait for each other at every call, so
+    one descheduled thread stalls the batch.
     """
-    check_controller(controller, "simulate_batch")
+    members, substeps, nt = _check_arguments(controller, members, duration, rate, substeps,
+                                             num_threads)
     metadata = user_metadata(metadata)
-    members, substeps, nt = _check_arguments(members, duration, rate, substeps, num_threads)
     base = controller.robot
     n, B, rate = base.nv, len(members), float(rate)
     max_velocity = _check_run(trajectory, base, duration, rate, max_velocity)
-    n_ticks = max(1, int(round(duration * rate)))
-    n_hist = n_ticks + 1
+    n_hist = max(1, int(round(duration * rate))) + 1  # the ticks 0 .. N, N periods
     _check_record(B, n_hist, n, record)
     s = _sorted_setting(controller, members)
     modes = [m.filter_init if m.filter_init is not None else filter_init for m in s.members]
@@ -352,8 +353,7 @@ def simulate_batch(
                 filter_init=modes if B > 1 else modes[0], horizon=duration)
     plant = Plant(s.plants, tick.period, substeps, num_threads=nt)
     read = Readings([m.measure for m in s.members], base.joint_names, s.order)
-    q = _initial(s.members, "q0", base.joint_names, base.position_units, B)
-    v = _initial(s.members, "v0", base.joint_names, base.velocity_units, B)
+    q, v = _initial(s.members, base, B)
     _check_dry_friction(s, q, tick.period, substeps)
     q_init, v_init = q.copy(), v.copy()
     t_out = np.arange(n_hist) / rate
@@ -373,7 +373,7 @@ def simulate_batch(
         q_des[k], qd_des[k] = tick.q_des, tick.qd_des
         e = tick.e if read.exact else base.difference(q, tick.q_des)  # the true error
         out.add(k, q, v, e.reshape(B, n), tick.xi.reshape(B, n), tau.reshape(B, n))
-        if k == n_ticks:
+        if k == n_hist - 1:
             break
         q, v = _step(plant, q, v, tau, one)
         out.stop(_stopped(q, v, out.alive, max_velocity, t_out[k + 1], messages, base))
@@ -449,10 +449,13 @@ def _hold_stopped(alive: np.ndarray, q: np.ndarray, v: np.ndarray, q_keep: np.nd
     return bool(alive.any())
 
 
-def _initial(members: list[BatchMember], key: str, joints: list[str], units: list[str],
-             B: int) -> np.ndarray:
-    values = [initial_vector(getattr(m, key), joints, key, units) for m in members]
-    return np.ascontiguousarray(np.array(values, dtype=float).reshape(B, len(joints)))
+def _initial(members: list[BatchMember], base: Robot, B: int) -> tuple[np.ndarray, np.ndarray]:
+    """The members' q(0) and q̇(0) as (B, n) arrays, each checked per joint."""
+    out = []
+    for key, units in (("q0", base.position_units), ("v0", base.velocity_units)):
+        values = [initial_vector(getattr(m, key), base.joint_names, key, units) for m in members]
+        out.append(np.ascontiguousarray(np.array(values, dtype=float).reshape(B, base.nv)))
+    return out[0], out[1]
 
 
 def _result(s: _Setting, controller: TrackingController, trajectory: Trajectory, tick: Tick,

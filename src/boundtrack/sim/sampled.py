@@ -141,12 +141,7 @@ def simulate_sampled(
     check_controller(controller, "simulate_sampled")
     metadata = user_metadata(metadata)
     robot = controller.robot
-    if plant is not None and plant.joint_names != robot.joint_names:
-        raise InputError(
-            f"the plant's joints {plant.joint_names} differ from the controller's "
-            f"{robot.joint_names}"
-        )
-    body = robot if plant is None else plant
+    body = _integrated(robot, plant)
     check_duration(duration)
     substeps = check_substeps(substeps)
     check_rate(rate)
@@ -183,6 +178,17 @@ def simulate_sampled(
         run.success, run.message = False, failure
         raise SimulationError(failure, time=float(t_out[min(m, n_ticks)]), run=run) from cause
     return run
+
+
+def _integrated(robot: Robot, plant: Robot | None) -> Robot:
+    """The robot integrated: ``plant`` if given (it must have the controller's joints), else the
+    controller's own."""
+    if plant is not None and plant.joint_names != robot.joint_names:
+        raise InputError(
+            f"the plant's joints {plant.joint_names} differ from the controller's "
+            f"{robot.joint_names}"
+        )
+    return robot if plant is None else plant
 
 
 def _loop(ctrl: SampledController, plant_step: Callable, body: Robot, t_out: np.ndarray,
