@@ -419,6 +419,32 @@ def test_encoder_quantizes_and_its_noise_is_reproducible(rng):
     assert Encoder().exact and not enc.exact
 
 
+def test_an_encoder_reads_angles_and_leaves_a_prismatic_joint_exact(rng):
+    """Counts per revolution and a noise in rad are angles: on a SCARA (two revolute joints, a
+    prismatic quill in m) the quill is read exactly, the angles quantized and noisy as alone;
+    a batch of such encoders reads, row by row, what each reads alone (to the bit)."""
+    from boundtrack.sim.measure import Readings
+
+    angles = np.array([True, True, False])
+    q = np.column_stack([rng.uniform(-3, 3, (50, 2)), rng.uniform(0.0, 0.2, 50)])
+    step = 2 * np.pi / 4096
+    coarse = Encoder(4096, angles=angles)
+    y = np.array([coarse(row) for row in q])
+    np.testing.assert_array_equal(y[:, 2], q[:, 2])
+    np.testing.assert_allclose(np.round(y[:, :2] / step), y[:, :2] / step, atol=1e-9)
+    noisy = Encoder(4096, 1e-3, (7,), angles=angles)
+    alone = [noisy(row) for row in q[:3]]
+    assert all(a[2] == row[2] for a, row in zip(alone, q[:3]))
+    noisy.reset()
+    batch = Readings([Encoder(4096, angles=angles), noisy, None])
+    for k in range(3):
+        rows = batch(q[k:k + 1].repeat(3, axis=0))
+        np.testing.assert_array_equal(rows[0], coarse(q[k]))
+        np.testing.assert_array_equal(rows[1], alone[k])
+        np.testing.assert_array_equal(rows[2], q[k])
+    assert Encoder(4096, angles=np.ones(3, dtype=bool)).angles is None  # every joint: as before
+
+
 def test_plant_loop_equals_simulate_sampled_for_the_nominal_plant(arm2):
     ctrl = bt.make_controller("liu_zhu", arm2, paper.paper_gains(arm2, "liu_zhu"))
     ref = simulate_sampled(ctrl, bt.paper_trajectory(), 1.0, q0=[0.0, 0.0])

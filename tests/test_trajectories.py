@@ -241,3 +241,25 @@ def test_spline_joint_names_must_match_its_columns() -> None:
         bt.SplineTrajectory([0.0, 1.0], np.zeros((2, 2)), joint_names=["a"])
     assert bt.SplineTrajectory([0.0, 1.0], np.zeros((2, 2)),
                                joint_names=["a", "b"]).joint_names == ["a", "b"]
+
+
+def test_degrees_are_for_angles_a_prismatic_column_stays_in_metres(tmp_path: Path) -> None:
+    """On a SCARA with a prismatic quill (metres), unit = "deg" converts the revolute joints'
+    columns only: 0.10 m stays 0.10 m (before, it was read as 0.10 deg = 0.0017 m), in a CSV
+    and in inline points alike; a [deg] suffix on the quill's column is refused, naming it."""
+    robot = bt.load_urdf(Path(__file__).parent / "data" / "scara.urdf")
+    assert robot.position_units == ["rad", "rad", "m"]
+    p = tmp_path / "wp.csv"
+    p.write_text("t,j1,j2,quill\n0,0,0,0.05\n1,10,20,0.10\n2,0,0,0.05\n")
+    tr = spline_from_csv(p, robot.joint_names, unit="deg", joint_units=robot.position_units)
+    np.testing.assert_allclose(tr.points[1], [np.deg2rad(10), np.deg2rad(20), 0.10])
+    p.write_text("t,j1,j2,quill [deg]\n0,0,0,0.05\n1,10,20,0.10\n")
+    with pytest.raises(bt.ConfigError, match=r"column 'quill \[deg\]': joint 'quill' is "
+                                             r"prismatic, its positions are in m"):
+        spline_from_csv(p, robot.joint_names, joint_units=robot.position_units)
+    toml = tmp_path / "scara.toml"
+    toml.write_text(f'duration = 2.0\n[robot]\npath = "{robot.source}"\n[trajectory]\n'
+                    'type = "spline"\ntimes = [0.0, 1.0, 2.0]\n'
+                    'points = [[0, 0, 0.05], [10, 20, 0.10], [0, 0, 0.05]]\nunit = "deg"\n')
+    q, _, _ = bt.load_experiment(toml).trajectory.evaluate(1.0)
+    np.testing.assert_allclose(q, [np.deg2rad(10), np.deg2rad(20), 0.10], atol=1e-12)

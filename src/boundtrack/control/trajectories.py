@@ -647,6 +647,7 @@ def spline_from_csv(
     path: str | os.PathLike[str],
     joint_names: Sequence[str] | None = None,
     unit: str = "rad",
+    joint_units: Sequence[str] | None = None,
 ) -> SplineTrajectory:
     """A :class:`SplineTrajectory` through the waypoints of a CSV file.
 
@@ -654,7 +655,9 @@ def spline_from_csv(
     then one row per waypoint, time [s] first; lines starting with ``#`` are comments. A column
     header may end with ``[rad]`` or ``[deg]``, which overrides ``unit`` for that column. With
     ``joint_names`` (a robot's), the columns must be exactly those joints, in any order; without,
-    they are taken in order.
+    they are taken in order. ``joint_units`` (a robot's position units, "rad" or "m", in the
+    order of ``joint_names``): ``unit`` applies to the revolute joints only, a prismatic joint's
+    column is in m, and a [rad] or [deg] suffix on it is refused.
     """
     p = existing_file(path, ConfigError, missing="no such CSV file", kind="a CSV file",
                       give="give the path of a CSV file of waypoints")
@@ -668,6 +671,8 @@ def spline_from_csv(
             f"{data[k, 0]:g} s; times must increase"
         )
     names, scale = _csv_columns(p, header, unit)
+    if joint_names is not None and joint_units is not None:
+        scale = _linear_columns(p, header, names, scale, dict(zip(joint_names, joint_units)))
     values = data[:, 1:] * np.array(scale)
     if joint_names is not None:
         values, names = _in_joint_order(p, names, values, list(joint_names))
@@ -750,6 +755,21 @@ def _csv_columns(p: Path, header: list[str], unit: str) -> tuple[list[str], list
     if dup:
         raise ConfigError(f"{p}: joint(s) {', '.join(dup)} appear in more than one column")
     return names, scale
+
+
+def _linear_columns(p: Path, header: list[str], names: list[str], scale: list[float],
+                    units: dict[str, str]) -> list[float]:
+    """``scale`` with the prismatic joints' columns in m: a file-wide unit of degrees is for
+    angles, and an angle suffix on a prismatic joint's column is refused."""
+    out = list(scale)
+    for k, (col, name) in enumerate(zip(header[1:], names)):
+        if units.get(name) != "m":
+            continue
+        if col != name:  # a [rad] or [deg] suffix
+            raise ConfigError(f"{p}: column {col!r}: joint {name!r} is prismatic, its positions "
+                              f"are in m; write the column {name!r} without an angle unit")
+        out[k] = 1.0
+    return out
 
 
 def _in_joint_order(

@@ -22,6 +22,7 @@ An experiment file (read with :mod:`tomllib`; every key is optional except those
     amplitude = 0.2
     omega = 1.0
     # type = "spline": csv = "waypoints.csv" (relative to this file), unit = "rad" | "deg"
+    # (degrees for the revolute joints; a prismatic joint's positions stay in m)
 
     [gains]                    # a number (all joints), a list (one per joint) or { joint = value }
     kp = 20.0                  # K_p [N.m]
@@ -366,14 +367,20 @@ def trajectory_from_dict(spec: dict[str, Any], robot: Robot, where: str, base: P
             raise ConfigError(f"{where}: [trajectory] csv must be the name of a CSV file in "
                               f"quotes (csv = \"waypoints.csv\"), got {params['csv']!r}")
         return spline_from_csv(user_path(params["csv"], base), robot.joint_names,
-                               unit=params.get("unit", "rad"))
+                               unit=params.get("unit", "rad"), joint_units=robot.position_units)
     if kind == "spline":
         unit = params.pop("unit", "rad")  # inline points take the unit too, as a CSV does
         if unit not in ("rad", "deg"):
             raise ConfigError(f"{where}: [trajectory] unit {unit!r} is unknown; valid: rad, deg")
-        if unit == "deg" and "points" in params:
+        if unit == "deg" and "points" in params:  # the revolute joints' columns: m stay m
             try:
-                params["points"] = np.deg2rad(np.asarray(params["points"], dtype=float)).tolist()
+                points = np.asarray(params["points"], dtype=float)
+                angle = np.array(robot.revolute, dtype=bool)
+                if points.ndim == 2 and points.shape[1] == angle.size:
+                    points[:, angle] = np.deg2rad(points[:, angle])
+                    params["points"] = points.tolist()
+                else:  # of another shape: make_trajectory says so
+                    params["points"] = np.deg2rad(points).tolist()
             except (TypeError, ValueError):
                 pass  # not numbers: make_trajectory says so
     return make_trajectory(kind, **params)

@@ -48,13 +48,19 @@ def read(measure: Callable[[np.ndarray], np.ndarray], q: np.ndarray,
 
 
 class Encoder:
-    """The controller's reading of q: Gaussian noise, then quantized to 2 pi / counts [rad]."""
+    """The controller's reading of q: Gaussian noise, then quantized to 2 pi / counts [rad].
 
-    def __init__(self, counts: int = 0, noise: float = 0.0, seed: tuple[int, ...] = (0,)) -> None:
+    A rotary encoder's counts per revolution and a noise in rad are angles: ``angles`` (a
+    robot's ``revolute``, one bool per joint) limits both to those joints, a prismatic joint
+    (in m) being read exactly; None reads every joint so."""
+
+    def __init__(self, counts: int = 0, noise: float = 0.0, seed: tuple[int, ...] = (0,),
+                 angles: np.ndarray | None = None) -> None:
         self.step = 2.0 * math.pi / counts if counts > 0 else 0.0
         self.noise = float(noise)
         self.seed = tuple(seed)
         self.rng = np.random.default_rng(list(self.seed))
+        self.angles = None if angles is None or np.all(angles) else np.asarray(angles, dtype=bool)
 
     @property
     def exact(self) -> bool:
@@ -68,10 +74,19 @@ class Encoder:
         """Measured joint angles [rad] for the true ones ``q`` [rad]."""
         y = q
         if self.noise > 0.0:
-            y = y + self.rng.normal(0.0, self.noise, np.shape(q))
+            y = y + self._on_angles(self.rng.normal(0.0, self.noise, np.shape(q)))
         if self.step > 0.0:
-            y = np.round(y / self.step) * self.step
+            y = self.quantize(y)
         return y
+
+    def _on_angles(self, dy: np.ndarray) -> np.ndarray:
+        """A reading's change on the angle joints only (0 on the prismatic ones)."""
+        return dy if self.angles is None else dy * self.angles
+
+    def quantize(self, y: np.ndarray) -> np.ndarray:
+        """``y`` (one reading, or rows of them) to the encoder's step, on its angle joints."""
+        steps = np.round(y / self.step) * self.step
+        return steps if self.angles is None else np.where(self.angles, steps, y)
 
 
 class Readings:
@@ -93,6 +108,7 @@ class Readings:
         self.noisy = [i for i in enc if self.measures[i].noise > 0.0]
         self.quantized = np.array([i for i in enc if self.measures[i].step > 0.0], dtype=int)
         self.step = np.array([[self.measures[i].step] for i in self.quantized], dtype=float)
+        self.partial = any(self.measures[i].angles is not None for i in self.quantized)
         self.other = [i for i, m in enumerate(self.measures)
                       if m is not None and not isinstance(m, Encoder)]
         self.exact = not (self.noisy or self.quantized.size or self.other)
@@ -104,10 +120,14 @@ class Readings:
         y = q.copy()
         for i in self.noisy:
             enc = self.measures[i]
-            y[i] = q[i] + enc.rng.normal(0.0, enc.noise, q.shape[1])
+            y[i] = q[i] + enc._on_angles(enc.rng.normal(0.0, enc.noise, q.shape[1]))
         if self.quantized.size:
             rows = self.quantized
-            y[rows] = np.round(y[rows] / self.step) * self.step
+            if self.partial:  # an encoder that reads some joints exactly: member by member
+                for i in rows:
+                    y[i] = self.measures[i].quantize(y[i])
+            else:
+                y[rows] = np.round(y[rows] / self.step) * self.step
         for i in self.other:
             y[i] = read(self.measures[i], q[i], self.joint_names,
                         f"batch member {self.ids[i]}" if len(self.measures) > 1 else "")

@@ -208,7 +208,7 @@ def simulate_member(spec: SweepSpec, m: Member) -> Run:
         )
     # the plant integrated, the believed model in the controller, q read through the encoder;
     # the run's e is the true error q_d - q
-    encoder = Encoder(m.encoder_counts, m.noise, m.noise_seed)
+    encoder = Encoder(m.encoder_counts, m.noise, m.noise_seed, angles=plant.revolute)
     meta["encoder"] = None if encoder.exact else {"step": encoder.step, "noise": encoder.noise}
     return simulate_sampled(
         ctrl,
@@ -355,7 +355,7 @@ def _evaluate_batched(ctx: Context, members: Sequence[Member]) -> list[dict[str,
         plant, believed = ctx.models(m)
         ctrl = ctx.controller(m, believed)
         controllers.append(ctrl)
-        encoder = Encoder(m.encoder_counts, m.noise, m.noise_seed)
+        encoder = Encoder(m.encoder_counts, m.noise, m.noise_seed, angles=plant.revolute)
         batch.append(BatchMember(controller=ctrl, q0=m.q0, plant=plant,
                                  measure=None if encoder.exact else encoder))
     rate = members[0].rate

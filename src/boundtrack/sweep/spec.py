@@ -63,7 +63,9 @@ noise                          std. dev. of Gaussian noise on the measured q [ra
 rate                           control rate [Hz]                                     1000
 ==================  =========  ====================================================  ==========
 
-Units are SI and radians throughout, as everywhere in boundtrack.
+Units are SI and radians throughout, as everywhere in boundtrack. The encoder's counts per
+revolution and the noise in rad read the revolute joints; a prismatic joint (in m) is read
+exactly.
 """
 
 from __future__ import annotations
