@@ -272,8 +272,10 @@ def test_an_adjusting_time_the_run_does_not_reach_is_a_word_and_differs():
     from boundtrack.paper.study import COLUMNS
     from boundtrack.paper.table2 import side_by_side, table2_csv, table2_markdown
 
-    row = {c: 1.0 for c, _ in COLUMNS} | {"adjust_1": 4.4, "adjust_2": float("nan")}
+    row = {c: 1.0 for c, _ in COLUMNS} | {"adjust_1": 4.4, "adjust_2": float("nan"),
+                                          "peak_tau_2": float("nan")}
     md = table2_markdown({"liu_zhu": row}, 3.0)
+    assert "| liu_zhu | peak_tau_2 [N.m] | — |" in md  # another missing figure: a dash
     assert "| liu_zhu | adjust_2 [s] | never | 1.6 | — | **differs** |" in md
     assert "| liu_zhu | adjust_1 [s] | 4.400 | 4.4 | +0.0% |  |" in md
     assert "('never': not within T" in md and "nan" not in md

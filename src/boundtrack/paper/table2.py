@@ -33,10 +33,13 @@ def relative_difference(ours: float, paper: float | None) -> float:
     return (ours - paper) / abs(paper)
 
 
-def _figure(value: float, unit: str) -> str:
+def _figure(value: float, unit: str, col: str) -> str:
     """A figure as the tables print it: an adjusting time that does not exist (|e_i| leaves the
-    band until T: a NaN) is the word of the metrics tables, not "nan"."""
-    return f"{value:.{_DECIMALS[unit]}f}" if np.isfinite(value) else NEVER
+    band until T: a NaN) is the word of the metrics tables, not "nan"; another missing figure
+    is a dash."""
+    if np.isfinite(value):
+        return f"{value:.{_DECIMALS[unit]}f}"
+    return NEVER if col.startswith("adjust") else "—"
 
 
 def table2_markdown(rows: dict[str, dict[str, float]], duration: float) -> str:
@@ -65,8 +68,8 @@ def table2_markdown(rows: dict[str, dict[str, float]], duration: float) -> str:
             differs = abs(rel) > FLAG_ABOVE if np.isfinite(rel) else (
                 ref is not None and not np.isfinite(ours))
             flag = "**differs**" if differs else ""
-            out.append(f"| {name} | {col} [{unit}] | {_figure(ours, unit)} | {ref_s} | {rel_s} | "
-                       f"{flag} |")
+            out.append(f"| {name} | {col} [{unit}] | {_figure(ours, unit, col)} | {ref_s} | "
+                       f"{rel_s} | {flag} |")
     out += [
         "",
         "How the figures are read: adjusting time = the time after which |e_i| stays within "
@@ -101,6 +104,6 @@ def side_by_side(rows: dict[str, dict[str, float]]) -> str:
         for n in names:
             ref = PAPER_TABLE2.get(n, {}).get(col)
             ref_s = "—" if ref is None else f"{ref:g}"
-            cells.append(f"{_figure(rows[n][col], unit)} / {ref_s}".rjust(width))
+            cells.append(f"{_figure(rows[n][col], unit, col)} / {ref_s}".rjust(width))
         lines.append(f"{col + ' [' + unit + ']':<18}" + "".join(cells))
     return "\n".join(lines)
