@@ -263,3 +263,18 @@ def test_degrees_are_for_angles_a_prismatic_column_stays_in_metres(tmp_path: Pat
                     'points = [[0, 0, 0.05], [10, 20, 0.10], [0, 0, 0.05]]\nunit = "deg"\n')
     q, _, _ = bt.load_experiment(toml).trajectory.evaluate(1.0)
     np.testing.assert_allclose(q, [np.deg2rad(10), np.deg2rad(20), 0.10], atol=1e-12)
+
+
+@pytest.mark.parametrize("spacing", [0.0, -1e-3, float("nan"), "1ms"])
+def test_a_time_grid_spacing_that_is_not_a_positive_time_is_refused(spacing) -> None:
+    """``spacing=`` of certify / check_limits / the bounds: 0 divided by zero inside (a
+    ZeroDivisionError from certify); now refused, naming it and its unit."""
+    from boundtrack.control.trajectories import time_grid
+
+    with pytest.raises(bt.TrajectoryError, match=r"^spacing \(of the time grid\) \[s\] must be"):
+        time_grid(10.0, spacing)
+    robot = bt.load_robot("direct_drive_2dof")
+    ctrl = bt.make_controller("liu_zhu", robot, bt.Gains.for_robot(robot, kp=4.5, kd=1.5))
+    with pytest.raises(bt.TrajectoryError, match=r"spacing \(of the time grid\)"):
+        bt.certify(ctrl, bt.paper_trajectory(), 10.0, spacing=spacing)
+    assert time_grid(10.0, 0.5).size == 2001  # at least 2001 points, as before

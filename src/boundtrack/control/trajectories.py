@@ -94,6 +94,9 @@ def time_grid(duration: float, spacing: float | None = None) -> np.ndarray:
     """A uniform grid on [0, duration] with spacing at most ``spacing`` [s] (default 1 ms, and
     at least 2001 points, at most :data:`MAX_GRID_POINTS`)."""
     check_number(duration, "duration", "s", lower=0.0, strict=True, error=TrajectoryError)
+    if spacing is not None:
+        check_number(spacing, "spacing (of the time grid)", "s", lower=0.0, strict=True,
+                     error=TrajectoryError)
     h = 1e-3 if spacing is None else float(spacing)
     steps = duration / h  # a float: 1e308 s / 1 ms is inf, which no int holds
     n = max(2001, math.ceil(steps) + 1) if steps < MAX_GRID_POINTS else steps + 1
