@@ -208,3 +208,12 @@ def test_locking_a_joint_the_file_gives_entries_for_says_what_to_do(tmp_path, ca
     assert "the trajectory has 7 joints, robot panda has 6" in err
     assert "panda_joint7 locked" in err and "one entry per joint left" in err
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_default_experiment_within_limits_is_a_switch():
+    """within_limits= is True, False or None; text such as "yes" (truthy, so it was taken for
+    True) is refused, naming the three."""
+    with pytest.raises(bt.InputError, match=r"within_limits must be True, False or None .* "
+                                            r"got 'yes'"):
+        bt.default_experiment("direct_drive_2dof", within_limits="yes")
+    assert bt.default_experiment("direct_drive_2dof", within_limits=True).within_limits

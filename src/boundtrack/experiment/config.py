@@ -773,6 +773,10 @@ def default_experiment(name_or_robot: str | Robot, duration: float = 10.0, *,
     ``for_runs=False`` (``certify``, which runs nothing) takes the substeps needed without that
     cap: the certificate does not depend on them.
     """
+    if within_limits not in (None, True, False):  # 1 and 0 are equal to True and False
+        raise InputError(f"within_limits must be True, False or None (the default: within the "
+                         f"limits only where all configurations leave no room), got "
+                         f"{within_limits!r}")
     override: dict[str, Any] = {} if effort_limit is None else {"effort_limit": effort_limit}
     if lock:
         if not isinstance(name_or_robot, str):
