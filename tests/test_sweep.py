@@ -987,3 +987,18 @@ def test_run_sweep_takes_a_path_and_says_what_else_it_takes(tmp_path):
     with pytest.raises(bt.InputError, match=r"--workers must be a whole number >= 0 .* got '2'"):
         run_sweep(path, tmp_path / "c", workers="2")
     assert not (tmp_path / "c").exists()
+
+
+def test_the_default_trajectory_on_another_arm_says_to_give_the_arms_own():
+    """[setup] without a trajectory takes the paper's, for its 2-DOF arm; on the UR5 (6
+    joints) the message says so and how to give one, beside the joint count."""
+    text = small(duration=0.2).replace('robot = { name = "direct_drive_2dof" }',
+                                       'robot = { name = "ur5" }')
+    text = text.replace("kp = [4.5, 4.0]", "kp = 10.0").replace("kd = [1.5, 0.5]", "kd = 2.0")
+    text = text.replace("ke = [3.0, 2.0]", "ke = 2.0")
+    with pytest.raises(ConfigError) as info:
+        context(spec_of(text))
+    msg = str(info.value)
+    assert "the trajectory has 2 joints, robot ur5 has 6" in msg
+    assert ("the paper's trajectory (the default when [setup] names none) is for its 2-DOF "
+            "arm: give ur5's own") in msg and "with 6 offsets" in msg

@@ -163,7 +163,15 @@ def context(spec: SweepSpec) -> Context:
             trajectory = make_trajectory_table(setup.trajectory, robot, f"{spec.path} [setup]")
             check_limits(robot, trajectory, setup.duration)
         except TrajectoryError as exc:
-            raise ConfigError(f"{spec.path} [setup] trajectory: {exc}") from None
+            paper = setup.trajectory.get("type") == "paper" and robot.nv != 2
+            raise ConfigError(
+                f"{spec.path} [setup] trajectory: {exc}" + (
+                    f"; the paper's trajectory (the default when [setup] names none) is for "
+                    f"its 2-DOF arm: give {robot.name}'s own, e.g. trajectory = {{ type = "
+                    f"\"ramped_sinusoid\", offset = [...], amplitude = 0.1, omega = 1.0 }} "
+                    f"with {robot.nv} offsets [rad or m] (boundtrack track --robot ... "
+                    "--write-config FILE writes a default one to copy)" if paper else "")
+            ) from None
         ctx = Context(spec, robot, trajectory, list(robot.joint_names), moving_links(robot))
         _CONTEXTS.clear()  # one sweep per process at a time
         _CONTEXTS[fp] = ctx
