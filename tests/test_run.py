@@ -108,10 +108,10 @@ def test_a_run_built_by_hand_is_checked_as_a_run_file_is(tmp_path):
     could not read. A good one (and an empty one, what a run stopped at once keeps) is kept."""
     t, z = np.linspace(0.0, 1.0, 11), np.zeros((11, 2))
     good = dict(t=t, q=z, v=z, q_des=z, qd_des=z, e=z, xi=z, tau=z)
-    for change, words in (({"q": np.zeros((10, 2))}, "Run: q has shape (10, 2); every array "
-                                                     "but t is (samples, joints) = (11, 2)"),
-                          ({"e": np.zeros((11, 3))}, "Run: e has shape (11, 3)"),
-                          ({"q": np.zeros(11)}, "Run: t must be (N,) and q (N, n)"),
+    for change, words in (({"q": np.zeros((10, 2))}, "Run: array 'q' has 10 samples, t has 11"),
+                          ({"e": np.zeros((11, 3))}, "Run: array 'e' has 3 joints, q has 2"),
+                          ({"q": np.zeros(11)}, "Run: array 'q' must be (samples, joints) = "
+                                                "(N, n), got shape (11,)"),
                           ({"tau": "abc"}, "Run: tau is not an array of numbers"),
                           ({"t": t[::-1]}, "Run: t does not increase at sample 1")):
         with pytest.raises(bt.InputError) as info:

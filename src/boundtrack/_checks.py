@@ -229,6 +229,11 @@ def check_substeps(substeps: int, what: str = "substeps",
                             error=error))
 
 
+def units_text(units: Sequence[str]) -> str:
+    """Per-joint units as one label, each once: ["rad", "rad", "m"] -> "rad or m"."""
+    return " or ".join(dict.fromkeys(units))
+
+
 def initial_vector(value: object, joint_names: Sequence[str], what: str,
                    units: Sequence[str]) -> np.ndarray:
     """An initial state ``what`` as one float per joint of ``joint_names`` (``units``: each
@@ -236,4 +241,4 @@ def initial_vector(value: object, joint_names: Sequence[str], what: str,
     joint name (every joint's); a bad value is refused naming its joint."""
     if value is None:
         return np.zeros(len(joint_names))
-    return joint_vector(value, list(joint_names), what, " or ".join(dict.fromkeys(units)))
+    return joint_vector(value, list(joint_names), what, units_text(units))

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._checks import joint_vector
+from .._checks import joint_vector, units_text
 from ..sim.run import Run
 
 #: The paper's adjusting-time band, for revolute joints: +-0.02 deg [rad].
@@ -80,8 +80,7 @@ def adjusting_time(run: Run, band: float | np.ndarray | None = None) -> np.ndarr
     out = np.full(run.dof, np.nan)
     units = joint_units(run)
     band = (settling_bands(units) if band is None else
-            joint_vector(band, run.joint_names, "settling band", " or ".join(dict.fromkeys(units)),
-                         lower=0.0))
+            joint_vector(band, run.joint_names, "settling band", units_text(units), lower=0.0))
     inside = np.abs(run.e) <= band
     for i in range(run.dof):
         outside = np.flatnonzero(~inside[:, i])

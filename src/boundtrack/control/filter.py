@@ -29,11 +29,12 @@ class LinearFilter:
     u: np.ndarray
 
     def __post_init__(self) -> None:
-        u = np.asarray(self.u, dtype=float)
-        if not np.all(np.isfinite(u) & (u > 0)):
-            k = int(np.flatnonzero(~(np.isfinite(u) & (u > 0)))[0]) if u.ndim else 0
-            raise InputError(f"filter gain U: entry {k + 1} is {u.reshape(-1)[k]:g} 1/s; each "
-                             "mu_i must be a finite number > 0 (the filter's pole is -mu_i)")
+        u = np.asarray(self.u, dtype=float).reshape(-1)
+        bad = np.flatnonzero(~(np.isfinite(u) & (u > 0)))
+        if bad.size:
+            k = int(bad[0])
+            raise InputError(f"filter gain U: entry {k + 1} is {u[k]:g} 1/s; each mu_i must be "
+                             "a finite number > 0 (the filter's pole is -mu_i)")
 
     def output(self, e: np.ndarray, r: np.ndarray) -> np.ndarray:
         """xi = U e - r [rad/s] (Eq. (12))."""

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._checks import joint_vector
+from .._checks import joint_vector, units_text
 from ..errors import GainError, InputError
 from ..model.dynamics import feedforward, feedforward_many
 from ..model.robot import Robot
@@ -288,7 +288,10 @@ class TrackingController:
         """A shallow copy with another believed model and/or other gains (same class and
         saturation), e.g. one member of a batch."""
         robot = self.robot if robot is None else robot
-        gains = gains_for(robot, self.gains if gains is None else gains)
+        if gains is not None or robot.joint_names != self.robot.joint_names:
+            gains = gains_for(robot, self.gains if gains is None else gains)
+        else:  # checked when this controller took them, for joints of the same names
+            gains = self.gains
         other = copy.copy(self)
         other.robot, other.gains, other.filter = robot, gains, LinearFilter(gains.u)
         return other
@@ -374,7 +377,7 @@ def law_result(value: object, controller: TrackingController, method: str,
         got = ("None (no return statement?)" if value is None else
                f"a {type(value).__name__}" if out is None else
                "a scalar" if out.ndim == 0 else f"an array of shape {out.shape}")
-        units = " or ".join(dict.fromkeys(controller.robot.effort_units))
+        units = units_text(controller.robot.effort_units)
         raise InputError(f"the law {type(controller).__qualname__}.{method} returned {got}; it "
                          f"must return one torque per joint [{units}], an array of shape "
                          f"{shape}{like}")

@@ -375,12 +375,10 @@ def trajectory_from_dict(spec: dict[str, Any], robot: Robot, where: str, base: P
         if unit == "deg" and "points" in params:  # the revolute joints' columns: m stay m
             try:
                 points = np.asarray(params["points"], dtype=float)
-                angle = np.array(robot.revolute, dtype=bool)
-                if points.ndim == 2 and points.shape[1] == angle.size:
-                    points[:, angle] = np.deg2rad(points[:, angle])
-                    params["points"] = points.tolist()
-                else:  # of another shape: make_trajectory says so
-                    params["points"] = np.deg2rad(points).tolist()
+                per_joint = points.ndim == 2 and points.shape[1] == robot.nv
+                scale = np.where(robot.revolute, np.pi / 180.0, 1.0) if per_joint else (
+                    np.pi / 180.0)  # of another shape: make_trajectory says so
+                params["points"] = (points * scale).tolist()
             except (TypeError, ValueError):
                 pass  # not numbers: make_trajectory says so
     return make_trajectory(kind, **params)

@@ -74,12 +74,12 @@ class Encoder:
         """Measured joint angles [rad] for the true ones ``q`` [rad]."""
         y = q
         if self.noise > 0.0:
-            y = y + self._on_angles(self.rng.normal(0.0, self.noise, np.shape(q)))
+            y = y + self.on_angles(self.rng.normal(0.0, self.noise, np.shape(q)))
         if self.step > 0.0:
             y = self.quantize(y)
         return y
 
-    def _on_angles(self, dy: np.ndarray) -> np.ndarray:
+    def on_angles(self, dy: np.ndarray) -> np.ndarray:
         """A reading's change on the angle joints only (0 on the prismatic ones)."""
         return dy if self.angles is None else dy * self.angles
 
@@ -108,7 +108,11 @@ class Readings:
         self.noisy = [i for i in enc if self.measures[i].noise > 0.0]
         self.quantized = np.array([i for i in enc if self.measures[i].step > 0.0], dtype=int)
         self.step = np.array([[self.measures[i].step] for i in self.quantized], dtype=float)
-        self.partial = any(self.measures[i].angles is not None for i in self.quantized)
+        # the quantized rows' angle joints, where an encoder reads some joints exactly
+        angles = [self.measures[i].angles for i in self.quantized]
+        n = next((a.size for a in angles if a is not None), 0)
+        self.angles = None if not n else np.array(
+            [np.ones(n, dtype=bool) if a is None else a for a in angles])
         self.other = [i for i, m in enumerate(self.measures)
                       if m is not None and not isinstance(m, Encoder)]
         self.exact = not (self.noisy or self.quantized.size or self.other)
@@ -120,14 +124,11 @@ class Readings:
         y = q.copy()
         for i in self.noisy:
             enc = self.measures[i]
-            y[i] = q[i] + enc._on_angles(enc.rng.normal(0.0, enc.noise, q.shape[1]))
+            y[i] = q[i] + enc.on_angles(enc.rng.normal(0.0, enc.noise, q.shape[1]))
         if self.quantized.size:
-            rows = self.quantized
-            if self.partial:  # an encoder that reads some joints exactly: member by member
-                for i in rows:
-                    y[i] = self.measures[i].quantize(y[i])
-            else:
-                y[rows] = np.round(y[rows] / self.step) * self.step
+            rows = self.quantized  # as each Encoder.quantize does, for all rows at once
+            steps = np.round(y[rows] / self.step) * self.step
+            y[rows] = steps if self.angles is None else np.where(self.angles, steps, y[rows])
         for i in self.other:
             y[i] = read(self.measures[i], q[i], self.joint_names,
                         f"batch member {self.ids[i]}" if len(self.measures) > 1 else "")

@@ -66,18 +66,12 @@ class Run:
                 setattr(self, name, np.asarray(getattr(self, name), dtype=float))
             except (TypeError, ValueError) as exc:
                 raise InputError(f"Run: {name} is not an array of numbers ({exc})") from None
-        t, q = self.t, self.q
-        if t.ndim != 1 or q.ndim != 2 or q.shape[1] < 1:
-            raise InputError(f"Run: t must be (N,) and q (N, n) with n >= 1 joints, got shapes "
-                             f"{t.shape} and {q.shape}")
-        for name in (k for k in RUN_ARRAYS if k != "t"):
-            shape = getattr(self, name).shape
-            if shape != (t.size, q.shape[1]):
-                raise InputError(f"Run: {name} has shape {shape}; every array but t is "
-                                 f"(samples, joints) = {(t.size, q.shape[1])}: t's {t.size} "
-                                 f"samples, q's {q.shape[1]} joints")
-        if t.size:
-            _check_times(Path("Run"), t)
+        problems = _shape_problems(Path("Run"), {k: getattr(self, k).shape for k in RUN_ARRAYS},
+                                   empty=True)
+        if problems:
+            raise InputError("\n".join(problems))
+        if self.t.size:
+            _check_times(Path("Run"), self.t)
 
     @property
     def joint_names(self) -> list[str]:
@@ -367,14 +361,25 @@ def _check_layout(p: Path, headers: dict[str, tuple[tuple[int, ...], np.dtype]])
     for name, (_, dtype) in headers.items():
         if name != "metadata" and (dtype.kind != "f" or dtype.itemsize != 8):
             problems.append(f"{p}: array {name!r} is {dtype}; a run's arrays are float64")
-    t_shape = headers["t"][0]
-    if len(t_shape) != 1 or t_shape[0] < 1:
+    problems += _shape_problems(p, {name: shape for name, (shape, _) in headers.items()
+                                    if name != "metadata"})
+    if problems:
+        raise InputError("\n".join(problems))
+
+
+def _shape_problems(p: Path, shapes: dict[str, tuple[int, ...]], empty: bool = False
+                    ) -> list[str]:
+    """What is wrong with a run's array shapes: t (N,), the others (N, n), N >= 1 (or 0 with
+    ``empty``: a run stopped before its first sample), n >= 1."""
+    problems = []
+    t_shape = shapes["t"]
+    if len(t_shape) != 1 or t_shape[0] < (0 if empty else 1):
         problems.append(f"{p}: t must be a 1-D array of N >= 1 times [s], got shape {t_shape}")
-    n = headers["q"][0][1:2]
+    n = shapes["q"][1:2]
     for name in RUN_ARRAYS:
-        if name == "t" or name not in headers:
+        if name == "t" or name not in shapes:
             continue
-        shape = headers[name][0]
+        shape = shapes[name]
         if len(shape) != 2 or shape[1] < 1:
             problems.append(
                 f"{p}: array {name!r} must be (samples, joints) = (N, n), got shape {shape}"
@@ -383,8 +388,7 @@ def _check_layout(p: Path, headers: dict[str, tuple[tuple[int, ...], np.dtype]])
             problems.append(f"{p}: array {name!r} has {shape[0]} samples, t has {t_shape[0]}")
         elif n and shape[1] != n[0]:
             problems.append(f"{p}: array {name!r} has {shape[1]} joints, q has {n[0]}")
-    if problems:
-        raise InputError("\n".join(problems))
+    return problems
 
 
 def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
