@@ -105,7 +105,8 @@ def test_cli_rejects_bad_duration(tmp_path, capsys):
 
 def _imported_after(code: str) -> set[str]:
     """The heavy dependencies in sys.modules after running ``code`` in a fresh interpreter."""
-    heavy = ("scipy", "pinocchio", "matplotlib", "matplotlib.pyplot", "numba", "pandas")
+    heavy = ("scipy", "scipy.integrate", "pinocchio", "matplotlib", "matplotlib.pyplot", "numba",
+             "pandas")
     probe = f"{code}\nimport sys\nprint(' '.join(m for m in {heavy!r} if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                          check=True, timeout=300).stdout
@@ -117,7 +118,8 @@ def test_import_boundtrack_loads_the_library_on_first_use():
     names = _imported_after("import boundtrack as bt\nfrom boundtrack import simulate\n"
                             "assert all(getattr(bt, n) is not None for n in bt.__all__)\n"
                             "assert bt.metrics.rms and bt.sim.continuous and simulate")
-    assert {"scipy", "pinocchio"} <= names
+    # pinocchio loads with the library; scipy.integrate does not (a run calls ODEPACK alone)
+    assert "pinocchio" in names and "scipy.integrate" not in names
 
 
 def test_reproduce_draws_without_pyplot(tmp_path):
@@ -136,7 +138,7 @@ def test_reproduce_draws_without_pyplot(tmp_path):
         "from boundtrack.cli.main import main\n"
         f"assert main(['reproduce', '--out', {str(tmp_path / 'b')!r}, '--duration', '0.05', "
         "'--no-progress']) == 0")
-    assert "matplotlib" not in names and "scipy" in names
+    assert "matplotlib" not in names and "scipy.integrate" not in names
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import BDF, DOP853, LSODA, RK45, OdeSolver, Radau, odeint
+from typing import TYPE_CHECKING
 
 from .._checks import check_duration, check_number, check_rate, initial_vector
 from .._version import __version__
@@ -30,16 +30,27 @@ from ..control.trajectories import Trajectory, check_dof
 from ..errors import SimulationError, TrajectoryError
 from ..model.dynamics import plant_friction
 from ..registry import Registry
-from . import kernels
+from . import kernels, odepack
 from .budget import check_max_velocity, check_samples, diverged
 from .run import RUN_ARRAYS, Run, filter_init_metadata, setting_metadata, user_metadata
 from .tick import Law, checked_torque, user_law
 
-#: scipy's integrators by name (``simulate(..., method=...)``).
-METHODS: Registry[type] = Registry(
-    "integrator",
-    (("LSODA", LSODA), ("BDF", BDF), ("Radau", Radau), ("DOP853", DOP853), ("RK45", RK45)),
+if TYPE_CHECKING:  # scipy.integrate is imported only for a run stepped from Python
+    from scipy.integrate import OdeSolver
+
+#: scipy's integrators by name (``simulate(..., method=...)``): the names of their classes in
+#: ``scipy.integrate``, imported by a run stepped from Python (:func:`solver_class`; a usual
+#: LSODA run calls ODEPACK's driver alone, :mod:`~boundtrack.sim.odepack`).
+METHODS: Registry[str] = Registry(
+    "integrator", ((name, name) for name in ("LSODA", "BDF", "Radau", "DOP853", "RK45")),
 )
+
+
+def solver_class(method: str) -> type[OdeSolver]:
+    """scipy's integrator class of ``method`` (a name of :data:`METHODS`)."""
+    import scipy.integrate
+
+    return getattr(scipy.integrate, METHODS.get(method))
 
 
 #: Up to this many joints the right-hand side runs the kernel's own source on Python floats: a
@@ -209,7 +220,7 @@ def simulate(
     check_rate(rate, "output")
     check_samples(duration, rate, controller.robot.nv, what="output")
     max_steps = _check_limits(max_velocity, max_steps)
-    integrator = METHODS.get(method)
+    METHODS.get(method)  # an unknown name is refused before the run
     loop = ClosedLoop(controller, trajectory, clip)
     theta0, vel0, y0 = _initial_state(loop, q0, v0, filter_init)
     n_out = int(np.floor(duration * rate + 1e-9)) + 1
@@ -223,7 +234,7 @@ def simulate(
         y_out, steps, failure, cause = whole[0], whole[1], "", None
         k = t_out.size
     else:  # any other method, or a run that stops: one step at a time, checked after each
-        solver = integrator(loop, 0.0, y0, end, rtol=tolerances.rtol, atol=tolerances.atol)
+        solver = solver_class(method)(loop, 0.0, y0, end, rtol=tolerances.rtol, atol=tolerances.atol)
         y_out, k, steps, failure, cause = _integrate(solver, loop, t_out, y0, max_velocity,
                                                      max_steps, progress)
         fail_time = float(solver.t)
@@ -339,7 +350,7 @@ def _integrate_whole(loop: ClosedLoop, t_out: np.ndarray, y0: np.ndarray, tol: T
                      max_velocity: float, max_steps: int,
                      progress: Callable[[float], None] | None) -> tuple[np.ndarray, int] | None:
     """LSODA from t = 0 to the end with the states at ``t_out``, stepped by ODEPACK itself
-    (scipy's ``odeint``): the same method and tolerances as the ``LSODA`` class stepped from
+    (:func:`~boundtrack.sim.odepack.odeint`, scipy's ``odeint``): the same method and tolerances as the ``LSODA`` class stepped from
     Python, without the ~30 us of Python per step (a 10 s run of the paper's arm takes ~4000
     steps). (states, integrator steps), or None where the run may stop (a non-finite state, a
     joint speed above ``max_velocity``, more than ``max_steps`` steps, or ODEPACK's own failure;
@@ -361,12 +372,12 @@ def _integrate_whole(loop: ClosedLoop, t_out: np.ndarray, y0: np.ndarray, tol: T
     with warnings.catch_warnings():  # a failing run is stepped again, which says why
         warnings.simplefilter("ignore")
         try:
-            y, info = odeint(rhs, y0, t_out, tfirst=True, rtol=tol.rtol, atol=tol.atol,
-                             full_output=True, mxstep=max_steps)
+            y, info, reached = odepack.odeint(rhs, y0, t_out, rtol=tol.rtol, atol=tol.atol,
+                                              mxstep=max_steps)
         except (_Stop, SimulationError):  # SimulationError: a user's law gave a NaN torque
             return None
     steps = int(info["nst"][-1])
-    if info["message"] != "Integration successful." or steps >= max_steps or not (
+    if not reached or steps >= max_steps or not (
             np.isfinite(y).all() and np.abs(y[:, n : 2 * n]).max() <= max_velocity):
         return None
     if progress is not None:
