@@ -18,10 +18,10 @@ import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-from typing import TYPE_CHECKING
 
 from .._checks import check_duration, check_number, check_rate, initial_vector
 from .._version import __version__
@@ -234,7 +234,8 @@ def simulate(
         y_out, steps, failure, cause = whole[0], whole[1], "", None
         k = t_out.size
     else:  # any other method, or a run that stops: one step at a time, checked after each
-        solver = solver_class(method)(loop, 0.0, y0, end, rtol=tolerances.rtol, atol=tolerances.atol)
+        solver = solver_class(method)(loop, 0.0, y0, end, rtol=tolerances.rtol,
+                                      atol=tolerances.atol)
         y_out, k, steps, failure, cause = _integrate(solver, loop, t_out, y0, max_velocity,
                                                      max_steps, progress)
         fail_time = float(solver.t)
@@ -350,12 +351,12 @@ def _integrate_whole(loop: ClosedLoop, t_out: np.ndarray, y0: np.ndarray, tol: T
                      max_velocity: float, max_steps: int,
                      progress: Callable[[float], None] | None) -> tuple[np.ndarray, int] | None:
     """LSODA from t = 0 to the end with the states at ``t_out``, stepped by ODEPACK itself
-    (:func:`~boundtrack.sim.odepack.odeint`, scipy's ``odeint``): the same method and tolerances as the ``LSODA`` class stepped from
-    Python, without the ~30 us of Python per step (a 10 s run of the paper's arm takes ~4000
-    steps). (states, integrator steps), or None where the run may stop (a non-finite state, a
-    joint speed above ``max_velocity``, more than ``max_steps`` steps, or ODEPACK's own failure;
-    any state the integrator tries counts, even in a step it rejects): :func:`_integrate` then
-    steps it again and ends it where it must."""
+    (:func:`~boundtrack.sim.odepack.odeint`, what scipy's ``odeint`` calls): the same method
+    and tolerances as the ``LSODA`` class stepped from Python, without the ~30 us of Python per
+    step (a 10 s run of the paper's arm takes ~4000 steps). (states, integrator steps), or None
+    where the run may stop (a non-finite state, a joint speed above ``max_velocity``, more than
+    ``max_steps`` steps, or ODEPACK's own failure; any state the integrator tries counts, even
+    in a step it rejects): :func:`_integrate` then steps it again and ends it where it must."""
     n, duration = loop.n, float(t_out[-1])
     every = duration / 200.0  # [s] between progress reports
     seen = {"t": 0.0}
