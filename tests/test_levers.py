@@ -113,10 +113,11 @@ def test_lever_and_rest_tighten_the_panda_shoulder() -> None:
     the fewest coordinates below it, goes first; 3 s bring it to 1.04 times on this machine)."""
     ex = load_experiment(EXAMPLES / "panda.toml")
     prob = problem(ex.robot, ex.trajectory, ex.duration, True)
-    bound = tight._lever_rest(prob, 0.02, 4.0)
+    bound, grav = tight._lever_rest(prob, 0.02, 4.0)
     best, _, _ = tight._start(prob, False, 4096, 0)
     assert np.all(best <= bound)
     assert bound[1] <= 1.08 * best[1], (bound[1], best[1])
+    assert np.isfinite(grav[1]) and grav[1] <= bound[1]  # the shoulder's lever, inside its bound
     coefficients = prob.coefficient_bound(np.array([1]), prob.global_sups[0][None],
                                           prob.global_sups[1][None])[0]
     assert coefficients >= 1.5 * best[1]

@@ -33,6 +33,22 @@ def test_two_dof_partial_bound_is_the_printed_maximum(arm2: bt.Robot) -> None:
         assert found == pytest.approx(exact[i], rel=2e-3)
 
 
+def test_two_dof_rest_bound_is_the_printed_maximum_without_gravity(arm2: bt.Robot) -> None:
+    """Without gravity's column the partial sums bound |tau_i - G_i| = |M_i q̈d + C_i q̇d +
+    f_vi q̇di|: on the 2-DOF arm, every angle kept and no mode left out, the bound closes on its
+    maximum from the printed forms (far below that of |tau_i|: gravity is most of joint 1's
+    torque)."""
+    traj, duration = bt.paper_trajectory(), 10.0
+    prob = Problem(arm2, traj, duration, False, False)
+    exact = printed_maxima(traj, duration, gravity=False)
+    assert exact[0] < 0.7 * printed_maxima(traj, duration)[0]
+    for i in range(2):
+        bound, found = partial.partial_bound(prob, i, 0.0, rtol=1e-3, time_limit=20.0,
+                                             t_peak=1.3, share=0.0, gravity=False)
+        assert exact[i] * (1 - 1e-9) <= bound <= exact[i] * (1 + 2e-3), (i, bound, exact[i])
+        assert found == pytest.approx(exact[i], rel=2e-3)
+
+
 def _sampled(robot: bt.Robot, traj: bt.Trajectory, duration: float, within: bool, i: int,
              seed: int) -> float:
     rng = np.random.default_rng(seed)
@@ -54,6 +70,37 @@ def test_partial_bound_holds_on_the_panda_first_joint() -> None:
     assert seen <= found <= bound
     from boundtrack.analysis.boxes import moving_bounds
     assert bound < moving_bounds(prob)[1][0]
+
+
+def test_rest_bound_and_lever_hold_on_the_panda_hand_joint() -> None:
+    """examples/panda.toml, joint 7 (mostly gravity; the joint-limit box): after a few seconds
+    the partial sums of tau_7 - G_7 are above every sampled |tau_7 - G_7| (uniform samples and
+    the best points of local searches), and with gravity's lever added, above every sampled
+    |tau_7|, the largest the arm reaches (0.0411 N.m) included; the two together are well below
+    the sums of the modes' moduli the lever was added to before."""
+    from boundtrack.analysis import tight
+    from boundtrack.analysis.levers import lever_sup
+    from boundtrack.model.dynamics import gravity
+
+    ex = load_experiment(EXAMPLES / "panda.toml")
+    robot, traj, duration = ex.robot, ex.trajectory, ex.duration
+    prob = Problem(robot, traj, duration, True, False)
+    n, i = robot.nv, 6
+    rng = np.random.default_rng(3)
+    lo, hi = region_box(robot, True)
+    z = rng.uniform(np.append(lo, 0.0), np.append(hi, duration), size=(20_000, n + 1))
+    best, where, _ = tight._start(prob, False, 4096, 0, starts=2)
+    z = np.vstack((z, where))  # (joint coordinates, time) per joint
+    tau = feedforward_at(robot, traj, z)[:, i]
+    rest = tau - np.array([gravity(robot, q)[i] for q in z[:, :n]])
+    assert np.abs(tau).max() == pytest.approx(0.0411, rel=0.01)
+    lever, _ = lever_sup(prob.levers, i, prob.lo[:n], prob.hi[:n], rtol=0.002, time_limit=2.0)
+    bound, _ = partial.partial_bound(prob, i, 0.0, rtol=0.02, time_limit=4.0, t_peak=0.541,
+                                     gravity=False)
+    assert np.abs(rest).max() <= bound
+    assert np.abs(tau).max() <= lever + bound
+    outer, grav = tight._lever_rest(prob, 0.02, 2.0)
+    assert lever + bound < 0.9 * outer[i] and grav[i] >= lever * (1 - 1e-3)
 
 
 @pytest.mark.parametrize("seed, prismatic", [(0, False), (1, True)])

@@ -34,9 +34,10 @@ FV = (2.5, 0.2)  # viscous friction [N.m.s/rad]
 
 
 def closed_form_max(traj: bt.Trajectory, duration: float, joint: int, t: np.ndarray,
-                    c2: np.ndarray, s2: np.ndarray) -> np.ndarray:
+                    c2: np.ndarray, s2: np.ndarray, gravity: bool = True) -> np.ndarray:
     """max over q1 of |tau_joint| at times t (T,) and angles q2 (given by cos, sin (Q,)): the
-    part that does not depend on q1 plus the amplitude of the sinusoid of q1 gravity makes."""
+    part that does not depend on q1 plus the amplitude of the sinusoid of q1 gravity makes
+    (without ``gravity``: of |tau_joint - G_joint|, which does not depend on q1)."""
     _, v, a = traj.evaluate_many(t)
     v1, v2, a1, a2 = v[:, :1], v[:, 1:], a[:, :1], a[:, 1:]
     if joint == 0:
@@ -46,33 +47,34 @@ def closed_form_max(traj: bt.Trajectory, duration: float, joint: int, t: np.ndar
     else:
         rest = (P2 + P3 * c2) * a1 + P2 * a2 + P3 * s2 * v1**2 + FV[1] * v2
         amp = np.full_like(c2, G2)
-    return np.abs(rest) + amp
+    return np.abs(rest) + (amp if gravity else 0.0)
 
 
-def printed_maxima(traj: bt.Trajectory, duration: float) -> np.ndarray:
-    """Per joint, max over q and t in [0, duration] of |M q̈d + C q̇d + G + F_v q̇d| from the
-    printed forms: a grid of (t, q2), then golden-section refinement around its best cells."""
+def printed_maxima(traj: bt.Trajectory, duration: float, gravity: bool = True) -> np.ndarray:
+    """Per joint, max over q and t in [0, duration] of |M q̈d + C q̇d + G + F_v q̇d| (without
+    ``gravity``: of |M q̈d + C q̇d + F_v q̇d|) from the printed forms: a grid of (t, q2), then
+    golden-section refinement around its best cells."""
     out = np.zeros(2)
     t = np.linspace(0.0, duration, 4001)
     q2 = np.linspace(-np.pi, np.pi, 2001)
     for j in range(2):
-        vals = closed_form_max(traj, duration, j, t, np.cos(q2), np.sin(q2))
+        vals = closed_form_max(traj, duration, j, t, np.cos(q2), np.sin(q2), gravity)
         best = 0.0
         for flat in np.argsort(vals, axis=None)[-20:]:
             it, iq = np.unravel_index(flat, vals.shape)
             lo = np.array([t[max(it - 1, 0)], q2[max(iq - 1, 0)]])
             hi = np.array([t[min(it + 1, t.size - 1)], q2[min(iq + 1, q2.size - 1)]])
-            best = max(best, _refine(traj, duration, j, lo, hi))
+            best = max(best, _refine(traj, duration, j, lo, hi, gravity))
         out[j] = max(best, vals.max())
     return out
 
 
-def _refine(traj: bt.Trajectory, duration: float, j: int, lo: np.ndarray, hi: np.ndarray
-            ) -> float:
+def _refine(traj: bt.Trajectory, duration: float, j: int, lo: np.ndarray, hi: np.ndarray,
+            gravity: bool = True) -> float:
     """Coordinate-wise golden-section ascent in the cell [lo, hi] of (t, q2)."""
     def f(x: np.ndarray) -> float:
         return float(closed_form_max(traj, duration, j, np.array([x[0]]), np.cos(x[1:2]),
-                                     np.sin(x[1:2]))[0, 0])
+                                     np.sin(x[1:2]), gravity)[0, 0])
 
     x = 0.5 * (lo + hi)
     ratio = (np.sqrt(5.0) - 1.0) / 2.0

@@ -16,7 +16,9 @@ whatever phi_R is. F keeps the cancellations between modes that differ in S only
 range of S the region allows (the joint limits), where the sum of every mode's modulus
 (:func:`~boundtrack.analysis.boxes.moving_bounds`) takes every phase as free. On the Panda's
 first joint, whose torque has no gravity and whose box of limits binds joints 2, 4 and 6, that
-sum is 2.4 times the largest torque; F over joints 2, 3 and 4 is 1.01 times it.
+sum is 2.4 times the largest torque; F over joints 2, 3 and 4 is 1.01 times it. Without
+gravity (``gravity=False``) the same bounds |tau_i - G_i|: g_a left out of c_a(t), for a joint
+whose gravity is bounded by its lever (:mod:`~boundtrack.analysis.levers`).
 
 sup F over the region and [0, T] is bounded by a branch and bound over boxes of (phi_S, t):
 over a box (centre phi_c, half-widths w; times tc +- h), with d_a = c_a(tc) exp(i a_S.phi_c),
@@ -61,13 +63,27 @@ DISC_FROM = 0.3
 TRIES = 64
 
 
-class _Modes:
-    """Joint i's modes grouped by their part in R, for the kept coordinates ``kept``."""
+def joint_modes(prob: Problem, i: int, gravity: bool = True) -> tuple[np.ndarray, ...]:
+    """Joint i's modes as :meth:`~boundtrack.analysis.spectrum.Spectrum.combined_modes` gives
+    them; without ``gravity``, those of tau_i - G_i (the coefficients' column of G_i, its
+    left-out and total moduli, set to 0: the inertial and Coriolis columns do not depend on
+    gravity)."""
+    modes, revolute, coef, tail, total = prob.curv.combined_modes(i)
+    if not gravity:
+        coef, tail, total = coef.copy(), tail.copy(), total.copy()
+        coef[:, 0] = 0.0
+        tail[0] = total[0] = 0.0
+    return modes, revolute, coef, tail, total
 
-    def __init__(self, prob: Problem, i: int, kept: tuple[int, ...], share: float = SHARE
-                 ) -> None:
+
+class _Modes:
+    """Joint i's modes grouped by their part in R, for the kept coordinates ``kept`` (those of
+    tau_i - G_i without ``gravity``)."""
+
+    def __init__(self, prob: Problem, i: int, kept: tuple[int, ...], share: float = SHARE,
+                 gravity: bool = True) -> None:
         n = prob.n
-        modes, _, coef, tail, total = prob.curv.combined_modes(i)
+        modes, _, coef, tail, total = joint_modes(prob, i, gravity)
         # the lightest modes, up to SHARE of the weight, bounded by their moduli instead
         V, A, _ = prob.global_sups
         scale = np.concatenate(([1.0], A, np.outer(V, V).reshape(n * n)))
@@ -221,13 +237,15 @@ def _disc(m: _Modes, d: np.ndarray, size: np.ndarray, arcs: np.ndarray, zw: np.n
 
 
 def _choose(prob: Problem, i: int, lo: np.ndarray, hi: np.ndarray, t_peak: float, seed: int,
-            end: float = np.inf) -> tuple[tuple[int, ...] | None, float]:
+            end: float = np.inf, gravity: bool = True) -> tuple[tuple[int, ...] | None, float]:
     """The kept coordinates for joint i: of every choice of :data:`KEPT` revolute coordinates
     its torque depends on, the one whose F is smallest at :data:`TRIES` random points at the
     time ``t_peak`` [s] (None: fewer than two such coordinates); the choices tried by the time
     ``end`` (perf_counter) when that comes first. Also that smallest F (sup F is above it)."""
     n = prob.n
-    modes, revolute, _, _, _ = prob.curv.combined_modes(i)
+    modes, revolute, coef, _, _ = joint_modes(prob, i, gravity)
+    if not gravity:  # the coordinates tau_i - G_i depends on
+        modes = modes[np.any(coef != 0, axis=1)]
     free = [k for k in range(n) if revolute[k] and np.any(modes[:, k]) and hi[k] > lo[k]]
     if len(free) < 2:
         return None, np.inf
@@ -236,7 +254,7 @@ def _choose(prob: Problem, i: int, lo: np.ndarray, hi: np.ndarray, t_peak: float
     for kept in itertools.combinations(free, min(KEPT, len(free))):
         if choice is not None and _time.perf_counter() > end:
             break
-        m = _Modes(prob, i, kept)
+        m = _Modes(prob, i, kept, gravity=gravity)
         pts = rng.uniform(lo[list(kept)], hi[list(kept)], size=(TRIES, len(kept)))
         zc = np.concatenate((pts, np.full((TRIES, 1), t_peak)), axis=1)
         _, value, _ = _bounds(prob, m, zc, np.zeros_like(zc))
@@ -247,14 +265,16 @@ def _choose(prob: Problem, i: int, lo: np.ndarray, hi: np.ndarray, t_peak: float
 
 def partial_bound(prob: Problem, i: int, target: float, *, rtol: float, time_limit: float,
                   t_peak: float, seed: int = 0, share: float = SHARE, ceiling: float = np.inf,
-                  tick: Callable[[float], None] | None = None) -> tuple[float, float]:
+                  gravity: bool = True, tick: Callable[[float], None] | None = None
+                  ) -> tuple[float, float]:
     """(a guaranteed bound of |tau_i| over the region and [0, T], the largest F found at a box
     centre, the modes left out counted at their largest) by the branch and bound of the module
     doc, stopped when the bound is within ``rtol`` of max(``target``, that F) or after
     ``time_limit`` [s] (inf, 0 when the joint's
     torque depends on fewer than two revolute coordinates or the trajectory has no guaranteed
     jerk bound, or F at the points :func:`_choose` tries already reaches ``ceiling``, a bound
-    held: sup F is above it, so the search could not do better). ``share``: the weight of the
+    held: sup F is above it, so the search could not do better). Without ``gravity``, of
+    |tau_i - G_i| instead (:func:`joint_modes`). ``share``: the weight of the
     modes bounded by their moduli (:data:`SHARE`);
     ``tick``, when given, is called after each batch with the bound so far."""
     if not prob.time_guaranteed:
@@ -263,10 +283,10 @@ def partial_bound(prob: Problem, i: int, target: float, *, rtol: float, time_lim
     n = prob.n
     lo, hi = prob.lo[:n], prob.hi[:n]
     kept, floor = _choose(prob, i, lo, hi, t_peak, seed,
-                          end=_time.perf_counter() + 0.1 * time_limit)
+                          end=_time.perf_counter() + 0.1 * time_limit, gravity=gravity)
     if kept is None or floor >= ceiling:
         return np.inf, 0.0
-    m = _Modes(prob, i, kept, share)
+    m = _Modes(prob, i, kept, share, gravity)
     s = len(kept)
     blo = np.append(lo[list(kept)], 0.0)
     bhi = np.append(hi[list(kept)], prob.duration)

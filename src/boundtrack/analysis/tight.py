@@ -39,7 +39,11 @@ A joint still far from settled after a fifth of the time limit gets a seventh bo
 kept exact over their range and the others summed by their moduli, bounded by a branch and bound
 of its own over boxes of those three and t. On the Panda's first joint, which has no gravity and
 whose limits bind joints 2, 4 and 6, it brings the bound from 2.4 to 1.05-1.07 times the torque
-attained, where the main search's boxes in seven dimensions stay near the first.
+attained, where the main search's boxes in seven dimensions stay near the first. A joint with a
+lever gets the lever plus the partial sums of tau_i - G_i instead (gravity kept exact, where
+the partial sums would take its modes in the coordinates not kept by their moduli): on the
+Panda's last joint, whose torque is mostly the hand's weight, 1.23 times the torque attained
+instead of 1.65 (the lever plus the sums of the modes' moduli).
 
 For a joint whose torque is mostly gravity and whose search is still far from settled after a
 fifth of the time limit, a second search over q alone runs in turns with it
@@ -288,12 +292,14 @@ class _Search:
 # --------------------------------------------------------------------------------------------
 
 
-def _lever_rest(prob: Problem, rtol: float, time_limit: float) -> np.ndarray:
+def _lever_rest(prob: Problem, rtol: float, time_limit: float
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Per joint, >= F_i (module doc, bound 6): the modes' sums of |tau_i|
     (:func:`~boundtrack.analysis.boxes.moving_bounds`) or, for the joints whose torque is
     mostly gravity, sup|G_i| over the region from its lever (:func:`~boundtrack.analysis.
     levers.lever_sup`, over the coordinates below i alone, to LEVER_RTOL rtol) plus those of
-    |tau_i - G_i|, whichever is smaller; ``time_limit`` [s] shared by the levers."""
+    |tau_i - G_i|, whichever is smaller; ``time_limit`` [s] shared by the levers. Also the
+    levers' bounds of sup|G_i| (inf for the other joints)."""
     n = prob.n
     rest, whole = moving_bounds(prob)
     grav = np.full(n, np.inf)
@@ -305,7 +311,7 @@ def _lever_rest(prob: Problem, rtol: float, time_limit: float) -> np.ndarray:
         share = max(0.0, end - _time.perf_counter()) / (len(heavy) - k)
         grav[i], _ = lever_sup(prob.levers, int(i), prob.lo[:n], prob.hi[:n],
                                rtol=LEVER_RTOL * rtol, time_limit=share)
-    return np.minimum((grav + rest) * UP, whole)
+    return np.minimum((grav + rest) * UP, whole), grav
 
 
 def _split(prob: Problem, s: _Search, batch: int, rtol: float) -> None:
@@ -329,11 +335,15 @@ def _leave(s: _Search, outer: np.ndarray, done: np.ndarray, rtol: float) -> np.n
 
 
 def _partial_sums(prob: Problem, s: _Search, gs: GravitySearch, outer: np.ndarray,
-                  done: np.ndarray, rtol: float, progress: Callable[[float, float], None] | None,
-                  start: float, budget: float) -> np.ndarray:
+                  grav: np.ndarray, done: np.ndarray, rtol: float,
+                  progress: Callable[[float, float], None] | None, start: float, budget: float
+                  ) -> np.ndarray:
     """Bound 7 per joint (inf where it did not run): the partial sums' search for the joints
     whose bound is still above (1 + PARTIAL_GAP) times their best value, the worst first,
-    each stopped at rtol of it or when ``budget`` [s] is spent."""
+    each stopped at rtol of it or when ``budget`` [s] is spent. A joint with a lever (its
+    bound of sup|G_i| in ``grav`` finite) gets the lever plus the partial sums of
+    |tau_i - G_i|: gravity stays exact, where partial sums would take its modes in the
+    coordinates not kept by their moduli."""
     n = prob.n
     out = np.full(n, np.inf)
     end = _time.perf_counter() + budget
@@ -345,16 +355,21 @@ def _partial_sums(prob: Problem, s: _Search, gs: GravitySearch, outer: np.ndarra
         if ratio[i] <= 1.0 + PARTIAL_GAP or left < 1.0:
             break
 
-        def tick(value: float, i: int = int(i)) -> None:
+        # with a lever: the partial sums bound the rest, and the lever is added to them
+        lever = float(grav[i]) if np.isfinite(grav[i]) else 0.0
+
+        def tick(value: float, i: int = int(i), lever: float = lever) -> None:
             if _time.perf_counter() - shown[0] >= 0.5:
                 now = bound.copy()
-                now[i] = min(now[i], value)
+                now[i] = min(now[i], (lever + value) * UP)
                 _report(progress, start, now, s.best)
                 shown[0] = _time.perf_counter()
 
-        out[i], _ = partial_bound(prob, int(i), float(s.best[i]), rtol=rtol, time_limit=left,
-                                  t_peak=float(s.best_z[i, n]), ceiling=float(bound[i]),
-                                  tick=tick)
+        part, _ = partial_bound(prob, int(i), max(float(s.best[i]) - lever, 0.0), rtol=rtol,
+                                time_limit=left, t_peak=float(s.best_z[i, n]),
+                                ceiling=float(bound[i]) - lever, gravity=not lever,
+                                tick=tick)
+        out[i] = (lever + part) * UP if lever else part
         bound[i] = min(bound[i], out[i])
     return out
 
@@ -573,7 +588,7 @@ def tight_feedforward_bound(
     next_polish = _time.perf_counter() + POLISH_EVERY
     next_report = _time.perf_counter()
     # gravity's lever plus the rest: joints it settles leave the branch and bound at once
-    outer = _lever_rest(prob, rtol, LEVER_SHARE * time_limit)
+    outer, grav = _lever_rest(prob, rtol, LEVER_SHARE * time_limit)
     done = _leave(s, outer, np.zeros(n, dtype=bool), rtol)
     heavy = prob.curv.Gsup > GRAVITY_SHARE * prob.scale  # joints whose torque is mostly gravity
     gs = GravitySearch(prob)
@@ -585,7 +600,7 @@ def tight_feedforward_bound(
            and _time.perf_counter() - start + longest + 1.5 * finish < time_limit):
         pass_began = _time.perf_counter()
         if partial is None and pass_began - start > PARTIAL_AFTER * time_limit:
-            partial = _partial_sums(prob, s, gs, outer, done, rtol, progress, start,
+            partial = _partial_sums(prob, s, gs, outer, grav, done, rtol, progress, start,
                                     min(PARTIAL_SHARE * time_limit,
                                         time_limit - (pass_began - start) - longest
                                         - 1.5 * finish))
