@@ -695,7 +695,7 @@ CONFIGS = {
     "full": dict(repeats=7, micro_repeats=41, micro_target=0.004, wall_repeats=3,
                  throughput_duration=10.0, chain_sizes=[2, 3, 4, 6, 8, 12, 16, 20, 25, 30],
                  batch_size=1000, batch_duration=0.5, batch_alone=20, sweep_members=48,
-                 startup_repeats=5, first_run_repeats=3),
+                 startup_repeats=9, first_run_repeats=3),
     "quick": dict(repeats=3, micro_repeats=9, micro_target=0.004, wall_repeats=1,
                   throughput_duration=2.0, chain_sizes=[2, 6, 12, 30], batch_size=200,
                   batch_duration=0.2, batch_alone=5, sweep_members=12,
