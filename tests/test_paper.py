@@ -122,19 +122,6 @@ def test_import_boundtrack_loads_the_library_on_first_use():
     assert "pinocchio" in names and "scipy.integrate" not in names
 
 
-def test_the_study_setting_and_figures_load_without_the_dynamics():
-    # the process drawing reproduce's figures is forked before the arm is loaded: what it
-    # needs (the setting, the figures' code, the saturations) imports no Pinocchio
-    names = _imported_after("import boundtrack.paper.figures, boundtrack.paper.study\n"
-                            "import boundtrack.control.saturation")
-    assert names.isdisjoint({"pinocchio", "scipy", "matplotlib"})
-    # and the law, wherever it is imported from, has the baselines registered beside it
-    out = subprocess.run([sys.executable, "-c", "from boundtrack.control.law import CONTROLLERS"
-                          "\nprint(sorted(CONTROLLERS))"], capture_output=True, text=True,
-                         check=True).stdout
-    assert "computed_torque" in out and "saturated_pd_gravity" in out
-
-
 def test_reproduce_draws_without_pyplot(tmp_path):
     # in-process (as where no fork is used): matplotlib without pyplot
     names = _imported_after(

@@ -406,8 +406,3 @@ def make_controller(name: str, robot: Robot, gains: Gains, *,
                     j,
                 )
     return spec.cls(robot, gains, spec.saturation, name, compensate_coulomb=compensate_coulomb)
-
-
-# The baselines register themselves in CONTROLLERS (computed_torque, saturated_pd_gravity): every
-# way to a named controller passes here, so they are there whenever the law is.
-from . import baselines as _baselines  # noqa: E402, F401

@@ -17,12 +17,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..analysis import metrics
+from ..control.law import Gains, make_controller
+from ..control.trajectories import paper_trajectory
+from ..model.catalog import load_robot
+from ..model.robot import Robot
 from ..sim.run import Run
 
-if TYPE_CHECKING:  # the arm, the law and the simulator are imported by the runs: the setting
-    # and the paper's figures (drawn in a process of their own) need none of them
-    from ..control.law import Gains
-    from ..model.robot import Robot
+if TYPE_CHECKING:  # the simulator (and scipy) is imported by the runs, not with the setting
     from ..sim.continuous import Tolerances
 
 DURATION = 10.0  # [s]
@@ -98,8 +99,6 @@ def paper_gains(
     robot: Robot, controller: str, error_gains: tuple[float, float] | None = None
 ) -> Gains:
     """The paper's gains for ``controller``; ``error_gains`` sets K_e = K_xi (liu_zhu only)."""
-    from ..control.law import Gains
-
     if controller in ("liu_zhu", "moreno_valenzuela"):
         eg = error_gains or ERROR_GAINS
         return Gains.for_robot(robot, kp=KP, kd=KD, ke=eg, kxi=eg, u=U)
@@ -117,9 +116,6 @@ def run_paper(
 ) -> Run:
     """Simulate one controller of the study as printed (``tolerances``: the simulator's
     defaults, rtol 1e-10 and atol 1e-12, unless given)."""
-    from ..control.law import make_controller
-    from ..control.trajectories import paper_trajectory
-    from ..model.catalog import load_robot
     from ..sim.continuous import Tolerances, simulate
 
     robot = robot or load_robot("direct_drive_2dof")
@@ -175,8 +171,6 @@ def run_study(
     """All simulations of the study (the Fig. 2 run with K_e = diag{3, 2} is liu_zhu's own),
     Table 2's first. ``done(key, run)`` is called as each run ends: key the controller's name
     for Table 2's runs, the error gains for Fig. 2's others."""
-    from ..model.catalog import load_robot
-
     robot = load_robot("direct_drive_2dof")
 
     def tick(label: str) -> Callable[[float], None] | None:
