@@ -72,6 +72,7 @@ def test_partial_bound_holds_on_the_panda_first_joint() -> None:
     assert bound < moving_bounds(prob)[1][0]
 
 
+@pytest.mark.slow  # ~10 s: the Panda's spectrum, local searches, lever and partial sums
 def test_rest_bound_and_lever_hold_on_the_panda_hand_joint() -> None:
     """examples/panda.toml, joint 7 (mostly gravity; the joint-limit box): after a few seconds
     the partial sums of tau_7 - G_7 are above every sampled |tau_7 - G_7| (uniform samples and

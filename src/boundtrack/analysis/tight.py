@@ -42,8 +42,8 @@ whose limits bind joints 2, 4 and 6, it brings the bound from 2.4 to 1.05-1.07 t
 attained, where the main search's boxes in seven dimensions stay near the first. A joint with a
 lever gets the lever plus the partial sums of tau_i - G_i instead (gravity kept exact, where
 the partial sums would take its modes in the coordinates not kept by their moduli): on the
-Panda's last joint, whose torque is mostly the hand's weight, 1.23 times the torque attained
-instead of 1.65 (the lever plus the sums of the modes' moduli).
+Panda's last joint, whose torque is mostly the hand's weight, 1.19-1.23 times the torque
+attained instead of 1.65 (the lever plus the sums of the modes' moduli).
 
 For a joint whose torque is mostly gravity and whose search is still far from settled after a
 fifth of the time limit, a second search over q alone runs in turns with it
