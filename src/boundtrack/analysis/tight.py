@@ -358,10 +358,15 @@ def _partial_sums(prob: Problem, s: _Search, gs: GravitySearch, outer: np.ndarra
         # with a lever: the partial sums bound the rest, and the lever is added to them
         lever = float(grav[i]) if np.isfinite(grav[i]) else 0.0
 
-        def tick(value: float, i: int = int(i), lever: float = lever) -> None:
+        def total(part: float, lever: float = lever) -> float:
+            """Joint i's bound from the partial sums' (of tau_i, or of its rest)."""
+            return (lever + part) * UP if lever else part
+
+        def tick(value: float, i: int = int(i), total: Callable[[float], float] = total
+                 ) -> None:
             if _time.perf_counter() - shown[0] >= 0.5:
                 now = bound.copy()
-                now[i] = min(now[i], (lever + value) * UP)
+                now[i] = min(now[i], total(value))
                 _report(progress, start, now, s.best)
                 shown[0] = _time.perf_counter()
 
@@ -369,7 +374,7 @@ def _partial_sums(prob: Problem, s: _Search, gs: GravitySearch, outer: np.ndarra
                                 time_limit=left, t_peak=float(s.best_z[i, n]),
                                 ceiling=float(bound[i]) - lever, gravity=not lever,
                                 tick=tick)
-        out[i] = (lever + part) * UP if lever else part
+        out[i] = total(part)
         bound[i] = min(bound[i], out[i])
     return out
 

@@ -85,8 +85,14 @@ class Encoder:
 
     def quantize(self, y: np.ndarray) -> np.ndarray:
         """``y`` (one reading, or rows of them) to the encoder's step, on its angle joints."""
-        steps = np.round(y / self.step) * self.step
-        return steps if self.angles is None else np.where(self.angles, steps, y)
+        return quantize(y, self.step, self.angles)
+
+
+def quantize(y: np.ndarray, step: float | np.ndarray, angles: np.ndarray | None) -> np.ndarray:
+    """Readings ``y`` rounded to ``step`` [rad] (a row's, broadcast), on the joints where
+    ``angles`` is true (every joint when None); the others kept as they are."""
+    steps = np.round(y / step) * step
+    return steps if angles is None else np.where(angles, steps, y)
 
 
 class Readings:
@@ -126,9 +132,8 @@ class Readings:
             enc = self.measures[i]
             y[i] = q[i] + enc.on_angles(enc.rng.normal(0.0, enc.noise, q.shape[1]))
         if self.quantized.size:
-            rows = self.quantized  # as each Encoder.quantize does, for all rows at once
-            steps = np.round(y[rows] / self.step) * self.step
-            y[rows] = steps if self.angles is None else np.where(self.angles, steps, y[rows])
+            rows = self.quantized  # every quantizing member's row at once
+            y[rows] = quantize(y[rows], self.step, self.angles)
         for i in self.other:
             y[i] = read(self.measures[i], q[i], self.joint_names,
                         f"batch member {self.ids[i]}" if len(self.measures) > 1 else "")
